@@ -1,0 +1,53 @@
+# Top-level entry points. A new user needs two: `make sil` (the main job) and `make test`.
+# Both set up everything on first use: system packages (scripts/install-system-deps.sh),
+# the virtual environment in .venv with the host package and its test extras, the firmware.
+
+SHELL := /bin/bash
+VENV  := .venv
+PY    := $(VENV)/bin/python
+AFSMC := $(VENV)/bin/afsmc
+BUILD := build
+OUT   ?= results
+
+# Fragments add their build outputs to FIRMWARE_TARGETS and their benchmarks to BENCH_TARGETS.
+FIRMWARE_TARGETS :=
+BENCH_TARGETS :=
+
+.PHONY: all firmware test sil paper sysdeps venv clean distclean bench
+all: firmware
+
+-include firmware/*.mk
+
+SYSDEPS_STAMP := $(BUILD)/.sysdeps
+VENV_STAMP := $(VENV)/.installed
+
+sysdeps: $(SYSDEPS_STAMP)
+$(SYSDEPS_STAMP): scripts/install-system-deps.sh
+	@bash scripts/install-system-deps.sh
+	@mkdir -p $(BUILD) && touch $@
+
+venv: $(VENV_STAMP)
+$(VENV_STAMP): host/pyproject.toml
+	@test -x $(PY) || python3 -m venv $(VENV)
+	@$(PY) -m pip install -q --upgrade pip
+	@$(PY) -m pip install -q -e 'host[test,vm]'
+	@touch $@
+
+firmware: $(SYSDEPS_STAMP) $(FIRMWARE_TARGETS)
+
+test: venv firmware
+	$(PY) -m pytest tests
+
+sil: venv firmware
+	$(AFSMC) paper --out $(OUT)/paper
+
+paper: venv
+	$(AFSMC) paper --out $(OUT)/paper
+
+bench: venv firmware $(BENCH_TARGETS)
+
+clean:
+	rm -rf $(BUILD)
+
+distclean: clean
+	rm -rf $(VENV) $(OUT)

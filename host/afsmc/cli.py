@@ -1,0 +1,44 @@
+"""The `afsmc` command. Each subcommand lives in its own module under afsmc.commands and
+exposes `register(subparsers)`; adding a command is adding a module name to COMMANDS."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from afsmc.errors import UserError
+
+COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="afsmc", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"afsmc.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name == f"afsmc.commands.{name}":
+                continue  # command not built yet in this checkout
+            raise
+        module.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f"afsmc: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("afsmc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

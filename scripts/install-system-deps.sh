@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs the system packages the project needs (compilers, QEMU, a kernel image for the
+# vcan VM, can-utils). Called by the Makefile when something is missing; safe to re-run.
+# Only Debian packages: nothing is downloaded from anywhere else.
+set -euo pipefail
+
+PACKAGES=(
+  build-essential
+  gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi
+  qemu-system-arm
+  qemu-system-x86 linux-image-amd64
+  can-utils iproute2 kmod
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  exit 0
+fi
+if [ "$(id -u)" -ne 0 ]; then
+  echo "error: missing system packages: ${missing[*]}" >&2
+  echo "run: sudo apt-get update && sudo apt-get install -y ${missing[*]}" >&2
+  exit 1
+fi
+echo "installing system packages: ${missing[*]}"
+export DEBIAN_FRONTEND=noninteractive
+apt-get update -qq
+apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
