@@ -1,0 +1,426 @@
+"""Scenario files: TOML, validated on load into frozen dataclasses.
+
+A scenario is named by a bundled name (`paper-known`) or a path. Every problem is reported
+as one ScenarioError naming the file, the dotted key and what is wrong; nothing is guessed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field, replace
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from afsmc.errors import ScenarioError, UserError
+
+# --------------------------------------------------------------------------- dataclasses
+
+
+@dataclass(frozen=True, slots=True)
+class SimParams:
+    duration_s: float
+    plant_rate_hz: int
+    control_rate_hz: int
+
+    @property
+    def plant_dt_s(self) -> float:
+        return 1.0 / self.plant_rate_hz
+
+    @property
+    def control_dt_s(self) -> float:
+        return 1.0 / self.control_rate_hz
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps per control period (the rates are checked to divide)."""
+        return self.plant_rate_hz // self.control_rate_hz
+
+    @property
+    def control_steps(self) -> int:
+        return int(round(self.duration_s * self.control_rate_hz))
+
+
+@dataclass(frozen=True, slots=True)
+class PlantParams:
+    mass_kg: float
+    drag_coeff: float
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerParams:
+    mass_hat_kg: float
+    drag_hat: float
+    mu: float
+    drag_bound: float
+    delta_N: float
+    lambda_: float
+    eta: float
+    phi: float
+    gamma: float
+    centers: tuple[float, ...]
+    smoothing: str
+
+
+@dataclass(frozen=True, slots=True)
+class CosineReference:
+    amplitude_m: float
+    omega_rad_s: float
+    kind: str = "cosine"
+
+
+@dataclass(frozen=True, slots=True)
+class ConstantReference:
+    depth_m: float
+    kind: str = "constant"
+
+
+Reference = CosineReference | ConstantReference
+
+
+@dataclass(frozen=True, slots=True)
+class SineDisturbance:
+    amplitude_N: float
+    frequency_hz: float
+    phase_rad: float = 0.0
+    kind: str = "sine"
+
+
+@dataclass(frozen=True, slots=True)
+class StepDisturbance:
+    time_s: float
+    amplitude_N: float
+    kind: str = "step"
+
+
+@dataclass(frozen=True, slots=True)
+class ConstantDisturbance:
+    value_N: float
+    kind: str = "constant"
+
+
+@dataclass(frozen=True, slots=True)
+class NoiseDisturbance:
+    std_N: float
+    cutoff_hz: float
+    seed: int
+    kind: str = "noise"
+
+
+DisturbanceComponent = SineDisturbance | StepDisturbance | ConstantDisturbance | NoiseDisturbance
+
+
+@dataclass(frozen=True, slots=True)
+class InitialState:
+    depth_m: float
+    velocity_m_s: float
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    name: str
+    source: str
+    sim: SimParams
+    plant: PlantParams
+    controller: ControllerParams
+    reference: Reference
+    disturbance: tuple[DisturbanceComponent, ...]
+    initial: InitialState
+    description: str = ""
+    raw: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    def with_controller(self, **changes: Any) -> Scenario:
+        return replace(self, controller=replace(self.controller, **changes))
+
+
+# --------------------------------------------------------------------------- schema
+
+_NUM = "number"
+_INT = "integer"
+_STR = "string"
+_NUMLIST = "list of numbers"
+
+# table -> key -> (type, required)
+_SCHEMA: dict[str, dict[str, tuple[str, bool]]] = {
+    "sim": {
+        "duration_s": (_NUM, True),
+        "plant_rate_hz": (_INT, True),
+        "control_rate_hz": (_INT, True),
+    },
+    "plant": {"mass_kg": (_NUM, True), "drag_coeff": (_NUM, True)},
+    "controller": {
+        "mass_hat_kg": (_NUM, True),
+        "drag_hat": (_NUM, True),
+        "mu": (_NUM, True),
+        "drag_bound": (_NUM, True),
+        "delta_N": (_NUM, True),
+        "lambda": (_NUM, True),
+        "eta": (_NUM, True),
+        "phi": (_NUM, True),
+        "gamma": (_NUM, True),
+        "centers": (_NUMLIST, True),
+        "smoothing": (_STR, False),
+    },
+    "initial": {"depth_m": (_NUM, False), "velocity_m_s": (_NUM, False)},
+}
+_REFERENCE_KINDS: dict[str, dict[str, str]] = {
+    "cosine": {"amplitude_m": _NUM, "omega_rad_s": _NUM},
+    "constant": {"depth_m": _NUM},
+}
+_DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
+    "sine": {"amplitude_N": (_NUM, True), "frequency_hz": (_NUM, True), "phase_rad": (_NUM, False)},
+    "step": {"time_s": (_NUM, True), "amplitude_N": (_NUM, True)},
+    "constant": {"value_N": (_NUM, True)},
+    "noise": {"std_N": (_NUM, True), "cutoff_hz": (_NUM, True), "seed": (_INT, True)},
+}
+_TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial"}
+SMOOTHINGS = ("sat", "tanh")
+
+
+class _Checker:
+    """Type and range checks that raise ScenarioError naming the source and dotted key."""
+
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, key: str, problem: str) -> ScenarioError:
+        return ScenarioError(self.source, key, problem)
+
+    def typed(self, key: str, value: Any, kind: str) -> Any:
+        if kind == _NUM:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise self.fail(key, f"expected a number, got {_describe(value)}")
+            if not math.isfinite(value):
+                raise self.fail(key, f"expected a finite number, got {value}")
+            return float(value)
+        if kind == _INT:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise self.fail(key, f"expected an integer, got {_describe(value)}")
+            return value
+        if kind == _STR:
+            if not isinstance(value, str):
+                raise self.fail(key, f"expected a string, got {_describe(value)}")
+            return value
+        if kind == _NUMLIST:
+            if not isinstance(value, list):
+                raise self.fail(key, f"expected a list of numbers, got {_describe(value)}")
+            return tuple(self.typed(f"{key}[{i}]", v, _NUM) for i, v in enumerate(value))
+        raise AssertionError(kind)
+
+    def table(self, key: str, value: Any) -> Mapping[str, Any]:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected a table, got {_describe(value)}")
+        return value
+
+    def keys(self, prefix: str, table: Mapping[str, Any], allowed: Iterable[str]) -> None:
+        allowed = set(allowed)
+        for k in table:
+            if k not in allowed:
+                raise self.fail(f"{prefix}{k}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+
+    def positive(self, key: str, value: float) -> None:
+        if not value > 0:
+            raise self.fail(key, f"must be > 0, got {value:g}")
+
+    def non_negative(self, key: str, value: float) -> None:
+        if value < 0:
+            raise self.fail(key, f"must be >= 0, got {value:g}")
+
+
+def _describe(value: Any) -> str:
+    return f"{type(value).__name__} {value!r}"
+
+
+def _fields(chk: _Checker, name: str, table: Any, schema: Mapping[str, tuple[str, bool]],
+            defaults: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    tab = chk.table(name, table)
+    chk.keys(f"{name}.", tab, schema)
+    out: dict[str, Any] = dict(defaults or {})
+    for key, (kind, required) in schema.items():
+        if key in tab:
+            out[key] = chk.typed(f"{name}.{key}", tab[key], kind)
+        elif required:
+            raise chk.fail(f"{name}.{key}", "missing required key")
+    return out
+
+
+def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
+    """Validate a decoded TOML document. Raises ScenarioError on the first problem."""
+    chk = _Checker(source)
+    chk.keys("", data, _TOP_KEYS)
+    for table in ("sim", "plant", "controller", "reference"):
+        if table not in data:
+            raise chk.fail(table, "missing required table")
+
+    name = chk.typed("name", data.get("name", Path(source).stem), _STR)
+    description = chk.typed("description", data.get("description", ""), _STR)
+
+    s = _fields(chk, "sim", data["sim"], _SCHEMA["sim"])
+    chk.positive("sim.duration_s", s["duration_s"])
+    chk.positive("sim.plant_rate_hz", s["plant_rate_hz"])
+    chk.positive("sim.control_rate_hz", s["control_rate_hz"])
+    if s["plant_rate_hz"] % s["control_rate_hz"] != 0:
+        raise chk.fail("sim.control_rate_hz",
+                       f"the plant rate {s['plant_rate_hz']} Hz is not a whole multiple of "
+                       f"the control rate {s['control_rate_hz']} Hz")
+    sim = SimParams(**s)
+
+    p = _fields(chk, "plant", data["plant"], _SCHEMA["plant"])
+    chk.positive("plant.mass_kg", p["mass_kg"])
+    chk.non_negative("plant.drag_coeff", p["drag_coeff"])
+    plant = PlantParams(**p)
+
+    c = _fields(chk, "controller", data["controller"], _SCHEMA["controller"], {"smoothing": "sat"})
+    chk.positive("controller.mass_hat_kg", c["mass_hat_kg"])
+    chk.non_negative("controller.drag_hat", c["drag_hat"])
+    if c["mu"] < 1:
+        raise chk.fail("controller.mu", f"must be >= 1 (mu bounds m_hat/m), got {c['mu']:g}")
+    for key in ("drag_bound", "delta_N", "eta", "gamma"):
+        chk.non_negative(f"controller.{key}", c[key])
+    chk.positive("controller.lambda", c["lambda"])
+    chk.positive("controller.phi", c["phi"])
+    centers = c["centers"]
+    if len(centers) < 2:
+        raise chk.fail("controller.centers", f"needs at least 2 centres, got {len(centers)}")
+    if any(b <= a for a, b in zip(centers, centers[1:])):
+        raise chk.fail("controller.centers", "centres must be strictly increasing")
+    if c["smoothing"] not in SMOOTHINGS:
+        raise chk.fail("controller.smoothing",
+                       f"unknown smoothing {c['smoothing']!r} (allowed: {', '.join(SMOOTHINGS)})")
+    c["lambda_"] = c.pop("lambda")
+    controller = ControllerParams(**c)
+
+    reference = _parse_reference(chk, data["reference"])
+    disturbance = _parse_disturbance(chk, data.get("disturbance", {"components": []}))
+    i = _fields(chk, "initial", data.get("initial", {}), _SCHEMA["initial"],
+                {"depth_m": None, "velocity_m_s": 0.0})
+    if i["depth_m"] is None:  # default: start on the trajectory, z~(0) = 0 as in the paper
+        i["depth_m"] = reference_at(reference, 0.0)[0]
+    initial = InitialState(**i)
+    return Scenario(name=name, source=source, sim=sim, plant=plant, controller=controller,
+                    reference=reference, disturbance=disturbance, initial=initial,
+                    description=description, raw=data)
+
+
+def _parse_reference(chk: _Checker, value: Any) -> Reference:
+    tab = chk.table("reference", value)
+    kind = chk.typed("reference.kind", tab.get("kind", "cosine"), _STR)
+    if kind not in _REFERENCE_KINDS:
+        raise chk.fail("reference.kind",
+                       f"unknown kind {kind!r} (allowed: {', '.join(_REFERENCE_KINDS)})")
+    schema = {k: (t, True) for k, t in _REFERENCE_KINDS[kind].items()}
+    fields = _fields(chk, "reference", {k: v for k, v in tab.items() if k != "kind"}, schema)
+    if kind == "cosine":
+        return CosineReference(**fields)
+    return ConstantReference(**fields)
+
+
+def _parse_disturbance(chk: _Checker, value: Any) -> tuple[DisturbanceComponent, ...]:
+    tab = chk.table("disturbance", value)
+    chk.keys("disturbance.", tab, {"components"})
+    comps = tab.get("components", [])
+    if not isinstance(comps, list):
+        raise chk.fail("disturbance.components", f"expected a list of tables, got {_describe(comps)}")
+    out: list[DisturbanceComponent] = []
+    for n, comp in enumerate(comps):
+        key = f"disturbance.components[{n}]"
+        ctab = chk.table(key, comp)
+        if "kind" not in ctab:
+            raise chk.fail(f"{key}.kind", "missing required key")
+        kind = chk.typed(f"{key}.kind", ctab["kind"], _STR)
+        if kind not in _DISTURBANCE_KINDS:
+            raise chk.fail(f"{key}.kind",
+                           f"unknown kind {kind!r} (allowed: {', '.join(_DISTURBANCE_KINDS)})")
+        f = _fields(chk, key, {k: v for k, v in ctab.items() if k != "kind"}, _DISTURBANCE_KINDS[kind])
+        if kind == "sine":
+            chk.non_negative(f"{key}.frequency_hz", f["frequency_hz"])
+            out.append(SineDisturbance(**f))
+        elif kind == "step":
+            out.append(StepDisturbance(**f))
+        elif kind == "constant":
+            out.append(ConstantDisturbance(**f))
+        else:
+            chk.non_negative(f"{key}.std_N", f["std_N"])
+            chk.positive(f"{key}.cutoff_hz", f["cutoff_hz"])
+            out.append(NoiseDisturbance(**f))
+    return tuple(out)
+
+
+def reference_at(ref: Reference, t_s: float) -> tuple[float, float, float]:
+    """Desired depth, velocity and acceleration at time t (exact derivatives)."""
+    if isinstance(ref, CosineReference):
+        a, w = ref.amplitude_m, ref.omega_rad_s
+        return (a * (1.0 - math.cos(w * t_s)), a * w * math.sin(w * t_s), a * w * w * math.cos(w * t_s))
+    return (ref.depth_m, 0.0, 0.0)
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def bundled_names() -> list[str]:
+    root = resources.files("afsmc") / "scenarios"
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def _read(name_or_path: str) -> tuple[str, str]:
+    """Returns (source label, TOML text)."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists() or "/" in name_or_path:
+        try:
+            return str(path), path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise UserError(f"{path}: cannot read scenario: {exc.strerror}") from None
+    res = resources.files("afsmc") / "scenarios" / f"{name_or_path}.toml"
+    if not res.is_file():
+        raise UserError(f"unknown scenario {name_or_path!r}: not a file, and not a bundled "
+                        f"name ({', '.join(bundled_names())})")
+    return f"{name_or_path} (bundled)", res.read_text(encoding="utf-8")
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """`controller.gamma=0` -> (["controller", "gamma"], 0). The value is a TOML literal;
+    anything that is not one is taken as a bare string."""
+    if "=" not in text:
+        raise UserError(f"--set {text!r}: expected KEY=VALUE, e.g. controller.gamma=0")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    if not key or any(not part for part in key.split(".")):
+        raise UserError(f"--set {text!r}: bad key {key!r}")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return key.split("."), value
+
+
+def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    for text in overrides:
+        path, value = parse_override(text)
+        node: Any = data
+        for part in path[:-1]:
+            if not isinstance(node, dict):
+                raise UserError(f"--set {text!r}: {part!r} is not a table")
+            node = node.setdefault(part, {})
+        if not isinstance(node, dict):
+            raise UserError(f"--set {text!r}: {'.'.join(path[:-1])!r} is not a table")
+        node[path[-1]] = value
+    return data
+
+
+def load_scenario(name_or_path: str, overrides: Iterable[str] = (),
+                  duration_s: float | None = None) -> Scenario:
+    """Load, override (`--set`, `--duration`) and validate a scenario."""
+    source, text = _read(name_or_path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{source}: not valid TOML: {exc}") from None
+    overrides = list(overrides)
+    if duration_s is not None:
+        overrides.append(f"sim.duration_s={duration_s!r}")
+    data = apply_overrides(data, overrides)
+    if overrides:
+        source = f"{source} with --set"
+    return parse_scenario(data, source)
