@@ -1,0 +1,167 @@
+/*
+ * afsmc.h - the fixed-point Adaptive Fuzzy Sliding Mode Controller (Bessa, Dutra & Kreuzer
+ * 2008, Eqs. 17, 18, 9, 10, 13) for the heave axis of the thruster board.
+ *
+ * Freestanding C99: no heap, no float, no libc. The caller owns every struct.
+ *
+ * Usage:
+ *     afsmc_config_t cfg;  afsmc_state_t st;  afsmc_status_t rc;
+ *     rc = afsmc_configure(&cfg, &params);      (validates, precomputes; refuses bad values)
+ *     afsmc_reset(&st);                          (D_hat = 0, counters = 0)
+ *     every control period: afsmc_step(&cfg, &st, &in, &out);  -> out.thrust_uN
+ *
+ * Per step, in this order (same as the float reference):
+ *     z~ = z - z_d,  z~' = z' - z_d',  s = z~' + lambda z~
+ *     Psi = memberships of s (7 sets: shoulders at both ends, triangles between; the index
+ *           i and weight w give Psi_i = 1 - w, Psi_{i+1} = w, all others 0: sum exactly 1)
+ *     d^  = D^ . Psi
+ *     a_r = z_d'' - lambda z~'
+ *     K   = m^ mu eta + varsigma z'^2 + delta + |d^| + m^ (mu - 1) |a_r|
+ *     u   = c^ z'|z'| + d^ + m^ a_r - K sat(s / phi),  clamped to +-thrust_limit
+ *     D^ <- D^ - gamma dt s Psi          (explicit Euler, force-form sign)
+ *
+ * Units and formats. "Qn" means the integer holds value * 2^n in the stated unit.
+ *     depth / position       int32 um                    (+-2147 m)
+ *     velocity               int32 um/s                  (+-2147 m/s)
+ *     acceleration           int32 um/s^2
+ *     s, phi, centres        int32 Q4 um/s               (LSB 62.5 nm/s, +-134 m/s)
+ *     force (thrust, d^, K)  int32 uN at the boundary    (+-2147 N)
+ *     weights (Psi, sat)     Q30 dimensionless           (1.0 == 1 << 30)
+ * See firmware/RANGES.md for every variable's range and worst-case error.
+ */
+#ifndef AFSMC_AFSMC_H
+#define AFSMC_AFSMC_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define AFSMC_NSETS 7                      /* fuzzy sets over s */
+#define AFSMC_ONE_Q30 ((int32_t)1 << 30)   /* 1.0 in Q30 */
+#define AFSMC_SMOOTHING_SAT 0u             /* sat(s/phi): supported */
+#define AFSMC_SMOOTHING_TANH 1u            /* tanh(s/phi): NOT supported, refused */
+
+/* Result of afsmc_configure. Each refusal has its own code. */
+typedef enum {
+    AFSMC_OK = 0,
+    AFSMC_ERR_NULL = 1,              /* a NULL pointer */
+    AFSMC_ERR_MASS = 2,              /* mass_hat_q16 <= 0 */
+    AFSMC_ERR_DRAG_HAT = 3,          /* drag_hat_q36 < 0 */
+    AFSMC_ERR_MU = 4,                /* mu_q16 < 1.0 (65536) */
+    AFSMC_ERR_DRAG_BOUND = 5,        /* drag_bound_q36 < 0 */
+    AFSMC_ERR_DELTA = 6,             /* delta_uN < 0 */
+    AFSMC_ERR_LAMBDA = 7,            /* lambda_q24 <= 0 */
+    AFSMC_ERR_ETA = 8,               /* eta_q4 < 0 */
+    AFSMC_ERR_PHI = 9,               /* phi_q4 <= 0 */
+    AFSMC_ERR_GAMMA = 10,            /* gamma_q16 < 0 */
+    AFSMC_ERR_PERIOD = 11,           /* period_us == 0 or > 1000000 */
+    AFSMC_ERR_CENTRES = 12,          /* centres not strictly increasing */
+    AFSMC_ERR_THRUST_LIMIT = 13,     /* thrust_limit_uN <= 0 */
+    AFSMC_ERR_SMOOTHING = 14,        /* smoothing other than AFSMC_SMOOTHING_SAT (tanh unsupported) */
+    AFSMC_ERR_RANGE = 15             /* a derived constant does not fit its format */
+} afsmc_status_t;
+
+/* Raw parameters, as the host's single SI->raw conversion produces them. */
+typedef struct {
+    int32_t mass_hat_q16;     /* m^        kg (= uN s^2/um), Q16             > 0      */
+    int32_t drag_hat_q36;     /* c^        uN s^2/um^2, Q36 (1 N s^2/m^2 = 68719.48 raw) >= 0 */
+    int32_t mu_q16;           /* mu        dimensionless, Q16                >= 65536 */
+    int32_t drag_bound_q36;   /* varsigma  uN s^2/um^2, Q36                  >= 0     */
+    int32_t delta_uN;         /* delta     uN                                 >= 0     */
+    int32_t lambda_q24;       /* lambda    1/s, Q24                           > 0      */
+    int32_t eta_q4;           /* eta       um/s^2, Q4                         >= 0     */
+    int32_t phi_q4;           /* phi       um/s, Q4 (boundary layer)          > 0      */
+    int32_t gamma_q16;        /* gamma     uN/(um/s)/s = N/(m/s)/s, Q16       >= 0 (0: SMC) */
+    uint32_t period_us;       /* control period dt, us                        1..1000000 */
+    int32_t centres_q4[AFSMC_NSETS]; /* set centres, um/s Q4, strictly increasing */
+    int32_t thrust_limit_uN;  /* |u| clamp, uN                                > 0      */
+    uint32_t smoothing;       /* AFSMC_SMOOTHING_SAT only                              */
+} afsmc_params_t;
+
+/* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque). */
+typedef struct {
+    int32_t mass_hat_q16;
+    int32_t drag_hat_q36;
+    int32_t drag_bound_q36;
+    int32_t lambda_q24;
+    int32_t m_mu1_q16;          /* m^ (mu - 1), kg Q16 */
+    int32_t thrust_limit_uN;
+    int64_t k0_f16;             /* m^ mu eta + delta, uN Q16 */
+    int32_t gdt_q24;            /* gamma * dt, uN/(um/s) Q24 */
+    uint32_t inv_phi;           /* round(2^(30+inv_phi_shift) / phi_q4) */
+    uint32_t inv_phi_shift;
+    int32_t phi_q4;
+    int32_t centres_q4[AFSMC_NSETS];
+    uint32_t inv_width[AFSMC_NSETS - 1];       /* round(2^(30+shift) / (c[r+1]-c[r])) */
+    uint8_t inv_width_shift[AFSMC_NSETS - 1];
+} afsmc_config_t;
+
+/* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX). */
+typedef enum {
+    AFSMC_SAT_ZTILDE = 0,      /* z~ clamped to int32 um */
+    AFSMC_SAT_ZTILDE_DOT,      /* z~' clamped to int32 um/s */
+    AFSMC_SAT_S,               /* s clamped to int32 Q4 um/s (+-134 m/s) */
+    AFSMC_SAT_AR,              /* a_r clamped to int32 Q4 um/s^2 (+-134 m/s^2) */
+    AFSMC_SAT_DRAG,            /* c^ z'|z'| or varsigma z'^2 clamped (+-2147 N) */
+    AFSMC_SAT_MASS_TERM,       /* m^ a_r or m^(mu-1)|a_r| clamped (+-2147 N) */
+    AFSMC_SAT_K,               /* K clamped to 2147 N */
+    AFSMC_SAT_DHAT_ADAPT,      /* a D^ element clamped to +-2147 N */
+    AFSMC_SAT_THRUST,          /* u clamped to +-thrust_limit_uN */
+    AFSMC_SAT_COUNT
+} afsmc_sat_id_t;
+
+/* Controller state: 56 + 36 + 4 = 96 bytes. */
+typedef struct {
+    int64_t d_hat_f16[AFSMC_NSETS];     /* D^ per set, uN Q16, |.| <= (2^31-1) uN */
+    uint32_t sat_events[AFSMC_SAT_COUNT];
+    uint32_t steps;                     /* steps since reset (wraps) */
+} afsmc_state_t;
+
+/* One control sample (the wire words of the boundary). */
+typedef struct {
+    int32_t depth_um;          /* z, positive down */
+    int32_t velocity_um_s;     /* z' */
+    int32_t z_d_um;            /* z_d */
+    int32_t z_d_dot_um_s;      /* z_d' */
+    int32_t z_d_ddot_um_s2;    /* z_d'' */
+} afsmc_input_t;
+
+typedef struct {
+    int32_t thrust_uN;         /* u, after the thrust-limit clamp */
+    int32_t s_q4;              /* s, um/s Q4 */
+    int32_t d_hat_uN;          /* d^ used in this step's u */
+    int32_t k_uN;              /* K used in this step's u */
+    int32_t sat_q30;           /* sat(s/phi), Q30 in [-2^30, 2^30] */
+    int32_t psi_index;         /* i: Psi_i = 1 - w, Psi_{i+1} = w (0..5) */
+    int32_t psi_w_q30;         /* w, Q30 in [0, 2^30] */
+} afsmc_output_t;
+
+/* Validate params and fill cfg. On any refusal cfg is left untouched. Not called per step
+ * (it uses an iterative integer division). */
+afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *params);
+
+/* D^ = 0, counters = 0, steps = 0. */
+void afsmc_reset(afsmc_state_t *state);
+
+/* One control step. No division, no float; 64-bit multiplies and shifts only. */
+void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
+                afsmc_output_t *out);
+
+/* The fuzzy partition alone (used by the step; exposed for tests): s in um/s Q4 ->
+ * index i in 0..5 and w in [0, 2^30] with Psi_i = 2^30 - w, Psi_{i+1} = w. */
+void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, int32_t *w_q30);
+
+/* sizeof helpers for the host binding (ctypes checks its mirrors against them). */
+uint32_t afsmc_sizeof_params(void);
+uint32_t afsmc_sizeof_config(void);
+uint32_t afsmc_sizeof_state(void);
+uint32_t afsmc_sizeof_input(void);
+uint32_t afsmc_sizeof_output(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* AFSMC_AFSMC_H */

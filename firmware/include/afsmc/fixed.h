@@ -1,0 +1,73 @@
+/*
+ * fixed.h - fixed-point arithmetic for the AFSMC core. Freestanding C99, one C path for every
+ * target (no intrinsics). No function has signed overflow or shifts a negative value: signed
+ * values are handled through their unsigned magnitude.
+ *
+ * Rounding rule everywhere: round to nearest, ties AWAY FROM ZERO (symmetric in sign, so a
+ * sequence of rounded values is not biased towards -inf as an arithmetic shift would be).
+ *
+ * Saturating functions clamp to the range of their result type; if `sat` is not NULL they
+ * set *sat to true when they clamped (they never clear it), so the caller can count events.
+ */
+#ifndef AFSMC_FIXED_H
+#define AFSMC_FIXED_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* a + b, saturated to [INT32_MIN, INT32_MAX]. Exact otherwise. */
+int32_t fx_add_sat_s32(int32_t a, int32_t b, bool *sat);
+/* a - b, saturated to [INT32_MIN, INT32_MAX]. Exact otherwise. */
+int32_t fx_sub_sat_s32(int32_t a, int32_t b, bool *sat);
+/* a + b, saturated to [INT64_MIN, INT64_MAX]. Exact otherwise. */
+int64_t fx_add_sat_s64(int64_t a, int64_t b, bool *sat);
+/* x clamped to [INT32_MIN, INT32_MAX]. */
+int32_t fx_sat_s64_to_s32(int64_t x, bool *sat);
+/* x clamped to [lo, hi] (requires lo <= hi). */
+int64_t fx_clamp_s64(int64_t x, int64_t lo, int64_t hi, bool *sat);
+
+/* round(x / 2^n), ties away from zero, for n in 0..63 (n >= 64 is treated as 63).
+ * Never overflows: |result| <= 2^(63-n) and the result for INT64_MIN, n = 0 is INT64_MIN.
+ * Error <= 1/2 LSB of the result. */
+int64_t fx_rshift_round_s64(int64_t x, unsigned n);
+/* round(x / 2^n) for unsigned x, ties up (the same as away from zero), n in 0..63. */
+uint64_t fx_rshift_round_u64(uint64_t x, unsigned n);
+/* x * 2^n saturated to the int64 range, n in 0..63. Exact when it does not saturate. */
+int64_t fx_lshift_sat_s64(int64_t x, unsigned n, bool *sat);
+
+/* Full-precision product a * b (exact: |a*b| <= 2^62). */
+int64_t fx_mul_s32(int32_t a, int32_t b);
+/* round(a * b / 2^n), ties away from zero, saturated to int32; n in 0..63.
+ * Error <= 1/2 LSB when it does not saturate. */
+int32_t fx_mul_q_s32(int32_t a, int32_t b, unsigned n, bool *sat);
+
+/* round(x * w / 2^30), ties away from zero, for w in [-2^30, 2^30] (a Q30 weight) and
+ * |x| < 2^62. Exact to 1/2 LSB (the 96-bit product is formed from two 32x32 products).
+ * Outside that contract x is clamped to +-(2^62 - 1) and w to +-2^30 first. */
+int64_t fx_mul_s64_q30(int64_t x, int32_t w);
+
+/* |x| as an unsigned 32-bit value (|INT32_MIN| = 2^31 exactly). */
+uint32_t fx_abs_u32(int32_t x);
+/* |x| for int64, saturated: |INT64_MIN| -> INT64_MAX. */
+int64_t fx_abs_sat_s64(int64_t x, bool *sat);
+
+/* floor(n / d + 1/2) (ties up) for d > 0, by shift-and-subtract (no division instruction or
+ * runtime helper). d == 0 returns UINT64_MAX. For configure-time use: 64 iterations. */
+uint64_t fx_udiv_round_u64(uint64_t n, uint64_t d);
+/* Position of the highest set bit (0..63); x == 0 returns 0. */
+unsigned fx_msb_u64(uint64_t x);
+
+/* A normalised reciprocal: for d in 1..2^32-1 finds inv, shift with
+ * inv = round(2^(30+shift) / d), 2^30 <= inv <= 2^31, shift in 1..32, so that for
+ * 0 <= x <= d: round(x * inv / 2^shift) = x / d in Q30 with relative error <= 2^-30. */
+void fx_reciprocal_q30(uint32_t d, uint32_t *inv, unsigned *shift);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* AFSMC_FIXED_H */
