@@ -8,7 +8,7 @@ PACKAGES=(
   build-essential
   gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi
   qemu-system-arm
-  qemu-system-x86 linux-image-amd64
+  qemu-system-x86 linux-image-amd64 busybox-static
   can-utils iproute2 kmod
 )
 
