@@ -30,7 +30,7 @@ def depth_tracking(runs: Sequence[Series], path: Path, title: str = "Depth track
     ax.invert_yaxis()  # depth positive down: deeper is lower on the page
     ax.set(xlabel="time [s]", ylabel="depth [m]", title=title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper right", framealpha=0.9)
     return _save(fig, path)
 
 
@@ -40,7 +40,7 @@ def control_action(runs: Sequence[Series], path: Path, title: str = "Control act
         ax.plot(tr.t, tr.u, lw=0.8, label=label)
     ax.set(xlabel="time [s]", ylabel="thrust u [N]", title=title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper right", framealpha=0.9)
     return _save(fig, path)
 
 
@@ -55,7 +55,7 @@ def tracking_error(runs: Sequence[Series], path: Path, title: str = "Tracking er
                        label="Remark 1 bound $\\phi/\\lambda$" if sgn > 0 else None)
     ax.set(xlabel="time [s]", ylabel="error $\\tilde z$ [mm]", title=title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper right", framealpha=0.9)
     return _save(fig, path)
 
 
@@ -67,7 +67,7 @@ def disturbance_estimate(runs: Sequence[Series], path: Path,
         ax.plot(tr.t, tr.d_hat, lw=0.9, label=f"{label} $\\hat d$")
     ax.set(xlabel="time [s]", ylabel="force [N]", title=title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper right", framealpha=0.9)
     return _save(fig, path)
 
 

@@ -9,7 +9,6 @@ from typing import Any
 
 import numpy as np
 
-from afsmc import figures
 from afsmc.sim import TRACE_COLUMNS, Trace
 
 
@@ -35,6 +34,8 @@ def write_run(out_dir: Path | str, trace: Trace, metrics: dict[str, Any],
     write_metrics(out / "metrics.json", metrics)
     write_trace(out / "trace.csv", trace)
     if with_figures:
+        from afsmc import figures  # matplotlib is slow to import: only when drawing
+
         label = f"{metrics.get('controller', '?')}, {metrics.get('transport', '?')}"
         figures.run_figures(trace, out, label, phi_over_lambda)
     return out
