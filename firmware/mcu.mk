@@ -1,0 +1,91 @@
+# Cortex-M images of the AFSMC core (issue 3, items 2, 3, 5), included by the top Makefile.
+#
+#   build/<target>/golden_runner.elf   golden-vector runner (firmware/mcu/runner.c + the core)
+#   build/<target>/size.json           size report + the link checks (check_image.py); a
+#                                      failed check (float helper, heap, FPU instruction,
+#                                      64-bit division reachable from afsmc_step) fails make
+#   build/host/golden_runner           the same runner built for the host (expected outputs)
+#   make mcu-size                      prints the size report of every target
+#   make bench-mcu                     instructions per step under QEMU, sizes: JSON on stdout
+#
+# Targets: cortex-m0plus runs on QEMU's microbit (a Cortex-M0: the same ARMv6-M instruction
+# set), cortex-m3 on mps2-an385, cortex-m4 on mps2-an386 (built soft-float: the FPU stays off).
+
+MCU_TARGETS := cortex-m0plus cortex-m3 cortex-m4
+MCU_DIR := firmware/mcu
+MCU_CC := arm-none-eabi-gcc
+MCU_NM := arm-none-eabi-nm
+MCU_OBJDUMP := arm-none-eabi-objdump
+MCU_HOST_CC ?= cc
+
+MCU_ARCH_cortex-m0plus := -mcpu=cortex-m0plus -mthumb -mfloat-abi=soft
+MCU_ARCH_cortex-m3 := -mcpu=cortex-m3 -mthumb -mfloat-abi=soft
+MCU_ARCH_cortex-m4 := -mcpu=cortex-m4 -mthumb -mfloat-abi=soft
+MCU_LDS_cortex-m0plus := mem_microbit.ld
+MCU_LDS_cortex-m3 := mem_mps2.ld
+MCU_LDS_cortex-m4 := mem_mps2.ld
+
+MCU_WARN := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wundef \
+            -Wdouble-promotion -Wcast-align -Werror
+MCU_OPT ?= -O2
+MCU_CFLAGS := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns \
+              $(MCU_OPT) -g -ffunction-sections -fdata-sections -fstack-usage $(MCU_WARN) \
+              -Ifirmware/include -I$(MCU_DIR)
+MCU_LDFLAGS := -nostdlib -nostartfiles -Wl,--gc-sections -L$(MCU_DIR)
+
+MCU_CORE_SRCS := $(wildcard firmware/core/*.c)
+MCU_SUPPORT_SRCS := $(addprefix $(MCU_DIR)/,startup.c semihost.c io_semihost.c runner.c)
+MCU_HEADERS := $(wildcard firmware/include/afsmc/*.h) $(wildcard $(MCU_DIR)/*.h)
+# Controller entry points the runner calls; afsmc_step is the one that must stay division-free.
+MCU_STEP_FN := afsmc_step
+MCU_API_FNS := afsmc_configure,afsmc_reset
+
+MCU_ELVES := $(foreach t,$(MCU_TARGETS),$(BUILD)/$(t)/golden_runner.elf)
+MCU_SIZES := $(foreach t,$(MCU_TARGETS),$(BUILD)/$(t)/size.json)
+MCU_HOST_RUNNER := $(BUILD)/host/golden_runner
+
+define MCU_TARGET_RULES
+$(BUILD)/$(1)/core/%.o: firmware/core/%.c $(MCU_HEADERS) firmware/mcu.mk
+	@mkdir -p $$(@D)
+	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$< -o $$@
+
+$(BUILD)/$(1)/mcu/%.o: $(MCU_DIR)/%.c $(MCU_HEADERS) firmware/mcu.mk
+	@mkdir -p $$(@D)
+	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$< -o $$@
+
+$(BUILD)/$(1)/golden_runner.elf: $(patsubst firmware/core/%.c,$(BUILD)/$(1)/core/%.o,$(MCU_CORE_SRCS)) \
+		$(patsubst $(MCU_DIR)/%.c,$(BUILD)/$(1)/mcu/%.o,$(MCU_SUPPORT_SRCS)) \
+		$(MCU_DIR)/sections.ld $(MCU_DIR)/$(MCU_LDS_$(1))
+	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_LDFLAGS) -T $(MCU_LDS_$(1)) -Wl,-Map=$$(@:.elf=.map) \
+		$$(filter %.o,$$^) -lgcc -o $$@
+
+$(BUILD)/$(1)/size.json: $(BUILD)/$(1)/golden_runner.elf $(MCU_DIR)/check_image.py
+	python3 $(MCU_DIR)/check_image.py $$< --target $(1) --step $(MCU_STEP_FN) --api $(MCU_API_FNS) \
+		--state-symbol afsmc_golden_state --config-symbol afsmc_golden_config \
+		--su-dir $(BUILD)/$(1) --nm $(MCU_NM) --objdump $(MCU_OBJDUMP) --json $$@.tmp
+	@mv $$@.tmp $$@
+endef
+$(foreach t,$(MCU_TARGETS),$(eval $(call MCU_TARGET_RULES,$(t))))
+
+# Host build of the same runner: the expected outputs of the golden vectors.
+MCU_HOST_CFLAGS := -std=c99 -O2 -g $(MCU_WARN) -Ifirmware/include -I$(MCU_DIR)
+$(MCU_HOST_RUNNER): $(MCU_CORE_SRCS) $(MCU_DIR)/runner.c $(MCU_DIR)/io_host.c $(MCU_HEADERS) firmware/mcu.mk
+	@mkdir -p $(@D)
+	$(MCU_HOST_CC) $(MCU_HOST_CFLAGS) $(filter %.c,$^) -o $@
+
+FIRMWARE_TARGETS += $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
+BENCH_TARGETS += bench-mcu
+
+.PHONY: mcu mcu-size mcu-golden bench-mcu
+mcu: $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
+
+mcu-size: $(MCU_SIZES)
+	@python3 $(MCU_DIR)/size_report.py $(MCU_SIZES)
+
+# Golden vectors (host/afsmc/golden.py): input files and the host's expected outputs.
+mcu-golden: $(VENV)/.installed $(MCU_HOST_RUNNER)
+	$(PY) -m afsmc.golden --out $(BUILD)/golden --host-runner $(MCU_HOST_RUNNER)
+
+bench-mcu: $(VENV)/.installed $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
+	@$(PY) -m afsmc.golden --out $(BUILD)/golden --host-runner $(MCU_HOST_RUNNER) --quiet
+	@python3 $(MCU_DIR)/bench.py --build $(BUILD) --vectors $(BUILD)/golden/bench.vec $(MCU_TARGETS)
