@@ -1,0 +1,232 @@
+/* fixed.c - see afsmc/fixed.h for the formats, rounding rule and overflow contracts.
+ * Signed arithmetic is done on unsigned magnitudes where it could overflow; conversions from
+ * unsigned back to signed are only made for values known to be in range. */
+#include "afsmc/fixed.h"
+
+#include <limits.h>
+#include <stddef.h>
+
+#define AFSMC_FX_ONE_Q30_ ((int32_t)1 << 30)
+
+static void flag(bool *sat)
+{
+    if (sat != NULL) {
+        *sat = true;
+    }
+}
+
+/* |x| of an int64 as uint64 (|INT64_MIN| = 2^63). */
+static uint64_t mag_u64(int64_t x)
+{
+    uint64_t ux = (uint64_t)x;
+    return x < 0 ? (uint64_t)0 - ux : ux;
+}
+
+/* sign * m for m <= 2^63 (m == 2^63 only with neg). */
+static int64_t from_mag(uint64_t m, bool neg)
+{
+    if (neg) {
+        if (m == ((uint64_t)1 << 63)) {
+            return INT64_MIN;
+        }
+        return -(int64_t)m;
+    }
+    return (int64_t)m;
+}
+
+int32_t fx_add_sat_s32(int32_t a, int32_t b, bool *sat)
+{
+    return fx_sat_s64_to_s32((int64_t)a + (int64_t)b, sat);
+}
+
+int32_t fx_sub_sat_s32(int32_t a, int32_t b, bool *sat)
+{
+    return fx_sat_s64_to_s32((int64_t)a - (int64_t)b, sat);
+}
+
+int64_t fx_add_sat_s64(int64_t a, int64_t b, bool *sat)
+{
+    if (b > 0 && a > INT64_MAX - b) {
+        flag(sat);
+        return INT64_MAX;
+    }
+    if (b < 0 && a < INT64_MIN - b) {
+        flag(sat);
+        return INT64_MIN;
+    }
+    return a + b;
+}
+
+int32_t fx_sat_s64_to_s32(int64_t x, bool *sat)
+{
+    if (x > (int64_t)INT32_MAX) {
+        flag(sat);
+        return INT32_MAX;
+    }
+    if (x < (int64_t)INT32_MIN) {
+        flag(sat);
+        return INT32_MIN;
+    }
+    return (int32_t)x;
+}
+
+int64_t fx_clamp_s64(int64_t x, int64_t lo, int64_t hi, bool *sat)
+{
+    if (x > hi) {
+        flag(sat);
+        return hi;
+    }
+    if (x < lo) {
+        flag(sat);
+        return lo;
+    }
+    return x;
+}
+
+uint64_t fx_rshift_round_u64(uint64_t x, unsigned n)
+{
+    if (n == 0u) {
+        return x;
+    }
+    if (n > 63u) {
+        n = 63u;
+    }
+    /* floor(x / 2^n) + the bit just below the cut: never overflows. */
+    return (x >> n) + ((x >> (n - 1u)) & 1u);
+}
+
+int64_t fx_rshift_round_s64(int64_t x, unsigned n)
+{
+    if (n == 0u) {
+        return x;
+    }
+    return from_mag(fx_rshift_round_u64(mag_u64(x), n), x < 0);
+}
+
+int64_t fx_lshift_sat_s64(int64_t x, unsigned n, bool *sat)
+{
+    uint64_t m;
+    uint64_t lim;
+    if (x == 0 || n == 0u) {
+        return x;
+    }
+    if (n > 63u) {
+        flag(sat);
+        return x < 0 ? INT64_MIN : INT64_MAX;
+    }
+    m = mag_u64(x);
+    lim = (x < 0 ? ((uint64_t)1 << 63) : (uint64_t)INT64_MAX) >> n;
+    if (m > lim) {
+        flag(sat);
+        return x < 0 ? INT64_MIN : INT64_MAX;
+    }
+    return from_mag(m << n, x < 0);
+}
+
+int64_t fx_mul_s32(int32_t a, int32_t b)
+{
+    return (int64_t)a * (int64_t)b; /* |a*b| <= 2^62: no overflow */
+}
+
+int32_t fx_mul_q_s32(int32_t a, int32_t b, unsigned n, bool *sat)
+{
+    return fx_sat_s64_to_s32(fx_rshift_round_s64(fx_mul_s32(a, b), n), sat);
+}
+
+int64_t fx_mul_s64_q30(int64_t x, int32_t w)
+{
+    const int64_t xmax = ((int64_t)1 << 62) - 1;
+    bool neg;
+    uint64_t m;
+    uint64_t wm;
+    uint64_t hi;
+    uint64_t lo;
+    uint64_t r;
+    if (x > xmax) {
+        x = xmax;
+    } else if (x < -xmax) {
+        x = -xmax;
+    }
+    if (w > AFSMC_FX_ONE_Q30_) {
+        w = AFSMC_FX_ONE_Q30_;
+    } else if (w < -AFSMC_FX_ONE_Q30_) {
+        w = -AFSMC_FX_ONE_Q30_;
+    }
+    neg = (x < 0) != (w < 0);
+    m = mag_u64(x);                       /* < 2^62 */
+    wm = (uint64_t)fx_abs_u32(w);         /* <= 2^30 */
+    /* m * wm = hi * 2^32 + lo with hi = (m >> 32) * wm (< 2^60), lo = (m & 0xffffffff) * wm. */
+    hi = (m >> 32) * wm;
+    lo = (m & 0xffffffffu) * wm;          /* < 2^62 */
+    /* (hi * 2^32 + lo) / 2^30 = hi * 4 + lo / 2^30 ; hi * 4 < 2^62 */
+    r = (hi << 2) + fx_rshift_round_u64(lo, 30u);
+    return from_mag(r, neg && r != 0u);
+}
+
+uint32_t fx_abs_u32(int32_t x)
+{
+    uint32_t ux = (uint32_t)x;
+    return x < 0 ? 0u - ux : ux;
+}
+
+int64_t fx_abs_sat_s64(int64_t x, bool *sat)
+{
+    if (x == INT64_MIN) {
+        flag(sat);
+        return INT64_MAX;
+    }
+    return x < 0 ? -x : x;
+}
+
+uint64_t fx_udiv_round_u64(uint64_t n, uint64_t d)
+{
+    uint64_t q = 0u;
+    uint64_t r = 0u;
+    uint64_t half;
+    int i;
+    if (d == 0u) {
+        return UINT64_MAX;
+    }
+    for (i = 63; i >= 0; --i) {
+        /* r < d always; r*2 + bit may exceed 2^64 only if d > 2^63: handle via carry. */
+        bool carry = (r >> 63) != 0u;
+        r = (r << 1) | ((n >> (unsigned)i) & 1u);
+        if (carry || r >= d) {
+            r -= d;
+            q |= (uint64_t)1 << (unsigned)i;
+        }
+    }
+    /* round: add one when the remainder is at least d/2 (ties up). 2r >= d <=> r >= d - r. */
+    half = d - r;
+    if (r >= half && q != UINT64_MAX) {
+        q += 1u;
+    }
+    return q;
+}
+
+unsigned fx_msb_u64(uint64_t x)
+{
+    unsigned b = 0u;
+    while (x > 1u) {
+        x >>= 1;
+        ++b;
+    }
+    return b;
+}
+
+void fx_reciprocal_q30(uint32_t d, uint32_t *inv, unsigned *shift)
+{
+    unsigned b;
+    unsigned k;
+    uint64_t q;
+    if (d == 0u) {
+        *inv = 0u;
+        *shift = 0u;
+        return;
+    }
+    b = fx_msb_u64((uint64_t)d);         /* 2^b <= d < 2^(b+1), b <= 31 */
+    k = b + 1u;                          /* 2^(30+k)/d in (2^30, 2^31] */
+    q = fx_udiv_round_u64((uint64_t)1 << (30u + k), (uint64_t)d);
+    *inv = (uint32_t)q;
+    *shift = k;
+}
