@@ -1,0 +1,61 @@
+<?xml version="1.0"?>
+<!-- MAVLink dialect of the AFSMC thruster board. Standard messages from common.xml carry
+     everything a ground station needs (heartbeat, status, parameters, arm/disarm, telemetry,
+     actuator output); the three messages below exist only where the float fields of the
+     standard ones would lose precision or where lockstep needs a sequence counter.
+     Message IDs 54100..54102 collide with nothing in common.xml, ardupilotmega.xml or any
+     other dialect that pymavlink ships (checked by tests/test_mavlink_dialect.py). See
+     protocol/MAVLINK.md. -->
+<mavlink>
+  <include>common.xml</include>
+  <version>3</version>
+  <dialect>0</dialect>
+  <enums>
+    <enum name="AFSMC_BOARD_MODE">
+      <description>Mode of the thruster board (the board layer's modes).</description>
+      <entry value="0" name="AFSMC_BOARD_MODE_DISARMED"><description>Thrust held at zero; parameters may be written.</description></entry>
+      <entry value="1" name="AFSMC_BOARD_MODE_ARMED"><description>Each state sample runs one control step.</description></entry>
+      <entry value="2" name="AFSMC_BOARD_MODE_FAILSAFE"><description>Watchdog expired: thrust zero until a new arm.</description></entry>
+    </enum>
+  </enums>
+  <messages>
+    <message id="54100" name="AFSMC_STATE_SAMPLE">
+      <description>Plant state sample and trajectory setpoint for one control step, fixed point. In lockstep each sample triggers exactly one control step and one AFSMC_THRUST answer.</description>
+      <field type="uint64_t" name="time_us" units="us">Simulation (lockstep) or sender time of the sample.</field>
+      <field type="uint32_t" name="seq">Sample sequence counter, echoed by AFSMC_THRUST.</field>
+      <field type="int32_t" name="depth_um" units="um">Depth z, positive down.</field>
+      <field type="int32_t" name="velocity_um_s" units="um/s">Depth rate z'.</field>
+      <field type="int32_t" name="z_d_um" units="um">Desired depth z_d.</field>
+      <field type="int32_t" name="z_d_dot_um_s" units="um/s">Desired depth rate z_d'.</field>
+      <field type="int32_t" name="z_d_ddot_um_s2" units="um/s/s">Desired depth acceleration z_d''.</field>
+      <field type="uint8_t" name="target_system">System ID of the board.</field>
+      <field type="uint8_t" name="target_component">Component ID of the board.</field>
+    </message>
+    <message id="54101" name="AFSMC_THRUST">
+      <description>Thrust command of the board for one sample, with the controller's internals in fixed point.</description>
+      <field type="uint64_t" name="time_us" units="us">time_us of the sample this answers.</field>
+      <field type="uint32_t" name="seq">Echoed sample sequence counter.</field>
+      <field type="int32_t" name="thrust_uN" units="uN">Thrust command u (the raw word hashed into u_sha256).</field>
+      <field type="int32_t" name="s_um_s" units="um/s">Sliding variable s.</field>
+      <field type="int32_t" name="d_hat_uN" units="uN">Disturbance estimate d^.</field>
+      <field type="int32_t" name="k_uN" units="uN">Switching gain K.</field>
+      <field type="uint8_t" name="mode" enum="AFSMC_BOARD_MODE">Board mode after the step.</field>
+      <field type="uint8_t" name="flags" display="bitmask">bit0: thrust limited, bit1: sample stale or repeated (not applied).</field>
+    </message>
+    <message id="54102" name="AFSMC_LINK_STATUS">
+      <description>Counters of the MAVLink link of the board: every dropped message is counted under one reason. Sent at 1 Hz and on MAV_CMD_REQUEST_MESSAGE.</description>
+      <field type="uint32_t" name="rx_ok">Messages accepted.</field>
+      <field type="uint32_t" name="rx_bad_crc">Frames with a bad checksum.</field>
+      <field type="uint32_t" name="rx_garbage">Bytes outside any frame (garbage, truncated frames).</field>
+      <field type="uint32_t" name="rx_unknown_id">Valid frames with a message ID the board does not handle.</field>
+      <field type="uint32_t" name="rx_other_target">Messages addressed to another system or component.</field>
+      <field type="uint32_t" name="rx_unsigned">Unsigned messages refused because signing is required.</field>
+      <field type="uint32_t" name="rx_bad_signature">Signed messages with a wrong signature.</field>
+      <field type="uint32_t" name="rx_replay">Signed messages with an old timestamp (replays).</field>
+      <field type="uint32_t" name="rx_bad_value">Messages with a refused value (out of range, not finite, bad sequence).</field>
+      <field type="uint32_t" name="rx_datagrams">Datagrams received.</field>
+      <field type="uint32_t" name="tx_datagrams">Datagrams sent.</field>
+      <field type="uint32_t" name="steps">Control steps run.</field>
+    </message>
+  </messages>
+</mavlink>
