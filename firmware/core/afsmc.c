@@ -28,7 +28,7 @@ static int64_t clamp_f16(int64_t x, bool *sat)
 
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
 {
-    afsmc_config_t c;
+    afsmc_config_t *c = cfg; /* written only after every check passed */
     int64_t m_mu;
     int64_t m_mu1;
     int64_t k0;
@@ -99,26 +99,25 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
         return AFSMC_ERR_RANGE;
     }
 
-    c.mass_hat_q16 = p->mass_hat_q16;
-    c.drag_hat_q36 = p->drag_hat_q36;
-    c.drag_bound_q36 = p->drag_bound_q36;
-    c.lambda_q24 = p->lambda_q24;
-    c.m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
-    c.thrust_limit_uN = p->thrust_limit_uN;
-    c.k0_f16 = k0;
-    c.gdt_q24 = (int32_t)gdt;
-    c.phi_q4 = p->phi_q4;
-    fx_reciprocal_q30((uint32_t)p->phi_q4, &c.inv_phi, &shift);
-    c.inv_phi_shift = shift;
+    c->mass_hat_q16 = p->mass_hat_q16;
+    c->drag_hat_q36 = p->drag_hat_q36;
+    c->drag_bound_q36 = p->drag_bound_q36;
+    c->lambda_q24 = p->lambda_q24;
+    c->m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
+    c->thrust_limit_uN = p->thrust_limit_uN;
+    c->k0_f16 = k0;
+    c->gdt_q24 = (int32_t)gdt;
+    c->phi_q4 = p->phi_q4;
+    fx_reciprocal_q30((uint32_t)p->phi_q4, &c->inv_phi, &shift);
+    c->inv_phi_shift = shift;
     for (r = 0; r < AFSMC_NSETS; ++r) {
-        c.centres_q4[r] = p->centres_q4[r];
+        c->centres_q4[r] = p->centres_q4[r];
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
         uint32_t width = (uint32_t)((int64_t)p->centres_q4[r + 1] - (int64_t)p->centres_q4[r]);
-        fx_reciprocal_q30(width, &c.inv_width[r], &shift);
-        c.inv_width_shift[r] = (uint8_t)shift;
+        fx_reciprocal_q30(width, &c->inv_width[r], &shift);
+        c->inv_width_shift[r] = (uint8_t)shift;
     }
-    *cfg = c;
     return AFSMC_OK;
 }
 
