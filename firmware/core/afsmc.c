@@ -13,6 +13,8 @@
 #define F16_MAX ((int64_t)INT32_MAX * 65536)
 #define ONE_Q16 ((int32_t)65536)
 #define PERIOD_MAX_US 1000000u
+#define Q4_TO_Q24 ((int64_t)1 << 20)
+#define S24_MAX ((int64_t)INT32_MAX * Q4_TO_Q24) /* s range: that of int32 Q4 */
 
 static void count(afsmc_state_t *st, afsmc_sat_id_t id, bool hit)
 {
@@ -133,35 +135,41 @@ void afsmc_reset(afsmc_state_t *st)
     st->steps = 0u;
 }
 
-void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, int32_t *w_q30)
+/* The partition on s in um/s Q24 (int64, |s| <= S24_MAX). */
+static void partition_q24(const afsmc_config_t *cfg, int64_t s_q24, int32_t *index, int32_t *w_q30)
 {
     int r;
-    if (s_q4 <= cfg->centres_q4[0]) {
+    if (s_q24 <= (int64_t)cfg->centres_q4[0] * Q4_TO_Q24) {
         *index = 0;
         *w_q30 = 0;
         return;
     }
-    if (s_q4 >= cfg->centres_q4[AFSMC_NSETS - 1]) {
+    if (s_q24 >= (int64_t)cfg->centres_q4[AFSMC_NSETS - 1] * Q4_TO_Q24) {
         *index = AFSMC_NSETS - 2;
         *w_q30 = AFSMC_ONE_Q30;
         return;
     }
     for (r = 0; r < AFSMC_NSETS - 2; ++r) {
-        if (s_q4 < cfg->centres_q4[r + 1]) {
+        if (s_q24 < (int64_t)cfg->centres_q4[r + 1] * Q4_TO_Q24) {
             break;
         }
     }
-    /* c[r] <= s < c[r+1]: w = (s - c[r]) / (c[r+1] - c[r]) in Q30 */
+    /* c[r] <= s < c[r+1]: w = (s - c[r]) / (c[r+1] - c[r]) in Q30; x < 2^52 */
     {
-        uint64_t x = (uint64_t)((int64_t)s_q4 - (int64_t)cfg->centres_q4[r]); /* < 2^32 */
-        uint64_t w = fx_rshift_round_u64(x * (uint64_t)cfg->inv_width[r],     /* < 2^63 */
-                                         (unsigned)cfg->inv_width_shift[r]);
+        uint64_t x = (uint64_t)(s_q24 - (int64_t)cfg->centres_q4[r] * Q4_TO_Q24);
+        uint64_t w = fx_mul_u64_u32_rshift(x, cfg->inv_width[r],
+                                           (unsigned)cfg->inv_width_shift[r] + 20u, NULL);
         if (w > (uint64_t)AFSMC_ONE_Q30) {
             w = (uint64_t)AFSMC_ONE_Q30;
         }
         *index = r;
         *w_q30 = (int32_t)w;
     }
+}
+
+void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, int32_t *w_q30)
+{
+    partition_q24(cfg, (int64_t)s_q4 * Q4_TO_Q24, index, w_q30);
 }
 
 /* c * v|v| (or c * v^2 when square): c uN s^2/um^2 Q36, v um/s -> uN Q16, clamped. */
@@ -181,6 +189,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     bool sat_zt = false, sat_ztd = false, sat_s = false, sat_ar = false, sat_drag = false;
     bool sat_mass = false, sat_k = false, sat_d = false, sat_u = false;
     int32_t zt, ztd, s, ar, idx, w, satq;
+    int64_t s24;
     int64_t d_lo, d_hi, dhat, drag, vs, ma, m1a, k, ksat, u, u_uN;
     const int32_t v = in->velocity_um_s;
 
@@ -188,13 +197,14 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     zt = fx_sub_sat_s32(in->depth_um, in->z_d_um, &sat_zt);
     ztd = fx_sub_sat_s32(v, in->z_d_dot_um_s, &sat_ztd);
 
-    /* s = z~' + lambda z~ : um/s Q4. lambda Q24 * um = um/s Q24 -> Q4 */
-    s = fx_sat_s64_to_s32((int64_t)ztd * 16 +
-                              fx_rshift_round_s64(fx_mul_s32(cfg->lambda_q24, zt), 20u),
-                          &sat_s);
+    /* s = z~' + lambda z~ : um/s Q24 internally (lambda Q24 * um = um/s Q24, exact),
+     * clamped to the int32 Q4 range; the output word is s in Q4. */
+    s24 = fx_clamp_s64((int64_t)ztd * ((int64_t)1 << 24) + fx_mul_s32(cfg->lambda_q24, zt),
+                       -S24_MAX, S24_MAX, &sat_s);
+    s = (int32_t)fx_rshift_round_s64(s24, 20u);
 
     /* Psi and d^ = D^ . Psi = D_i + (D_{i+1} - D_i) w */
-    afsmc_partition(cfg, s, &idx, &w);
+    partition_q24(cfg, s24, &idx, &w);
     d_lo = st->d_hat_f16[idx];
     d_hi = st->d_hat_f16[idx + 1];
     dhat = d_lo + fx_mul_s64_q30(d_hi - d_lo, w); /* |D| <= 2^47: no overflow */
@@ -216,9 +226,10 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
 
     /* sat(s / phi) in Q30 without a division: clamp s to +-phi, times 1/phi */
     {
-        int32_t sc = s > cfg->phi_q4 ? cfg->phi_q4 : (s < -cfg->phi_q4 ? -cfg->phi_q4 : s);
-        uint64_t q = fx_rshift_round_u64((uint64_t)fx_abs_u32(sc) * (uint64_t)cfg->inv_phi,
-                                         (unsigned)cfg->inv_phi_shift);
+        int64_t phi24 = (int64_t)cfg->phi_q4 * Q4_TO_Q24;
+        int64_t sc = s24 > phi24 ? phi24 : (s24 < -phi24 ? -phi24 : s24);
+        uint64_t q = fx_mul_u64_u32_rshift((uint64_t)(sc < 0 ? -sc : sc), cfg->inv_phi,
+                                           (unsigned)cfg->inv_phi_shift + 20u, NULL);
         if (q > (uint64_t)AFSMC_ONE_Q30) {
             q = (uint64_t)AFSMC_ONE_Q30;
         }
@@ -231,9 +242,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     u_uN = fx_clamp_s64(fx_rshift_round_s64(u, 16u), -(int64_t)cfg->thrust_limit_uN,
                         (int64_t)cfg->thrust_limit_uN, &sat_u);
 
-    /* D^ <- D^ - gamma dt s Psi (Eq. 10, force form). gdt Q24 * s Q4 = uN Q28 -> Q16 */
+    /* D^ <- D^ - gamma dt s Psi (Eq. 10, force form). gdt Q24 * s Q24 = uN Q48 -> Q16 */
     if (cfg->gdt_q24 != 0) {
-        int64_t t = -fx_rshift_round_s64(fx_mul_s32(cfg->gdt_q24, s), 12u); /* |t| <= 2^50 */
+        int64_t t = -fx_mul_s64_s32_rshift(s24, cfg->gdt_q24, 32u, NULL); /* |t| < 2^51 */
         int64_t inc_hi = fx_mul_s64_q30(t, w);
         int64_t inc_lo = t - inc_hi; /* the two increments sum to t exactly */
         st->d_hat_f16[idx] = clamp_f16(d_lo + inc_lo, &sat_d);

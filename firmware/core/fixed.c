@@ -163,6 +163,60 @@ int64_t fx_mul_s64_q30(int64_t x, int32_t w)
     return from_mag(r, neg && r != 0u);
 }
 
+uint64_t fx_mul_u64_u32_rshift(uint64_t x, uint32_t y, unsigned n, bool *sat)
+{
+    /* x * y = mid * 2^32 + lo, mid < 2^64 (a <= (2^32-1)^2, (b >> 32) < 2^32 - 1) */
+    uint64_t a = (x >> 32) * (uint64_t)y;
+    uint64_t b = (x & 0xffffffffu) * (uint64_t)y;
+    uint64_t mid = a + (b >> 32);
+    uint64_t lo = b & 0xffffffffu;
+    uint64_t q;
+    uint64_t rb;
+    if (n > 63u) {
+        n = 63u;
+    }
+    if (n >= 32u) {
+        unsigned k = n - 32u;
+        q = mid >> k;
+        rb = k > 0u ? (mid >> (k - 1u)) & 1u : (lo >> 31) & 1u;
+    } else {
+        if (n > 0u && (mid >> (32u + n - 1u) >> 1) != 0u) {
+            flag(sat);
+            return UINT64_MAX;
+        }
+        if (n == 0u) {
+            if ((mid >> 32) != 0u) {
+                flag(sat);
+                return UINT64_MAX;
+            }
+            return (mid << 32) | lo;
+        }
+        q = (mid << (32u - n)) | (lo >> n);
+        rb = (lo >> (n - 1u)) & 1u;
+    }
+    if (rb != 0u) {
+        if (q == UINT64_MAX) {
+            flag(sat);
+            return UINT64_MAX;
+        }
+        q += 1u;
+    }
+    return q;
+}
+
+int64_t fx_mul_s64_s32_rshift(int64_t x, int32_t y, unsigned n, bool *sat)
+{
+    bool neg = (x < 0) != (y < 0);
+    bool s2 = false;
+    uint64_t m = fx_mul_u64_u32_rshift(mag_u64(x), fx_abs_u32(y), n, &s2);
+    uint64_t lim = neg ? ((uint64_t)1 << 63) : (uint64_t)INT64_MAX;
+    if (s2 || m > lim) {
+        flag(sat);
+        return neg ? INT64_MIN : INT64_MAX;
+    }
+    return from_mag(m, neg && m != 0u);
+}
+
 uint32_t fx_abs_u32(int32_t x)
 {
     uint32_t ux = (uint32_t)x;

@@ -50,6 +50,13 @@ int32_t fx_mul_q_s32(int32_t a, int32_t b, unsigned n, bool *sat);
  * Outside that contract x is clamped to +-(2^62 - 1) and w to +-2^30 first. */
 int64_t fx_mul_s64_q30(int64_t x, int32_t w);
 
+/* round(x * y / 2^n), ties up, for any x, y and n in 0..63, from the exact 96-bit product;
+ * saturated to UINT64_MAX. Error <= 1/2 LSB when it does not saturate. */
+uint64_t fx_mul_u64_u32_rshift(uint64_t x, uint32_t y, unsigned n, bool *sat);
+/* round(x * y / 2^n), ties away from zero, for any x, y and n in 0..63, from the exact 96-bit
+ * product; saturated to [INT64_MIN, INT64_MAX]. Error <= 1/2 LSB when it does not saturate. */
+int64_t fx_mul_s64_s32_rshift(int64_t x, int32_t y, unsigned n, bool *sat);
+
 /* |x| as an unsigned 32-bit value (|INT32_MIN| = 2^31 exactly). */
 uint32_t fx_abs_u32(int32_t x);
 /* |x| for int64, saturated: |INT64_MIN| -> INT64_MAX. */
