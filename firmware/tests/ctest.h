@@ -41,7 +41,7 @@ static const char *ctest_name;
         }                                                                                      \
     } while (0)
 
-static int ctest_summary(void)
+static inline int ctest_summary(void)
 {
     printf("summary: passed=%d failed=%d\n", ctest_passed, ctest_failed);
     return ctest_failed ? 1 : 0;
@@ -49,7 +49,7 @@ static int ctest_summary(void)
 
 /* deterministic xorshift64* */
 static uint64_t ctest_rng = 0x9E3779B97F4A7C15u;
-static uint64_t rnd64(void)
+static inline uint64_t rnd64(void)
 {
     ctest_rng ^= ctest_rng >> 12;
     ctest_rng ^= ctest_rng << 25;
@@ -58,7 +58,7 @@ static uint64_t rnd64(void)
 }
 
 /* round(num / 2^n), ties away from zero, exactly, in 128 bits */
-static i128 exact_round_shift(i128 num, unsigned n)
+static inline i128 exact_round_shift(i128 num, unsigned n)
 {
     i128 m = num < 0 ? -num : num;
     i128 q;
@@ -69,6 +69,6 @@ static i128 exact_round_shift(i128 num, unsigned n)
     return num < 0 ? -q : q;
 }
 
-static long long ll(i128 x) { return (long long)x; }
+static inline long long ll(i128 x) { return (long long)x; }
 
 #endif

@@ -272,6 +272,71 @@ CASE(reciprocal_q30_gives_ratio_within_one_lsb)
     }
 }
 
+CASE(mul_u64_u32_rshift_matches_exact_96_bit_product)
+{
+    uint64_t xs[] = {0, 1, 2, 3, 0xffffffffu, (uint64_t)1 << 32, ((uint64_t)1 << 52) - 1,
+                     (uint64_t)1 << 63, UINT64_MAX};
+    uint32_t ys[] = {0, 1, 2, 3, 1u << 30, 1u << 31, 0xffffffffu, 5033165u};
+    unsigned ns[] = {0, 1, 20, 31, 32, 33, 50, 52, 63};
+    size_t i, j, k;
+    int r;
+    for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
+        for (j = 0; j < sizeof ys / sizeof ys[0]; ++j) {
+            for (k = 0; k < sizeof ns / sizeof ns[0]; ++k) {
+                bool sat = false;
+                u128 p = (u128)xs[i] * ys[j];
+                u128 e = ns[k] ? (p + ((u128)1 << (ns[k] - 1))) >> ns[k] : p;
+                bool over = e > UINT64_MAX;
+                uint64_t got = fx_mul_u64_u32_rshift(xs[i], ys[j], ns[k], &sat);
+                CHECK(got == (over ? UINT64_MAX : (uint64_t)e), "x=%llu y=%u n=%u",
+                      (unsigned long long)xs[i], ys[j], ns[k]);
+                CHECK(sat == over, "flag x=%llu y=%u n=%u", (unsigned long long)xs[i], ys[j], ns[k]);
+            }
+        }
+    }
+    for (r = 0; r < 20000; ++r) {
+        uint64_t x = rnd64() >> (r % 40);
+        uint32_t y = (uint32_t)rnd64();
+        unsigned n = (unsigned)(r % 64);
+        u128 p = (u128)x * y;
+        u128 e = n ? (p + ((u128)1 << (n - 1))) >> n : p;
+        if (e <= UINT64_MAX) {
+            CHECK(fx_mul_u64_u32_rshift(x, y, n, NULL) == (uint64_t)e, "random x=%llu y=%u n=%u",
+                  (unsigned long long)x, y, n);
+        }
+    }
+}
+
+CASE(mul_s64_s32_rshift_ties_away_and_saturates)
+{
+    size_t i, j;
+    unsigned ns[] = {0, 1, 16, 30, 32, 40, 63};
+    size_t k;
+    int r;
+    for (i = 0; i < N64; ++i) {
+        for (j = 0; j < N32; ++j) {
+            for (k = 0; k < sizeof ns / sizeof ns[0]; ++k) {
+                bool sat = false;
+                i128 e = exact_round_shift((i128)E64[i] * E32[j], ns[k]);
+                i128 c = clamp128(e, INT64_MIN, INT64_MAX);
+                CHECK(fx_mul_s64_s32_rshift(E64[i], E32[j], ns[k], &sat) == c, "x=%lld y=%d n=%u",
+                      (long long)E64[i], E32[j], ns[k]);
+                CHECK(sat == (c != e), "flag x=%lld y=%d n=%u", (long long)E64[i], E32[j], ns[k]);
+            }
+        }
+    }
+    CHECK(fx_mul_s64_s32_rshift(-1, 1, 1, NULL) == -1, "-0.5 -> -1");
+    CHECK(fx_mul_s64_s32_rshift(1, -1, 1, NULL) == -1, "-0.5 -> -1 (sign from y)");
+    CHECK(fx_mul_s64_s32_rshift(-3, 1, 1, NULL) == -2, "-1.5 -> -2");
+    for (r = 0; r < 20000; ++r) {
+        int64_t x = (int64_t)rnd64();
+        int32_t y = (int32_t)rnd64();
+        unsigned n = 32u + (unsigned)(r % 32);
+        CHECK(fx_mul_s64_s32_rshift(x, y, n, NULL) == exact_round_shift((i128)x * y, n),
+              "random x=%lld y=%d n=%u", (long long)x, y, n);
+    }
+}
+
 CASE(msb_u64_positions)
 {
     CHECK(fx_msb_u64(0) == 0 && fx_msb_u64(1) == 0 && fx_msb_u64(2) == 1, "small");
@@ -293,6 +358,8 @@ int main(void)
     RUN(abs_handles_most_negative_values);
     RUN(udiv_round_u64_matches_exact_quotient);
     RUN(reciprocal_q30_gives_ratio_within_one_lsb);
+    RUN(mul_u64_u32_rshift_matches_exact_96_bit_product);
+    RUN(mul_s64_s32_rshift_ties_away_and_saturates);
     RUN(msb_u64_positions);
     return ctest_summary();
 }
