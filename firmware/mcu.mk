@@ -88,4 +88,5 @@ mcu-golden: $(VENV)/.installed $(MCU_HOST_RUNNER)
 
 bench-mcu: $(VENV)/.installed $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
 	@$(PY) -m afsmc.golden --out $(BUILD)/golden --host-runner $(MCU_HOST_RUNNER) --quiet
-	@python3 $(MCU_DIR)/bench.py --build $(BUILD) --vectors $(BUILD)/golden/bench.vec $(MCU_TARGETS)
+	@python3 $(MCU_DIR)/bench.py --build $(BUILD) --vectors $(BUILD)/golden/bench-paper-uncertain.vec \
+		--vectors $(BUILD)/golden/bench-edge.vec --details $(BUILD)/bench-mcu.json $(MCU_TARGETS)
