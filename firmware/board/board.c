@@ -1,0 +1,460 @@
+/* board.c - modes, parameter table, watchdog, thrust limits, counters. See board.h. */
+#include "board.h"
+
+#include <stddef.h>
+
+#define S32_MAX ((int32_t)2147483647)
+#define S32_MIN (-S32_MAX - 1)
+
+/* Defaults: the paper's case 1 (Bessa, Dutra & Kreuzer 2008) at 500 Hz, in the core's raw
+ * formats (afsmc.h). Ranges: what the board accepts on a write; afsmc_configure then checks
+ * the combination when the board is armed. */
+static const board_param_info_t PARAMS[BOARD_NPARAMS] = {
+    /* name            unit           min          max           default      mult     div   exp2 */
+    {"CTL_MASS_HAT",  "kg",           655,         1966080000,   3276800,     1u,      1u,       16},
+    {"CTL_DRAG_HAT",  "N s^2/m^2",    0,           S32_MAX,      17179869,    1u,      1000000u, 36},
+    {"CTL_MU",        "",             65536,       655360,       65536,       1u,      1u,       16},
+    {"CTL_DRAG_BND",  "N s^2/m^2",    0,           S32_MAX,      0,           1u,      1000000u, 36},
+    {"CTL_DELTA",     "N",            0,           1000000000,   5000000,     1000000u, 1u,      0},
+    {"CTL_LAMBDA",    "1/s",          1678,        1677721600,   10066330,    1u,      1u,       24},
+    {"CTL_ETA",       "m/s^2",        0,           160000000,    1600000,     1000000u, 1u,      4},
+    {"CTL_PHI",       "m/s",          16,          160000000,    160000,      1000000u, 1u,      4},
+    {"CTL_GAMMA",     "N/(m/s)/s",    0,           655360000,    9830400,     1u,      1u,       16},
+    {"CTL_PERIOD",    "s",            100,         1000000,      2000,        1000000u, 1u,      0},
+    {"CTL_CENTRE_0",  "m/s",          -160000000,  160000000,    -80000,      1000000u, 1u,      4},
+    {"CTL_CENTRE_1",  "m/s",          -160000000,  160000000,    -16000,      1000000u, 1u,      4},
+    {"CTL_CENTRE_2",  "m/s",          -160000000,  160000000,    -8000,       1000000u, 1u,      4},
+    {"CTL_CENTRE_3",  "m/s",          -160000000,  160000000,    0,           1000000u, 1u,      4},
+    {"CTL_CENTRE_4",  "m/s",          -160000000,  160000000,    8000,        1000000u, 1u,      4},
+    {"CTL_CENTRE_5",  "m/s",          -160000000,  160000000,    16000,       1000000u, 1u,      4},
+    {"CTL_CENTRE_6",  "m/s",          -160000000,  160000000,    80000,       1000000u, 1u,      4},
+    {"CTL_THR_LIM",   "N",            1,           S32_MAX,      S32_MAX,     1000000u, 1u,      0},
+    {"CTL_SMOOTHING", "",             0,           0,            0,           1u,      1u,       0},
+    {"BRD_WDG_US",    "s",            1000,        1000000,      20000,       1000000u, 1u,      0},
+    {"BRD_THR_MAX",   "N",            S32_MIN,     S32_MAX,      S32_MAX,     1000000u, 1u,      0},
+    {"BRD_THR_MIN",   "N",            S32_MIN,     S32_MAX,      S32_MIN,     1000000u, 1u,      0},
+    {"BRD_TELEM_DIV", "",             1,           255,          1,           1u,      1u,       0},
+    {"BRD_HB_MS",     "s",            10,          10000,        100,         1000u,   1u,       0},
+};
+
+/* ARM refusal detail when the board's own limits are inconsistent (not an afsmc_status_t). */
+#define BOARD_DETAIL_THR_MIN_MAX 100u
+
+static uint32_t sat_add_u32(uint32_t a, uint32_t b)
+{
+    return (a > 0xFFFFFFFFu - b) ? 0xFFFFFFFFu : a + b;
+}
+
+static void inc(uint32_t *c)
+{
+    if (*c != 0xFFFFFFFFu) {
+        (*c)++;
+    }
+}
+
+static uint32_t core_sat_total(const afsmc_state_t *st)
+{
+    uint32_t sum = 0u;
+    unsigned i;
+    for (i = 0u; i < (unsigned)AFSMC_SAT_COUNT; i++) {
+        sum = sat_add_u32(sum, st->sat_events[i]);
+    }
+    return sum;
+}
+
+uint32_t board_param_count(void)
+{
+    return (uint32_t)BOARD_NPARAMS;
+}
+
+const board_param_info_t *board_param_info(uint32_t index)
+{
+    return index < (uint32_t)BOARD_NPARAMS ? &PARAMS[index] : NULL;
+}
+
+int32_t board_param_find(const char *name, uint32_t max_len)
+{
+    uint32_t i, k;
+    for (i = 0u; i < (uint32_t)BOARD_NPARAMS; i++) {
+        const char *p = PARAMS[i].name;
+        bool same = true;
+        for (k = 0u; k < max_len; k++) {
+            if (p[k] != name[k]) {
+                same = false;
+                break;
+            }
+            if (p[k] == '\0') {
+                break;
+            }
+        }
+        /* a full-length name (no NUL within max_len) must also end there in the table */
+        if (same && k == max_len && p[k] != '\0') {
+            same = false;
+        }
+        if (same) {
+            return (int32_t)i;
+        }
+    }
+    return -1;
+}
+
+void board_set_seq_bits(board_t *b, unsigned seq_bits)
+{
+    if (seq_bits == 0u || seq_bits >= 32u) {
+        b->seq_mask = 0xFFFFFFFFu;
+    } else {
+        b->seq_mask = (1u << seq_bits) - 1u;
+    }
+    b->sample_seq_valid = false;
+    b->setpoint_seq_valid = false;
+}
+
+void board_init(board_t *b, board_clock_t clock, unsigned seq_bits)
+{
+    unsigned i;
+    unsigned char *p = (unsigned char *)b;
+    size_t n;
+    for (n = 0u; n < sizeof(*b); n++) {
+        p[n] = 0u;
+    }
+    b->mode = BOARD_DISARMED;
+    b->clock = clock;
+    board_set_seq_bits(b, seq_bits);
+    for (i = 0u; i < (unsigned)BOARD_NPARAMS; i++) {
+        b->param[i] = PARAMS[i].def;
+    }
+    afsmc_reset(&b->core);
+    b->events = BOARD_EV_MODE_CHANGED; /* boot: announce the mode */
+}
+
+board_param_status_t board_param_get(const board_t *b, uint32_t index, int32_t *value)
+{
+    if (index >= (uint32_t)BOARD_NPARAMS) {
+        return BOARD_PARAM_UNKNOWN;
+    }
+    *value = b->param[index];
+    return BOARD_PARAM_OK;
+}
+
+board_param_status_t board_param_set(board_t *b, uint32_t index, int32_t value)
+{
+    if (index >= (uint32_t)BOARD_NPARAMS) {
+        inc(&b->cnt.param_rejected);
+        return BOARD_PARAM_UNKNOWN;
+    }
+    if (b->mode == BOARD_ARMED) {
+        inc(&b->cnt.param_rejected);
+        return BOARD_PARAM_ARMED;
+    }
+    if (value < PARAMS[index].min || value > PARAMS[index].max) {
+        inc(&b->cnt.param_rejected);
+        return BOARD_PARAM_RANGE;
+    }
+    b->param[index] = value;
+    return BOARD_PARAM_OK;
+}
+
+static void set_mode(board_t *b, board_mode_t m)
+{
+    if (b->mode != m) {
+        b->mode = m;
+        b->events |= BOARD_EV_MODE_CHANGED;
+    }
+}
+
+board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
+{
+    afsmc_params_t p;
+    afsmc_status_t rc;
+    unsigned i;
+    *detail = 0u;
+    if (b->mode == BOARD_ARMED) {
+        return BOARD_CMD_ALREADY;
+    }
+    if (b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_MAX]) {
+        *detail = (uint8_t)BOARD_DETAIL_THR_MIN_MAX;
+        b->last_config_status = *detail;
+        b->fault_config = true;
+        inc(&b->cnt.cmd_rejected);
+        return BOARD_CMD_REFUSED_CONFIG;
+    }
+    p.mass_hat_q16 = b->param[BOARD_P_MASS_HAT];
+    p.drag_hat_q36 = b->param[BOARD_P_DRAG_HAT];
+    p.mu_q16 = b->param[BOARD_P_MU];
+    p.drag_bound_q36 = b->param[BOARD_P_DRAG_BND];
+    p.delta_uN = b->param[BOARD_P_DELTA];
+    p.lambda_q24 = b->param[BOARD_P_LAMBDA];
+    p.eta_q4 = b->param[BOARD_P_ETA];
+    p.phi_q4 = b->param[BOARD_P_PHI];
+    p.gamma_q16 = b->param[BOARD_P_GAMMA];
+    p.period_us = (uint32_t)b->param[BOARD_P_PERIOD]; /* range 100..1e6: positive */
+    for (i = 0u; i < (unsigned)AFSMC_NSETS; i++) {
+        p.centres_q4[i] = b->param[BOARD_P_CENTRE_0 + (int)i];
+    }
+    p.thrust_limit_uN = b->param[BOARD_P_THR_LIM];
+    p.smoothing = (uint32_t)b->param[BOARD_P_SMOOTHING];
+    rc = afsmc_configure(&b->cfg, &p);
+    if (rc != AFSMC_OK) {
+        *detail = (uint8_t)rc;
+        b->last_config_status = (uint8_t)rc;
+        b->fault_config = true;
+        inc(&b->cnt.cmd_rejected);
+        return BOARD_CMD_REFUSED_CONFIG;
+    }
+    afsmc_reset(&b->core);
+    b->fault_config = false;
+    b->fault_watchdog = false;
+    b->last_config_status = 0u;
+    b->have_sample = false;
+    b->have_setpoint = false;
+    b->sample_seq_valid = false;
+    b->setpoint_seq_valid = false;
+    b->cnt.steps = 0u;
+    b->cnt.limit_events = 0u;
+    b->cnt.sat_events = 0u;
+    {
+        board_timing_t z = {0u, 0u, 0u, 0u, 0u};
+        b->timing = z;
+    }
+    if (b->clock == BOARD_CLOCK_SIM) {
+        b->time_valid = false; /* the next setpoint sets the clock */
+    }
+    b->last_sample_us = b->now_us; /* watchdog grace starts at arm */
+    set_mode(b, BOARD_ARMED);
+    return BOARD_CMD_OK;
+}
+
+board_cmd_status_t board_disarm(board_t *b)
+{
+    set_mode(b, BOARD_DISARMED);
+    b->fault_watchdog = false;
+    return BOARD_CMD_OK;
+}
+
+void board_clear_counters(board_t *b)
+{
+    board_counters_t z;
+    unsigned char *p = (unsigned char *)&z;
+    size_t n;
+    uint32_t steps = b->cnt.steps;
+    for (n = 0u; n < sizeof(z); n++) {
+        p[n] = 0u;
+    }
+    z.steps = steps;
+    b->cnt = z;
+    {
+        board_timing_t zt = {0u, 0u, 0u, 0u, 0u};
+        b->timing = zt;
+    }
+    b->fault_tx = false;
+    b->fault_rx_overflow = false;
+}
+
+/* now - then as a signed interval, without implementation-defined conversions. */
+static bool elapsed_us(uint32_t now, uint32_t then, uint32_t *out)
+{
+    uint32_t d = now - then;
+    if (d > 0x7FFFFFFFu) {
+        return false; /* time went backwards */
+    }
+    *out = d;
+    return true;
+}
+
+static void advance_time(board_t *b, uint32_t now)
+{
+    uint32_t d;
+    if (!b->time_valid) {
+        b->time_valid = true;
+        b->now_us = now;
+        b->last_hb_us = now;
+        if (b->mode == BOARD_ARMED) {
+            b->last_sample_us = now;
+        }
+        return;
+    }
+    b->now_us = now;
+    if (b->mode == BOARD_ARMED) {
+        if (!elapsed_us(now, b->last_sample_us, &d)) {
+            b->last_sample_us = now; /* a new time base: restart the interval */
+        } else if (d > (uint32_t)b->param[BOARD_P_WDG_US]) {
+            b->fault_watchdog = true;
+            inc(&b->cnt.watchdog_trips);
+            set_mode(b, BOARD_FAILSAFE);
+        }
+    }
+    if (!elapsed_us(now, b->last_hb_us, &d)) {
+        b->last_hb_us = now;
+    } else if (d >= (uint32_t)b->param[BOARD_P_HB_MS] * 1000u) {
+        b->last_hb_us = now;
+        b->events |= BOARD_EV_HEARTBEAT;
+    }
+}
+
+void board_tick(board_t *b, uint32_t now_us)
+{
+    if (b->clock == BOARD_CLOCK_LOCAL) {
+        advance_time(b, now_us);
+    }
+}
+
+static board_drop_t seq_check(const board_t *b, bool valid, uint32_t last, uint32_t seq)
+{
+    uint32_t d;
+    if (!valid) {
+        return BOARD_DROP_COUNT;
+    }
+    d = (seq - last) & b->seq_mask;
+    if (d == 0u) {
+        return BOARD_DROP_REPEATED_SEQ;
+    }
+    if (d > (b->seq_mask >> 1)) {
+        return BOARD_DROP_STALE_SEQ;
+    }
+    return BOARD_DROP_COUNT;
+}
+
+board_drop_t board_on_setpoint(board_t *b, const board_setpoint_t *sp)
+{
+    board_drop_t r = seq_check(b, b->setpoint_seq_valid, b->setpoint.seq, sp->seq & b->seq_mask);
+    if (r != BOARD_DROP_COUNT) {
+        board_count_drop(b, r);
+        return r;
+    }
+    b->setpoint = *sp;
+    b->setpoint.seq &= b->seq_mask;
+    b->setpoint_seq_valid = true;
+    b->have_setpoint = true;
+    if (b->clock == BOARD_CLOCK_SIM) {
+        advance_time(b, sp->time_us);
+    }
+    return BOARD_DROP_COUNT;
+}
+
+board_drop_t board_on_sample(board_t *b, const board_sample_t *smp)
+{
+    board_drop_t r = seq_check(b, b->sample_seq_valid, b->sample.seq, smp->seq & b->seq_mask);
+    if (r != BOARD_DROP_COUNT) {
+        board_count_drop(b, r);
+        return r;
+    }
+    b->sample = *smp;
+    b->sample.seq &= b->seq_mask;
+    b->sample_seq_valid = true;
+    b->have_sample = true;
+    b->last_sample_us = b->now_us;
+    return BOARD_DROP_COUNT;
+}
+
+void board_step(board_t *b, board_output_t *o)
+{
+    afsmc_input_t in;
+    afsmc_output_t co;
+    uint32_t before, after;
+    int32_t u;
+    uint32_t div;
+
+    o->thrust_uN = 0;
+    o->seq = b->sample.seq;
+    o->mode = (uint8_t)b->mode;
+    o->limited = false;
+    o->core_sat = false;
+    o->setpoint_stale = false;
+    o->forced_zero = false;
+    o->s_q4 = 0;
+    o->d_hat_uN = 0;
+    o->k_uN = 0;
+    o->publish_telemetry = false;
+    o->step = b->cnt.steps;
+
+    if (b->mode != BOARD_ARMED || !b->have_sample || !b->have_setpoint) {
+        o->forced_zero = true;
+        return;
+    }
+    in.depth_um = b->sample.depth_um;
+    in.velocity_um_s = b->sample.velocity_um_s;
+    in.z_d_um = b->setpoint.z_d_um;
+    in.z_d_dot_um_s = b->setpoint.z_d_dot_um_s;
+    in.z_d_ddot_um_s2 = b->setpoint.z_d_ddot_um_s2;
+    before = core_sat_total(&b->core);
+    afsmc_step(&b->cfg, &b->core, &in, &co);
+    after = core_sat_total(&b->core);
+    if (after != before) {
+        o->core_sat = true;
+        b->cnt.sat_events = sat_add_u32(b->cnt.sat_events, after - before);
+    }
+    u = co.thrust_uN;
+    if (u > b->param[BOARD_P_THR_MAX]) {
+        u = b->param[BOARD_P_THR_MAX];
+        o->limited = true;
+    } else if (u < b->param[BOARD_P_THR_MIN]) {
+        u = b->param[BOARD_P_THR_MIN];
+        o->limited = true;
+    }
+    if (o->limited) {
+        inc(&b->cnt.limit_events);
+    }
+    if (b->setpoint.seq != b->sample.seq) {
+        o->setpoint_stale = true;
+        inc(&b->cnt.setpoint_stale);
+    }
+    inc(&b->cnt.steps);
+    o->thrust_uN = u;
+    o->step = b->cnt.steps;
+    o->s_q4 = co.s_q4;
+    o->d_hat_uN = co.d_hat_uN;
+    o->k_uN = co.k_uN;
+    div = (uint32_t)b->param[BOARD_P_TELEM_DIV];
+    o->publish_telemetry = (div <= 1u) || (b->cnt.steps % div) == 0u;
+}
+
+void board_count_drop(board_t *b, board_drop_t reason)
+{
+    if ((unsigned)reason < (unsigned)BOARD_DROP_COUNT) {
+        inc(&b->cnt.drop[reason]);
+    }
+}
+
+void board_count_drops(board_t *b, board_drop_t reason, uint32_t n)
+{
+    if ((unsigned)reason < (unsigned)BOARD_DROP_COUNT) {
+        b->cnt.drop[reason] = sat_add_u32(b->cnt.drop[reason], n);
+        if (reason == BOARD_DROP_RX_OVERFLOW && n > 0u) {
+            b->fault_rx_overflow = true;
+        }
+    }
+}
+
+void board_count_rx_ok(board_t *b)
+{
+    inc(&b->cnt.rx_ok);
+}
+
+void board_count_tx_failed(board_t *b)
+{
+    inc(&b->cnt.tx_failed);
+    b->fault_tx = true;
+}
+
+void board_record_timing(board_t *b, uint32_t lateness_us, uint32_t exec_us, uint32_t missed)
+{
+    board_timing_t *t = &b->timing;
+    if (lateness_us > t->jitter_max_us) {
+        t->jitter_max_us = lateness_us;
+    }
+    t->jitter_sum_us += lateness_us;
+    if (t->jitter_n != 0xFFFFFFFFu) {
+        t->jitter_n++;
+    }
+    if (exec_us > t->exec_max_us) {
+        t->exec_max_us = exec_us;
+    }
+    t->overruns = sat_add_u32(t->overruns, missed);
+}
+
+uint32_t board_take_events(board_t *b)
+{
+    uint32_t e = b->events;
+    b->events = 0u;
+    return e;
+}

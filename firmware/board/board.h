@@ -1,0 +1,191 @@
+/*
+ * board.h - the thruster board layer: above the AFSMC core, below any link (CAN, MAVLink).
+ *
+ * Freestanding C99, no heap, no float; what an MCU build links. A link adapter (board_can.c
+ * for CAN; the MAVLink adapter beside it) turns its messages into the calls below and the
+ * board's answers back into its messages. The board never sees frames or datagrams.
+ *
+ * Modes:  DISARMED --arm--> ARMED --watchdog--> FAILSAFE --arm--> ARMED;  any --disarm--> DISARMED.
+ *   ARM configures the core from the parameter table (afsmc_configure) and resets it (D^ = 0),
+ *   so every armed run starts from the same state. Thrust is zero unless ARMED.
+ * Watchdog: ARMED and no accepted state sample for BRD_WDG_US of board time -> thrust zero,
+ *   FAILSAFE, fault flag set; only a new ARM leaves it.
+ * Clock: BOARD_CLOCK_SIM (lockstep): board time = the time of the latest accepted setpoint,
+ *   so the watchdog and all else are deterministic; BOARD_CLOCK_LOCAL (realtime): the link's
+ *   HAL passes a monotonic time to board_tick().
+ * Sequence counters: each stream (state, setpoint) is checked against the last accepted
+ *   value, modulo 2^seq_bits: equal -> REPEATED, behind by less than half the range ->
+ *   STALE; ahead -> accepted (a gap is lost frames). The first frame after ARM is accepted.
+ */
+#ifndef TB_BOARD_H
+#define TB_BOARD_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "afsmc/afsmc.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum { BOARD_DISARMED = 0, BOARD_ARMED = 1, BOARD_FAILSAFE = 2 } board_mode_t;
+typedef enum { BOARD_CLOCK_SIM = 0, BOARD_CLOCK_LOCAL = 1 } board_clock_t;
+
+/* Why a frame was dropped. Each has its own counter. */
+typedef enum {
+    BOARD_DROP_UNKNOWN_ID = 0,   /* identifier / message id the board does not take (also
+                                    extended-id, remote and error frames on CAN) */
+    BOARD_DROP_BAD_LENGTH,       /* payload length differs from the protocol's */
+    BOARD_DROP_OUT_OF_RANGE,     /* a value outside its documented range */
+    BOARD_DROP_STALE_SEQ,        /* sequence counter behind the last accepted one */
+    BOARD_DROP_REPEATED_SEQ,     /* sequence counter equal to the last accepted one */
+    BOARD_DROP_UNPAIRED,         /* half of a split message without its other half */
+    BOARD_DROP_RX_OVERFLOW,      /* lost before the board saw it (receive queue full) */
+    BOARD_DROP_COUNT
+} board_drop_t;
+
+/* Other events counted (32-bit, saturating). */
+typedef struct {
+    uint32_t drop[BOARD_DROP_COUNT];
+    uint32_t param_rejected;     /* parameter writes refused (range, index, armed) */
+    uint32_t cmd_rejected;       /* commands refused (unknown, config refused on arm) */
+    uint32_t watchdog_trips;
+    uint32_t setpoint_stale;     /* steps run with a setpoint whose seq != the state's */
+    uint32_t tx_failed;          /* frames the link could not send */
+    uint32_t rx_ok;              /* frames accepted */
+    uint32_t steps;              /* control steps since arm */
+    uint32_t limit_events;       /* steps the board's thrust limits clamped u (since arm) */
+    uint32_t sat_events;         /* sum of the core's saturation events (since arm) */
+} board_counters_t;
+
+/* Realtime timing statistics (the HAL measures, the board stores and reports). */
+typedef struct {
+    uint32_t jitter_max_us;      /* max |wake-up - deadline| */
+    uint64_t jitter_sum_us;
+    uint32_t jitter_n;
+    uint32_t exec_max_us;        /* max control-step execution time */
+    uint32_t overruns;           /* periods missed (timer expired more than once) */
+} board_timing_t;
+
+/* Parameter table. Values are raw int32 words (the core's raw formats, see afsmc.h);
+ * SI value = raw * scale_div / (scale_mult * 2^exp2). */
+enum {
+    BOARD_P_MASS_HAT = 0, BOARD_P_DRAG_HAT, BOARD_P_MU, BOARD_P_DRAG_BND, BOARD_P_DELTA,
+    BOARD_P_LAMBDA, BOARD_P_ETA, BOARD_P_PHI, BOARD_P_GAMMA, BOARD_P_PERIOD,
+    BOARD_P_CENTRE_0, BOARD_P_CENTRE_1, BOARD_P_CENTRE_2, BOARD_P_CENTRE_3,
+    BOARD_P_CENTRE_4, BOARD_P_CENTRE_5, BOARD_P_CENTRE_6,
+    BOARD_P_THR_LIM, BOARD_P_SMOOTHING,
+    BOARD_P_WDG_US, BOARD_P_THR_MAX, BOARD_P_THR_MIN, BOARD_P_TELEM_DIV, BOARD_P_HB_MS,
+    BOARD_NPARAMS
+};
+
+typedef struct {
+    const char *name;            /* <= 16 characters (MAVLink param_id) */
+    const char *unit;            /* SI unit of the scaled value */
+    int32_t min, max, def;       /* raw words, inclusive range */
+    uint32_t scale_mult;         /* raw = SI * scale_mult / scale_div * 2^exp2 */
+    uint32_t scale_div;
+    int8_t exp2;
+} board_param_info_t;
+
+typedef enum {
+    BOARD_PARAM_OK = 0, BOARD_PARAM_UNKNOWN = 1, BOARD_PARAM_RANGE = 2, BOARD_PARAM_ARMED = 3
+} board_param_status_t;
+
+typedef enum {
+    BOARD_CMD_OK = 0, BOARD_CMD_REFUSED_CONFIG = 1, BOARD_CMD_UNKNOWN = 2, BOARD_CMD_ALREADY = 3
+} board_cmd_status_t;
+
+/* Inputs from the link. */
+typedef struct { uint32_t seq; int32_t depth_um; int32_t velocity_um_s; } board_sample_t;
+typedef struct {
+    uint32_t seq; int32_t z_d_um; int32_t z_d_dot_um_s; int32_t z_d_ddot_um_s2; uint32_t time_us;
+} board_setpoint_t;
+
+/* What one control step produced (the link publishes it). */
+typedef struct {
+    int32_t thrust_uN;           /* after the core's and the board's limits */
+    uint32_t seq;                /* seq of the state sample used */
+    uint8_t mode;
+    bool limited, core_sat, setpoint_stale, forced_zero;
+    uint32_t step;               /* steps since arm */
+    int32_t s_q4, d_hat_uN, k_uN;
+    bool publish_telemetry;      /* every BRD_TELEM_DIV steps */
+} board_output_t;
+
+/* Events a call may raise for the link to publish. */
+#define BOARD_EV_MODE_CHANGED 0x01u
+#define BOARD_EV_HEARTBEAT    0x02u
+
+typedef struct {
+    board_mode_t mode;
+    board_clock_t clock;
+    uint32_t seq_mask;           /* 2^seq_bits - 1 */
+    int32_t param[BOARD_NPARAMS];
+    afsmc_config_t cfg;
+    afsmc_state_t core;
+    board_counters_t cnt;
+    board_timing_t timing;
+    bool fault_watchdog, fault_config, fault_tx, fault_rx_overflow;
+    uint8_t last_config_status;  /* afsmc_status_t of the last refused ARM */
+    /* time */
+    uint32_t now_us;
+    bool time_valid;
+    uint32_t last_sample_us;
+    uint32_t last_hb_us;
+    /* streams */
+    bool have_sample, have_setpoint;
+    board_sample_t sample;
+    board_setpoint_t setpoint;
+    bool sample_seq_valid, setpoint_seq_valid;
+    uint32_t events;             /* BOARD_EV_* pending, cleared by board_take_events */
+} board_t;
+
+/* Defaults (parameter table defaults, DISARMED). seq_bits: 1..32 (8 on CAN). */
+void board_init(board_t *b, board_clock_t clock, unsigned seq_bits);
+
+/* A link whose sequence counters are wider than CAN's 8 bits sets its width (1..32). */
+void board_set_seq_bits(board_t *b, unsigned seq_bits);
+
+/* Parameter table (static, the same for every link). */
+uint32_t board_param_count(void);
+const board_param_info_t *board_param_info(uint32_t index);   /* NULL if out of table */
+int32_t board_param_find(const char *name, uint32_t max_len); /* -1 if unknown; compares at
+                                                                  most max_len characters */
+board_param_status_t board_param_get(const board_t *b, uint32_t index, int32_t *value);
+board_param_status_t board_param_set(board_t *b, uint32_t index, int32_t value);
+
+/* Commands. On BOARD_CMD_REFUSED_CONFIG, *detail = the afsmc_status_t of the refusal. */
+board_cmd_status_t board_arm(board_t *b, uint8_t *detail);
+board_cmd_status_t board_disarm(board_t *b);
+void board_clear_counters(board_t *b);
+
+/* Time (BOARD_CLOCK_LOCAL): advances the clock, runs the watchdog and the heartbeat timer.
+ * Ignored in BOARD_CLOCK_SIM (there the setpoint's time does this). */
+void board_tick(board_t *b, uint32_t now_us);
+
+/* Streams. They return BOARD_DROP_COUNT when accepted, else the reason the input was
+ * dropped (already counted). A state sample accepted in lockstep is then stepped by the
+ * link with board_step(). */
+board_drop_t board_on_setpoint(board_t *b, const board_setpoint_t *sp);
+board_drop_t board_on_sample(board_t *b, const board_sample_t *smp);
+
+/* One control step on the latest sample and setpoint. Thrust zero unless ARMED with both. */
+void board_step(board_t *b, board_output_t *out);
+
+/* Counters fed by links. */
+void board_count_drop(board_t *b, board_drop_t reason);
+void board_count_drops(board_t *b, board_drop_t reason, uint32_t n);
+void board_count_rx_ok(board_t *b);
+void board_count_tx_failed(board_t *b);
+void board_record_timing(board_t *b, uint32_t lateness_us, uint32_t exec_us, uint32_t missed);
+
+/* Pending events (BOARD_EV_*), cleared. */
+uint32_t board_take_events(board_t *b);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TB_BOARD_H */

@@ -1,0 +1,344 @@
+/* board_can.c - CAN link adapter of the board layer. See board_can.h. */
+#include "board_can.h"
+
+static void send_frame(board_can_t *c, uint32_t id, const uint8_t *data, uint8_t len)
+{
+    board_can_frame_t f;
+    uint8_t i;
+    f.id = id;
+    f.len = len;
+    f.extended = false;
+    f.remote = false;
+    f.error = false;
+    for (i = 0u; i < 8u; i++) {
+        f.data[i] = i < len ? data[i] : 0u;
+    }
+    if (!c->send(c->send_ctx, &f)) {
+        board_count_tx_failed(c->board);
+    }
+}
+
+static void publish_status(board_can_t *c)
+{
+    const board_t *b = c->board;
+    tb_status_t s;
+    uint8_t d[8];
+    uint8_t n;
+    s.mode = (uint8_t)b->mode;
+    s.fault_watchdog = b->fault_watchdog;
+    s.fault_config = b->fault_config;
+    s.fault_tx = b->fault_tx;
+    s.fault_rx_overflow = b->fault_rx_overflow;
+    s.clock_sim = b->clock == BOARD_CLOCK_SIM;
+    s.proto_version = (uint8_t)TB_PROTO_VERSION;
+    s.last_seq = (uint8_t)(b->sample.seq & 0xFFu);
+    s.board_time_us = b->now_us;
+    n = tb_pack_status(&s, d);
+    send_frame(c, TB_ID_STATUS, d, n);
+}
+
+void board_can_publish_report(board_can_t *c)
+{
+    const board_counters_t *k = &c->board->cnt;
+    const board_timing_t *t = &c->board->timing;
+    tb_counters_t a, bb, cc;
+    tb_timing_t tm;
+    uint8_t d[8];
+    uint8_t n;
+    publish_status(c);
+    a.v[0] = tb_sat_u16(k->drop[BOARD_DROP_UNKNOWN_ID]);
+    a.v[1] = tb_sat_u16(k->drop[BOARD_DROP_BAD_LENGTH]);
+    a.v[2] = tb_sat_u16(k->drop[BOARD_DROP_OUT_OF_RANGE]);
+    a.v[3] = tb_sat_u16(k->drop[BOARD_DROP_STALE_SEQ]);
+    n = tb_pack_counters(&a, d);
+    send_frame(c, TB_ID_COUNTERS_A, d, n);
+    bb.v[0] = tb_sat_u16(k->drop[BOARD_DROP_REPEATED_SEQ]);
+    bb.v[1] = tb_sat_u16(k->drop[BOARD_DROP_UNPAIRED]);
+    bb.v[2] = tb_sat_u16(k->drop[BOARD_DROP_RX_OVERFLOW]);
+    bb.v[3] = tb_sat_u16(k->param_rejected);
+    n = tb_pack_counters(&bb, d);
+    send_frame(c, TB_ID_COUNTERS_B, d, n);
+    cc.v[0] = tb_sat_u16(k->cmd_rejected);
+    cc.v[1] = tb_sat_u16(k->watchdog_trips);
+    cc.v[2] = tb_sat_u16(k->setpoint_stale);
+    cc.v[3] = tb_sat_u16(k->tx_failed);
+    n = tb_pack_counters(&cc, d);
+    send_frame(c, TB_ID_COUNTERS_C, d, n);
+    tm.jitter_max_us = tb_sat_u16(t->jitter_max_us);
+    tm.jitter_mean_us = tb_sat_u16(t->jitter_n != 0u ? (uint32_t)(t->jitter_sum_us / t->jitter_n) : 0u);
+    tm.exec_max_us = tb_sat_u16(t->exec_max_us);
+    tm.overruns = tb_sat_u16(t->overruns);
+    n = tb_pack_timing(&tm, d);
+    send_frame(c, TB_ID_TIMING, d, n);
+}
+
+void board_can_service(board_can_t *c)
+{
+    uint32_t ev = board_take_events(c->board);
+    if ((ev & (BOARD_EV_MODE_CHANGED | BOARD_EV_HEARTBEAT)) != 0u) {
+        publish_status(c);
+    }
+}
+
+static void publish_output(board_can_t *c, const board_output_t *o)
+{
+    tb_thrust_t t;
+    uint8_t d[8];
+    uint8_t n;
+    t.thrust_uN = o->thrust_uN;
+    t.seq = (uint8_t)(o->seq & 0xFFu);
+    t.mode = o->mode;
+    t.limited = o->limited;
+    t.core_sat = o->core_sat;
+    t.setpoint_stale = o->setpoint_stale;
+    t.forced_zero = o->forced_zero;
+    t.step = (uint16_t)(o->step & 0xFFFFu);
+    n = tb_pack_thrust(&t, d);
+    send_frame(c, TB_ID_THRUST, d, n);
+    if (o->publish_telemetry) {
+        tb_telem_a_t a;
+        tb_telem_b_t bb;
+        a.s_q4 = o->s_q4;
+        a.d_hat_uN = o->d_hat_uN;
+        n = tb_pack_telem_a(&a, d);
+        send_frame(c, TB_ID_TELEM_A, d, n);
+        bb.k_uN = o->k_uN;
+        bb.sat_events = tb_sat_u16(c->board->cnt.sat_events);
+        bb.limit_events = tb_sat_u16(c->board->cnt.limit_events);
+        n = tb_pack_telem_b(&bb, d);
+        send_frame(c, TB_ID_TELEM_B, d, n);
+    }
+}
+
+void board_can_step(board_can_t *c)
+{
+    board_output_t o;
+    board_step(c->board, &o);
+    publish_output(c, &o);
+    board_can_service(c);
+}
+
+void board_can_init(board_can_t *c, board_t *b, bool lockstep, board_can_send_fn send, void *ctx)
+{
+    c->board = b;
+    c->send = send;
+    c->send_ctx = ctx;
+    c->lockstep = lockstep;
+    c->pos_valid = false;
+    c->pos.z_d_um = 0;
+    c->pos.z_d_dot_um_s = 0;
+    c->pos.seq = 0u;
+}
+
+static bool unpack_ok(board_can_t *c, tb_unpack_t r)
+{
+    if (r == TB_UNPACK_BAD_LENGTH) {
+        board_count_drop(c->board, BOARD_DROP_BAD_LENGTH);
+        return false;
+    }
+    if (r == TB_UNPACK_OUT_OF_RANGE) {
+        board_count_drop(c->board, BOARD_DROP_OUT_OF_RANGE);
+        return false;
+    }
+    return true;
+}
+
+/* Where a setpoint seq stands against the last assembled setpoint. */
+static board_drop_t setpoint_seq_class(const board_t *b, uint8_t seq)
+{
+    uint32_t d;
+    if (!b->setpoint_seq_valid) {
+        return BOARD_DROP_COUNT;
+    }
+    d = ((uint32_t)seq - b->setpoint.seq) & b->seq_mask;
+    if (d == 0u) {
+        return BOARD_DROP_REPEATED_SEQ;
+    }
+    if (d > (b->seq_mask >> 1)) {
+        return BOARD_DROP_STALE_SEQ;
+    }
+    return BOARD_DROP_COUNT;
+}
+
+static void on_setpoint_pos(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_setpoint_pos_t m;
+    board_drop_t r;
+    if (!unpack_ok(c, tb_unpack_setpoint_pos(f->data, f->len, &m))) {
+        return;
+    }
+    r = setpoint_seq_class(c->board, m.seq);
+    if (r == BOARD_DROP_COUNT && c->pos_valid && c->pos.seq == m.seq) {
+        r = BOARD_DROP_REPEATED_SEQ; /* the same first half twice */
+    }
+    if (r != BOARD_DROP_COUNT) {
+        board_count_drop(c->board, r);
+        return;
+    }
+    if (c->pos_valid) {
+        board_count_drop(c->board, BOARD_DROP_UNPAIRED); /* the waiting half never got its pair */
+    }
+    c->pos = m;
+    c->pos_valid = true;
+    board_count_rx_ok(c->board);
+}
+
+static void on_setpoint_acc(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_setpoint_acc_t m;
+    board_setpoint_t sp;
+    board_drop_t r;
+    if (!unpack_ok(c, tb_unpack_setpoint_acc(f->data, f->len, &m))) {
+        return;
+    }
+    if (!c->pos_valid || c->pos.seq != m.seq) {
+        r = setpoint_seq_class(c->board, m.seq);
+        board_count_drop(c->board, r != BOARD_DROP_COUNT ? r : BOARD_DROP_UNPAIRED);
+        return;
+    }
+    sp.seq = m.seq;
+    sp.z_d_um = c->pos.z_d_um;
+    sp.z_d_dot_um_s = c->pos.z_d_dot_um_s;
+    sp.z_d_ddot_um_s2 = m.z_d_ddot_um_s2;
+    sp.time_us = m.time_us;
+    c->pos_valid = false;
+    if (board_on_setpoint(c->board, &sp) == BOARD_DROP_COUNT) {
+        board_count_rx_ok(c->board);
+    }
+}
+
+static void on_state(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_state_t m;
+    board_sample_t s;
+    if (!unpack_ok(c, tb_unpack_state(f->data, f->len, &m))) {
+        return;
+    }
+    s.seq = m.seq;
+    s.depth_um = m.depth_um;
+    s.velocity_um_s = m.velocity_um_s;
+    if (board_on_sample(c->board, &s) != BOARD_DROP_COUNT) {
+        return;
+    }
+    board_count_rx_ok(c->board);
+    if (c->lockstep) {
+        board_can_step(c);
+    }
+}
+
+static void on_cmd(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_board_cmd_t m;
+    tb_cmd_ack_t ack;
+    uint8_t d[8];
+    uint8_t n;
+    board_cmd_status_t rc;
+    if (!unpack_ok(c, tb_unpack_board_cmd(f->data, f->len, &m))) {
+        return;
+    }
+    board_count_rx_ok(c->board);
+    ack.cmd = m.cmd;
+    ack.detail = 0u;
+    switch (m.cmd) {
+    case TB_CMD_ARM:
+        rc = board_arm(c->board, &ack.detail);
+        c->pos_valid = false;
+        break;
+    case TB_CMD_DISARM:
+        rc = board_disarm(c->board);
+        break;
+    case TB_CMD_STATUS_REQUEST:
+    case TB_CMD_CLEAR_COUNTERS:
+        rc = BOARD_CMD_OK;
+        break;
+    default:
+        rc = BOARD_CMD_UNKNOWN;
+        c->board->cnt.cmd_rejected += c->board->cnt.cmd_rejected != 0xFFFFFFFFu ? 1u : 0u;
+        break;
+    }
+    if (m.cmd == TB_CMD_CLEAR_COUNTERS) {
+        board_clear_counters(c->board);
+    }
+    ack.result = (uint8_t)rc;
+    ack.mode = (uint8_t)c->board->mode;
+    n = tb_pack_cmd_ack(&ack, d);
+    send_frame(c, TB_ID_CMD_ACK, d, n);
+    if (m.cmd == TB_CMD_STATUS_REQUEST) {
+        board_can_publish_report(c);
+    }
+}
+
+static void param_ack(board_can_t *c, uint8_t index, uint8_t op, uint8_t status, int32_t value)
+{
+    tb_param_ack_t a;
+    uint8_t d[8];
+    uint8_t n;
+    a.index = index;
+    a.op = op;
+    a.status = status;
+    a.value = value;
+    n = tb_pack_param_ack(&a, d);
+    send_frame(c, TB_ID_PARAM_ACK, d, n);
+}
+
+static void on_param_read(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_param_read_t m;
+    int32_t v = 0;
+    board_param_status_t st;
+    if (!unpack_ok(c, tb_unpack_param_read(f->data, f->len, &m))) {
+        return;
+    }
+    board_count_rx_ok(c->board);
+    st = board_param_get(c->board, m.index, &v);
+    if (st != BOARD_PARAM_OK) {
+        c->board->cnt.param_rejected += c->board->cnt.param_rejected != 0xFFFFFFFFu ? 1u : 0u;
+    }
+    param_ack(c, m.index, (uint8_t)TB_PARAM_OP_READ, (uint8_t)st, v);
+}
+
+static void on_param_write(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_param_write_t m;
+    int32_t v = 0;
+    board_param_status_t st;
+    if (!unpack_ok(c, tb_unpack_param_write(f->data, f->len, &m))) {
+        return;
+    }
+    board_count_rx_ok(c->board);
+    st = board_param_set(c->board, m.index, m.value);
+    (void)board_param_get(c->board, m.index, &v); /* the value now held (old one if refused) */
+    param_ack(c, m.index, (uint8_t)TB_PARAM_OP_WRITE, (uint8_t)st, v);
+}
+
+void board_can_rx(board_can_t *c, const board_can_frame_t *f)
+{
+    if (f->error || f->remote || f->extended) {
+        board_count_drop(c->board, BOARD_DROP_UNKNOWN_ID);
+        return;
+    }
+    switch (f->id) {
+    case TB_ID_STATE:
+        on_state(c, f);
+        break;
+    case TB_ID_SETPOINT_POS:
+        on_setpoint_pos(c, f);
+        break;
+    case TB_ID_SETPOINT_ACC:
+        on_setpoint_acc(c, f);
+        break;
+    case TB_ID_BOARD_CMD:
+        on_cmd(c, f);
+        break;
+    case TB_ID_PARAM_READ:
+        on_param_read(c, f);
+        break;
+    case TB_ID_PARAM_WRITE:
+        on_param_write(c, f);
+        break;
+    default:
+        board_count_drop(c->board, BOARD_DROP_UNKNOWN_ID);
+        break;
+    }
+    board_can_service(c);
+}

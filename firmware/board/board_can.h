@@ -1,0 +1,59 @@
+/*
+ * board_can.h - the CAN link adapter: CAN frames in, board calls, CAN frames out.
+ * Freestanding; the HAL (Linux SocketCAN, or an MCU's CAN peripheral) supplies the frames and
+ * a send function. See protocol/PROTOCOL.md for the exchange it implements.
+ */
+#ifndef TB_BOARD_CAN_H
+#define TB_BOARD_CAN_H
+
+#include <stdbool.h>
+#include <stdint.h>
+
+#include "board.h"
+#include "tb_proto.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef struct {
+    uint32_t id;        /* 11-bit (or 29-bit if extended) identifier */
+    uint8_t len;        /* 0..8 */
+    bool extended;
+    bool remote;
+    bool error;
+    uint8_t data[8];
+} board_can_frame_t;
+
+/* Sends one frame; returns false if it could not be queued (counted as tx_failed). */
+typedef bool (*board_can_send_fn)(void *ctx, const board_can_frame_t *frame);
+
+typedef struct {
+    board_t *board;
+    board_can_send_fn send;
+    void *send_ctx;
+    bool lockstep;                 /* each accepted STATE runs one step and one THRUST */
+    bool pos_valid;                /* first half of a setpoint waiting for its second */
+    tb_setpoint_pos_t pos;
+} board_can_t;
+
+void board_can_init(board_can_t *c, board_t *b, bool lockstep, board_can_send_fn send, void *ctx);
+
+/* One received frame: decode, check, apply; answers (THRUST, acks, status) go out through
+ * send before it returns. */
+void board_can_rx(board_can_t *c, const board_can_frame_t *frame);
+
+/* Realtime mode: one control step on the latest sample, THRUST (+ telemetry) out. */
+void board_can_step(board_can_t *c);
+
+/* Publish what the board's pending events ask for (mode change, heartbeat): STATUS. */
+void board_can_service(board_can_t *c);
+
+/* STATUS, COUNTERS_A..C, TIMING (the answer to STATUS_REQUEST). */
+void board_can_publish_report(board_can_t *c);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* TB_BOARD_CAN_H */

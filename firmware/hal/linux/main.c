@@ -1,0 +1,264 @@
+/*
+ * main.c - the thruster board as a Linux process (software in the loop).
+ *
+ *   thruster-board --can IFACE [--lockstep | --realtime] [--rt-prio N]
+ *   thruster-board --mavlink udp:127.0.0.1:PORT [...]     (when the MAVLink link is linked in)
+ *   thruster-board --list-params                           (the parameter table as JSON)
+ *
+ * Lockstep (default): the board's clock is the samples' simulation time; each state sample
+ * runs exactly one control step and one thrust frame. Realtime: an absolute 500 Hz timer
+ * (timerfd, CLOCK_MONOTONIC, period CTL_PERIOD) runs the step on the latest sample; the
+ * wake-up lateness and the step's execution time go into the board's TIMING telemetry.
+ * SIGINT/SIGTERM: disarm (thrust zero), publish the final status, close, exit 0.
+ */
+#include <errno.h>
+#include <poll.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/mman.h>
+#include <sys/timerfd.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "board.h"
+#include "link.h"
+
+static volatile sig_atomic_t g_stop = 0;
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    g_stop = 1;
+}
+
+uint64_t hal_mono_us(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "usage: thruster-board (--can IFACE | --mavlink udp:HOST:PORT) [--lockstep | --realtime]\n"
+            "                      [--rt-prio N]\n"
+            "       thruster-board --list-params\n");
+}
+
+static void json_str(const char *s)
+{
+    putchar('"');
+    for (; *s != '\0'; s++) {
+        if (*s == '"' || *s == '\\') {
+            putchar('\\');
+        }
+        putchar(*s);
+    }
+    putchar('"');
+}
+
+static int list_params(void)
+{
+    uint32_t i, n = board_param_count();
+    printf("[\n");
+    for (i = 0; i < n; i++) {
+        const board_param_info_t *p = board_param_info(i);
+        printf("  {\"index\": %u, \"name\": ", (unsigned)i);
+        json_str(p->name);
+        printf(", \"unit\": ");
+        json_str(p->unit);
+        printf(", \"min\": %ld, \"max\": %ld, \"default\": %ld, \"scale_mult\": %lu, "
+               "\"scale_div\": %lu, \"exp2\": %d}%s\n",
+               (long)p->min, (long)p->max, (long)p->def, (unsigned long)p->scale_mult,
+               (unsigned long)p->scale_div, (int)p->exp2, i + 1 < n ? "," : "");
+    }
+    printf("]\n");
+    return 0;
+}
+
+static int set_timer(int tfd, uint64_t first_deadline_us, uint32_t period_us)
+{
+    struct itimerspec its;
+    its.it_value.tv_sec = (time_t)(first_deadline_us / 1000000u);
+    its.it_value.tv_nsec = (long)((first_deadline_us % 1000000u) * 1000u);
+    its.it_interval.tv_sec = (time_t)(period_us / 1000000u);
+    its.it_interval.tv_nsec = (long)((period_us % 1000000u) * 1000u);
+    return timerfd_settime(tfd, TFD_TIMER_ABSTIME, &its, NULL);
+}
+
+int main(int argc, char **argv)
+{
+    const char *can_iface = NULL;
+    const char *mav_spec = NULL;
+    bool lockstep = true;
+    int rt_prio = 0;
+    int i;
+    char err[256];
+    board_t board;
+    hal_link_t *link = NULL;
+    struct sigaction sa;
+    int rc = 0;
+    int tfd = -1;
+    uint32_t period_us = 0;
+    uint64_t deadline_us = 0;
+    uint64_t steps_rt = 0;
+
+    for (i = 1; i < argc; i++) {
+        if (strcmp(argv[i], "--can") == 0 && i + 1 < argc) {
+            can_iface = argv[++i];
+        } else if (strcmp(argv[i], "--mavlink") == 0 && i + 1 < argc) {
+            mav_spec = argv[++i];
+        } else if (strcmp(argv[i], "--lockstep") == 0) {
+            lockstep = true;
+        } else if (strcmp(argv[i], "--realtime") == 0) {
+            lockstep = false;
+        } else if (strcmp(argv[i], "--rt-prio") == 0 && i + 1 < argc) {
+            rt_prio = atoi(argv[++i]);
+        } else if (strcmp(argv[i], "--list-params") == 0) {
+            return list_params();
+        } else if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+            usage(stdout);
+            return 0;
+        } else {
+            fprintf(stderr, "thruster-board: unknown argument %s\n", argv[i]);
+            usage(stderr);
+            return 2;
+        }
+    }
+    if ((can_iface == NULL) == (mav_spec == NULL)) {
+        fprintf(stderr, "thruster-board: give exactly one link: --can IFACE or --mavlink SPEC\n");
+        usage(stderr);
+        return 2;
+    }
+
+    board_init(&board, lockstep ? BOARD_CLOCK_SIM : BOARD_CLOCK_LOCAL, 8u);
+    if (!lockstep) {
+        board_tick(&board, (uint32_t)hal_mono_us());
+    }
+    err[0] = '\0';
+    if (can_iface != NULL) {
+        link = hal_can_open(can_iface, &board, lockstep, err, sizeof(err));
+    } else if (hal_mavlink_open == NULL) {
+        fprintf(stderr, "thruster-board: --mavlink: this binary was built without the MAVLink link\n");
+        return 2;
+    } else {
+        link = hal_mavlink_open(mav_spec, &board, lockstep, err, sizeof(err));
+    }
+    if (link == NULL) {
+        fprintf(stderr, "thruster-board: %s\n", err);
+        return 1;
+    }
+
+    memset(&sa, 0, sizeof(sa));
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sa.sa_flags = 0; /* no SA_RESTART: poll returns EINTR */
+    sigaction(SIGINT, &sa, NULL);
+    sigaction(SIGTERM, &sa, NULL);
+    signal(SIGPIPE, SIG_IGN);
+
+    if (rt_prio > 0) {
+        struct sched_param sp;
+        sp.sched_priority = rt_prio;
+        if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0) {
+            fprintf(stderr, "thruster-board: SCHED_FIFO %d: %s (continuing)\n", rt_prio, strerror(errno));
+        }
+        (void)mlockall(MCL_CURRENT | MCL_FUTURE);
+    }
+
+    if (!lockstep) {
+        tfd = timerfd_create(CLOCK_MONOTONIC, TFD_NONBLOCK | TFD_CLOEXEC);
+        if (tfd < 0) {
+            fprintf(stderr, "thruster-board: timerfd: %s\n", strerror(errno));
+            link->close(link);
+            return 1;
+        }
+        period_us = (uint32_t)board.param[BOARD_P_PERIOD];
+        deadline_us = hal_mono_us() + period_us;
+        set_timer(tfd, deadline_us, period_us);
+    }
+    fprintf(stderr, "thruster-board: %s link up (%s), %s\n", link->name,
+            can_iface != NULL ? can_iface : mav_spec, lockstep ? "lockstep" : "realtime 500 Hz");
+    link->idle(link, hal_mono_us()); /* boot heartbeat */
+
+    while (!g_stop) {
+        struct pollfd p[2];
+        int np = 1, r;
+        p[0].fd = link->fd;
+        p[0].events = POLLIN;
+        p[0].revents = 0;
+        if (tfd >= 0) {
+            p[1].fd = tfd;
+            p[1].events = POLLIN;
+            p[1].revents = 0;
+            np = 2;
+        }
+        r = poll(p, (nfds_t)np, 100);
+        if (r < 0) {
+            if (errno == EINTR) {
+                continue;
+            }
+            fprintf(stderr, "thruster-board: poll: %s\n", strerror(errno));
+            rc = 1;
+            break;
+        }
+        if (!lockstep) {
+            board_tick(&board, (uint32_t)hal_mono_us());
+        }
+        if ((p[0].revents & (POLLIN | POLLERR)) != 0) {
+            if (link->service_rx(link) < 0) {
+                fprintf(stderr, "thruster-board: link receive failed: %s\n", strerror(errno));
+                rc = 1;
+                break;
+            }
+        }
+        if (np == 2 && (p[1].revents & POLLIN) != 0) {
+            uint64_t expirations = 0;
+            uint64_t woke, t1;
+            uint32_t late;
+            if (read(tfd, &expirations, sizeof(expirations)) == (ssize_t)sizeof(expirations) &&
+                expirations > 0u) {
+                woke = hal_mono_us();
+                deadline_us += (expirations - 1u) * period_us; /* the deadline that just passed */
+                late = woke > deadline_us ? (uint32_t)(woke - deadline_us) : 0u;
+                board_tick(&board, (uint32_t)woke);
+                link->step(link);
+                t1 = hal_mono_us();
+                if (board.mode == BOARD_ARMED) {
+                    board_record_timing(&board, late, (uint32_t)(t1 - woke),
+                                        (uint32_t)(expirations - 1u));
+                }
+                steps_rt++;
+                deadline_us += period_us;
+                if ((uint32_t)board.param[BOARD_P_PERIOD] != period_us) {
+                    period_us = (uint32_t)board.param[BOARD_P_PERIOD];
+                    deadline_us = hal_mono_us() + period_us;
+                    set_timer(tfd, deadline_us, period_us);
+                }
+            }
+        }
+        link->idle(link, hal_mono_us());
+    }
+
+    (void)board_disarm(&board);
+    (void)board_take_events(&board);
+    link->publish_status(link);
+    fprintf(stderr,
+            "thruster-board: stopped; rx_ok %u, steps %u, drops: unknown_id %u bad_length %u "
+            "out_of_range %u stale %u repeated %u unpaired %u rx_overflow %u; tx_failed %u\n",
+            (unsigned)board.cnt.rx_ok, (unsigned)board.cnt.steps,
+            (unsigned)board.cnt.drop[BOARD_DROP_UNKNOWN_ID], (unsigned)board.cnt.drop[BOARD_DROP_BAD_LENGTH],
+            (unsigned)board.cnt.drop[BOARD_DROP_OUT_OF_RANGE], (unsigned)board.cnt.drop[BOARD_DROP_STALE_SEQ],
+            (unsigned)board.cnt.drop[BOARD_DROP_REPEATED_SEQ], (unsigned)board.cnt.drop[BOARD_DROP_UNPAIRED],
+            (unsigned)board.cnt.drop[BOARD_DROP_RX_OVERFLOW], (unsigned)board.cnt.tx_failed);
+    (void)steps_rt;
+    if (tfd >= 0) {
+        close(tfd);
+    }
+    link->close(link);
+    return rc;
+}
