@@ -36,18 +36,19 @@
       <field type="uint64_t" name="time_us" units="us">time_us of the sample this answers.</field>
       <field type="uint32_t" name="seq">Echoed sample sequence counter.</field>
       <field type="int32_t" name="thrust_uN" units="uN">Thrust command u (the raw word hashed into u_sha256).</field>
-      <field type="int32_t" name="s_um_s" units="um/s">Sliding variable s.</field>
+      <field type="int32_t" name="s_q4">Sliding variable s in um/s, Q4 (LSB 1/16 um/s).</field>
       <field type="int32_t" name="d_hat_uN" units="uN">Disturbance estimate d^.</field>
       <field type="int32_t" name="k_uN" units="uN">Switching gain K.</field>
       <field type="uint8_t" name="mode" enum="AFSMC_BOARD_MODE">Board mode after the step.</field>
-      <field type="uint8_t" name="flags" display="bitmask">bit0: thrust limited, bit1: sample stale or repeated (not applied).</field>
+      <field type="uint8_t" name="flags" display="bitmask">bit0: thrust limited by the board, bit1: a core saturation counter moved, bit2: setpoint seq differs from the state seq, bit3: thrust forced to zero (not armed, failsafe).</field>
+      <field type="uint32_t" name="step">Control steps since arm.</field>
     </message>
     <message id="54102" name="AFSMC_LINK_STATUS">
       <description>Counters of the MAVLink link of the board: every dropped message is counted under one reason. Sent at 1 Hz and on MAV_CMD_REQUEST_MESSAGE.</description>
       <field type="uint32_t" name="rx_ok">Messages accepted.</field>
       <field type="uint32_t" name="rx_bad_crc">Frames with a bad checksum.</field>
       <field type="uint32_t" name="rx_garbage">Bytes outside any frame (garbage, truncated frames).</field>
-      <field type="uint32_t" name="rx_unknown_id">Valid frames with a message ID the board does not handle.</field>
+      <field type="uint32_t" name="rx_unknown_id">Frames with a message ID unknown to the dialect, or known but not handled by the board.</field>
       <field type="uint32_t" name="rx_other_target">Messages addressed to another system or component.</field>
       <field type="uint32_t" name="rx_unsigned">Unsigned messages refused because signing is required.</field>
       <field type="uint32_t" name="rx_bad_signature">Signed messages with a wrong signature.</field>

@@ -1,0 +1,570 @@
+/* See mav_board.h. Payloads are written and read as bytes at the offsets of the generated
+ * (packed, wire-ordered) structs; float fields are handled as their IEEE-754 bit patterns
+ * through f32_fixed.h, so this file contains no float arithmetic. */
+#include "mav_board.h"
+
+#include <stddef.h>
+
+#include "f32_fixed.h"
+#include "mavlink_cfg.h"
+#include "tb_proto.h"
+
+#define OFF(type, field) offsetof(type, field)
+#define SAT_U16(x) ((x) > 0xffffu ? (uint16_t)0xffffu : (uint16_t)(x))
+
+static const afsmc_fx_scale_t SCALE_UNIT = {1u, 1u, 0};
+static const afsmc_fx_scale_t SCALE_MICRO = {1000000u, 1u, 0};    /* N <-> uN */
+static const afsmc_fx_scale_t SCALE_MICRO_Q4 = {1000000u, 1u, 4}; /* m/s <-> um/s Q4 */
+
+static void zero(uint8_t *p, size_t n)
+{
+    while (n-- != 0u) {
+        *p++ = 0u;
+    }
+}
+
+static void send_msg(mav_board_t *mb, uint32_t msgid, const uint8_t *payload, uint8_t len)
+{
+    const uint16_t n = mav_link_pack(&mb->link, msgid, payload, len, mb->tx);
+    if (n == 0u || !mb->send(mb->send_ctx, mb->tx, n)) {
+        board_count_tx_failed(mb->board);
+    }
+}
+
+static void put_text(uint8_t *p, size_t off, size_t cap, const char *s)
+{
+    size_t i = 0u;
+    while (i < cap && s != NULL && s[i] != '\0') {
+        p[off + i] = (uint8_t)s[i];
+        i++;
+    }
+}
+
+/* STATUSTEXT: up to 50 characters, pieces concatenated (prefix, name, suffix). */
+static void send_text(mav_board_t *mb, uint8_t severity, const char *a, const char *b, const char *c)
+{
+    uint8_t p[MAVLINK_MSG_ID_STATUSTEXT_LEN];
+    const char *parts[3];
+    size_t n = 0u;
+    size_t k;
+    parts[0] = a;
+    parts[1] = b;
+    parts[2] = c;
+    zero(p, sizeof p);
+    p[OFF(mavlink_statustext_t, severity)] = severity;
+    for (k = 0u; k < 3u; k++) {
+        const char *s = parts[k];
+        while (s != NULL && *s != '\0' && n < 50u) {
+            p[OFF(mavlink_statustext_t, text) + n] = (uint8_t)*s++;
+            n++;
+        }
+    }
+    send_msg(mb, MAVLINK_MSG_ID_STATUSTEXT, p, (uint8_t)sizeof p);
+}
+
+static uint32_t total_drops(const mav_counters_t *c)
+{
+    return c->rx_bad_crc + c->rx_garbage + c->rx_unknown_id + c->rx_other_target +
+           c->rx_unsigned + c->rx_bad_signature + c->rx_replay + c->rx_bad_value;
+}
+
+/* ---- periodic messages ---------------------------------------------------------------- */
+
+static void send_heartbeat(mav_board_t *mb)
+{
+    uint8_t p[MAVLINK_MSG_ID_HEARTBEAT_LEN];
+    const board_mode_t mode = mb->board->mode;
+    uint8_t base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
+    uint8_t state = MAV_STATE_STANDBY;
+    if (mode == BOARD_ARMED) {
+        base = (uint8_t)(base | MAV_MODE_FLAG_SAFETY_ARMED);
+        state = MAV_STATE_ACTIVE;
+    } else if (mode == BOARD_FAILSAFE) {
+        state = MAV_STATE_CRITICAL;
+    }
+    zero(p, sizeof p);
+    mav_put_u32(p, OFF(mavlink_heartbeat_t, custom_mode), (uint32_t)mode);
+    p[OFF(mavlink_heartbeat_t, type)] = MAV_TYPE_SUBMARINE;
+    p[OFF(mavlink_heartbeat_t, autopilot)] = MAV_AUTOPILOT_GENERIC;
+    p[OFF(mavlink_heartbeat_t, base_mode)] = base;
+    p[OFF(mavlink_heartbeat_t, system_status)] = state;
+    p[OFF(mavlink_heartbeat_t, mavlink_version)] = 3u;
+    send_msg(mb, MAVLINK_MSG_ID_HEARTBEAT, p, (uint8_t)sizeof p);
+}
+
+static void send_sys_status(mav_board_t *mb)
+{
+    uint8_t p[MAVLINK_MSG_ID_SYS_STATUS_LEN];
+    const mav_counters_t *c = &mb->link.counters;
+    const board_counters_t *bc = &mb->board->cnt;
+    const uint32_t drops = total_drops(c);
+    const uint32_t seen = drops + c->rx_ok;
+    uint32_t board_drops = 0u;
+    uint32_t i;
+    for (i = 0u; i < (uint32_t)BOARD_DROP_COUNT; i++) {
+        board_drops += bc->drop[i];
+    }
+    zero(p, sizeof p);
+    mav_put_u16(p, OFF(mavlink_sys_status_t, voltage_battery), 0xffffu);
+    mav_put_u16(p, OFF(mavlink_sys_status_t, current_battery), 0xffffu); /* -1: unknown */
+    mav_put_u16(p, OFF(mavlink_sys_status_t, drop_rate_comm),
+                seen == 0u ? 0u : (uint16_t)(((uint64_t)drops * 10000u) / seen));
+    mav_put_u16(p, OFF(mavlink_sys_status_t, errors_comm), SAT_U16(drops));
+    mav_put_u16(p, OFF(mavlink_sys_status_t, errors_count1), SAT_U16(c->rx_bad_crc + c->rx_garbage));
+    mav_put_u16(p, OFF(mavlink_sys_status_t, errors_count2),
+                SAT_U16(c->rx_unsigned + c->rx_bad_signature + c->rx_replay));
+    mav_put_u16(p, OFF(mavlink_sys_status_t, errors_count3), SAT_U16(board_drops));
+    mav_put_u16(p, OFF(mavlink_sys_status_t, errors_count4), SAT_U16(bc->watchdog_trips));
+    p[OFF(mavlink_sys_status_t, battery_remaining)] = 0xffu; /* -1: unknown */
+    send_msg(mb, MAVLINK_MSG_ID_SYS_STATUS, p, (uint8_t)sizeof p);
+}
+
+static void send_link_status(mav_board_t *mb)
+{
+    uint8_t p[MAVLINK_MSG_ID_AFSMC_LINK_STATUS_LEN];
+    const mav_counters_t *c = &mb->link.counters;
+    zero(p, sizeof p);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_ok), c->rx_ok);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_bad_crc), c->rx_bad_crc);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_garbage), c->rx_garbage);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_unknown_id), c->rx_unknown_id);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_other_target), c->rx_other_target);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_unsigned), c->rx_unsigned);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_bad_signature), c->rx_bad_signature);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_replay), c->rx_replay);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_bad_value), c->rx_bad_value);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_datagrams), c->rx_datagrams);
+    /* + 1: this message itself */
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, tx_datagrams), c->tx_datagrams + 1u);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, steps), mb->board->cnt.steps);
+    send_msg(mb, MAVLINK_MSG_ID_AFSMC_LINK_STATUS, p, (uint8_t)sizeof p);
+}
+
+static void send_autopilot_version(mav_board_t *mb)
+{
+    uint8_t p[MAVLINK_MSG_ID_AUTOPILOT_VERSION_LEN];
+    const uint64_t caps = (uint64_t)MAV_PROTOCOL_CAPABILITY_MAVLINK2 |
+                          (uint64_t)MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT |
+                          (uint64_t)MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST;
+    zero(p, sizeof p);
+    mav_put_u64(p, OFF(mavlink_autopilot_version_t, capabilities), caps);
+    mav_put_u32(p, OFF(mavlink_autopilot_version_t, flight_sw_version), 0x00010000u);
+    send_msg(mb, MAVLINK_MSG_ID_AUTOPILOT_VERSION, p, (uint8_t)sizeof p);
+}
+
+static void send_named_float(mav_board_t *mb, const char *name, uint32_t bits)
+{
+    uint8_t p[MAVLINK_MSG_ID_NAMED_VALUE_FLOAT_LEN];
+    zero(p, sizeof p);
+    mav_put_u32(p, OFF(mavlink_named_value_float_t, time_boot_ms), mb->now_ms);
+    mav_put_u32(p, OFF(mavlink_named_value_float_t, value), bits);
+    put_text(p, OFF(mavlink_named_value_float_t, name), 10u, name);
+    send_msg(mb, MAVLINK_MSG_ID_NAMED_VALUE_FLOAT, p, (uint8_t)sizeof p);
+}
+
+static void send_telemetry(mav_board_t *mb)
+{
+    uint8_t p[MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS_LEN];
+    const board_output_t *o = &mb->last_out;
+    if (!mb->have_out) {
+        return;
+    }
+    send_named_float(mb, "s", afsmc_i32_to_f32(o->s_q4, &SCALE_MICRO_Q4));
+    send_named_float(mb, "d_hat", afsmc_i32_to_f32(o->d_hat_uN, &SCALE_MICRO));
+    send_named_float(mb, "K", afsmc_i32_to_f32(o->k_uN, &SCALE_MICRO));
+    send_named_float(mb, "u", afsmc_i32_to_f32(o->thrust_uN, &SCALE_MICRO));
+    zero(p, sizeof p);
+    mav_put_u64(p, OFF(mavlink_actuator_output_status_t, time_usec), (uint64_t)mb->now_ms * 1000u);
+    mav_put_u32(p, OFF(mavlink_actuator_output_status_t, active), 1u);
+    mav_put_u32(p, OFF(mavlink_actuator_output_status_t, actuator),
+                afsmc_i32_to_f32(o->thrust_uN, &SCALE_MICRO));
+    send_msg(mb, MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS, p, (uint8_t)sizeof p);
+}
+
+static void send_thrust(mav_board_t *mb, const board_output_t *o)
+{
+    uint8_t p[MAVLINK_MSG_ID_AFSMC_THRUST_LEN];
+    uint8_t flags = 0u;
+    if (o->limited) {
+        flags |= 0x01u;
+    }
+    if (o->core_sat) {
+        flags |= 0x02u;
+    }
+    if (o->setpoint_stale) {
+        flags |= 0x04u;
+    }
+    if (o->forced_zero) {
+        flags |= 0x08u;
+    }
+    zero(p, sizeof p);
+    mav_put_u64(p, OFF(mavlink_afsmc_thrust_t, time_us), mb->last_sample_time_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_thrust_t, seq), o->seq);
+    mav_put_i32(p, OFF(mavlink_afsmc_thrust_t, thrust_uN), o->thrust_uN);
+    mav_put_i32(p, OFF(mavlink_afsmc_thrust_t, s_q4), o->s_q4);
+    mav_put_i32(p, OFF(mavlink_afsmc_thrust_t, d_hat_uN), o->d_hat_uN);
+    mav_put_i32(p, OFF(mavlink_afsmc_thrust_t, k_uN), o->k_uN);
+    mav_put_u32(p, OFF(mavlink_afsmc_thrust_t, step), o->step);
+    p[OFF(mavlink_afsmc_thrust_t, mode)] = o->mode;
+    p[OFF(mavlink_afsmc_thrust_t, flags)] = flags;
+    send_msg(mb, MAVLINK_MSG_ID_AFSMC_THRUST, p, (uint8_t)sizeof p);
+}
+
+/* ---- parameters ----------------------------------------------------------------------- */
+
+static afsmc_fx_scale_t param_scale(const board_param_info_t *info)
+{
+    afsmc_fx_scale_t s;
+    s.num = info->scale_mult;
+    s.den = info->scale_div;
+    s.exp2 = info->exp2;
+    return s;
+}
+
+static void send_param(mav_board_t *mb, uint32_t index)
+{
+    uint8_t p[MAVLINK_MSG_ID_PARAM_VALUE_LEN];
+    const board_param_info_t *info = board_param_info(index);
+    int32_t raw = 0;
+    afsmc_fx_scale_t sc;
+    if (info == NULL || board_param_get(mb->board, index, &raw) != BOARD_PARAM_OK) {
+        return;
+    }
+    sc = param_scale(info);
+    zero(p, sizeof p);
+    mav_put_u32(p, OFF(mavlink_param_value_t, param_value), afsmc_i32_to_f32(raw, &sc));
+    mav_put_u16(p, OFF(mavlink_param_value_t, param_count), (uint16_t)board_param_count());
+    mav_put_u16(p, OFF(mavlink_param_value_t, param_index), (uint16_t)index);
+    put_text(p, OFF(mavlink_param_value_t, param_id), 16u, info->name);
+    p[OFF(mavlink_param_value_t, param_type)] = MAV_PARAM_TYPE_REAL32;
+    send_msg(mb, MAVLINK_MSG_ID_PARAM_VALUE, p, (uint8_t)sizeof p);
+}
+
+static bool for_us(const mav_board_t *mb, uint8_t sys, uint8_t comp)
+{
+    return (sys == 0u || sys == mb->link.sysid) && (comp == 0u || comp == mb->link.compid);
+}
+
+static mav_rx_result_t on_param_request_list(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    uint32_t i;
+    if (!for_us(mb, m->payload[OFF(mavlink_param_request_list_t, target_system)],
+                m->payload[OFF(mavlink_param_request_list_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    for (i = 0u; i < board_param_count(); i++) {
+        send_param(mb, i);
+    }
+    return MAV_RX_ACCEPTED;
+}
+
+static int32_t find_param(const uint8_t *id16)
+{
+    char name[17];
+    size_t i;
+    for (i = 0u; i < 16u; i++) {
+        name[i] = (char)id16[i];
+    }
+    name[16] = '\0';
+    return board_param_find(name, 16u);
+}
+
+static mav_rx_result_t on_param_request_read(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    const uint16_t raw_index = mav_get_u16(m->payload, OFF(mavlink_param_request_read_t, param_index));
+    int32_t index;
+    if (!for_us(mb, m->payload[OFF(mavlink_param_request_read_t, target_system)],
+                m->payload[OFF(mavlink_param_request_read_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    if (raw_index == 0xffffu) { /* -1: by name */
+        index = find_param(&m->payload[OFF(mavlink_param_request_read_t, param_id)]);
+    } else {
+        index = raw_index < board_param_count() ? (int32_t)raw_index : -1;
+    }
+    if (index < 0) {
+        send_text(mb, MAV_SEVERITY_WARNING, "PARAM_REQUEST_READ: unknown parameter", NULL, NULL);
+        return MAV_RX_BAD_VALUE;
+    }
+    send_param(mb, (uint32_t)index);
+    return MAV_RX_ACCEPTED;
+}
+
+static mav_rx_result_t on_param_set(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    const uint32_t bits = mav_get_u32(m->payload, OFF(mavlink_param_set_t, param_value));
+    const board_param_info_t *info;
+    const char *why = NULL;
+    int32_t index;
+    int32_t raw = 0;
+    afsmc_fx_scale_t sc;
+    if (!for_us(mb, m->payload[OFF(mavlink_param_set_t, target_system)],
+                m->payload[OFF(mavlink_param_set_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    index = find_param(&m->payload[OFF(mavlink_param_set_t, param_id)]);
+    info = index < 0 ? NULL : board_param_info((uint32_t)index);
+    if (info == NULL) {
+        send_text(mb, MAV_SEVERITY_WARNING, "PARAM_SET: unknown parameter", NULL, NULL);
+        return MAV_RX_BAD_VALUE;
+    }
+    sc = param_scale(info);
+    switch (afsmc_f32_to_i32(bits, &sc, &raw)) {
+    case AFSMC_F32_OK:
+        switch (board_param_set(mb->board, (uint32_t)index, raw)) {
+        case BOARD_PARAM_OK:
+            break;
+        case BOARD_PARAM_ARMED:
+            why = " refused: armed";
+            break;
+        case BOARD_PARAM_RANGE:
+        case BOARD_PARAM_UNKNOWN:
+        default:
+            why = " refused: out of range";
+            break;
+        }
+        break;
+    case AFSMC_F32_NOT_FINITE:
+        why = " refused: not finite";
+        break;
+    case AFSMC_F32_SATURATED:
+    case AFSMC_F32_BAD_SCALE:
+    default:
+        why = " refused: out of range";
+        break;
+    }
+    /* the answer is always the value now in the table: the new one, or the old one */
+    send_param(mb, (uint32_t)index);
+    if (why != NULL) {
+        send_text(mb, MAV_SEVERITY_WARNING, "PARAM_SET ", info->name, why);
+        return MAV_RX_BAD_VALUE;
+    }
+    return MAV_RX_ACCEPTED;
+}
+
+/* ---- commands ------------------------------------------------------------------------- */
+
+static void send_ack(mav_board_t *mb, uint16_t command, uint8_t result, int32_t param2,
+                     const mav_rx_msg_t *req)
+{
+    uint8_t p[MAVLINK_MSG_ID_COMMAND_ACK_LEN];
+    zero(p, sizeof p);
+    mav_put_u16(p, OFF(mavlink_command_ack_t, command), command);
+    p[OFF(mavlink_command_ack_t, result)] = result;
+    mav_put_i32(p, OFF(mavlink_command_ack_t, result_param2), param2);
+    p[OFF(mavlink_command_ack_t, target_system)] = req->sysid;
+    p[OFF(mavlink_command_ack_t, target_component)] = req->compid;
+    send_msg(mb, MAVLINK_MSG_ID_COMMAND_ACK, p, (uint8_t)sizeof p);
+}
+
+static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    const uint16_t cmd = mav_get_u16(m->payload, OFF(mavlink_command_long_t, command));
+    int32_t p1 = 0;
+    const afsmc_f32_status_t st =
+        afsmc_f32_to_i32(mav_get_u32(m->payload, OFF(mavlink_command_long_t, param1)), &SCALE_UNIT, &p1);
+    if (!for_us(mb, m->payload[OFF(mavlink_command_long_t, target_system)],
+                m->payload[OFF(mavlink_command_long_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    if (cmd == MAV_CMD_COMPONENT_ARM_DISARM) {
+        uint8_t detail = 0u;
+        board_cmd_status_t r;
+        if (st != AFSMC_F32_OK || (p1 != 0 && p1 != 1)) {
+            send_ack(mb, cmd, MAV_RESULT_DENIED, 0, m);
+            return MAV_RX_BAD_VALUE;
+        }
+        r = p1 == 1 ? board_arm(mb->board, &detail) : board_disarm(mb->board);
+        if (r == BOARD_CMD_OK || r == BOARD_CMD_ALREADY) {
+            send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
+            return MAV_RX_ACCEPTED;
+        }
+        send_ack(mb, cmd, MAV_RESULT_DENIED, (int32_t)detail, m);
+        send_text(mb, MAV_SEVERITY_ERROR, "ARM refused: parameters rejected by the controller",
+                  NULL, NULL);
+        return MAV_RX_BAD_VALUE;
+    }
+    if (cmd == MAV_CMD_REQUEST_MESSAGE || cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES) {
+        const int32_t id = cmd == MAV_CMD_REQUEST_MESSAGE ? p1 : (int32_t)MAVLINK_MSG_ID_AUTOPILOT_VERSION;
+        if (st != AFSMC_F32_OK ||
+            (id != (int32_t)MAVLINK_MSG_ID_HEARTBEAT && id != (int32_t)MAVLINK_MSG_ID_SYS_STATUS &&
+             id != (int32_t)MAVLINK_MSG_ID_AUTOPILOT_VERSION &&
+             id != (int32_t)MAVLINK_MSG_ID_AFSMC_LINK_STATUS)) {
+            send_ack(mb, cmd, MAV_RESULT_DENIED, 0, m);
+            return MAV_RX_BAD_VALUE;
+        }
+        send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
+        if (id == (int32_t)MAVLINK_MSG_ID_HEARTBEAT) {
+            send_heartbeat(mb);
+        } else if (id == (int32_t)MAVLINK_MSG_ID_SYS_STATUS) {
+            send_sys_status(mb);
+        } else if (id == (int32_t)MAVLINK_MSG_ID_AUTOPILOT_VERSION) {
+            send_autopilot_version(mb);
+        } else {
+            mb->link.counters.rx_ok++; /* count this request before reporting */
+            send_link_status(mb);
+            mb->link.counters.rx_ok--;
+        }
+        return MAV_RX_ACCEPTED;
+    }
+    mb->board->cnt.cmd_rejected++;
+    send_ack(mb, cmd, MAV_RESULT_UNSUPPORTED, 0, m);
+    return MAV_RX_ACCEPTED;
+}
+
+/* ---- the control stream --------------------------------------------------------------- */
+
+static bool in_range(int32_t v, long lo, long hi)
+{
+    return (long)v >= lo && (long)v <= hi;
+}
+
+static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    const uint8_t *p = m->payload;
+    board_setpoint_t sp;
+    board_sample_t smp;
+    uint64_t t_us;
+    if (p[OFF(mavlink_afsmc_state_sample_t, target_system)] != mb->link.sysid ||
+        !for_us(mb, mb->link.sysid, p[OFF(mavlink_afsmc_state_sample_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    t_us = mav_get_u64(p, OFF(mavlink_afsmc_state_sample_t, time_us));
+    smp.seq = mav_get_u32(p, OFF(mavlink_afsmc_state_sample_t, seq));
+    smp.depth_um = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, depth_um));
+    smp.velocity_um_s = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, velocity_um_s));
+    sp.seq = smp.seq;
+    sp.z_d_um = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_um));
+    sp.z_d_dot_um_s = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_dot_um_s));
+    sp.z_d_ddot_um_s2 = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_ddot_um_s2));
+    sp.time_us = (uint32_t)t_us; /* the board's clock wraps at 2^32 us */
+    if (!in_range(smp.depth_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
+        !in_range(smp.velocity_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S) ||
+        !in_range(sp.z_d_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
+        !in_range(sp.z_d_dot_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S) ||
+        !in_range(sp.z_d_ddot_um_s2, TB_ACC_MIN_UM_S2, TB_ACC_MAX_UM_S2)) {
+        board_count_drop(mb->board, BOARD_DROP_OUT_OF_RANGE);
+        return MAV_RX_BAD_VALUE;
+    }
+    if (board_on_setpoint(mb->board, &sp) != BOARD_DROP_COUNT) {
+        return MAV_RX_BAD_VALUE; /* counted by the board (stale, repeated) */
+    }
+    if (board_on_sample(mb->board, &smp) != BOARD_DROP_COUNT) {
+        return MAV_RX_BAD_VALUE;
+    }
+    mb->last_sample_time_us = t_us;
+    if (mb->lockstep) {
+        mav_board_step(mb);
+    }
+    return MAV_RX_ACCEPTED;
+}
+
+/* ---- dispatch ------------------------------------------------------------------------- */
+
+static void publish_events(mav_board_t *mb)
+{
+    const uint32_t ev = board_take_events(mb->board);
+    if ((ev & BOARD_EV_MODE_CHANGED) != 0u) {
+        switch (mb->board->mode) {
+        case BOARD_ARMED:
+            send_text(mb, MAV_SEVERITY_NOTICE, "AFSMC board: ARMED", NULL, NULL);
+            break;
+        case BOARD_FAILSAFE:
+            send_text(mb, MAV_SEVERITY_CRITICAL, "AFSMC board: FAILSAFE (no state sample)", NULL,
+                      NULL);
+            break;
+        case BOARD_DISARMED:
+        default:
+            send_text(mb, MAV_SEVERITY_NOTICE, "AFSMC board: DISARMED", NULL, NULL);
+            break;
+        }
+        send_heartbeat(mb);
+    }
+}
+
+static mav_rx_result_t handle(void *ctx, const mav_rx_msg_t *m)
+{
+    mav_board_t *mb = ctx;
+    mav_rx_result_t r;
+    switch (m->msgid) {
+    case MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE:
+        r = on_state_sample(mb, m);
+        break;
+    case MAVLINK_MSG_ID_HEARTBEAT:
+        r = MAV_RX_ACCEPTED; /* a ground station's presence */
+        break;
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+        r = on_param_request_list(mb, m);
+        break;
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ:
+        r = on_param_request_read(mb, m);
+        break;
+    case MAVLINK_MSG_ID_PARAM_SET:
+        r = on_param_set(mb, m);
+        break;
+    case MAVLINK_MSG_ID_COMMAND_LONG:
+        r = on_command_long(mb, m);
+        break;
+    default:
+        board_count_drop(mb->board, BOARD_DROP_UNKNOWN_ID);
+        return MAV_RX_UNKNOWN;
+    }
+    if (r == MAV_RX_ACCEPTED) {
+        board_count_rx_ok(mb->board);
+    }
+    publish_events(mb);
+    return r;
+}
+
+/* ---- public --------------------------------------------------------------------------- */
+
+void mav_board_init(mav_board_t *mb, board_t *board, bool lockstep, mav_send_fn send, void *send_ctx)
+{
+    zero((uint8_t *)mb, sizeof(*mb));
+    mb->board = board;
+    mb->lockstep = lockstep;
+    mb->send = send;
+    mb->send_ctx = send_ctx;
+    mav_link_init(&mb->link, MAV_BOARD_SYSID, MAV_BOARD_COMPID);
+}
+
+uint32_t mav_board_rx(mav_board_t *mb, const uint8_t *buf, size_t len)
+{
+    const uint32_t before = mb->link.counters.rx_ok;
+    mav_link_rx_datagram(&mb->link, buf, len, handle, mb);
+    return mb->link.counters.rx_ok - before;
+}
+
+void mav_board_step(mav_board_t *mb)
+{
+    board_output_t out;
+    board_step(mb->board, &out);
+    mb->last_out = out;
+    mb->have_out = true;
+    send_thrust(mb, &out);
+    publish_events(mb);
+}
+
+void mav_board_poll(mav_board_t *mb, uint32_t now_ms)
+{
+    mb->now_ms = now_ms;
+    publish_events(mb); /* e.g. a watchdog trip seen by board_tick */
+    if ((int32_t)(now_ms - mb->next_1hz_ms) >= 0) {
+        mb->next_1hz_ms = now_ms + 1000u;
+        send_heartbeat(mb);
+        send_sys_status(mb);
+        send_link_status(mb);
+    }
+    if ((int32_t)(now_ms - mb->next_10hz_ms) >= 0) {
+        mb->next_10hz_ms = now_ms + 100u;
+        send_telemetry(mb);
+    }
+}
+
+uint32_t mav_board_ms_to_next(const mav_board_t *mb)
+{
+    const int32_t a = (int32_t)(mb->next_1hz_ms - mb->now_ms);
+    const int32_t b = (int32_t)(mb->next_10hz_ms - mb->now_ms);
+    const int32_t m = a < b ? a : b;
+    return m <= 0 ? 0u : (uint32_t)m;
+}
