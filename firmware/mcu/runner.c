@@ -12,7 +12,8 @@
  *     the final state: steps, sat_events[AFSMC_SAT_COUNT], d_hat_f16[AFSMC_NSETS] (low word
  *     then high word each),
  *     FNV-1a 32 of every word before it.
- * The console gets one line: "afsmc-golden status=S steps=N fnv1a=XXXXXXXX".
+ * The console gets one line: "afsmc-golden status=S steps=N fnv1a=H" (hexadecimal; H is the
+ * file's last word).
  * Exit status: 0 done, 2 bad input file, 4 I/O error. */
 #include <stddef.h>
 #include <stdint.h>
@@ -97,11 +98,11 @@ static void hex32(char *dst, uint32_t v)
     dst[8] = '\0';
 }
 
-static void report(uint32_t status, uint32_t steps)
+static void report(uint32_t status, uint32_t steps, uint32_t hash)
 {
     char line[80];
     const char *parts[] = {"afsmc-golden status=", " steps=", " fnv1a=", "\n"};
-    uint32_t values[] = {status, steps, out_hash};
+    uint32_t values[] = {status, steps, hash};
     size_t n = 0u;
     for (unsigned k = 0u; k < 4u; k++) {
         for (const char *c = parts[k]; *c != '\0'; c++) {
@@ -128,6 +129,7 @@ int runner_main(int argc, char **argv)
     afsmc_status_t rc;
     uint32_t n_steps;
     uint32_t done = 0u;
+    uint32_t hash;
     int32_t h;
 
     if (io_args(argc, argv, &in_path, &out_path) != 0) {
@@ -224,13 +226,14 @@ int runner_main(int argc, char **argv)
         put_word((uint32_t)(d & 0xffffffffu));
         put_word((uint32_t)(d >> 32));
     }
-    put_word(out_hash);
+    hash = out_hash;
+    put_word(hash);
     flush_out();
     io_close(out_handle);
     if (out_error != 0) {
         io_puts("afsmc-golden: write failed\n");
         return EXIT_IO;
     }
-    report((uint32_t)rc, done);
+    report((uint32_t)rc, done, hash);
     return EXIT_OK;
 }

@@ -310,6 +310,26 @@ def run_host(runner: Path, vec: Path, out: Path) -> None:
         raise RuntimeError(f"{runner} {vec}: exit {proc.returncode}: {proc.stdout}{proc.stderr}")
 
 
+# QEMU machine per target: the M0+ images run on the micro:bit's Cortex-M0 (same ARMv6-M
+# instruction set); -icount makes the run deterministic and independent of the host's load.
+QEMU_MACHINE = {"cortex-m0plus": "microbit", "cortex-m3": "mps2-an385", "cortex-m4": "mps2-an386"}
+MCU_TARGETS = tuple(QEMU_MACHINE)
+
+
+def run_qemu(target: str, elf: Path, vec: Path, out: Path, timeout_s: float = 300.0) -> str:
+    """Runs the golden runner image of `target` on `vec` under qemu-system-arm (semihosting),
+    writing `out`; returns the console line. Raises RuntimeError on a non-zero exit."""
+    cmd = ["qemu-system-arm", "-M", QEMU_MACHINE[target], "-nographic", "-monitor", "none",
+           "-serial", "none", "-icount", "shift=0,align=off",
+           "-semihosting-config", f"enable=on,target=native,arg=runner,arg={vec},arg={out}",
+           "-kernel", str(elf)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s)
+    console = (proc.stdout + proc.stderr).strip()
+    if proc.returncode != 0:
+        raise RuntimeError(f"{target} on {vec.name}: qemu exit {proc.returncode}: {console}")
+    return console
+
+
 def generate(out_dir: Path, host_runner: Path, force: bool = False, log=print) -> dict:
     """Writes the vector files (only when their sources changed, or with force) and always
     recomputes the host outputs (the core may have changed). Returns the manifest."""
