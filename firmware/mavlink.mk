@@ -38,4 +38,25 @@ $(MAV_F32_SO): firmware/mavlink/f32_fixed.c firmware/mavlink/f32_fixed.h firmwar
 	@mkdir -p $(dir $@)
 	$(CC) $(MAV_F32_CFLAGS) -O2 -fPIC -shared -o $@ firmware/mavlink/f32_fixed.c
 
+# The MAVLink link of the Linux target: extra objects of build/host/thruster-board (board.mk
+# links $^), enabling `--mavlink` through the weak hal_mavlink_open of firmware/hal/linux/link.h.
+MAV_HOST_DIR := $(BUILD)/host/mavlink
+MAV_SRC      := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c
+MAV_HDR      := $(wildcard firmware/mavlink/*.h firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h)
+MAV_HOST_OBJ := $(patsubst firmware/mavlink/%.c,$(MAV_HOST_DIR)/%.o,$(MAV_SRC)) $(MAV_HOST_DIR)/hal_mavlink_udp.o
+MAV_INCS     := -Ifirmware/mavlink -Ifirmware/board -Ifirmware/include
+MAV_BOARD_CFLAGS := -std=gnu99 -ffreestanding $(MAV_WARN) -O2 -g $(MAV_INCS) \
+                    -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
+MAV_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE -Wpedantic $(MAV_WARN) -O2 -g $(MAV_INCS) -Ifirmware/hal/linux
+
+$(MAV_HOST_DIR)/%.o: firmware/mavlink/%.c $(MAV_HDR) $(MAV_HEADER) firmware/mavlink.mk
+	@mkdir -p $(@D)
+	$(CC) $(MAV_BOARD_CFLAGS) -c $< -o $@
+
+$(MAV_HOST_DIR)/hal_mavlink_udp.o: firmware/hal/linux/mavlink_udp.c $(MAV_HDR) firmware/mavlink.mk
+	@mkdir -p $(@D)
+	$(CC) $(MAV_HAL_CFLAGS) -c $< -o $@
+
+$(BUILD)/host/thruster-board: $(MAV_HOST_OBJ)
+
 FIRMWARE_TARGETS += $(MAV_HEADER) $(MAV_F32_SO)

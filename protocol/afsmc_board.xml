@@ -3,7 +3,7 @@
      everything a ground station needs (heartbeat, status, parameters, arm/disarm, telemetry,
      actuator output); the three messages below exist only where the float fields of the
      standard ones would lose precision or where lockstep needs a sequence counter.
-     Message IDs 54100..54102 collide with nothing in common.xml, ardupilotmega.xml or any
+     Message IDs 54100..54103 collide with nothing in common.xml, ardupilotmega.xml or any
      other dialect that pymavlink ships (checked by tests/test_mavlink_dialect.py). See
      protocol/MAVLINK.md. -->
 <mavlink>
@@ -57,6 +57,34 @@
       <field type="uint32_t" name="rx_datagrams">Datagrams received.</field>
       <field type="uint32_t" name="tx_datagrams">Datagrams sent.</field>
       <field type="uint32_t" name="steps">Control steps run.</field>
+    </message>
+    <message id="54103" name="AFSMC_BOARD_STATUS">
+      <description>The board layer's status, counters and realtime timing (the same content as the CAN STATUS, COUNTERS_A..C and TIMING frames). Sent at 1 Hz and on MAV_CMD_REQUEST_MESSAGE.</description>
+      <field type="uint32_t" name="board_time_us" units="us">Board clock (sample time in lockstep), mod 2^32.</field>
+      <field type="uint32_t" name="drop_unknown_id">Board drops: message not taken.</field>
+      <field type="uint32_t" name="drop_bad_length">Board drops: bad length.</field>
+      <field type="uint32_t" name="drop_out_of_range">Board drops: value out of range.</field>
+      <field type="uint32_t" name="drop_stale_seq">Board drops: sequence counter behind.</field>
+      <field type="uint32_t" name="drop_repeated_seq">Board drops: sequence counter repeated.</field>
+      <field type="uint32_t" name="drop_unpaired">Board drops: half of a split message.</field>
+      <field type="uint32_t" name="drop_rx_overflow">Lost in the receive queue (socket buffer overflow).</field>
+      <field type="uint32_t" name="param_rejected">Parameter writes refused.</field>
+      <field type="uint32_t" name="cmd_rejected">Commands refused or unsupported.</field>
+      <field type="uint32_t" name="watchdog_trips">Watchdog trips.</field>
+      <field type="uint32_t" name="setpoint_stale">Steps run with a setpoint of another seq.</field>
+      <field type="uint32_t" name="tx_failed">Messages the link could not send.</field>
+      <field type="uint32_t" name="rx_ok">Messages accepted by the board.</field>
+      <field type="uint32_t" name="steps">Control steps since arm.</field>
+      <field type="uint32_t" name="limit_events">Steps the board's thrust limits clamped u.</field>
+      <field type="uint32_t" name="sat_events">Core saturation events since arm.</field>
+      <field type="uint32_t" name="jitter_max_us" units="us">Realtime: max timer wake-up lateness.</field>
+      <field type="uint32_t" name="jitter_mean_us" units="us">Realtime: mean timer wake-up lateness.</field>
+      <field type="uint32_t" name="exec_max_us" units="us">Realtime: max control-step execution time.</field>
+      <field type="uint32_t" name="overruns">Realtime: periods missed.</field>
+      <field type="uint8_t" name="mode" enum="AFSMC_BOARD_MODE">Board mode.</field>
+      <field type="uint8_t" name="faults" display="bitmask">bit0 watchdog, bit1 config refused, bit2 tx failed, bit3 rx overflow.</field>
+      <field type="uint8_t" name="last_config_status">afsmc_status_t of the last refused ARM (0: none).</field>
+      <field type="uint8_t" name="clock_sim">1: lockstep (sample time is the clock), 0: realtime.</field>
     </message>
   </messages>
 </mavlink>

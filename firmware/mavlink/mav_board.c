@@ -140,6 +140,54 @@ static void send_link_status(mav_board_t *mb)
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_LINK_STATUS, p, (uint8_t)sizeof p);
 }
 
+static void send_board_status(mav_board_t *mb)
+{
+    uint8_t p[MAVLINK_MSG_ID_AFSMC_BOARD_STATUS_LEN];
+    const board_t *b = mb->board;
+    const board_counters_t *c = &b->cnt;
+    uint8_t faults = 0u;
+    if (b->fault_watchdog) {
+        faults |= 0x01u;
+    }
+    if (b->fault_config) {
+        faults |= 0x02u;
+    }
+    if (b->fault_tx) {
+        faults |= 0x04u;
+    }
+    if (b->fault_rx_overflow) {
+        faults |= 0x08u;
+    }
+    zero(p, sizeof p);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, board_time_us), b->now_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_unknown_id), c->drop[BOARD_DROP_UNKNOWN_ID]);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_bad_length), c->drop[BOARD_DROP_BAD_LENGTH]);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_out_of_range), c->drop[BOARD_DROP_OUT_OF_RANGE]);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_stale_seq), c->drop[BOARD_DROP_STALE_SEQ]);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_repeated_seq), c->drop[BOARD_DROP_REPEATED_SEQ]);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_unpaired), c->drop[BOARD_DROP_UNPAIRED]);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_rx_overflow), c->drop[BOARD_DROP_RX_OVERFLOW]);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, param_rejected), c->param_rejected);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, cmd_rejected), c->cmd_rejected);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, watchdog_trips), c->watchdog_trips);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, setpoint_stale), c->setpoint_stale);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, tx_failed), c->tx_failed);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, rx_ok), c->rx_ok);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, steps), c->steps);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, limit_events), c->limit_events);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, sat_events), c->sat_events);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_max_us), b->timing.jitter_max_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_mean_us),
+                b->timing.jitter_n == 0u ? 0u : (uint32_t)(b->timing.jitter_sum_us / b->timing.jitter_n));
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, exec_max_us), b->timing.exec_max_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, overruns), b->timing.overruns);
+    p[OFF(mavlink_afsmc_board_status_t, mode)] = (uint8_t)b->mode;
+    p[OFF(mavlink_afsmc_board_status_t, faults)] = faults;
+    p[OFF(mavlink_afsmc_board_status_t, last_config_status)] = b->last_config_status;
+    p[OFF(mavlink_afsmc_board_status_t, clock_sim)] = b->clock == BOARD_CLOCK_SIM ? 1u : 0u;
+    send_msg(mb, MAVLINK_MSG_ID_AFSMC_BOARD_STATUS, p, (uint8_t)sizeof p);
+}
+
 static void send_autopilot_version(mav_board_t *mb)
 {
     uint8_t p[MAVLINK_MSG_ID_AUTOPILOT_VERSION_LEN];
@@ -389,7 +437,8 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
         if (st != AFSMC_F32_OK ||
             (id != (int32_t)MAVLINK_MSG_ID_HEARTBEAT && id != (int32_t)MAVLINK_MSG_ID_SYS_STATUS &&
              id != (int32_t)MAVLINK_MSG_ID_AUTOPILOT_VERSION &&
-             id != (int32_t)MAVLINK_MSG_ID_AFSMC_LINK_STATUS)) {
+             id != (int32_t)MAVLINK_MSG_ID_AFSMC_LINK_STATUS &&
+             id != (int32_t)MAVLINK_MSG_ID_AFSMC_BOARD_STATUS)) {
             send_ack(mb, cmd, MAV_RESULT_DENIED, 0, m);
             return MAV_RX_BAD_VALUE;
         }
@@ -400,10 +449,10 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
             send_sys_status(mb);
         } else if (id == (int32_t)MAVLINK_MSG_ID_AUTOPILOT_VERSION) {
             send_autopilot_version(mb);
+        } else if (id == (int32_t)MAVLINK_MSG_ID_AFSMC_BOARD_STATUS) {
+            send_board_status(mb); /* counts as of before this request */
         } else {
-            mb->link.counters.rx_ok++; /* count this request before reporting */
-            send_link_status(mb);
-            mb->link.counters.rx_ok--;
+            send_link_status(mb); /* counts as of before this request */
         }
         return MAV_RX_ACCEPTED;
     }
@@ -554,11 +603,20 @@ void mav_board_poll(mav_board_t *mb, uint32_t now_ms)
         send_heartbeat(mb);
         send_sys_status(mb);
         send_link_status(mb);
+        send_board_status(mb);
     }
     if ((int32_t)(now_ms - mb->next_10hz_ms) >= 0) {
         mb->next_10hz_ms = now_ms + 100u;
         send_telemetry(mb);
     }
+}
+
+void mav_board_publish_status(mav_board_t *mb)
+{
+    publish_events(mb);
+    send_heartbeat(mb);
+    send_link_status(mb);
+    send_board_status(mb);
 }
 
 uint32_t mav_board_ms_to_next(const mav_board_t *mb)

@@ -3,7 +3,7 @@
  * clock of its own: the HAL (firmware/hal/linux/mavlink_udp.c, or an MCU's UART/UDP driver)
  * hands it datagrams and the time, and sends what it produces, one datagram per message.
  *
- *   HEARTBEAT (MAV_TYPE_SUBMARINE) and SYS_STATUS at 1 Hz, AFSMC_LINK_STATUS at 1 Hz, in
+ *   HEARTBEAT (MAV_TYPE_SUBMARINE), SYS_STATUS, AFSMC_LINK_STATUS, AFSMC_BOARD_STATUS at 1 Hz, in
  *   every mode and before the first sample (HAL time, not sample time);
  *   STATUSTEXT on every mode change and refused request;
  *   PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET -> PARAM_VALUE (REAL32, SI units,
@@ -57,6 +57,9 @@ void mav_board_poll(mav_board_t *mb, uint32_t now_ms);
 /* Realtime mode: one control step on the latest sample (called by the HAL's 500 Hz timer),
  * publishes AFSMC_THRUST. */
 void mav_board_step(mav_board_t *mb);
+
+/* Heartbeat and status now (e.g. at shutdown, after the HAL disarmed the board). */
+void mav_board_publish_status(mav_board_t *mb);
 
 /* Milliseconds until the next housekeeping message is due (for the HAL's poll timeout). */
 uint32_t mav_board_ms_to_next(const mav_board_t *mb);

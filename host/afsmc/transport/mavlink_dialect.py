@@ -25,7 +25,7 @@ REPO_ROOT = Path(__file__).resolve().parents[3]
 DIALECT_XML = REPO_ROOT / "protocol" / "afsmc_board.xml"
 DIALECT_NAME = "afsmc_board"
 #: The dialect's own message IDs (documented in protocol/MAVLINK.md).
-DIALECT_MESSAGE_IDS = (54100, 54101, 54102)
+DIALECT_MESSAGE_IDS = (54100, 54101, 54102, 54103)
 
 _loaded: ModuleType | None = None
 
