@@ -34,6 +34,10 @@ MCU_CFLAGS := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-pat
 MCU_LDFLAGS := -nostdlib -nostartfiles -Wl,--gc-sections -L$(MCU_DIR)
 
 MCU_CORE_SRCS := $(wildcard firmware/core/*.c)
+# MCU_UNITY=1 compiles the core as one translation unit (a generated file that #includes every
+# firmware/core/*.c), so gcc can inline the fx_* helpers into afsmc_step: fewer instructions,
+# more flash. Default 0: one object per core source, as the host build does.
+MCU_UNITY ?= 0
 MCU_SUPPORT_SRCS := $(addprefix $(MCU_DIR)/,startup.c semihost.c io_semihost.c runner.c)
 MCU_HEADERS := $(wildcard firmware/include/afsmc/*.h) $(wildcard $(MCU_DIR)/*.h)
 # Controller entry points the runner calls; afsmc_step is the one that must stay division-free.
@@ -44,25 +48,40 @@ MCU_ELVES := $(foreach t,$(MCU_TARGETS),$(BUILD)/$(t)/golden_runner.elf)
 MCU_SIZES := $(foreach t,$(MCU_TARGETS),$(BUILD)/$(t)/size.json)
 MCU_HOST_RUNNER := $(BUILD)/host/golden_runner
 
+ifeq ($(MCU_UNITY),1)
+MCU_CORE_OBJS = $(BUILD)/$(1)/core/afsmc_unity.o
+else
+MCU_CORE_OBJS = $(patsubst firmware/core/%.c,$(BUILD)/$(1)/core/%.o,$(MCU_CORE_SRCS))
+endif
+
 define MCU_TARGET_RULES
-$(BUILD)/$(1)/core/%.o: firmware/core/%.c $(MCU_HEADERS) firmware/mcu.mk
+$(BUILD)/$(1)/mcu-flags.txt: FORCE
+	@mkdir -p $$(@D)
+	@echo '$(MCU_OPT) unity=$(MCU_UNITY)' | cmp -s - $$@ || echo '$(MCU_OPT) unity=$(MCU_UNITY)' > $$@
+
+$(BUILD)/$(1)/core/%.o: firmware/core/%.c $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
 	@mkdir -p $$(@D)
 	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$< -o $$@
 
-$(BUILD)/$(1)/mcu/%.o: $(MCU_DIR)/%.c $(MCU_HEADERS) firmware/mcu.mk
+$(BUILD)/$(1)/core/afsmc_unity.o: $(MCU_CORE_SRCS) $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
+	@mkdir -p $$(@D)
+	printf '#include "%s"\n' $(abspath $(MCU_CORE_SRCS)) > $$(@:.o=.c)
+	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$(@:.o=.c) -o $$@
+
+$(BUILD)/$(1)/mcu/%.o: $(MCU_DIR)/%.c $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
 	@mkdir -p $$(@D)
 	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$< -o $$@
 
-$(BUILD)/$(1)/golden_runner.elf: $(patsubst firmware/core/%.c,$(BUILD)/$(1)/core/%.o,$(MCU_CORE_SRCS)) \
+$(BUILD)/$(1)/golden_runner.elf: $(call MCU_CORE_OBJS,$(1)) \
 		$(patsubst $(MCU_DIR)/%.c,$(BUILD)/$(1)/mcu/%.o,$(MCU_SUPPORT_SRCS)) \
-		$(MCU_DIR)/sections.ld $(MCU_DIR)/$(MCU_LDS_$(1))
+		$(MCU_DIR)/sections.ld $(MCU_DIR)/$(MCU_LDS_$(1)) $(BUILD)/$(1)/mcu-flags.txt
 	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_LDFLAGS) -T $(MCU_LDS_$(1)) -Wl,-Map=$$(@:.elf=.map) \
 		$$(filter %.o,$$^) -lgcc -o $$@
 
 $(BUILD)/$(1)/size.json: $(BUILD)/$(1)/golden_runner.elf $(MCU_DIR)/check_image.py
 	python3 $(MCU_DIR)/check_image.py $$< --target $(1) --step $(MCU_STEP_FN) --api $(MCU_API_FNS) \
 		--state-symbol afsmc_golden_state --config-symbol afsmc_golden_config \
-		--su-dir $(BUILD)/$(1) --nm $(MCU_NM) --objdump $(MCU_OBJDUMP) --json $$@.tmp
+		--su $(patsubst %.o,%.su,$(call MCU_CORE_OBJS,$(1))) --nm $(MCU_NM) --objdump $(MCU_OBJDUMP) --json $$@.tmp
 	@mv $$@.tmp $$@
 endef
 $(foreach t,$(MCU_TARGETS),$(eval $(call MCU_TARGET_RULES,$(t))))
@@ -76,7 +95,8 @@ $(MCU_HOST_RUNNER): $(MCU_CORE_SRCS) $(MCU_DIR)/runner.c $(MCU_DIR)/io_host.c $(
 FIRMWARE_TARGETS += $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
 BENCH_TARGETS += bench-mcu
 
-.PHONY: mcu mcu-size mcu-golden bench-mcu
+.PHONY: mcu mcu-size mcu-golden bench-mcu FORCE
+FORCE:
 mcu: $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
 
 mcu-size: $(MCU_SIZES)

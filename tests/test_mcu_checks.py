@@ -137,7 +137,7 @@ def build_and_check(tmp: Path, core_src: str, cpu: str = "cortex-m3",
     subprocess.run(["arm-none-eabi-gcc", *flags, "-nostdlib", f"-L{MCU}", "-T", "mem_mps2.ld",
                     *objs, "-lgcc", "-o", str(elf)], check=True, cwd=tmp)
     return subprocess.run(["python3", str(MCU / "check_image.py"), str(elf), "--step", "afsmc_step",
-                           "--state-symbol", "afsmc_golden_state", "--su-dir", str(tmp),
+                           "--state-symbol", "afsmc_golden_state", "--su", str(tmp / "core" / "step.su"),
                            "--json", str(tmp / "size.json")], capture_output=True, text=True)
 
 

@@ -18,7 +18,7 @@ breakdown; the worst stack depth of the step function and of every controller en
 from gcc's -fstack-usage (.su files) along the call graph; the size of the state object.
 
 usage: check_image.py ELF --step FN --api FN[,FN...] --state-symbol SYM [--config-symbol SYM]
-                      --su-dir DIR
+                      --su FILE...
                       [--nm NM] [--objdump OBJDUMP] --json OUT
 """
 
@@ -124,10 +124,10 @@ def reachable(graph: dict[str, set[str]], root: str) -> set[str]:
     return seen
 
 
-def stack_usage(su_dir: pathlib.Path) -> dict[str, tuple[int, str]]:
-    """function -> (bytes, qualifier) from every .su file under su_dir."""
+def stack_usage(files: list[pathlib.Path]) -> dict[str, tuple[int, str]]:
+    """function -> (bytes, qualifier) from gcc's .su files."""
     out: dict[str, tuple[int, str]] = {}
-    for su in sorted(su_dir.rglob("*.su")):
+    for su in files:
         for line in su.read_text().splitlines():
             parts = line.split("\t")
             if len(parts) == 3:
@@ -187,7 +187,7 @@ def main() -> int:
     ap.add_argument("--api", default="")
     ap.add_argument("--state-symbol", required=True)
     ap.add_argument("--config-symbol", default="")
-    ap.add_argument("--su-dir", required=True)
+    ap.add_argument("--su", nargs="+", required=True, help="the .su files of the controller objects")
     ap.add_argument("--target", default="")
     ap.add_argument("--nm", default="arm-none-eabi-nm")
     ap.add_argument("--objdump", default="arm-none-eabi-objdump")
@@ -220,7 +220,7 @@ def main() -> int:
         if ind:
             errors.append(f"{a.step} reaches indirect calls in {', '.join(ind)}: cannot prove no division")
 
-    su = stack_usage(pathlib.Path(a.su_dir))
+    su = stack_usage([pathlib.Path(p) for p in a.su])
     frame: dict[str, int] = {}
     unbounded = []
     for f, insns in funcs.items():
