@@ -1,0 +1,474 @@
+"""The MAVLink v2 / UDP link (transport "mavlink-udp"): the board process listens on
+udp:127.0.0.1:PORT and answers whoever last sent to it; this side sends from its own socket.
+
+Standard messages configure and watch the board (PARAM_SET/PARAM_VALUE, COMMAND_LONG/ACK,
+HEARTBEAT, STATUSTEXT); the control stream uses the project's dialect (protocol/afsmc_board.xml):
+AFSMC_STATE_SAMPLE out, AFSMC_THRUST back, micrometre words and a 32-bit sequence counter.
+Every datagram in both directions goes into `link.tlog` (MAVLink telemetry log: 8-byte
+big-endian microsecond timestamp, then the frame), which pymavlink's mavlogdump.py reads.
+
+Parameters: the board's table holds raw int32 words; PARAM_SET carries a float32 in SI units.
+A write sends the float32 that the board's float-free conversion turns into exactly the raw
+word asked for (checked here with the same rule, afsmc.transport.mavlink_dialect), so a
+lockstep run over MAVLink is bit-identical to the in-process fixed-point run.
+
+The hot path (one sample out, one thrust back) is packed and checked by hand with struct,
+fastcrc (pymavlink's own CRC when present) and hashlib, not through pymavlink's generic
+encoder: tests/test_mavlink_link.py checks both against pymavlink byte for byte."""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import socket
+import stat
+import struct
+import tempfile
+import time
+from pathlib import Path
+
+from afsmc.transport import mavlink_dialect as md
+from afsmc.transport.base import (BoardLink, BoardReport, CommandAck, LinkError, MODES, ParamAck,
+                                  Sample, StepReply, find_board_binary)
+
+try:  # pymavlink uses the same package for its CRC when it is installed
+    from fastcrc import crc16 as _crc16
+
+    def crc_mcrf4xx(data: bytes) -> int:
+        return _crc16.mcrf4xx(data, 0xFFFF)
+except ImportError:  # pragma: no cover - fastcrc is a dependency; slow but correct fallback
+    from pymavlink.generator.mavcrc import x25crc_slow
+
+    def crc_mcrf4xx(data: bytes) -> int:
+        return x25crc_slow(data).crc
+
+BOARD_SYSID = 1
+BOARD_COMPID = 1
+GCS_SYSID = 255
+GCS_COMPID = 190            # MAV_COMP_ID_MISSIONPLANNER: a ground station
+STX = 0xFD
+IFLAG_SIGNED = 0x01
+SIGNING_EPOCH_S = 1420070400  # 2015-01-01T00:00:00Z
+
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_REQUEST_MESSAGE = 512
+MAV_RESULT = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
+              4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
+MAV_PARAM_TYPE_REAL32 = 9
+
+
+def parse_key(hex_key: str) -> bytes:
+    try:
+        key = bytes.fromhex(hex_key.strip())
+    except ValueError as exc:
+        raise LinkError(f"--signing-key: not hex: {exc}") from exc
+    if len(key) != 32:
+        raise LinkError(f"--signing-key: need 32 bytes (64 hex digits), got {len(key)}")
+    return key
+
+
+def signing_now_10us() -> int:
+    return int((max(time.time(), SIGNING_EPOCH_S) - SIGNING_EPOCH_S) * 100_000)
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+def parse_endpoint(ep: str) -> tuple[str, int]:
+    rest = ep
+    for prefix in ("udp:", "udpout:", "udpin:"):
+        if rest.startswith(prefix):
+            rest = rest[len(prefix):]
+            break
+    host, _, port = rest.rpartition(":")
+    try:
+        p = int(port)
+    except ValueError:
+        raise LinkError(f"bad endpoint {ep!r}: want udp:HOST:PORT") from None
+    if not host or not 0 <= p <= 65535:
+        raise LinkError(f"bad endpoint {ep!r}: want udp:HOST:PORT")
+    return host, p
+
+
+class FrameCodec:
+    """Packs MAVLink 2 frames for a pymavlink MAVLink object's stream: shares its sequence
+    number and its signing state (key, link id, timestamp), so hand-packed and pymavlink-packed
+    messages form one stream that the board's replay check accepts."""
+
+    def __init__(self, mav) -> None:
+        self.mav = mav
+        self._hdr = struct.Struct("<BBBBBBBHB")  # stx len incompat compat seq sys comp msgid
+
+    def pack(self, msgid: int, crc_extra: int, payload: bytes) -> bytes:
+        mav = self.mav
+        sig = mav.signing
+        payload = payload.rstrip(b"\0") or b"\0"  # MAVLink 2 trims trailing zeros
+        signed = sig.sign_outgoing and sig.secret_key is not None
+        hdr = self._hdr.pack(STX, len(payload), IFLAG_SIGNED if signed else 0, 0, mav.seq,
+                             mav.srcSystem, mav.srcComponent, msgid & 0xFFFF, msgid >> 16)
+        mav.seq = (mav.seq + 1) % 256
+        crc = crc_mcrf4xx(hdr[1:] + payload + bytes((crc_extra,)))
+        frame = hdr + payload + struct.pack("<H", crc)
+        if not signed:
+            return frame
+        tail = bytes((sig.link_id,)) + sig.timestamp.to_bytes(6, "little")
+        sig.timestamp += 1
+        return frame + tail + hashlib.sha256(sig.secret_key + frame + tail).digest()[:6]
+
+
+def check_frame(frame: bytes, crc_extra: int, key: bytes | None) -> bytes | None:
+    """The payload of a MAVLink 2 frame if its CRC (and, with a key, its signature) is good."""
+    if len(frame) < 12 or frame[0] != STX:
+        return None
+    n = frame[1]
+    end = 10 + n
+    if len(frame) < end + 2:
+        return None
+    if crc_mcrf4xx(frame[1:end] + bytes((crc_extra,))) != frame[end] | (frame[end + 1] << 8):
+        return None
+    if key is not None:
+        if not frame[2] & IFLAG_SIGNED or len(frame) < end + 2 + 13:
+            return None
+        tail = frame[end + 2:end + 2 + 7]
+        if hashlib.sha256(key + frame[:end + 2] + tail).digest()[:6] != frame[end + 9:end + 15]:
+            return None
+    return frame[10:end]
+
+
+class MavlinkUdpLink(BoardLink):
+    name = "mavlink-udp"
+    seq_modulus = 1 << 32
+    log_name = "link.tlog"
+
+    def __init__(self, endpoint: str = "udp:127.0.0.1:0", signing_key: bytes | None = None,
+                 log_path: Path | None = None, board_bin: str | Path | None = None) -> None:
+        host, port = parse_endpoint(endpoint)
+        self.host = host
+        self.port = port or free_udp_port(host)
+        self.key = signing_key
+        self.log_path = log_path
+        self.board_bin = board_bin
+        self.d = md.load()
+        self.mav = self.d.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+        self.mav.robust_parsing = True
+        if self.key is not None:
+            self.mav.signing.secret_key = self.key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.link_id = 1
+            self.mav.signing.timestamp = signing_now_10us()
+        self.codec = FrameCodec(self.mav)
+        self.sock: socket.socket | None = None
+        self._log = None
+        self._inbox: list = []
+        self._key_file: str | None = None
+        self._table = None
+        self.datagrams_rx = 0
+        self.datagrams_tx = 0
+        self.bad_rx = 0
+        d = self.d
+        self._id_sample = d.MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE
+        self._crc_sample = d.MAVLink_afsmc_state_sample_message.crc_extra
+        self._id_thrust = d.MAVLINK_MSG_ID_AFSMC_THRUST
+        self._crc_thrust = d.MAVLink_afsmc_thrust_message.crc_extra
+        # wire order: uint64 time_us, uint32 seq, 5 x int32, uint8 target sys, comp
+        self._sample_fmt = struct.Struct("<QIiiiiiBB")
+        # uint64 time_us, uint32 seq, int32 thrust, s_q4, d_hat, k, uint32 step, uint8 mode, flags
+        self._thrust_fmt = struct.Struct("<QIiiiiIBB")
+        self._thrust_len = self._thrust_fmt.size
+        self._msgid_thrust_bytes = bytes((self._id_thrust & 0xFF, (self._id_thrust >> 8) & 0xFF,
+                                          self._id_thrust >> 16))
+
+    # ---- command line ----
+    @classmethod
+    def add_arguments(cls, parser: argparse.ArgumentParser) -> None:
+        g = parser.add_argument_group("mavlink-udp transport")
+        g.add_argument("--endpoint", default="udp:127.0.0.1:0",
+                       help="where the board listens, udp:HOST:PORT (port 0: any free port)")
+        g.add_argument("--signing-key", default=None, metavar="HEX",
+                       help="32-byte MAVLink 2 signing key (64 hex digits), given to both sides")
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace, log_path: Path | None) -> "MavlinkUdpLink":
+        key = getattr(args, "signing_key", None)
+        return cls(endpoint=getattr(args, "endpoint", None) or "udp:127.0.0.1:0",
+                   signing_key=parse_key(key) if key else None, log_path=log_path,
+                   board_bin=getattr(args, "board_bin", None))
+
+    @property
+    def endpoint(self) -> str:
+        return f"udp:{self.host}:{self.port}"
+
+    def firmware_args(self) -> list[str]:
+        spec = self.endpoint
+        if self.key is not None:
+            if self._key_file is None:
+                fd, path = tempfile.mkstemp(prefix="afsmc-mavkey-", text=True)
+                os.fchmod(fd, stat.S_IRUSR | stat.S_IWUSR)
+                os.write(fd, self.key.hex().encode())
+                os.close(fd)
+                self._key_file = path
+            spec += f",key-file={self._key_file}"
+        return ["--mavlink", spec]
+
+    # ---- socket ----
+    def open(self) -> None:
+        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
+        s.bind((self.host, 0))
+        s.connect((self.host, self.port))  # only the board's datagrams reach us
+        self.sock = s
+        if self.log_path is not None:
+            self._log = open(self.log_path, "wb", buffering=1 << 16)
+
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.setblocking(False)
+            try:
+                while True:
+                    self._log_frame(self.sock.recv(4096))
+            except (BlockingIOError, ConnectionRefusedError, OSError):
+                pass
+            self.sock.close()
+            self.sock = None
+        if self._log is not None:
+            self._log.close()
+            self._log = None
+        if self._key_file is not None:
+            try:
+                os.unlink(self._key_file)
+            except FileNotFoundError:
+                pass
+            self._key_file = None
+
+    def _log_frame(self, data: bytes) -> None:
+        if self._log is not None:
+            self._log.write(struct.pack(">Q", int(time.time() * 1e6)) + data)
+
+    def send_bytes(self, data: bytes) -> None:
+        """Any datagram, valid or not (the bad-input tests use this)."""
+        assert self.sock is not None
+        try:
+            self.sock.send(data)
+        except ConnectionRefusedError:  # ICMP from before the board was up: resend once
+            self.sock.send(data)
+        self.datagrams_tx += 1
+        self._log_frame(data)
+
+    def send_msg(self, msg) -> None:
+        """A pymavlink message of the dialect, packed (and signed) by pymavlink."""
+        self.send_bytes(msg.pack(self.mav))
+
+    def _recv_datagram(self, timeout_s: float) -> bytes | None:
+        assert self.sock is not None
+        self.sock.settimeout(max(timeout_s, 0.0) or 1e-6)
+        try:
+            data = self.sock.recv(4096)
+        except (socket.timeout, BlockingIOError):
+            return None
+        except ConnectionRefusedError:
+            time.sleep(min(timeout_s, 0.01))
+            return None
+        self.datagrams_rx += 1
+        self._log_frame(data)
+        return data
+
+    def _decode(self, data: bytes) -> list:
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except self.d.MAVError:
+            self.bad_rx += 1
+            return []
+        return [m for m in msgs if m.get_type() != "BAD_DATA"]
+
+    def wait_for(self, types: set[str], timeout_s: float, match=None, keep_others: bool = False):
+        """The next message of one of `types` (and match(msg)), or None at the timeout."""
+        deadline = time.monotonic() + timeout_s
+        kept: list = []
+        try:
+            while True:
+                while self._inbox:
+                    m = self._inbox.pop(0)
+                    if m.get_type() in types and (match is None or match(m)):
+                        return m
+                    if keep_others:
+                        kept.append(m)
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                data = self._recv_datagram(left)
+                if data is not None:
+                    self._inbox.extend(self._decode(data))
+        finally:
+            if kept:
+                self._inbox[:0] = kept
+
+    # ---- BoardLink: configuration ----
+    def table(self):
+        if self._table is None:
+            from afsmc.transport.params import by_name, load_param_table
+
+            self._table = by_name(load_param_table(str(find_board_binary(self.board_bin))))
+        return self._table
+
+    def _info(self, name: str):
+        info = self.table().get(name)
+        if info is None:
+            raise LinkError(f"unknown board parameter {name!r}")
+        return info
+
+    @staticmethod
+    def _scale(info) -> md.FxScale:
+        return md.FxScale(info.scale_mult, info.scale_div, info.exp2)
+
+    def _param_value(self, name: str, timeout_s: float):
+        m = self.wait_for({"PARAM_VALUE"}, timeout_s, keep_others=True,
+                          match=lambda m: m.param_id == name)
+        if m is None:
+            raise LinkError(f"no PARAM_VALUE for {name} within {timeout_s:g} s")
+        return m
+
+    def _raw_of(self, info, value: float) -> int:
+        st, raw = md.f32_to_fixed(md.f32_bits(value), self._scale(info))
+        if raw is None:
+            raise LinkError(f"{info.name}: the board reported a non-finite value")
+        return raw
+
+    def param_read(self, name: str, timeout_s: float = 1.0) -> ParamAck:
+        info = self._info(name)
+        self.send_msg(self.d.MAVLink_param_request_read_message(
+            BOARD_SYSID, BOARD_COMPID, name.encode(), -1))
+        m = self._param_value(name, timeout_s)
+        return ParamAck(name=name, index=int(m.param_index), op="READ", status="OK",
+                        value=self._raw_of(info, m.param_value))
+
+    def param_write(self, name: str, value: int, timeout_s: float = 1.0) -> ParamAck:
+        info = self._info(name)
+        bits = md.exact_f32_for_raw(int(value), self._scale(info))
+        if bits is None:
+            raise LinkError(f"{name} = {value} (raw) has no float32 that the board converts back "
+                            f"to exactly that word; it cannot be set over MAVLink PARAM_SET")
+        self._inbox = [m for m in self._inbox if m.get_type() != "STATUSTEXT"]
+        self.send_msg(self.d.MAVLink_param_set_message(
+            BOARD_SYSID, BOARD_COMPID, name.encode(), md.bits_f32(bits), MAV_PARAM_TYPE_REAL32))
+        m = self._param_value(name, timeout_s)
+        held = self._raw_of(info, m.param_value)
+        status = "OK"
+        if held != int(value):
+            status = "OUT_OF_RANGE"
+            t = self.wait_for({"STATUSTEXT"}, 0.3, keep_others=True,
+                              match=lambda t: name in t.text and "refused" in t.text)
+            if t is not None and "armed" in t.text:
+                status = "ARMED"
+        return ParamAck(name=name, index=int(m.param_index), op="WRITE", status=status, value=held)
+
+    def command_long(self, command: int, *params: float, timeout_s: float = 1.0):
+        p = list(params) + [0.0] * (7 - len(params))
+        self.send_msg(self.d.MAVLink_command_long_message(BOARD_SYSID, BOARD_COMPID, command, 0, *p))
+        ack = self.wait_for({"COMMAND_ACK"}, timeout_s, keep_others=True,
+                            match=lambda a: a.command == command)
+        if ack is None:
+            raise LinkError(f"no COMMAND_ACK for command {command} within {timeout_s:g} s")
+        return ack
+
+    def command(self, command: str, timeout_s: float = 1.0) -> CommandAck:
+        if command in ("ARM", "DISARM"):
+            ack = self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if command == "ARM" else 0.0,
+                                    timeout_s=timeout_s)
+            result = {0: "OK", 2: "REFUSED_CONFIG"}.get(ack.result, MAV_RESULT.get(ack.result, "?"))
+            mode = self.report(timeout_s).mode
+            return CommandAck(command=command, result=result, mode=mode,
+                              detail=int(ack.result_param2))
+        if command == "STATUS_REQUEST":
+            r = self.report(timeout_s)
+            return CommandAck(command=command, result="OK", mode=r.mode)
+        return CommandAck(command=command, result="UNKNOWN_CMD", mode="?")
+
+    def request_message(self, msg_id: int, type_name: str, timeout_s: float = 1.0):
+        self.command_long(MAV_CMD_REQUEST_MESSAGE, float(msg_id), timeout_s=timeout_s)
+        m = self.wait_for({type_name}, timeout_s, keep_others=True)
+        if m is None:
+            raise LinkError(f"no {type_name} within {timeout_s:g} s")
+        return m
+
+    def link_status(self, timeout_s: float = 1.0) -> dict[str, int]:
+        self._inbox = [m for m in self._inbox if m.get_type() != "AFSMC_LINK_STATUS"]
+        m = self.request_message(self.d.MAVLINK_MSG_ID_AFSMC_LINK_STATUS, "AFSMC_LINK_STATUS",
+                                 timeout_s)
+        return {k: int(v) for k, v in m.to_dict().items() if k != "mavpackettype"}
+
+    def report(self, timeout_s: float = 1.0) -> BoardReport:
+        self._inbox = [m for m in self._inbox if m.get_type() != "AFSMC_BOARD_STATUS"]
+        st = self.request_message(self.d.MAVLINK_MSG_ID_AFSMC_BOARD_STATUS, "AFSMC_BOARD_STATUS",
+                                  timeout_s)
+        d = st.to_dict()
+        counters = {k: int(d[k]) for k in (
+            "drop_unknown_id", "drop_bad_length", "drop_out_of_range", "drop_stale_seq",
+            "drop_repeated_seq", "drop_unpaired", "drop_rx_overflow", "param_rejected",
+            "cmd_rejected", "watchdog_trips", "setpoint_stale", "tx_failed", "rx_ok", "steps",
+            "limit_events", "sat_events")}
+        link = self.link_status(timeout_s)
+        counters.update({f"link_{k}": v for k, v in link.items()})
+        f = int(d["faults"])
+        faults = {"watchdog": bool(f & 1), "config": bool(f & 2), "tx": bool(f & 4),
+                  "rx_overflow": bool(f & 8)}
+        mode = MODES[d["mode"]] if d["mode"] < len(MODES) else f"?{d['mode']}"
+        return BoardReport(mode=mode, faults=faults, counters=counters,
+                           timing={"jitter_max_s": d["jitter_max_us"] * 1e-6,
+                                   "jitter_mean_s": d["jitter_mean_us"] * 1e-6,
+                                   "exec_max_s": d["exec_max_us"] * 1e-6,
+                                   "overruns": int(d["overruns"])},
+                           board_time_s=d["board_time_us"] * 1e-6)
+
+    def wait_ready(self, timeout_s: float) -> BoardReport:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                return self.report(timeout_s=0.3)
+            except LinkError:
+                continue
+        raise LinkError(f"{self.endpoint}: the board did not answer within {timeout_s:g} s")
+
+    # ---- BoardLink: the control stream (hot path) ----
+    def encode_sample(self, sample: Sample) -> bytes:
+        r = sample.raw
+        payload = self._sample_fmt.pack(sample.time_us & 0xFFFFFFFFFFFFFFFF, sample.seq & 0xFFFFFFFF,
+                                        r.depth_um, r.velocity_um_s, r.z_d_um, r.z_d_dot_um_s,
+                                        r.z_d_ddot_um_s2, BOARD_SYSID, BOARD_COMPID)
+        return self.codec.pack(self._id_sample, self._crc_sample, payload)
+
+    def send_sample(self, sample: Sample) -> None:
+        self.send_bytes(self.encode_sample(sample))
+
+    def decode_thrust(self, data: bytes) -> StepReply | None:
+        if len(data) < 12 or data[7:10] != self._msgid_thrust_bytes:
+            return None
+        payload = check_frame(data, self._crc_thrust, self.key)
+        if payload is None:
+            self.bad_rx += 1
+            return None
+        if len(payload) < self._thrust_len:
+            payload = payload + bytes(self._thrust_len - len(payload))
+        (_t, seq, thrust, s_q4, d_hat, k, step, mode, flags) = self._thrust_fmt.unpack(
+            payload[:self._thrust_len])
+        return StepReply(seq=seq, thrust_uN=thrust,
+                         mode=MODES[mode] if mode < len(MODES) else f"?{mode}",
+                         limited=bool(flags & 1), core_sat=bool(flags & 2),
+                         setpoint_stale=bool(flags & 4), forced_zero=bool(flags & 8), step=step,
+                         s_q4=s_q4, d_hat_uN=d_hat, k_uN=k)
+
+    def recv_reply(self, timeout_s: float) -> StepReply | None:
+        deadline = time.monotonic() + timeout_s
+        while True:
+            data = self._recv_datagram(deadline - time.monotonic())
+            if data is None:
+                return None
+            reply = self.decode_thrust(data)
+            if reply is not None:
+                return reply
+            # heartbeat, status, telemetry: in link.tlog, not decoded on the hot path
+            if time.monotonic() >= deadline:
+                return None
