@@ -61,8 +61,8 @@ def test_size_report_gives_flash_ram_stack_and_state(reports, target):
     assert r["state_bytes"] == ctypes.sizeof(lib.State)
     assert r["config_bytes"] == ctypes.sizeof(lib.Config)
     su = {}
-    for f in (BUILD / target / "core").glob("*.su"):
-        for line in f.read_text().splitlines():
+    for f in r["su_files"]:
+        for line in (ROOT / f).read_text().splitlines():
             name, size, _ = line.split("\t")
             su[name.rsplit(":", 1)[-1]] = int(size)
     # The worst path starts with afsmc_step's own frame and adds its deepest callee chain.

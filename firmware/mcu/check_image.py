@@ -265,6 +265,7 @@ def main() -> int:
         "config_bytes": config[1] if config else None,
         "stack_bytes": stack.get(a.step, {}).get("bytes"),
         "stack_per_entry_point": stack,
+        "su_files": a.su,
         "step_reaches": sorted(reach),
         "step_reaches_division_32bit": sorted(reach & DIV32),
         "checks": {"errors": errors, "passed": not errors},
