@@ -48,7 +48,8 @@ def test_golden_set_covers_paper_runs_edges_and_refusals(manifest):
     assert by_name["paper-known"]["steps"] == 50000
     assert by_name["paper-uncertain"]["steps"] == 50000
     # Every saturation counter of the firmware fires somewhere in the set...
-    total = [sum(c["sat_events"][k] for c in manifest["cases"]) for k in range(9)]
+    n_sat = len(by_name["paper-known"]["sat_events"])
+    total = [sum(c["sat_events"][k] for c in manifest["cases"]) for k in range(n_sat)]
     assert all(n > 0 for n in total), f"saturation counters never exercised: {total}"
     # ...but never on the paper runs (their states are in range).
     for name in ("paper-known", "paper-uncertain"):
