@@ -1,8 +1,9 @@
 /* afsmc.c - the fixed-point AFSMC step. Formats: see afsmc/afsmc.h and firmware/RANGES.md.
  *
- * Internal force format "f16": int64, uN Q16 (LSB 1.5e-11 N), every force term clamped to
- * +-F16_MAX = (2^31 - 1) uN * 2^16 (+-2147 N) so that sums of up to eight terms cannot
- * overflow int64 (8 * 2^47 = 2^50). */
+ * Internal force format "f16": int64, uN Q16 (LSB 1.5e-11 N). D^, d^ and K are clamped to
+ * +-F16_MAX = (2^31 - 1) uN * 2^16 (+-2147 N), the drag terms too; m^ a_r and
+ * m^ (mu-1)|a_r| are below 2^58 by construction, so no sum in the step overflows int64
+ * (the largest, u before its clamp, is below 2^59). */
 #include "afsmc/afsmc.h"
 
 #include "afsmc/fixed.h"
@@ -12,20 +13,21 @@
 
 #define F16_MAX ((int64_t)INT32_MAX * 65536)
 #define ONE_Q16 ((int32_t)65536)
+#define ONE_Q30_U ((uint32_t)1 << 30)
 #define PERIOD_MAX_US 1000000u
 #define Q4_TO_Q24 ((int64_t)1 << 20)
 #define S24_MAX ((int64_t)INT32_MAX * Q4_TO_Q24) /* s range: that of int32 Q4 */
+#define BIT(id) ((uint32_t)1 << (unsigned)(id))
 
-static void count(afsmc_state_t *st, afsmc_sat_id_t id, bool hit)
+/* Ratio constants for x / d, x in Q24 of d's unit Q4, result Q30: see afsmc_config_t. */
+static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *pre, uint8_t *shift)
 {
-    if (hit && st->sat_events[id] != UINT32_MAX) {
-        st->sat_events[id] += 1u;
-    }
-}
-
-static int64_t clamp_f16(int64_t x, bool *sat)
-{
-    return fx_clamp_s64(x, -F16_MAX, F16_MAX, sat);
+    unsigned k;
+    unsigned b = fx_msb_u64((uint64_t)d);       /* 2^b <= d < 2^(b+1) */
+    unsigned p = b > 11u ? b - 11u : 0u;        /* x < 2^(b+21): x / 2^p < 2^32 */
+    fx_reciprocal_q30(d, inv, &k);              /* inv = 2^(30+k)/d, k = b + 1 */
+    *pre = (uint8_t)p;
+    *shift = (uint8_t)(k + 20u - p);            /* 21..32 */
 }
 
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
@@ -35,7 +37,6 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     int64_t m_mu1;
     int64_t k0;
     uint64_t gdt;
-    unsigned shift;
     int r;
 
     if (cfg == NULL || p == NULL) {
@@ -108,17 +109,15 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     c->m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
     c->thrust_limit_uN = p->thrust_limit_uN;
     c->k0_f16 = k0;
-    c->gdt_q24 = (int32_t)gdt;
+    c->gdt_q24 = (uint32_t)gdt;
     c->phi_q4 = p->phi_q4;
-    fx_reciprocal_q30((uint32_t)p->phi_q4, &c->inv_phi, &shift);
-    c->inv_phi_shift = shift;
+    ratio_constants((uint32_t)p->phi_q4, &c->inv_phi, &c->phi_pre, &c->phi_shift);
     for (r = 0; r < AFSMC_NSETS; ++r) {
         c->centres_q4[r] = p->centres_q4[r];
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
         uint32_t width = (uint32_t)((int64_t)p->centres_q4[r + 1] - (int64_t)p->centres_q4[r]);
-        fx_reciprocal_q30(width, &c->inv_width[r], &shift);
-        c->inv_width_shift[r] = (uint8_t)shift;
+        ratio_constants(width, &c->inv_width[r], &c->width_pre[r], &c->width_shift[r]);
     }
     return AFSMC_OK;
 }
@@ -135,140 +134,158 @@ void afsmc_reset(afsmc_state_t *st)
     st->steps = 0u;
 }
 
-/* The partition on s in um/s Q24 (int64, |s| <= S24_MAX). */
-static void partition_q24(const afsmc_config_t *cfg, int64_t s_q24, int32_t *index, int32_t *w_q30)
+/* round(round(x / 2^pre) * inv / 2^shift) clamped to 2^30: x / d in Q30 (x >= 0, x <= d * 2^20). */
+static inline uint32_t ratio_q30(uint64_t x, uint32_t inv, unsigned pre, unsigned shift)
+{
+    uint64_t xs = (x + (((uint64_t)1 << pre) >> 1)) >> pre;   /* <= 2^32 */
+    uint64_t w = fx_round_shr_u64(xs * (uint64_t)inv, shift);  /* xs * inv <= 2^63 */
+    return w > (uint64_t)ONE_Q30_U ? ONE_Q30_U : (uint32_t)w;
+}
+
+static inline int32_t clamp32(int64_t x, uint32_t *flags, uint32_t bit)
+{
+    if (x > (int64_t)INT32_MAX) {
+        *flags |= bit;
+        return INT32_MAX;
+    }
+    if (x < (int64_t)INT32_MIN) {
+        *flags |= bit;
+        return INT32_MIN;
+    }
+    return (int32_t)x;
+}
+
+static inline int64_t clamp64(int64_t x, int64_t lim, uint32_t *flags, uint32_t bit)
+{
+    if (x > lim) {
+        *flags |= bit;
+        return lim;
+    }
+    if (x < -lim) {
+        *flags |= bit;
+        return -lim;
+    }
+    return x;
+}
+
+/* The partition on s (um/s Q24, |s| <= S24_MAX); s_floor = floor(s / 2^20) (um/s Q4). */
+static inline void partition(const afsmc_config_t *cfg, int64_t s24, int32_t s_floor,
+                             int32_t *index, uint32_t *w)
 {
     int r;
-    if (s_q24 <= (int64_t)cfg->centres_q4[0] * Q4_TO_Q24) {
+    if (s_floor < cfg->centres_q4[0]) {
         *index = 0;
-        *w_q30 = 0;
+        *w = 0u;
         return;
     }
-    if (s_q24 >= (int64_t)cfg->centres_q4[AFSMC_NSETS - 1] * Q4_TO_Q24) {
+    if (s_floor >= cfg->centres_q4[AFSMC_NSETS - 1]) {
         *index = AFSMC_NSETS - 2;
-        *w_q30 = AFSMC_ONE_Q30;
+        *w = ONE_Q30_U;
         return;
     }
-    for (r = 0; r < AFSMC_NSETS - 2; ++r) {
-        if (s_q24 < (int64_t)cfg->centres_q4[r + 1] * Q4_TO_Q24) {
-            break;
-        }
+    r = 0;
+    while (r < AFSMC_NSETS - 2 && s_floor >= cfg->centres_q4[r + 1]) {
+        ++r;
     }
-    /* c[r] <= s < c[r+1]: w = (s - c[r]) / (c[r+1] - c[r]) in Q30; x < 2^52 */
-    {
-        uint64_t x = (uint64_t)(s_q24 - (int64_t)cfg->centres_q4[r] * Q4_TO_Q24);
-        uint64_t w = fx_mul_u64_u32_rshift(x, cfg->inv_width[r],
-                                           (unsigned)cfg->inv_width_shift[r] + 20u, NULL);
-        if (w > (uint64_t)AFSMC_ONE_Q30) {
-            w = (uint64_t)AFSMC_ONE_Q30;
-        }
-        *index = r;
-        *w_q30 = (int32_t)w;
-    }
+    /* c[r] <= s < c[r+1]: 0 <= x < (c[r+1] - c[r]) * 2^20 < 2^52 */
+    *index = r;
+    *w = ratio_q30((uint64_t)(s24 - (int64_t)cfg->centres_q4[r] * Q4_TO_Q24), cfg->inv_width[r],
+                   cfg->width_pre[r], cfg->width_shift[r]);
 }
 
 void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, int32_t *w_q30)
 {
-    partition_q24(cfg, (int64_t)s_q4 * Q4_TO_Q24, index, w_q30);
-}
-
-/* c * v|v| (or c * v^2 when square): c uN s^2/um^2 Q36, v um/s -> uN Q16, clamped. */
-static int64_t quad_term(int32_t c_q36, int32_t v, bool square, bool *sat)
-{
-    uint32_t av = fx_abs_u32(v);
-    /* c * |v|: Q36 uN s/um, |.| <= 2^62 -> Q16 */
-    int64_t t = fx_rshift_round_s64((int64_t)c_q36 * (int64_t)av, 20u);
-    int32_t t32 = fx_sat_s64_to_s32(t, sat);
-    int64_t f = square ? (int64_t)t32 * (int64_t)av : (int64_t)t32 * (int64_t)v;
-    return clamp_f16(f, sat);
+    uint32_t w;
+    partition(cfg, (int64_t)s_q4 * Q4_TO_Q24, s_q4, index, &w);
+    *w_q30 = (int32_t)w;
 }
 
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_t *in,
                 afsmc_output_t *out)
 {
-    bool sat_zt = false, sat_ztd = false, sat_s = false, sat_ar = false, sat_drag = false;
-    bool sat_mass = false, sat_k = false, sat_d = false, sat_u = false;
-    int32_t zt, ztd, s, ar, idx, w, satq;
-    int64_t s24;
-    int64_t d_lo, d_hi, dhat, drag, vs, ma, m1a, k, ksat, u, u_uN;
+    uint32_t fl = 0u;
     const int32_t v = in->velocity_um_s;
+    const uint32_t av = fx_abs_u32(v);
+    int32_t zt, ztd, ar, idx;
+    uint32_t w, satm;
+    int64_t s24, d_lo, d_hi, dhat, drag, vs, ma, m1a, k, ksat, u;
 
     /* z~ (um), z~' (um/s) */
-    zt = fx_sub_sat_s32(in->depth_um, in->z_d_um, &sat_zt);
-    ztd = fx_sub_sat_s32(v, in->z_d_dot_um_s, &sat_ztd);
+    zt = clamp32((int64_t)in->depth_um - (int64_t)in->z_d_um, &fl, BIT(AFSMC_SAT_ZTILDE));
+    ztd = clamp32((int64_t)v - (int64_t)in->z_d_dot_um_s, &fl, BIT(AFSMC_SAT_ZTILDE_DOT));
 
-    /* s = z~' + lambda z~ : um/s Q24 internally (lambda Q24 * um = um/s Q24, exact),
-     * clamped to the int32 Q4 range; the output word is s in Q4. */
-    s24 = fx_clamp_s64((int64_t)ztd * ((int64_t)1 << 24) + fx_mul_s32(cfg->lambda_q24, zt),
-                       -S24_MAX, S24_MAX, &sat_s);
-    s = (int32_t)fx_rshift_round_s64(s24, 20u);
+    /* s = z~' + lambda z~ in um/s Q24 (lambda Q24 * um: exact), |.| <= 2^62 + 2^55 */
+    s24 = clamp64((int64_t)ztd * ((int64_t)1 << 24) + (int64_t)cfg->lambda_q24 * zt, S24_MAX,
+                  &fl, BIT(AFSMC_SAT_S));
 
     /* Psi and d^ = D^ . Psi = D_i + (D_{i+1} - D_i) w */
-    partition_q24(cfg, s24, &idx, &w);
+    partition(cfg, s24, (int32_t)fx_floor_shr_s64(s24, 20u), &idx, &w);
     d_lo = st->d_hat_f16[idx];
     d_hi = st->d_hat_f16[idx + 1];
-    dhat = d_lo + fx_mul_s64_q30(d_hi - d_lo, w); /* |D| <= 2^47: no overflow */
+    dhat = d_lo + fx_mul_s64_w30(d_hi - d_lo, w); /* |D| <= 2^47 */
 
     /* a_r = z_d'' - lambda z~' : um/s^2 Q4 */
-    ar = fx_sat_s64_to_s32((int64_t)in->z_d_ddot_um_s2 * 16 -
-                               fx_rshift_round_s64(fx_mul_s32(cfg->lambda_q24, ztd), 20u),
-                           &sat_ar);
+    ar = clamp32((int64_t)in->z_d_ddot_um_s2 * 16 -
+                     fx_round_shr_s64((int64_t)cfg->lambda_q24 * ztd, 20u),
+                 &fl, BIT(AFSMC_SAT_AR));
 
-    /* force terms, uN Q16 */
-    drag = quad_term(cfg->drag_hat_q36, v, false, &sat_drag);
-    vs = quad_term(cfg->drag_bound_q36, v, true, &sat_drag);
-    ma = clamp_f16(fx_rshift_round_s64(fx_mul_s32(cfg->mass_hat_q16, ar), 4u), &sat_mass);
-    m1a = clamp_f16(fx_rshift_round_s64((int64_t)cfg->m_mu1_q16 * (int64_t)fx_abs_u32(ar), 4u),
-                    &sat_mass);
+    /* c^ z'|z'|: c^ |z'| (uN s/um Q36 -> Q16, int32) times z' -> uN Q16 */
+    drag = (int64_t)clamp32((int64_t)fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_hat_q36 * av, 20u),
+                            &fl, BIT(AFSMC_SAT_DRAG)) * v;
+    drag = clamp64(drag, F16_MAX, &fl, BIT(AFSMC_SAT_DRAG));
+    vs = 0;
+    if (cfg->drag_bound_q36 != 0) {
+        vs = (int64_t)clamp32((int64_t)fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_bound_q36 * av, 20u),
+                              &fl, BIT(AFSMC_SAT_DRAG)) * (int64_t)av;
+        vs = clamp64(vs, F16_MAX, &fl, BIT(AFSMC_SAT_DRAG));
+    }
+    /* m^ a_r and m^ (mu-1) |a_r|: kg Q16 * um/s^2 Q4 -> uN Q16; |.| < 2^58 */
+    ma = fx_round_shr_s64((int64_t)cfg->mass_hat_q16 * ar, 4u);
+    m1a = (int64_t)fx_round_shr_u64((uint64_t)(uint32_t)cfg->m_mu1_q16 * fx_abs_u32(ar), 4u);
 
-    /* K (Eq. 18), recomputed every step */
-    k = clamp_f16(cfg->k0_f16 + vs + (dhat < 0 ? -dhat : dhat) + m1a, &sat_k);
+    /* K (Eq. 18), recomputed every step; every term >= 0 */
+    k = clamp64(cfg->k0_f16 + vs + (dhat < 0 ? -dhat : dhat) + m1a, F16_MAX, &fl, BIT(AFSMC_SAT_K));
 
-    /* sat(s / phi) in Q30 without a division: clamp s to +-phi, times 1/phi */
+    /* |sat(s / phi)| in Q30 without a division: min(|s|, phi) / phi */
     {
-        int64_t phi24 = (int64_t)cfg->phi_q4 * Q4_TO_Q24;
-        int64_t sc = s24 > phi24 ? phi24 : (s24 < -phi24 ? -phi24 : s24);
-        uint64_t q = fx_mul_u64_u32_rshift((uint64_t)(sc < 0 ? -sc : sc), cfg->inv_phi,
-                                           (unsigned)cfg->inv_phi_shift + 20u, NULL);
-        if (q > (uint64_t)AFSMC_ONE_Q30) {
-            q = (uint64_t)AFSMC_ONE_Q30;
+        uint64_t as = (uint64_t)(s24 < 0 ? -s24 : s24);
+        uint64_t phi24 = (uint64_t)cfg->phi_q4 * (uint64_t)Q4_TO_Q24;
+        satm = ratio_q30(as < phi24 ? as : phi24, cfg->inv_phi, cfg->phi_pre, cfg->phi_shift);
+    }
+    ksat = fx_mul_s64_w30(k, satm);
+    if (s24 < 0) {
+        ksat = -ksat;
+    }
+
+    /* u (Eq. 17), clamped to the thrust limit */
+    u = clamp64(fx_round_shr_s64(drag + dhat + ma - ksat, 16u), (int64_t)cfg->thrust_limit_uN,
+                &fl, BIT(AFSMC_SAT_THRUST));
+
+    /* D^ <- D^ - gamma dt s Psi (Eq. 10, force form): gdt Q24 * s Q24 / 2^32 = uN Q16 */
+    if (cfg->gdt_q24 != 0u) {
+        int64_t t = -fx_mul_s64_u32_shr32(s24, cfg->gdt_q24); /* |t| <= 2^50 */
+        int64_t inc_hi = fx_mul_s64_w30(t, w);               /* the two sum to t exactly */
+        st->d_hat_f16[idx] = clamp64(d_lo + (t - inc_hi), F16_MAX, &fl, BIT(AFSMC_SAT_DHAT_ADAPT));
+        st->d_hat_f16[idx + 1] = clamp64(d_hi + inc_hi, F16_MAX, &fl, BIT(AFSMC_SAT_DHAT_ADAPT));
+    }
+
+    if (fl != 0u) {
+        unsigned i;
+        for (i = 0u; i < (unsigned)AFSMC_SAT_COUNT; ++i) {
+            if ((fl & BIT(i)) != 0u && st->sat_events[i] != UINT32_MAX) {
+                st->sat_events[i] += 1u;
+            }
         }
-        satq = sc < 0 ? -(int32_t)q : (int32_t)q;
     }
-    ksat = fx_mul_s64_q30(k, satq);
-
-    /* u (Eq. 17) */
-    u = drag + dhat + ma - ksat; /* each |.| <= 2^47 */
-    u_uN = fx_clamp_s64(fx_rshift_round_s64(u, 16u), -(int64_t)cfg->thrust_limit_uN,
-                        (int64_t)cfg->thrust_limit_uN, &sat_u);
-
-    /* D^ <- D^ - gamma dt s Psi (Eq. 10, force form). gdt Q24 * s Q24 = uN Q48 -> Q16 */
-    if (cfg->gdt_q24 != 0) {
-        int64_t t = -fx_mul_s64_s32_rshift(s24, cfg->gdt_q24, 32u, NULL); /* |t| < 2^51 */
-        int64_t inc_hi = fx_mul_s64_q30(t, w);
-        int64_t inc_lo = t - inc_hi; /* the two increments sum to t exactly */
-        st->d_hat_f16[idx] = clamp_f16(d_lo + inc_lo, &sat_d);
-        st->d_hat_f16[idx + 1] = clamp_f16(d_hi + inc_hi, &sat_d);
-    }
-
-    count(st, AFSMC_SAT_ZTILDE, sat_zt);
-    count(st, AFSMC_SAT_ZTILDE_DOT, sat_ztd);
-    count(st, AFSMC_SAT_S, sat_s);
-    count(st, AFSMC_SAT_AR, sat_ar);
-    count(st, AFSMC_SAT_DRAG, sat_drag);
-    count(st, AFSMC_SAT_MASS_TERM, sat_mass);
-    count(st, AFSMC_SAT_K, sat_k);
-    count(st, AFSMC_SAT_DHAT_ADAPT, sat_d);
-    count(st, AFSMC_SAT_THRUST, sat_u);
     st->steps += 1u;
 
-    out->thrust_uN = (int32_t)u_uN;
-    out->s_q4 = s;
-    out->d_hat_uN = (int32_t)fx_rshift_round_s64(dhat, 16u);
-    out->k_uN = (int32_t)fx_rshift_round_s64(k, 16u);
-    out->sat_q30 = satq;
+    out->thrust_uN = (int32_t)u;
+    out->s_q4 = (int32_t)fx_round_shr_s64(s24, 20u);
+    out->d_hat_uN = (int32_t)fx_round_shr_s64(dhat, 16u);
+    out->k_uN = (int32_t)fx_round_shr_s64(k, 16u);
+    out->sat_q30 = s24 < 0 ? -(int32_t)satm : (int32_t)satm;
     out->psi_index = idx;
-    out->psi_w_q30 = w;
+    out->psi_w_q30 = (int32_t)w;
 }
 
 uint32_t afsmc_sizeof_params(void) { return (uint32_t)sizeof(afsmc_params_t); }

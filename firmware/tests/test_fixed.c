@@ -337,6 +337,112 @@ CASE(mul_s64_s32_rshift_ties_away_and_saturates)
     }
 }
 
+/* floor(num / 2^n) and round half up, exactly, in 128 bits */
+static i128 exact_floor_shift(i128 num, unsigned n)
+{
+    i128 d = (i128)1 << n;
+    i128 q = num / d;
+    if (num % d != 0 && num < 0) {
+        q -= 1;
+    }
+    return q;
+}
+static i128 exact_round_up_shift(i128 num, unsigned n)
+{
+    return exact_floor_shift(num + ((i128)1 << (n - 1)), n);
+}
+
+CASE(inline_floor_shr_is_exact_for_all_values_and_shifts)
+{
+    size_t i;
+    unsigned n;
+    int k;
+    for (n = 1; n < 64; ++n) {
+        for (i = 0; i < N64; ++i) {
+            CHECK(fx_floor_shr_s64(E64[i], n) == exact_floor_shift(E64[i], n), "x=%lld n=%u",
+                  (long long)E64[i], n);
+        }
+        for (k = 0; k < 100; ++k) {
+            int64_t x = (int64_t)rnd64();
+            CHECK(fx_floor_shr_s64(x, n) == exact_floor_shift(x, n), "x=%lld n=%u", (long long)x, n);
+        }
+    }
+}
+
+CASE(inline_round_shr_ties_towards_plus_infinity)
+{
+    const int64_t lim = (int64_t)1 << 62;
+    int64_t xs[] = {0, 1, -1, 2, -2, 3, -3, lim, -lim, lim - 1, -lim + 1, 12345678901LL};
+    size_t i;
+    unsigned n;
+    int k;
+    CHECK(fx_round_shr_s64(1, 1) == 1, "0.5 -> 1");
+    CHECK(fx_round_shr_s64(-1, 1) == 0, "-0.5 -> 0 (towards +inf)");
+    CHECK(fx_round_shr_s64(-3, 1) == -1, "-1.5 -> -1");
+    CHECK(fx_round_shr_s64(-3, 2) == -1, "-0.75 -> -1");
+    CHECK(fx_round_shr_s64(-1, 2) == 0, "-0.25 -> 0");
+    CHECK(fx_round_shr_s64(((int64_t)1 << 15) - 1, 16) == 0, "just below 1/2");
+    for (n = 1; n < 63; ++n) {
+        for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
+            CHECK(fx_round_shr_s64(xs[i], n) == exact_round_up_shift(xs[i], n), "x=%lld n=%u",
+                  (long long)xs[i], n);
+        }
+        for (k = 0; k < 100; ++k) {
+            int64_t x = (int64_t)(rnd64() >> 1) - ((int64_t)1 << 62);
+            CHECK(fx_round_shr_s64(x, n) == exact_round_up_shift(x, n), "x=%lld n=%u", (long long)x, n);
+        }
+    }
+    CHECK(fx_round_shr_u64((uint64_t)1 << 63, 1) == ((uint64_t)1 << 62), "u64 at 2^63");
+    CHECK(fx_round_shr_u64(3, 1) == 2 && fx_round_shr_u64(1, 2) == 0, "u64 ties up");
+}
+
+CASE(inline_mul_s64_u32_shr32_matches_exact_product)
+{
+    const int64_t lim = (int64_t)1 << 62;
+    int64_t xs[] = {0, 1, -1, 4294967295LL, -4294967296LL, lim, -lim, (int64_t)1 << 51,
+                    -((int64_t)1 << 51) + 7};
+    uint32_t ys[] = {0, 1, 0x80000000u, 0xffffffffu, 5033165u};
+    size_t i, j;
+    int k;
+    for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
+        for (j = 0; j < sizeof ys / sizeof ys[0]; ++j) {
+            CHECK(fx_mul_s64_u32_shr32(xs[i], ys[j]) == exact_round_up_shift((i128)xs[i] * ys[j], 32),
+                  "x=%lld y=%u", (long long)xs[i], ys[j]);
+        }
+    }
+    CHECK(fx_mul_s64_u32_shr32(-1, 0x80000000u) == 0, "-1/2 -> 0");
+    CHECK(fx_mul_s64_u32_shr32(1, 0x80000000u) == 1, "1/2 -> 1");
+    for (k = 0; k < 20000; ++k) {
+        int64_t x = (int64_t)(rnd64() >> 1) - lim;
+        uint32_t y = (uint32_t)rnd64();
+        CHECK(fx_mul_s64_u32_shr32(x, y) == exact_round_up_shift((i128)x * y, 32), "random x=%lld y=%u",
+              (long long)x, y);
+    }
+}
+
+CASE(inline_mul_s64_w30_is_exact_and_identity_at_one)
+{
+    const int64_t lim = (int64_t)1 << 60;
+    int64_t xs[] = {0, 1, -1, 3, -3, lim, -lim, (int64_t)1 << 47, -((int64_t)1 << 48) + 1};
+    uint32_t ws[] = {0, 1, 1u << 29, (1u << 30) - 1, 1u << 30, 214748416u};
+    size_t i, j;
+    int k;
+    for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
+        CHECK(fx_mul_s64_w30(xs[i], 1u << 30) == xs[i], "w = 1 keeps %lld", (long long)xs[i]);
+        CHECK(fx_mul_s64_w30(xs[i], 0) == 0, "w = 0");
+        for (j = 0; j < sizeof ws / sizeof ws[0]; ++j) {
+            CHECK(fx_mul_s64_w30(xs[i], ws[j]) == exact_round_up_shift((i128)xs[i] * ws[j], 30),
+                  "x=%lld w=%u", (long long)xs[i], ws[j]);
+        }
+    }
+    for (k = 0; k < 20000; ++k) {
+        int64_t x = (int64_t)(rnd64() >> 3) - lim;
+        uint32_t w = (uint32_t)(rnd64() % ((1u << 30) + 1u));
+        CHECK(fx_mul_s64_w30(x, w) == exact_round_up_shift((i128)x * w, 30), "random x=%lld w=%u",
+              (long long)x, w);
+    }
+}
+
 CASE(msb_u64_positions)
 {
     CHECK(fx_msb_u64(0) == 0 && fx_msb_u64(1) == 0 && fx_msb_u64(2) == 1, "small");
@@ -360,6 +466,10 @@ int main(void)
     RUN(reciprocal_q30_gives_ratio_within_one_lsb);
     RUN(mul_u64_u32_rshift_matches_exact_96_bit_product);
     RUN(mul_s64_s32_rshift_ties_away_and_saturates);
+    RUN(inline_floor_shr_is_exact_for_all_values_and_shifts);
+    RUN(inline_round_shr_ties_towards_plus_infinity);
+    RUN(inline_mul_s64_u32_shr32_matches_exact_product);
+    RUN(inline_mul_s64_w30_is_exact_and_identity_at_one);
     RUN(msb_u64_positions);
     return ctest_summary();
 }

@@ -27,6 +27,8 @@
  *     s, phi, centres        int32 Q4 um/s               (LSB 62.5 nm/s, +-134 m/s)
  *     force (thrust, d^, K)  int32 uN at the boundary    (+-2147 N)
  *     weights (Psi, sat)     Q30 dimensionless           (1.0 == 1 << 30)
+ * Inside the step s is kept in um/s Q24 (int64) and forces in uN Q16 (int64).
+ * Rounding inside the step: to nearest, ties towards +infinity (branch-free, see fixed.h).
  * See firmware/RANGES.md for every variable's range and worst-case error.
  */
 #ifndef AFSMC_AFSMC_H
@@ -80,7 +82,9 @@ typedef struct {
     uint32_t smoothing;       /* AFSMC_SMOOTHING_SAT only                              */
 } afsmc_params_t;
 
-/* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque). */
+/* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque).
+ * A ratio x / d (x in um/s Q24, d a width in um/s Q4) is formed in Q30 without a division
+ * as round(round(x / 2^pre) * inv / 2^shift), inv = round(2^(30+k) / d) in (2^30, 2^31]. */
 typedef struct {
     int32_t mass_hat_q16;
     int32_t drag_hat_q36;
@@ -89,30 +93,31 @@ typedef struct {
     int32_t m_mu1_q16;          /* m^ (mu - 1), kg Q16 */
     int32_t thrust_limit_uN;
     int64_t k0_f16;             /* m^ mu eta + delta, uN Q16 */
-    int32_t gdt_q24;            /* gamma * dt, uN/(um/s) Q24 */
-    uint32_t inv_phi;           /* round(2^(30+inv_phi_shift) / phi_q4) */
-    uint32_t inv_phi_shift;
+    uint32_t gdt_q24;           /* gamma * dt, uN/(um/s) Q24 */
     int32_t phi_q4;
+    uint32_t inv_phi;
+    uint8_t phi_pre, phi_shift;
+    uint8_t width_pre[AFSMC_NSETS - 1];
+    uint8_t width_shift[AFSMC_NSETS - 1];
     int32_t centres_q4[AFSMC_NSETS];
-    uint32_t inv_width[AFSMC_NSETS - 1];       /* round(2^(30+shift) / (c[r+1]-c[r])) */
-    uint8_t inv_width_shift[AFSMC_NSETS - 1];
+    uint32_t inv_width[AFSMC_NSETS - 1];
 } afsmc_config_t;
 
-/* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX). */
+/* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX).
+ * m^ a_r and m^ (mu-1)|a_r| need none: |.| < 2^58 in uN Q16 by construction. */
 typedef enum {
     AFSMC_SAT_ZTILDE = 0,      /* z~ clamped to int32 um */
     AFSMC_SAT_ZTILDE_DOT,      /* z~' clamped to int32 um/s */
-    AFSMC_SAT_S,               /* s clamped to int32 Q4 um/s (+-134 m/s) */
+    AFSMC_SAT_S,               /* s clamped to +-(2^31-1) um/s Q4 (+-134 m/s) */
     AFSMC_SAT_AR,              /* a_r clamped to int32 Q4 um/s^2 (+-134 m/s^2) */
     AFSMC_SAT_DRAG,            /* c^ z'|z'| or varsigma z'^2 clamped (+-2147 N) */
-    AFSMC_SAT_MASS_TERM,       /* m^ a_r or m^(mu-1)|a_r| clamped (+-2147 N) */
     AFSMC_SAT_K,               /* K clamped to 2147 N */
     AFSMC_SAT_DHAT_ADAPT,      /* a D^ element clamped to +-2147 N */
     AFSMC_SAT_THRUST,          /* u clamped to +-thrust_limit_uN */
     AFSMC_SAT_COUNT
 } afsmc_sat_id_t;
 
-/* Controller state: 56 + 36 + 4 = 96 bytes. */
+/* Controller state: 56 + 32 + 4 = 92 bytes (96 where int64 is 8-byte aligned). */
 typedef struct {
     int64_t d_hat_f16[AFSMC_NSETS];     /* D^ per set, uN Q16, |.| <= (2^31-1) uN */
     uint32_t sat_events[AFSMC_SAT_COUNT];

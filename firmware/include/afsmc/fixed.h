@@ -3,8 +3,10 @@
  * target (no intrinsics). No function has signed overflow or shifts a negative value: signed
  * values are handled through their unsigned magnitude.
  *
- * Rounding rule everywhere: round to nearest, ties AWAY FROM ZERO (symmetric in sign, so a
- * sequence of rounded values is not biased towards -inf as an arithmetic shift would be).
+ * Rounding rule of the out-of-line functions: round to nearest, ties AWAY FROM ZERO
+ * (symmetric in sign). The inline primitives at the end (used by the control step, where
+ * every instruction counts) round to nearest with ties TOWARDS +INFINITY; neither rule
+ * truncates, so neither biases an accumulator by more than the rare exact tie.
  *
  * Saturating functions clamp to the range of their result type; if `sat` is not NULL they
  * set *sat to true when they clamped (they never clear it), so the caller can count events.
@@ -72,6 +74,49 @@ unsigned fx_msb_u64(uint64_t x);
  * inv = round(2^(30+shift) / d), 2^30 <= inv <= 2^31, shift in 1..32, so that for
  * 0 <= x <= d: round(x * inv / 2^shift) = x / d in Q30 with relative error <= 2^-30. */
 void fx_reciprocal_q30(uint32_t d, uint32_t *inv, unsigned *shift);
+
+/* ---------------------------------------------------------------------------------------
+ * Fast inline primitives used by the control step. Branch-free; the rounding rule of these
+ * is round to nearest, ties TOWARDS +INFINITY (floor(x + 1/2)), computed on the value
+ * offset by 2^63 in unsigned arithmetic, so no signed right shift of a negative value and no
+ * signed overflow is ever evaluated. Each states its overflow contract.
+ * --------------------------------------------------------------------------------------- */
+#define FX_BIAS64 ((uint64_t)1 << 63)
+
+/* floor(x / 2^n), exact, for any x and n in 1..63. */
+static inline int64_t fx_floor_shr_s64(int64_t x, unsigned n)
+{
+    return (int64_t)(((uint64_t)x ^ FX_BIAS64) >> n) - (int64_t)(FX_BIAS64 >> n);
+}
+
+/* round(x / 2^n), ties towards +inf, for n in 1..62 and |x| <= 2^62. Error <= 1/2 LSB. */
+static inline int64_t fx_round_shr_s64(int64_t x, unsigned n)
+{
+    return (int64_t)((((uint64_t)x ^ FX_BIAS64) + ((uint64_t)1 << (n - 1u))) >> n) -
+           (int64_t)(FX_BIAS64 >> n);
+}
+
+/* round(x / 2^n), ties up, unsigned, n in 1..63, x <= 2^63. */
+static inline uint64_t fx_round_shr_u64(uint64_t x, unsigned n)
+{
+    return (x + ((uint64_t)1 << (n - 1u))) >> n;
+}
+
+/* round(x * y / 2^32), ties towards +inf, exact (from two 32x32->64 products), for any
+ * x with |x| <= 2^62 and any y. */
+static inline int64_t fx_mul_s64_u32_shr32(int64_t x, uint32_t y)
+{
+    int64_t hi = fx_floor_shr_s64(x, 32u);              /* [-2^30, 2^30] */
+    uint64_t lo = (uint64_t)x & 0xffffffffu;
+    return hi * (int64_t)y + (int64_t)((lo * (uint64_t)y + 0x80000000u) >> 32);
+}
+
+/* round(x * w / 2^30), ties towards +inf, for a weight w in [0, 2^30] and |x| <= 2^60
+ * (exact: x * w / 2^30 = (4 x) * w / 2^32; w = 2^30 gives x). */
+static inline int64_t fx_mul_s64_w30(int64_t x, uint32_t w)
+{
+    return fx_mul_s64_u32_shr32(x * 4, w);
+}
 
 #ifdef __cplusplus
 }

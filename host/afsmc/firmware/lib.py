@@ -22,7 +22,7 @@ LIB_TARGET = "build/host/libafsmc.so"
 LIB_PATH = REPO_ROOT / LIB_TARGET
 _SOURCES = ("firmware/core", "firmware/include/afsmc")
 
-SAT_NAMES = ("ztilde", "ztilde_dot", "s", "a_r", "drag", "mass_term", "K", "dhat_adapt", "thrust")
+SAT_NAMES = ("ztilde", "ztilde_dot", "s", "a_r", "drag", "K", "dhat_adapt", "thrust")
 
 STATUS = {
     0: ("AFSMC_OK", "ok"),
@@ -56,9 +56,10 @@ class Params(ctypes.Structure):
 class Config(ctypes.Structure):
     _fields_ = [("mass_hat_q16", i32), ("drag_hat_q36", i32), ("drag_bound_q36", i32),
                 ("lambda_q24", i32), ("m_mu1_q16", i32), ("thrust_limit_uN", i32),
-                ("k0_f16", i64), ("gdt_q24", i32), ("inv_phi", u32), ("inv_phi_shift", u32),
-                ("phi_q4", i32), ("centres_q4", i32 * NSETS), ("inv_width", u32 * (NSETS - 1)),
-                ("inv_width_shift", u8 * (NSETS - 1))]
+                ("k0_f16", i64), ("gdt_q24", u32), ("phi_q4", i32), ("inv_phi", u32),
+                ("phi_pre", u8), ("phi_shift", u8), ("width_pre", u8 * (NSETS - 1)),
+                ("width_shift", u8 * (NSETS - 1)), ("centres_q4", i32 * NSETS),
+                ("inv_width", u32 * (NSETS - 1))]
 
 
 class State(ctypes.Structure):
