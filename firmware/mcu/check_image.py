@@ -216,7 +216,8 @@ def main() -> int:
         div64 = sorted(reach & DIV64)
         if div64:
             errors.append(f"{a.step} reaches 64-bit division: {', '.join(div64)}")
-        ind = sorted(f for f in reach if indirect.get(f))
+        # libgcc's ARMv6-M switch-table helpers branch back into their caller's own body.
+        ind = sorted(f for f in reach if indirect.get(f) and not f.startswith("__gnu_thumb1_case_"))
         if ind:
             errors.append(f"{a.step} reaches indirect calls in {', '.join(ind)}: cannot prove no division")
 
