@@ -458,3 +458,8 @@ uint32_t board_take_events(board_t *b)
     b->events = 0u;
     return e;
 }
+
+uint32_t board_sizeof(void)
+{
+    return (uint32_t)sizeof(board_t);
+}

@@ -181,6 +181,9 @@ void board_count_rx_ok(board_t *b);
 void board_count_tx_failed(board_t *b);
 void board_record_timing(board_t *b, uint32_t lateness_us, uint32_t exec_us, uint32_t missed);
 
+/* sizeof(board_t), for host bindings that allocate one. */
+uint32_t board_sizeof(void);
+
 /* Pending events (BOARD_EV_*), cleared. */
 uint32_t board_take_events(board_t *b);
 

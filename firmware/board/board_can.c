@@ -342,3 +342,13 @@ void board_can_rx(board_can_t *c, const board_can_frame_t *f)
     }
     board_can_service(c);
 }
+
+uint32_t board_can_sizeof(void)
+{
+    return (uint32_t)sizeof(board_can_t);
+}
+
+uint32_t board_can_frame_sizeof(void)
+{
+    return (uint32_t)sizeof(board_can_frame_t);
+}

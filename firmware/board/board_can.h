@@ -49,6 +49,10 @@ void board_can_step(board_can_t *c);
 /* Publish what the board's pending events ask for (mode change, heartbeat): STATUS. */
 void board_can_service(board_can_t *c);
 
+/* sizeof(board_can_t) and sizeof(board_can_frame_t), for host bindings. */
+uint32_t board_can_sizeof(void);
+uint32_t board_can_frame_sizeof(void);
+
 /* STATUS, COUNTERS_A..C, TIMING (the answer to STATUS_REQUEST). */
 void board_can_publish_report(board_can_t *c);
 

@@ -1,0 +1,308 @@
+"""The ONE interface between the SIL runner and a link to the board.
+
+A link (vcan.py, mavlink_udp.py) subclasses BoardLink and implements its abstract methods in
+the link's own messages; everything above it (configuration, arming, the closed loop, the
+reports, `afsmc sil`) is shared:
+
+    BoardProcess   starts build/host/thruster-board with the link's arguments, stops it with
+                   SIGTERM (clean shutdown), keeps its stderr.
+    LinkController the Controller (afsmc.controller) whose step() goes over the link: lockstep
+                   (one sample -> one thrust reply with the same seq) or realtime (paced to
+                   the wall clock, the board's 500 Hz timer steps the latest sample).
+    configure_board(link, raw_params) writes every parameter, reads it back, arms.
+
+The raw words on every link are those of afsmc.firmware.convert (quantise_input, RawParams),
+so a lockstep run over any link gives the same thrust words as the in-process FixedController.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from afsmc.controller import ControlInput, ControlOutput
+from afsmc.errors import UserError
+from afsmc.firmware import convert
+from afsmc.firmware.convert import RawInput, RawParams
+
+MODES = ("DISARMED", "ARMED", "FAILSAFE")
+REPO_ROOT = Path(__file__).resolve().parents[3]
+DEFAULT_BOARD_BIN = REPO_ROOT / "build" / "host" / "thruster-board"
+
+
+class LinkError(UserError):
+    """The board did not answer as the protocol says (timeout, refusal, wrong reply)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """One control sample as the board receives it: raw boundary words, seq, time."""
+
+    seq: int            # full counter; a link sends it modulo its width
+    time_us: int        # sample time (simulation time in lockstep), a link sends it mod 2^32
+    raw: RawInput
+
+
+@dataclass(frozen=True, slots=True)
+class StepReply:
+    seq: int            # echoed seq (modulo the link's width)
+    thrust_uN: int
+    mode: str
+    limited: bool = False
+    core_sat: bool = False
+    setpoint_stale: bool = False
+    forced_zero: bool = False
+    step: int = 0
+    s_q4: int | None = None       # telemetry (None when the board did not send it this step)
+    d_hat_uN: int | None = None
+    k_uN: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ParamAck:
+    name: str
+    index: int
+    op: str             # "READ" | "WRITE"
+    status: str         # "OK" | "UNKNOWN_INDEX" | "OUT_OF_RANGE" | "ARMED"
+    value: int          # the value the board holds after the request
+
+
+@dataclass(frozen=True, slots=True)
+class CommandAck:
+    command: str        # "ARM" | "DISARM" | "STATUS_REQUEST" | "CLEAR_COUNTERS" | other
+    result: str         # "OK" | "REFUSED_CONFIG" | "UNKNOWN_CMD" | "ALREADY"
+    mode: str
+    detail: int = 0
+
+
+@dataclass
+class BoardReport:
+    """Status and counters as the board reported them."""
+
+    mode: str
+    faults: dict[str, bool] = field(default_factory=dict)
+    counters: dict[str, int] = field(default_factory=dict)
+    timing: dict[str, float] = field(default_factory=dict)   # seconds / counts
+    board_time_s: float = 0.0
+
+
+class BoardLink(ABC):
+    """A link to one board. Subclasses set `name` (the metrics' transport) and `seq_modulus`."""
+
+    name: str = "?"
+    seq_modulus: int = 256
+    log_name: str = "bus.log"     # the link's log of every frame / message, in the out folder
+
+    # ---- command line and process ----
+    @classmethod
+    def add_arguments(cls, parser: argparse.ArgumentParser) -> None:
+        """Add this link's options to `afsmc sil` (names must not clash with other links)."""
+
+    @classmethod
+    @abstractmethod
+    def from_args(cls, args: argparse.Namespace, log_path: Path | None) -> "BoardLink":
+        ...
+
+    @abstractmethod
+    def firmware_args(self) -> list[str]:
+        """Arguments that make build/host/thruster-board speak this link (e.g. --can vcan0)."""
+
+    @classmethod
+    def needs_vm(cls, args: argparse.Namespace) -> bool:
+        """True if this link cannot run on this kernel and `afsmc sil` must go into the VM."""
+        return False
+
+    def prepare(self) -> None:
+        """Before the board process starts (e.g. create the interface). Default: nothing."""
+
+    # ---- the link ----
+    @abstractmethod
+    def open(self) -> None: ...
+
+    @abstractmethod
+    def close(self) -> None: ...
+
+    @abstractmethod
+    def wait_ready(self, timeout_s: float) -> BoardReport:
+        """Until the board shows it is alive (heartbeat / status); LinkError on timeout."""
+
+    @abstractmethod
+    def param_read(self, name: str, timeout_s: float = 1.0) -> ParamAck: ...
+
+    @abstractmethod
+    def param_write(self, name: str, value: int, timeout_s: float = 1.0) -> ParamAck: ...
+
+    @abstractmethod
+    def command(self, command: str, timeout_s: float = 1.0) -> CommandAck:
+        """"ARM", "DISARM", "STATUS_REQUEST", "CLEAR_COUNTERS"."""
+
+    @abstractmethod
+    def report(self, timeout_s: float = 1.0) -> BoardReport:
+        """Asks for and returns the board's status, counters and timing."""
+
+    @abstractmethod
+    def send_sample(self, sample: Sample) -> None:
+        """Setpoint and state of one control step."""
+
+    @abstractmethod
+    def recv_reply(self, timeout_s: float) -> StepReply | None:
+        """The next thrust reply (with its telemetry, if sent), or None at the timeout."""
+
+    def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
+        """Lockstep: send one sample, return the reply that echoes its seq."""
+        self.send_sample(sample)
+        want = sample.seq % self.seq_modulus
+        deadline = time.monotonic() + timeout_s
+        while True:
+            left = deadline - time.monotonic()
+            reply = self.recv_reply(max(left, 0.0)) if left > 0 else None
+            if reply is None:
+                raise LinkError(f"{self.name}: no thrust reply to sample seq {sample.seq} "
+                                f"within {timeout_s:g} s")
+            if reply.seq == want:
+                return reply
+
+
+def find_board_binary(explicit: str | Path | None = None) -> Path:
+    path = Path(explicit or os.environ.get("AFSMC_BOARD_BIN") or DEFAULT_BOARD_BIN)
+    if not path.is_file() or not os.access(path, os.X_OK):
+        raise UserError(f"board firmware not found at {path}: build it with `make board`")
+    return path
+
+
+class BoardProcess:
+    """The firmware as its own process: started with a link's arguments, stopped with SIGTERM."""
+
+    def __init__(self, binary: Path, args: list[str], stderr_path: Path | None = None) -> None:
+        self.argv = [str(binary), *args]
+        self.stderr_path = stderr_path
+        self._stderr = open(stderr_path, "w") if stderr_path else subprocess.DEVNULL
+        self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL,
+                                     stdout=subprocess.DEVNULL, stderr=self._stderr)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self, timeout_s: float = 5.0) -> int:
+        """SIGTERM, wait; SIGKILL if it does not stop. Returns the exit status."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self._stderr is not subprocess.DEVNULL:
+            self._stderr.close()
+        return self.proc.returncode
+
+    def stderr_text(self) -> str:
+        if self.stderr_path and self.stderr_path.exists():
+            return self.stderr_path.read_text(errors="replace")
+        return ""
+
+    def __enter__(self) -> "BoardProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def configure_board(link: BoardLink, values: dict[str, int], timeout_s: float = 1.0) -> None:
+    """Writes each parameter and checks the board holds exactly that word."""
+    for name, value in values.items():
+        ack = link.param_write(name, int(value), timeout_s)
+        if ack.status != "OK" or ack.value != int(value):
+            raise LinkError(f"board refused {name} = {value}: {ack.status} (holds {ack.value})")
+
+
+def arm(link: BoardLink, timeout_s: float = 1.0) -> CommandAck:
+    ack = link.command("ARM", timeout_s)
+    if ack.result != "OK":
+        raise LinkError(f"board refused ARM: {ack.result} (detail {ack.detail})")
+    return ack
+
+
+class LinkController:
+    """A Controller whose step() goes over a link to the board process.
+
+    lockstep: every step sends the sample and waits for the thrust reply echoing its seq
+    (simulation time is the board's clock). realtime: steps are paced to the wall clock
+    (t0 + t_s); the reply used is the first one echoing this step's seq that arrives before
+    the next step is due, else the latest one received (counted in `late_replies`)."""
+
+    name = "fixed"
+
+    def __init__(self, link: BoardLink, mode: str = "lockstep", reply_timeout_s: float = 5.0,
+                 control_dt_s: float = 0.002) -> None:
+        if mode not in ("lockstep", "realtime"):
+            raise UserError(f"unknown SIL mode {mode!r}")
+        self.link = link
+        self.mode = mode
+        self.reply_timeout_s = reply_timeout_s
+        self.dt = control_dt_s
+        self.seq = 0
+        self.late_replies = 0
+        self.stale_setpoints = 0
+        self.replies: list[StepReply] = []
+        self._t0: float | None = None
+        self._last: StepReply | None = None
+        self._tel = (0, 0, 0)
+
+    def _sample(self, inp: ControlInput) -> Sample:
+        raw = convert.quantise_input(inp)
+        return Sample(seq=self.seq, time_us=convert.round_half_away(inp.t_s * 1e6), raw=raw)
+
+    def step(self, inp: ControlInput) -> ControlOutput:
+        sample = self._sample(inp)
+        if self.mode == "lockstep":
+            reply = self.link.exchange(sample, self.reply_timeout_s)
+        else:
+            reply = self._step_realtime(sample, inp.t_s)
+        self.seq += 1
+        if reply.setpoint_stale:
+            self.stale_setpoints += 1
+        if reply.s_q4 is not None:
+            self._tel = (reply.s_q4, reply.d_hat_uN or 0, reply.k_uN or 0)
+        s_q4, d_hat, k = self._tel
+        return ControlOutput(u_N=convert.thrust_N(reply.thrust_uN), s_m_s=convert.s_m_s(s_q4),
+                             d_hat_N=convert.force_N(d_hat), K_N=convert.force_N(k),
+                             u_raw=int(reply.thrust_uN))
+
+    def _step_realtime(self, sample: Sample, t_s: float) -> StepReply:
+        now = time.perf_counter()
+        if self._t0 is None:
+            self._t0 = now - t_s
+        due = self._t0 + t_s
+        if due > now:
+            time.sleep(due - now)
+        self.link.send_sample(sample)
+        want = sample.seq % self.link.seq_modulus
+        next_due = due + self.dt
+        got: StepReply | None = None
+        while True:
+            left = next_due - time.perf_counter()
+            if left <= 0:
+                break
+            r = self.link.recv_reply(left)
+            if r is None:
+                break
+            self._last = r
+            if r.seq == want:
+                got = r
+                break
+        if got is None:
+            self.late_replies += 1
+            if self._last is None:
+                return StepReply(seq=-1, thrust_uN=0, mode="?", forced_zero=True)
+            return self._last
+        return got
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,310 @@
+"""The SocketCAN link (vcan0 by default): frames encoded and decoded with cantools from
+protocol/thruster_board.dbc, sent and received with python-can, every frame in both
+directions logged to bus.log (python-can's Logger, candump format, `cantools decode` reads it).
+
+Where the kernel has no SocketCAN, `afsmc sil --transport vcan` and the vcan tests run inside
+a small VM (afsmc.vm); this module itself always talks to a real SocketCAN interface."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import can
+import cantools
+
+from afsmc.transport.base import (REPO_ROOT, BoardLink, BoardReport, CommandAck, LinkError,
+                                  MODES, ParamAck, Sample, StepReply)
+
+DBC_PATH = REPO_ROOT / "protocol" / "thruster_board.dbc"
+
+COMMANDS = {"ARM": 1, "DISARM": 2, "STATUS_REQUEST": 3, "CLEAR_COUNTERS": 4}
+CMD_NAMES = {v: k for k, v in COMMANDS.items()}
+CMD_RESULTS = ("OK", "REFUSED_CONFIG", "UNKNOWN_CMD", "ALREADY")
+PARAM_STATUS = ("OK", "UNKNOWN_INDEX", "OUT_OF_RANGE", "ARMED")
+PARAM_OPS = {1: "READ", 2: "WRITE"}
+
+ID = {"BOARD_CMD": 0x080, "STATE": 0x100, "SETPOINT_POS": 0x101, "SETPOINT_ACC": 0x102,
+      "PARAM_READ": 0x140, "PARAM_WRITE": 0x141, "THRUST": 0x180, "TELEM_A": 0x181,
+      "TELEM_B": 0x182, "PARAM_ACK": 0x1C0, "CMD_ACK": 0x1C1, "STATUS": 0x1F0,
+      "COUNTERS_A": 0x1F1, "COUNTERS_B": 0x1F2, "COUNTERS_C": 0x1F3, "TIMING": 0x1F4}
+
+
+def load_dbc() -> cantools.database.Database:
+    return cantools.database.load_file(str(DBC_PATH))
+
+
+def _mode(v: int) -> str:
+    return MODES[v] if 0 <= v < len(MODES) else f"?{v}"
+
+
+class VcanLink(BoardLink):
+    name = "vcan"
+    seq_modulus = 256
+    log_name = "bus.log"
+
+    def __init__(self, channel: str = "vcan0", log_path: Path | None = None) -> None:
+        self.channel = channel
+        self.log_path = log_path
+        self.db = load_dbc()
+        self.msgs = {m.name: m for m in self.db.messages}
+        self.param_index = {str(name): int(idx) for idx, name in
+                            self.msgs["PARAM_WRITE"].get_signal_by_name("index").choices.items()}
+        self.param_name = {v: k for k, v in self.param_index.items()}
+        self.bus: can.BusABC | None = None
+        self.logger: can.Listener | None = None
+        self.last_status: dict | None = None
+        self.frames_rx = 0
+        self.frames_tx = 0
+        self._pending_thrust: dict | None = None
+        self._inbox: list[can.Message] = []
+
+    # ---- command line ----
+    @classmethod
+    def add_arguments(cls, parser: argparse.ArgumentParser) -> None:
+        g = parser.add_argument_group("vcan transport")
+        g.add_argument("--channel", default="vcan0", help="SocketCAN interface (default vcan0)")
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace, log_path: Path | None) -> "VcanLink":
+        return cls(channel=getattr(args, "channel", "vcan0") or "vcan0", log_path=log_path)
+
+    @classmethod
+    def needs_vm(cls, args: argparse.Namespace) -> bool:
+        from afsmc import vm
+
+        return vm.needs_vm(getattr(args, "channel", "vcan0") or "vcan0")
+
+    def firmware_args(self) -> list[str]:
+        return ["--can", self.channel]
+
+    def prepare(self) -> None:
+        from afsmc import vm
+
+        vm.ensure_native_vcan(self.channel)
+
+    # ---- bus ----
+    def open(self) -> None:
+        try:
+            self.bus = can.Bus(interface="socketcan", channel=self.channel,
+                               receive_own_messages=False)
+        except (OSError, can.CanError) as exc:
+            raise LinkError(f"cannot open SocketCAN interface {self.channel}: {exc}") from exc
+        if self.log_path is not None:
+            self.logger = can.Logger(str(self.log_path))
+
+    def close(self) -> None:
+        if self.bus is not None:
+            # frames already queued on the socket are still logged
+            while True:
+                m = self.bus.recv(0.0)
+                if m is None:
+                    break
+                m.is_rx = True
+                self._log(m)
+            self.bus.shutdown()
+            self.bus = None
+        if self.logger is not None:
+            self.logger.stop()
+            self.logger = None
+
+    def _log(self, msg: can.Message) -> None:
+        if self.logger is not None:
+            self.logger.on_message_received(msg)
+
+    def send_raw(self, arbitration_id: int, data: bytes, extended: bool = False,
+                 remote: bool = False, dlc: int | None = None) -> None:
+        """Any frame, valid or not (the bad-input tests use this)."""
+        assert self.bus is not None
+        msg = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=extended,
+                          is_remote_frame=remote, dlc=dlc if dlc is not None else len(data),
+                          channel=self.channel, timestamp=time.time(), is_rx=False)
+        for attempt in range(50):
+            try:
+                self.bus.send(msg)
+                break
+            except can.CanOperationError as exc:  # ENOBUFS under a burst
+                if attempt == 49:
+                    raise LinkError(f"{self.channel}: send failed: {exc}") from exc
+                time.sleep(0.0005)
+        self.frames_tx += 1
+        self._log(msg)
+
+    def send(self, name: str, **values: int) -> None:
+        m = self.msgs[name]
+        try:
+            data = m.encode(values, scaling=False, strict=True)
+        except (cantools.database.errors.EncodeError, KeyError) as exc:
+            raise LinkError(f"{name}: {exc}") from exc
+        self.send_raw(m.frame_id, data)
+
+    def _recv(self, timeout_s: float) -> can.Message | None:
+        if self._inbox:
+            return self._inbox.pop(0)
+        assert self.bus is not None
+        msg = self.bus.recv(timeout_s)
+        if msg is not None:
+            # on vcan every frame is "created locally": mark the board's frames as received
+            msg.is_rx = True
+            self.frames_rx += 1
+            self._log(msg)
+        return msg
+
+    def _decode(self, msg: can.Message) -> tuple[str, dict] | None:
+        if msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame:
+            return None
+        try:
+            m = self.db.get_message_by_frame_id(msg.arbitration_id)
+        except KeyError:
+            return None
+        if len(msg.data) != m.length:
+            return None
+        d = m.decode(bytes(msg.data), scaling=False, decode_choices=False)
+        if m.name == "STATUS":
+            self.last_status = d
+        return m.name, d
+
+    def wait_for(self, names: set[str], timeout_s: float, keep_others: bool = False,
+                 match=None) -> tuple[str, dict] | None:
+        """The next frame whose message is in `names` (and `match(d)`), or None. Frames of
+        other messages are dropped from the inbox (or kept, with keep_others)."""
+        deadline = time.monotonic() + timeout_s
+        kept: list[can.Message] = []
+        try:
+            while True:
+                left = deadline - time.monotonic()
+                if left < 0:
+                    return None
+                msg = self._recv(left)
+                if msg is None:
+                    return None
+                dec = self._decode(msg)
+                if dec is not None and dec[0] in names and (match is None or match(dec[1])):
+                    return dec
+                if keep_others:
+                    kept.append(msg)
+        finally:
+            if kept:
+                self._inbox[:0] = kept
+
+    # ---- BoardLink ----
+    def wait_ready(self, timeout_s: float) -> BoardReport:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                return self.report(timeout_s=0.5)
+            except LinkError:
+                continue
+        raise LinkError(f"{self.channel}: the board did not answer within {timeout_s:g} s")
+
+    def _index(self, name: str) -> int:
+        if name not in self.param_index:
+            raise LinkError(f"unknown board parameter {name!r}")
+        return self.param_index[name]
+
+    def _param_ack(self, index: int, op: int, timeout_s: float) -> ParamAck:
+        got = self.wait_for({"PARAM_ACK"}, timeout_s,
+                            match=lambda d: d["index"] == index and d["op"] == op)
+        if got is None:
+            raise LinkError(f"no PARAM_ACK for parameter index {index} within {timeout_s:g} s")
+        d = got[1]
+        status = PARAM_STATUS[d["status"]] if d["status"] < len(PARAM_STATUS) else f"?{d['status']}"
+        return ParamAck(name=self.param_name.get(index, f"#{index}"), index=index,
+                        op=PARAM_OPS.get(d["op"], "?"), status=status, value=int(d["value"]))
+
+    def param_read(self, name: str, timeout_s: float = 1.0) -> ParamAck:
+        return self.param_read_index(self._index(name), timeout_s)
+
+    def param_read_index(self, index: int, timeout_s: float = 1.0) -> ParamAck:
+        self.send("PARAM_READ", index=index)
+        return self._param_ack(index, 1, timeout_s)
+
+    def param_write(self, name: str, value: int, timeout_s: float = 1.0) -> ParamAck:
+        return self.param_write_index(self._index(name), value, timeout_s)
+
+    def param_write_index(self, index: int, value: int, timeout_s: float = 1.0) -> ParamAck:
+        self.send("PARAM_WRITE", index=index, value=value)
+        return self._param_ack(index, 2, timeout_s)
+
+    def command(self, command: str, timeout_s: float = 1.0) -> CommandAck:
+        code = COMMANDS.get(command)
+        if code is None:
+            raise LinkError(f"unknown command {command!r} (known: {', '.join(COMMANDS)})")
+        return self.command_code(code, timeout_s)
+
+    def command_code(self, code: int, timeout_s: float = 1.0, keep_others: bool = False) -> CommandAck:
+        self.send_raw(ID["BOARD_CMD"], bytes([code]))
+        got = self.wait_for({"CMD_ACK"}, timeout_s, keep_others=keep_others,
+                            match=lambda d: d["cmd"] == code)
+        if got is None:
+            raise LinkError(f"no CMD_ACK for command {code} within {timeout_s:g} s")
+        d = got[1]
+        res = CMD_RESULTS[d["result"]] if d["result"] < len(CMD_RESULTS) else f"?{d['result']}"
+        return CommandAck(command=CMD_NAMES.get(code, f"#{code}"), result=res,
+                          mode=_mode(d["mode"]), detail=int(d["detail"]))
+
+    def report(self, timeout_s: float = 1.0) -> BoardReport:
+        self.command_code(COMMANDS["STATUS_REQUEST"], timeout_s, keep_others=True)
+        parts: dict[str, dict] = {}
+        want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "TIMING"}
+        deadline = time.monotonic() + timeout_s
+        while want - parts.keys():
+            got = self.wait_for(want - parts.keys(), max(deadline - time.monotonic(), 0.0),
+                                keep_others=True)
+            if got is None:
+                raise LinkError(f"incomplete status report (missing {sorted(want - parts.keys())})")
+            parts[got[0]] = got[1]
+        st = parts["STATUS"]
+        counters: dict[str, int] = {}
+        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
+            counters.update({k: int(v) for k, v in parts[n].items()})
+        t = parts["TIMING"]
+        faults = {k[len("fault_"):]: bool(v) for k, v in st.items() if k.startswith("fault_")}
+        return BoardReport(mode=_mode(st["mode"]), faults=faults, counters=counters,
+                           timing={"jitter_max_s": t["jitter_max"] * 1e-6,
+                                   "jitter_mean_s": t["jitter_mean"] * 1e-6,
+                                   "exec_max_s": t["exec_max"] * 1e-6,
+                                   "overruns": int(t["overruns"])},
+                           board_time_s=st["board_time"] * 1e-6)
+
+    def send_sample(self, sample: Sample) -> None:
+        r = sample.raw
+        seq = sample.seq % 256
+        self.send("SETPOINT_POS", z_d=r.z_d_um, z_d_dot=r.z_d_dot_um_s, seq=seq)
+        self.send("SETPOINT_ACC", z_d_ddot=r.z_d_ddot_um_s2, seq=seq,
+                  time=sample.time_us % (1 << 32))
+        self.send("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq)
+
+    def recv_reply(self, timeout_s: float) -> StepReply | None:
+        """THRUST, then (if the board sends telemetry this step) TELEM_A and TELEM_B, which
+        follow it immediately on the bus."""
+        got = self.wait_for({"THRUST"}, timeout_s)
+        if got is None:
+            return None
+        th = got[1]
+        tel_a = tel_b = None
+        if not th["forced_zero"]:
+            a = self.wait_for({"TELEM_A", "THRUST"}, 0.05, keep_others=True)
+            if a is not None and a[0] == "TELEM_A":
+                tel_a = a[1]
+                b = self.wait_for({"TELEM_B", "THRUST"}, 0.05, keep_others=True)
+                if b is not None and b[0] == "TELEM_B":
+                    tel_b = b[1]
+                elif b is not None:
+                    self._requeue(b)
+            elif a is not None:
+                self._requeue(a)
+        return StepReply(seq=int(th["seq"]), thrust_uN=int(th["thrust"]), mode=_mode(th["mode"]),
+                         limited=bool(th["limited"]), core_sat=bool(th["core_sat"]),
+                         setpoint_stale=bool(th["setpoint_stale"]),
+                         forced_zero=bool(th["forced_zero"]), step=int(th["step"]),
+                         s_q4=int(tel_a["s"]) if tel_a else None,
+                         d_hat_uN=int(tel_a["d_hat"]) if tel_a else None,
+                         k_uN=int(tel_b["K"]) if tel_b else None)
+
+    def _requeue(self, dec: tuple[str, dict]) -> None:
+        """Put a decoded frame back at the head of the inbox (re-encoded from its raw values)."""
+        m = self.msgs[dec[0]]
+        self._inbox.insert(0, can.Message(arbitration_id=m.frame_id, is_extended_id=False,
+                                          data=m.encode(dec[1], scaling=False, strict=False)))
