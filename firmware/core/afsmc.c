@@ -19,15 +19,13 @@
 #define S24_MAX ((int64_t)INT32_MAX * Q4_TO_Q24) /* s range: that of int32 Q4 */
 #define BIT(id) ((uint32_t)1 << (unsigned)(id))
 
-/* Ratio constants for x / d, x in Q24 of d's unit Q4, result Q30: see afsmc_config_t. */
-static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *pre, uint8_t *shift)
+/* Ratio constants for x / d (see afsmc_config_t): inv = round(2^(31+b) / d), pre = b - 11. */
+static void ratio_constants(uint32_t d, uint32_t *inv, int8_t *pre)
 {
+    unsigned b = fx_msb_u64((uint64_t)d);       /* 2^b <= d < 2^(b+1), b <= 31 */
     unsigned k;
-    unsigned b = fx_msb_u64((uint64_t)d);       /* 2^b <= d < 2^(b+1) */
-    unsigned p = b > 11u ? b - 11u : 0u;        /* x < 2^(b+21): x / 2^p < 2^32 */
-    fx_reciprocal_q30(d, inv, &k);              /* inv = 2^(30+k)/d, k = b + 1 */
-    *pre = (uint8_t)p;
-    *shift = (uint8_t)(k + 20u - p);            /* 21..32 */
+    fx_reciprocal_q30(d, inv, &k);              /* inv = round(2^(30+k) / d), k = b + 1 */
+    *pre = (int8_t)((int)b - 11);               /* -11..20 */
 }
 
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
@@ -111,13 +109,15 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     c->k0_f16 = k0;
     c->gdt_q24 = (uint32_t)gdt;
     c->phi_q4 = p->phi_q4;
-    ratio_constants((uint32_t)p->phi_q4, &c->inv_phi, &c->phi_pre, &c->phi_shift);
+    ratio_constants((uint32_t)p->phi_q4, &c->inv_phi, &c->phi_pre);
+    c->pad_[0] = 0u;
+    c->pad_[1] = 0u;
     for (r = 0; r < AFSMC_NSETS; ++r) {
         c->centres_q4[r] = p->centres_q4[r];
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
         uint32_t width = (uint32_t)((int64_t)p->centres_q4[r + 1] - (int64_t)p->centres_q4[r]);
-        ratio_constants(width, &c->inv_width[r], &c->width_pre[r], &c->width_shift[r]);
+        ratio_constants(width, &c->inv_width[r], &c->width_pre[r]);
     }
     return AFSMC_OK;
 }
@@ -134,38 +134,48 @@ void afsmc_reset(afsmc_state_t *st)
     st->steps = 0u;
 }
 
-/* round(round(x / 2^pre) * inv / 2^shift) clamped to 2^30: x / d in Q30 (x >= 0, x <= d * 2^20). */
-static inline uint32_t ratio_q30(uint64_t x, uint32_t inv, unsigned pre, unsigned shift)
+/* x / d in Q30 (x >= 0, x <= d * 2^20), clamped to 2^30: see afsmc_config_t. */
+static inline uint32_t ratio_q30(uint64_t x, uint32_t inv, int pre)
 {
-    uint64_t xs = (x + (((uint64_t)1 << pre) >> 1)) >> pre;   /* <= 2^32 */
-    uint64_t w = fx_round_shr_u64(xs * (uint64_t)inv, shift);  /* xs * inv <= 2^63 */
+    uint64_t xs;
+    uint64_t w;
+    if (pre > 0) {
+        xs = (x + ((uint64_t)1 << (unsigned)(pre - 1))) >> (unsigned)pre;  /* <= 2^32 */
+    } else {
+        xs = x << (unsigned)(-pre);                                        /* < 2^32 */
+    }
+    w = (xs * (uint64_t)inv + 0x80000000u) >> 32;                          /* xs inv <= 2^63 */
     return w > (uint64_t)ONE_Q30_U ? ONE_Q30_U : (uint32_t)w;
 }
 
+/* Range checks as one unsigned compare each; the clamp itself is the rare path. */
 static inline int32_t clamp32(int64_t x, uint32_t *flags, uint32_t bit)
 {
-    if (x > (int64_t)INT32_MAX) {
+    if ((uint64_t)x + 0x80000000u > 0xffffffffu) {
         *flags |= bit;
-        return INT32_MAX;
-    }
-    if (x < (int64_t)INT32_MIN) {
-        *flags |= bit;
-        return INT32_MIN;
+        return x < 0 ? INT32_MIN : INT32_MAX;
     }
     return (int32_t)x;
 }
 
+/* x in [-lim, lim], lim in 1..2^62 */
 static inline int64_t clamp64(int64_t x, int64_t lim, uint32_t *flags, uint32_t bit)
 {
-    if (x > lim) {
+    if ((uint64_t)x + (uint64_t)lim > 2u * (uint64_t)lim) {
         *flags |= bit;
-        return lim;
-    }
-    if (x < -lim) {
-        *flags |= bit;
-        return -lim;
+        return x < 0 ? -lim : lim;
     }
     return x;
+}
+
+/* x >= 0 clamped to INT32_MAX */
+static inline int32_t clamp_pos32(uint64_t x, uint32_t *flags, uint32_t bit)
+{
+    if (x > (uint64_t)INT32_MAX) {
+        *flags |= bit;
+        return INT32_MAX;
+    }
+    return (int32_t)x;
 }
 
 /* The partition on s (um/s Q24, |s| <= S24_MAX); s_floor = floor(s / 2^20) (um/s Q4). */
@@ -190,7 +200,7 @@ static inline void partition(const afsmc_config_t *cfg, int64_t s24, int32_t s_f
     /* c[r] <= s < c[r+1]: 0 <= x < (c[r+1] - c[r]) * 2^20 < 2^52 */
     *index = r;
     *w = ratio_q30((uint64_t)(s24 - (int64_t)cfg->centres_q4[r] * Q4_TO_Q24), cfg->inv_width[r],
-                   cfg->width_pre[r], cfg->width_shift[r]);
+                   cfg->width_pre[r]);
 }
 
 void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, int32_t *w_q30)
@@ -230,13 +240,13 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
                  &fl, BIT(AFSMC_SAT_AR));
 
     /* c^ z'|z'|: c^ |z'| (uN s/um Q36 -> Q16, int32) times z' -> uN Q16 */
-    drag = (int64_t)clamp32((int64_t)fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_hat_q36 * av, 20u),
-                            &fl, BIT(AFSMC_SAT_DRAG)) * v;
+    drag = (int64_t)clamp_pos32(fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_hat_q36 * av, 20u),
+                                &fl, BIT(AFSMC_SAT_DRAG)) * v;
     drag = clamp64(drag, F16_MAX, &fl, BIT(AFSMC_SAT_DRAG));
     vs = 0;
     if (cfg->drag_bound_q36 != 0) {
-        vs = (int64_t)clamp32((int64_t)fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_bound_q36 * av, 20u),
-                              &fl, BIT(AFSMC_SAT_DRAG)) * (int64_t)av;
+        vs = (int64_t)clamp_pos32(fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_bound_q36 * av, 20u),
+                                  &fl, BIT(AFSMC_SAT_DRAG)) * (int64_t)av;
         vs = clamp64(vs, F16_MAX, &fl, BIT(AFSMC_SAT_DRAG));
     }
     /* m^ a_r and m^ (mu-1) |a_r|: kg Q16 * um/s^2 Q4 -> uN Q16; |.| < 2^58 */
@@ -250,7 +260,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     {
         uint64_t as = (uint64_t)(s24 < 0 ? -s24 : s24);
         uint64_t phi24 = (uint64_t)cfg->phi_q4 * (uint64_t)Q4_TO_Q24;
-        satm = ratio_q30(as < phi24 ? as : phi24, cfg->inv_phi, cfg->phi_pre, cfg->phi_shift);
+        satm = ratio_q30(as < phi24 ? as : phi24, cfg->inv_phi, cfg->phi_pre);
     }
     ksat = fx_mul_s64_w30(k, satm);
     if (s24 < 0) {

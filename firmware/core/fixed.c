@@ -217,12 +217,6 @@ int64_t fx_mul_s64_s32_rshift(int64_t x, int32_t y, unsigned n, bool *sat)
     return from_mag(m, neg && m != 0u);
 }
 
-uint32_t fx_abs_u32(int32_t x)
-{
-    uint32_t ux = (uint32_t)x;
-    return x < 0 ? 0u - ux : ux;
-}
-
 int64_t fx_abs_sat_s64(int64_t x, bool *sat)
 {
     if (x == INT64_MIN) {

@@ -83,8 +83,9 @@ typedef struct {
 } afsmc_params_t;
 
 /* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque).
- * A ratio x / d (x in um/s Q24, d a width in um/s Q4) is formed in Q30 without a division
- * as round(round(x / 2^pre) * inv / 2^shift), inv = round(2^(30+k) / d) in (2^30, 2^31]. */
+ * A ratio x / d (x >= 0 in um/s Q24, d a width in um/s Q4, d in [2^b, 2^(b+1))) is formed in
+ * Q30 without a division: X = x * 2^(11-b) (a left shift when b <= 11, a rounded right shift
+ * otherwise; X < 2^32), inv = round(2^(31+b) / d) in (2^30, 2^31], w = round(X inv / 2^32). */
 typedef struct {
     int32_t mass_hat_q16;
     int32_t drag_hat_q36;
@@ -96,9 +97,9 @@ typedef struct {
     uint32_t gdt_q24;           /* gamma * dt, uN/(um/s) Q24 */
     int32_t phi_q4;
     uint32_t inv_phi;
-    uint8_t phi_pre, phi_shift;
-    uint8_t width_pre[AFSMC_NSETS - 1];
-    uint8_t width_shift[AFSMC_NSETS - 1];
+    int8_t phi_pre;                          /* b - 11: > 0 right shift, < 0 left shift */
+    int8_t width_pre[AFSMC_NSETS - 1];
+    uint8_t pad_[2];
     int32_t centres_q4[AFSMC_NSETS];
     uint32_t inv_width[AFSMC_NSETS - 1];
 } afsmc_config_t;

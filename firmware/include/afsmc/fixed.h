@@ -60,7 +60,10 @@ uint64_t fx_mul_u64_u32_rshift(uint64_t x, uint32_t y, unsigned n, bool *sat);
 int64_t fx_mul_s64_s32_rshift(int64_t x, int32_t y, unsigned n, bool *sat);
 
 /* |x| as an unsigned 32-bit value (|INT32_MIN| = 2^31 exactly). */
-uint32_t fx_abs_u32(int32_t x);
+static inline uint32_t fx_abs_u32(int32_t x)
+{
+    return x < 0 ? 0u - (uint32_t)x : (uint32_t)x;
+}
 /* |x| for int64, saturated: |INT64_MIN| -> INT64_MAX. */
 int64_t fx_abs_sat_s64(int64_t x, bool *sat);
 

@@ -57,8 +57,8 @@ class Config(ctypes.Structure):
     _fields_ = [("mass_hat_q16", i32), ("drag_hat_q36", i32), ("drag_bound_q36", i32),
                 ("lambda_q24", i32), ("m_mu1_q16", i32), ("thrust_limit_uN", i32),
                 ("k0_f16", i64), ("gdt_q24", u32), ("phi_q4", i32), ("inv_phi", u32),
-                ("phi_pre", u8), ("phi_shift", u8), ("width_pre", u8 * (NSETS - 1)),
-                ("width_shift", u8 * (NSETS - 1)), ("centres_q4", i32 * NSETS),
+                ("phi_pre", ctypes.c_int8), ("width_pre", ctypes.c_int8 * (NSETS - 1)),
+                ("pad_", u8 * 2), ("centres_q4", i32 * NSETS),
                 ("inv_width", u32 * (NSETS - 1))]
 
 
