@@ -56,6 +56,7 @@ MAV_CMD_REQUEST_MESSAGE = 512
 MAV_RESULT = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED",
               4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 MAV_PARAM_TYPE_REAL32 = 9
+_TLOG_TS = struct.Struct(">Q")
 
 
 def parse_key(hex_key: str) -> bytes:
@@ -196,7 +197,7 @@ class MavlinkUdpLink(BoardLink):
         key = getattr(args, "signing_key", None)
         return cls(endpoint=getattr(args, "endpoint", None) or "udp:127.0.0.1:0",
                    signing_key=parse_key(key) if key else None, log_path=log_path,
-                   board_bin=getattr(args, "board_bin", None))
+                   board_bin=getattr(args, "board", None))
 
     @property
     def endpoint(self) -> str:
@@ -220,17 +221,18 @@ class MavlinkUdpLink(BoardLink):
         s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         s.bind((self.host, 0))
         s.connect((self.host, self.port))  # only the board's datagrams reach us
+        s.settimeout(None)  # blocking; timeouts are the kernel's SO_RCVTIMEO
         self.sock = s
+        self._timeout = None
         if self.log_path is not None:
             self._log = open(self.log_path, "wb", buffering=1 << 16)
 
     def close(self) -> None:
         if self.sock is not None:
-            self.sock.setblocking(False)
             try:
-                while True:
-                    self._log_frame(self.sock.recv(4096))
-            except (BlockingIOError, ConnectionRefusedError, OSError):
+                while True:  # what is already queued still goes into the log
+                    self._log_frame(self.sock.recv(4096, socket.MSG_DONTWAIT))
+            except OSError:
                 pass
             self.sock.close()
             self.sock = None
@@ -246,7 +248,7 @@ class MavlinkUdpLink(BoardLink):
 
     def _log_frame(self, data: bytes) -> None:
         if self._log is not None:
-            self._log.write(struct.pack(">Q", int(time.time() * 1e6)) + data)
+            self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
 
     def send_bytes(self, data: bytes) -> None:
         """Any datagram, valid or not (the bad-input tests use this)."""
@@ -262,9 +264,19 @@ class MavlinkUdpLink(BoardLink):
         """A pymavlink message of the dialect, packed (and signed) by pymavlink."""
         self.send_bytes(msg.pack(self.mav))
 
+    def _settimeout(self, timeout_s: float) -> None:
+        """The kernel's receive timeout of the blocking socket (SO_RCVTIMEO): one recv()
+        system call per datagram, no poll() before it."""
+        t = max(timeout_s, 1e-6)
+        if t != self._timeout:
+            sec = int(t)
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
+                                 struct.pack("@ll", sec, int((t - sec) * 1e6) or (0 if sec else 1)))
+            self._timeout = t
+
     def _recv_datagram(self, timeout_s: float) -> bytes | None:
         assert self.sock is not None
-        self.sock.settimeout(max(timeout_s, 0.0) or 1e-6)
+        self._settimeout(timeout_s)
         try:
             data = self.sock.recv(4096)
         except (socket.timeout, BlockingIOError):
@@ -459,6 +471,48 @@ class MavlinkUdpLink(BoardLink):
                          limited=bool(flags & 1), core_sat=bool(flags & 2),
                          setpoint_stale=bool(flags & 4), forced_zero=bool(flags & 8), step=step,
                          s_q4=s_q4, d_hat_uN=d_hat, k_uN=k)
+
+    def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
+        """Lockstep hot path: one AFSMC_STATE_SAMPLE out, the AFSMC_THRUST echoing its seq
+        back; other datagrams (heartbeat, status, telemetry) only go into link.tlog."""
+        sock = self.sock
+        assert sock is not None
+        frame = self.encode_sample(sample)
+        log = self._log
+        try:
+            sock.send(frame)
+        except ConnectionRefusedError:
+            sock.send(frame)
+        self.datagrams_tx += 1
+        if log is not None:
+            log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
+        self._settimeout(timeout_s)
+        want = sample.seq & 0xFFFFFFFF
+        tid = self._msgid_thrust_bytes
+        deadline = None
+        while True:
+            try:
+                data = sock.recv(4096)
+            except (socket.timeout, BlockingIOError):
+                data = None
+            except ConnectionRefusedError:
+                data = b""
+            if data is None:
+                raise LinkError(f"{self.name}: no thrust reply to sample seq {sample.seq} "
+                                f"within {timeout_s:g} s")
+            if data:
+                self.datagrams_rx += 1
+                if log is not None:
+                    log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
+                if data[7:10] == tid:
+                    reply = self.decode_thrust(data)
+                    if reply is not None and reply.seq == want:
+                        return reply
+            if deadline is None:
+                deadline = time.monotonic() + timeout_s
+            elif time.monotonic() > deadline:
+                raise LinkError(f"{self.name}: no thrust reply to sample seq {sample.seq} "
+                                f"within {timeout_s:g} s")
 
     def recv_reply(self, timeout_s: float) -> StepReply | None:
         deadline = time.monotonic() + timeout_s

@@ -1,0 +1,291 @@
+"""The board over MAVLink/UDP (build/host/thruster-board --mavlink): heartbeat, status,
+the parameter protocol on the board's own table, arm/disarm, the lockstep sample/thrust
+exchange, telemetry, and the realtime mode. Each test starts its own board process."""
+
+from __future__ import annotations
+
+import math
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from afsmc.firmware.convert import RawInput
+from afsmc.transport import mavlink_dialect as md
+from afsmc.transport.base import BoardProcess, Sample, arm, find_board_binary
+from afsmc.transport.mavlink_udp import MavlinkUdpLink
+from afsmc.transport.params import load_param_table
+
+ROOT = Path(__file__).resolve().parents[1]
+BIN = ROOT / "build" / "host" / "thruster-board"
+
+
+@pytest.fixture(scope="session")
+def board_bin() -> Path:
+    subprocess.run(["make", "-s", "build/host/thruster-board"], cwd=ROOT, check=True)
+    return find_board_binary(BIN)
+
+
+@pytest.fixture
+def board(board_bin, tmp_path):
+    link = MavlinkUdpLink(log_path=tmp_path / "link.tlog", board_bin=board_bin)
+    proc = BoardProcess(board_bin, [*link.firmware_args(), "--lockstep"],
+                        stderr_path=tmp_path / "board.stderr")
+    link.open()
+    try:
+        link.wait_ready(5.0)
+        yield link
+    finally:
+        link.close()
+        rc = proc.stop()
+        assert rc == 0, proc.stderr_text()
+
+
+class Client:
+    """A second MAVLink peer with its own socket (pymavlink packs and parses)."""
+
+    def __init__(self, port: int, sysid: int = 250, compid: int = 190) -> None:
+        self.d = md.load()
+        self.mav = self.d.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.mav.robust_parsing = True
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.connect(("127.0.0.1", port))
+
+    def send(self, msg) -> None:
+        self.sock.send(msg.pack(self.mav))
+
+    def send_raw(self, data: bytes) -> None:
+        self.sock.send(data)
+
+    def recv_all(self, seconds: float) -> list:
+        out = []
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            self.sock.settimeout(left)
+            try:
+                data = self.sock.recv(4096)
+            except (socket.timeout, ConnectionRefusedError):
+                break
+            out.extend(m for m in (self.mav.parse_buffer(data) or []) if m.get_type() != "BAD_DATA")
+        return out
+
+    def wait(self, type_: str, seconds: float = 1.0, match=None):
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            self.sock.settimeout(left)
+            try:
+                data = self.sock.recv(4096)
+            except (socket.timeout, ConnectionRefusedError):
+                return None
+            for m in self.mav.parse_buffer(data) or []:
+                if m.get_type() == type_ and (match is None or match(m)):
+                    return m
+        return None
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+@pytest.fixture
+def client(board):
+    c = Client(board.port)
+    yield c
+    c.close()
+
+
+def test_heartbeat_at_1hz_as_a_submarine_before_any_sample(client):
+    d = client.d
+    client.send(d.MAVLink_heartbeat_message(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    beats = []
+    deadline = time.monotonic() + 3.5
+    while time.monotonic() < deadline and len(beats) < 3:
+        m = client.wait("HEARTBEAT", 2.0)
+        if m is not None:
+            beats.append((time.monotonic(), m))
+    assert len(beats) >= 3
+    for _, hb in beats:
+        assert hb.type == d.MAV_TYPE_SUBMARINE
+        assert hb.get_srcSystem() == 1 and hb.get_srcComponent() == 1
+        assert hb.system_status == d.MAV_STATE_STANDBY and not hb.base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED
+    gaps = [b[0] - a[0] for a, b in zip(beats, beats[1:])]
+    assert all(0.8 < g < 1.25 for g in gaps), gaps
+
+
+def test_sys_status_and_link_status_are_sent_periodically(client):
+    d = client.d
+    client.send(d.MAVLink_heartbeat_message(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    got = {m.get_type() for m in client.recv_all(1.3)}
+    assert {"HEARTBEAT", "SYS_STATUS", "AFSMC_LINK_STATUS", "AFSMC_BOARD_STATUS"} <= got
+
+
+def test_param_list_is_the_boards_own_table_with_defaults(board, board_bin, client):
+    d = client.d
+    table = load_param_table(str(board_bin))
+    client.send(d.MAVLink_param_request_list_message(1, 1))
+    vals = [m for m in client.recv_all(1.0) if m.get_type() == "PARAM_VALUE"]
+    assert len(vals) == len(table)
+    for m, info in zip(sorted(vals, key=lambda m: m.param_index), table):
+        assert m.param_id == info.name and m.param_count == len(table)
+        assert m.param_type == d.MAV_PARAM_TYPE_REAL32
+        assert md.f32_bits(m.param_value) == md.fixed_to_f32(info.default, MavlinkUdpLink._scale(info))
+
+
+def test_param_read_by_name_and_by_index(client):
+    d = client.d
+    client.send(d.MAVLink_param_request_read_message(1, 1, b"CTL_GAMMA", -1))
+    m = client.wait("PARAM_VALUE")
+    assert m.param_id == "CTL_GAMMA" and m.param_value == 150.0
+    client.send(d.MAVLink_param_request_read_message(1, 1, b"", m.param_index))
+    m2 = client.wait("PARAM_VALUE")
+    assert m2.param_id == "CTL_GAMMA" and m2.param_index == m.param_index
+
+
+def test_param_set_in_range_is_applied_and_echoed(board, client):
+    d = client.d
+    client.send(d.MAVLink_param_set_message(1, 1, b"CTL_LAMBDA", 0.75, d.MAV_PARAM_TYPE_REAL32))
+    m = client.wait("PARAM_VALUE", match=lambda m: m.param_id == "CTL_LAMBDA")
+    assert m.param_value == 0.75
+    assert board.param_read("CTL_LAMBDA").value == round(0.75 * 2**24)
+
+
+@pytest.mark.parametrize("value", [-1.0, 1e9, math.nan, math.inf, -math.inf])
+def test_param_set_out_of_range_or_not_finite_is_refused_and_the_old_value_reported(board, client, value):
+    d = client.d
+    before = board.param_read("CTL_MASS_HAT").value
+    client.send(d.MAVLink_param_set_message(1, 1, b"CTL_MASS_HAT", value, d.MAV_PARAM_TYPE_REAL32))
+    msgs = client.recv_all(0.4)
+    pv = [m for m in msgs if m.get_type() == "PARAM_VALUE"]
+    assert len(pv) == 1 and pv[0].param_value == 50.0
+    assert any(m.get_type() == "STATUSTEXT" and "refused" in m.text for m in msgs)
+    assert board.param_read("CTL_MASS_HAT").value == before
+    assert board.link_status()["rx_bad_value"] >= 1
+
+
+def test_param_set_while_armed_is_refused(board):
+    arm(board)
+    ack = board.param_write("CTL_GAMMA", 100 * 65536)
+    assert ack.status == "ARMED" and ack.value == 150 * 65536
+
+
+def test_param_set_of_an_unknown_name_changes_nothing(board, client):
+    d = client.d
+    client.send(d.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0, d.MAV_PARAM_TYPE_REAL32))
+    msgs = client.recv_all(0.3)
+    assert not [m for m in msgs if m.get_type() == "PARAM_VALUE"]
+    assert any(m.get_type() == "STATUSTEXT" and "unknown" in m.text for m in msgs)
+
+
+def test_param_id_of_full_16_characters_without_nul_is_found(board, client):
+    d = client.d
+    name = next(n for n in board.table() if len(n) <= 16)
+    padded = name.encode().ljust(16, b"\0")
+    assert len(padded) == 16
+    client.send(d.MAVLink_param_request_read_message(1, 1, padded, -1))
+    assert client.wait("PARAM_VALUE").param_id == name
+
+
+def test_arm_and_disarm_by_command_long_are_acknowledged_and_shown_in_heartbeat(client):
+    d = client.d
+    client.send(d.MAVLink_command_long_message(1, 1, d.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    msgs = client.recv_all(0.4)
+    acks = [m for m in msgs if m.get_type() == "COMMAND_ACK"]
+    assert acks and acks[0].command == d.MAV_CMD_COMPONENT_ARM_DISARM and acks[0].result == d.MAV_RESULT_ACCEPTED
+    hb = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+    assert hb and hb[-1].base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED and hb[-1].custom_mode == 1
+    assert any(m.get_type() == "STATUSTEXT" and "ARMED" in m.text for m in msgs)
+    client.send(d.MAVLink_command_long_message(1, 1, d.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0))
+    hb = client.wait("HEARTBEAT", 0.5)
+    assert hb is not None and not hb.base_mode & d.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+def test_unsupported_command_is_answered_unsupported(client):
+    d = client.d
+    client.send(d.MAVLink_command_long_message(1, 1, d.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 0))
+    ack = client.wait("COMMAND_ACK")
+    assert ack.command == d.MAV_CMD_NAV_TAKEOFF and ack.result == d.MAV_RESULT_UNSUPPORTED
+
+
+def test_autopilot_version_is_sent_on_request(client):
+    d = client.d
+    client.send(d.MAVLink_command_long_message(1, 1, d.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0, 1, 0, 0, 0, 0, 0, 0))
+    av = client.wait("AUTOPILOT_VERSION")
+    assert av.capabilities & d.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+
+
+def _sample(i: int, depth_um: int = 1000) -> Sample:
+    return Sample(seq=i, time_us=2000 * i, raw=RawInput(depth_um, 0, 0, 0, 0))
+
+
+def test_each_lockstep_sample_gets_exactly_one_thrust_echoing_its_seq(board):
+    arm(board)
+    for i in range(200):
+        r = board.exchange(_sample(i), 1.0)
+        assert r.seq == i and r.mode == "ARMED" and r.step == i + 1
+    assert board.recv_reply(0.2) is None  # no extra thrust message
+    assert board.report().counters["steps"] == 200
+
+
+def test_thrust_is_zero_and_flagged_while_disarmed(board):
+    r = board.exchange(_sample(0, 50000), 1.0)
+    assert r.thrust_uN == 0 and r.forced_zero and r.mode == "DISARMED"
+
+
+def test_repeated_and_stale_samples_are_dropped_and_counted(board):
+    arm(board)
+    board.exchange(_sample(10), 1.0)
+    board.send_sample(_sample(10))  # repeated
+    board.send_sample(_sample(3))   # stale
+    assert board.recv_reply(0.3) is None
+    c = board.report().counters
+    assert c["drop_repeated_seq"] == 1 and c["drop_stale_seq"] == 1
+    assert board.exchange(_sample(11), 1.0).seq == 11
+
+
+def test_out_of_range_sample_is_dropped_and_counted(board):
+    arm(board)
+    board.send_sample(Sample(seq=0, time_us=0, raw=RawInput(1000, 50_000_000, 0, 0, 0)))  # 50 m/s
+    assert board.recv_reply(0.3) is None
+    assert board.report().counters["drop_out_of_range"] == 1
+
+
+def test_telemetry_named_values_and_actuator_output_while_stepping(board, client):
+    d = client.d
+    arm(board)
+    r = None
+    for i in range(20):
+        r = board.exchange(_sample(i, 20000), 1.0)
+    # telemetry goes to the last peer: make the client the peer, then watch 10 Hz telemetry
+    client.send(d.MAVLink_heartbeat_message(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+    msgs = client.recv_all(0.5)
+    named = {m.name: m.value for m in msgs if m.get_type() == "NAMED_VALUE_FLOAT"}
+    assert {"s", "d_hat", "K", "u"} <= named.keys()
+    assert named["u"] == pytest.approx(r.thrust_uN * 1e-6, rel=1e-6)
+    assert named["K"] == pytest.approx(r.k_uN * 1e-6, rel=1e-6)
+    assert named["s"] == pytest.approx(r.s_q4 / 16e6, rel=1e-6)
+    act = [m for m in msgs if m.get_type() == "ACTUATOR_OUTPUT_STATUS"]
+    assert act and act[-1].active == 1 and act[-1].actuator[0] == pytest.approx(r.thrust_uN * 1e-6, rel=1e-6)
+
+
+def test_realtime_mode_steps_at_500hz_and_reports_jitter(board_bin, tmp_path):
+    link = MavlinkUdpLink(board_bin=board_bin)
+    proc = BoardProcess(board_bin, [*link.firmware_args(), "--realtime"], stderr_path=tmp_path / "e")
+    link.open()
+    try:
+        link.wait_ready(5.0)
+        arm(link)
+        link.send_sample(_sample(0))
+        t0 = time.monotonic()
+        replies = []
+        while time.monotonic() - t0 < 0.5:
+            r = link.recv_reply(0.1)
+            if r is not None:
+                replies.append(r)
+        rep = link.report()
+    finally:
+        link.close()
+        assert proc.stop() == 0
+    assert 150 <= len(replies) <= 300, len(replies)  # 250 expected in 0.5 s
+    assert rep.mode in ("ARMED", "FAILSAFE")
+    assert rep.timing["jitter_max_s"] > 0
