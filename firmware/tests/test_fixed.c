@@ -401,7 +401,7 @@ CASE(inline_mul_s64_u32_shr32_matches_exact_product)
     const int64_t lim = (int64_t)1 << 62;
     int64_t xs[] = {0, 1, -1, 4294967295LL, -4294967296LL, lim, -lim, (int64_t)1 << 51,
                     -((int64_t)1 << 51) + 7};
-    uint32_t ys[] = {0, 1, 0x80000000u, 0xffffffffu, 5033165u};
+    uint32_t ys[] = {0, 1, 0x40000000u, 0x7fffffffu, 5033165u};
     size_t i, j;
     int k;
     for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
@@ -410,11 +410,12 @@ CASE(inline_mul_s64_u32_shr32_matches_exact_product)
                   "x=%lld y=%u", (long long)xs[i], ys[j]);
         }
     }
-    CHECK(fx_mul_s64_u32_shr32(-1, 0x80000000u) == 0, "-1/2 -> 0");
-    CHECK(fx_mul_s64_u32_shr32(1, 0x80000000u) == 1, "1/2 -> 1");
+    CHECK(fx_mul_s64_u32_shr32(-2, 0x40000000u) == 0, "-1/2 -> 0");
+    CHECK(fx_mul_s64_u32_shr32(2, 0x40000000u) == 1, "1/2 -> 1");
+    CHECK(fx_mul_s64_u32_shr32(-6, 0x40000000u) == -1, "-3/2 -> -1");
     for (k = 0; k < 20000; ++k) {
         int64_t x = (int64_t)(rnd64() >> 1) - lim;
-        uint32_t y = (uint32_t)rnd64();
+        uint32_t y = (uint32_t)rnd64() >> 1;
         CHECK(fx_mul_s64_u32_shr32(x, y) == exact_round_up_shift((i128)x * y, 32), "random x=%lld y=%u",
               (long long)x, y);
     }

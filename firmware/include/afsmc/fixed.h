@@ -105,13 +105,13 @@ static inline uint64_t fx_round_shr_u64(uint64_t x, unsigned n)
     return (x + ((uint64_t)1 << (n - 1u))) >> n;
 }
 
-/* round(x * y / 2^32), ties towards +inf, exact (from two 32x32->64 products), for any
- * x with |x| <= 2^62 and any y. */
+/* round(x * y / 2^32), ties towards +inf, exact (from a signed and an unsigned 32x32->64
+ * product: SMULL + UMULL), for |x| <= 2^62 and 0 <= y <= 2^31 - 1. */
 static inline int64_t fx_mul_s64_u32_shr32(int64_t x, uint32_t y)
 {
-    int64_t hi = fx_floor_shr_s64(x, 32u);              /* [-2^30, 2^30] */
-    uint64_t lo = (uint64_t)x & 0xffffffffu;
-    return hi * (int64_t)y + (int64_t)((lo * (uint64_t)y + 0x80000000u) >> 32);
+    int32_t hi = (int32_t)fx_floor_shr_s64(x, 32u);    /* [-2^30, 2^30] */
+    uint32_t lo = (uint32_t)((uint64_t)x & 0xffffffffu);
+    return (int64_t)hi * (int64_t)(int32_t)y + (int64_t)(((uint64_t)lo * y + 0x80000000u) >> 32);
 }
 
 /* round(x * w / 2^30), ties towards +inf, for a weight w in [0, 2^30] and |x| <= 2^60
