@@ -151,7 +151,8 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *params
 /* D^ = 0, counters = 0, steps = 0. */
 void afsmc_reset(afsmc_state_t *state);
 
-/* One control step. No division, no float; 64-bit multiplies and shifts only. */
+/* One control step. No division, no float; 32x32->64 multiplies, 64-bit adds and shifts.
+ * cfg must be one that afsmc_configure accepted (its shift counts are trusted). */
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
                 afsmc_output_t *out);
 
