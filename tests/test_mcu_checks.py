@@ -23,8 +23,10 @@ pytestmark = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
 
 @pytest.fixture(scope="module")
 def reports() -> dict[str, dict]:
-    subprocess.run(["make", "-s", "-C", str(ROOT)] + [f"build/{t}/size.json" for t in TARGETS],
-                   check=True, capture_output=True)
+    proc = subprocess.run(["make", "-s", "-C", str(ROOT)] + [f"build/{t}/size.json" for t in TARGETS],
+                          capture_output=True, text=True)
+    # A failed link check fails make: its message names the offending symbol.
+    assert proc.returncode == 0, f"make failed:\n{proc.stdout[-3000:]}{proc.stderr[-3000:]}"
     return {t: json.loads((BUILD / t / "size.json").read_text()) for t in TARGETS}
 
 

@@ -32,7 +32,8 @@ def manifest() -> dict:
     targets = [str(HOST_RUNNER.relative_to(ROOT))]
     if shutil.which("arm-none-eabi-gcc"):
         targets += [str(elf(t).relative_to(ROOT)) for t in golden.MCU_TARGETS]
-    subprocess.run(["make", "-s", "-C", str(ROOT), *targets], check=True, capture_output=True)
+    proc = subprocess.run(["make", "-s", "-C", str(ROOT), *targets], capture_output=True, text=True)
+    assert proc.returncode == 0, f"make failed:\n{proc.stdout[-3000:]}{proc.stderr[-3000:]}"
     return golden.generate(GOLDEN, HOST_RUNNER, log=lambda *_: None)
 
 
