@@ -59,4 +59,18 @@ $(MAV_HOST_DIR)/hal_mavlink_udp.o: firmware/hal/linux/mavlink_udp.c $(MAV_HDR) f
 
 $(BUILD)/host/thruster-board: $(MAV_HOST_OBJ)
 
-FIRMWARE_TARGETS += $(MAV_HEADER) $(MAV_F32_SO)
+# The host's Python module of the dialect, generated from the same XML, is also placed among
+# the installed pymavlink's dialects (inside the venv only), so that pymavlink's own tools
+# decode the board's messages: `mavlogdump.py --dialect afsmc_board link.tlog`,
+# `mavproxy.py --dialect afsmc_board`. The host package itself loads it from build/.
+MAV_PY_STAMP := $(MAV_DIR)/.python-dialect
+$(MAV_PY_STAMP): $(MAV_XML) firmware/mavlink.mk host/afsmc/transport/mavlink_dialect.py $(VENV)/.installed
+	@$(PY) -c 'import shutil, os, pymavlink; from afsmc.transport import mavlink_dialect as m; \
+	  p = m.generate(); d = os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20"); \
+	  shutil.copy(p, os.path.join(d, "afsmc_board.py")); print("dialect module:", p, "->", d)'
+	@touch $@
+
+.PHONY: mavlink-python
+mavlink-python: $(MAV_PY_STAMP)
+
+FIRMWARE_TARGETS += $(MAV_HEADER) $(MAV_F32_SO) $(MAV_PY_STAMP)

@@ -461,6 +461,36 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
     return MAV_RX_ACCEPTED;
 }
 
+/* ---- MAVLink FTP: not offered. Every request gets a NAK at once, so that a ground station
+ * that tries to download the parameters by FTP first (MAVProxy) falls back to
+ * PARAM_REQUEST_LIST immediately instead of timing out. ---- */
+
+#define FTP_OP_NAK 129u
+#define FTP_ERR_FILE_NOT_FOUND 10u
+
+static mav_rx_result_t on_ftp(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    uint8_t p[MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL_LEN];
+    const size_t req = OFF(mavlink_file_transfer_protocol_t, payload);
+    if (!for_us(mb, m->payload[OFF(mavlink_file_transfer_protocol_t, target_system)],
+                m->payload[OFF(mavlink_file_transfer_protocol_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    zero(p, sizeof p);
+    p[OFF(mavlink_file_transfer_protocol_t, target_system)] = m->sysid;
+    p[OFF(mavlink_file_transfer_protocol_t, target_component)] = m->compid;
+    /* FTP header: seq u16, session u8, opcode u8, size u8, req_opcode u8, burst u8, pad u8,
+     * offset u32, data[] */
+    mav_put_u16(p, req, (uint16_t)(mav_get_u16(m->payload, req) + 1u));
+    p[req + 2u] = m->payload[req + 2u];
+    p[req + 3u] = FTP_OP_NAK;
+    p[req + 4u] = 1u;
+    p[req + 5u] = m->payload[req + 3u];
+    p[req + 12u] = FTP_ERR_FILE_NOT_FOUND;
+    send_msg(mb, MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL, p, (uint8_t)sizeof p);
+    return MAV_RX_ACCEPTED;
+}
+
 /* ---- the control stream --------------------------------------------------------------- */
 
 static bool in_range(int32_t v, long lo, long hi)
@@ -553,6 +583,9 @@ static mav_rx_result_t handle(void *ctx, const mav_rx_msg_t *m)
         break;
     case MAVLINK_MSG_ID_COMMAND_LONG:
         r = on_command_long(mb, m);
+        break;
+    case MAVLINK_MSG_ID_FILE_TRANSFER_PROTOCOL:
+        r = on_ftp(mb, m);
         break;
     default:
         board_count_drop(mb->board, BOARD_DROP_UNKNOWN_ID);

@@ -1,0 +1,77 @@
+"""`afsmc sil --transport mavlink-udp`: lockstep over MAVLink/UDP is transparent (the same
+u_sha256 as the in-process fixed-point run, unsigned and signed), it writes the same outputs as
+`afsmc sim` plus link.tlog, and pymavlink's mavlogdump.py reads that log."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PY = sys.executable
+BINDIR = Path(sys.executable).parent
+
+
+@pytest.fixture(scope="module")
+def built():
+    subprocess.run(["make", "-s", "build/host/thruster-board", "mavlink-python"], cwd=ROOT, check=True)
+
+
+def _afsmc(*args: str) -> dict:
+    r = subprocess.run([PY, "-m", "afsmc.cli", *args], cwd=ROOT, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr + r.stdout
+    out = Path(args[args.index("--out") + 1])
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def fixed_run(tmp_path_factory, built):
+    out = tmp_path_factory.mktemp("fixed")
+    return _afsmc("sim", "paper-uncertain", "--controller", "fixed", "--duration", "20",
+                  "--no-figures", "--out", str(out))
+
+
+def test_lockstep_sil_over_mavlink_has_the_in_process_u_sha256(fixed_run, tmp_path):
+    m = _afsmc("sil", "paper-uncertain", "--transport", "mavlink-udp", "--duration", "20",
+               "--no-figures", "--out", str(tmp_path))
+    assert m["transport"] == "mavlink-udp" and m["sil_mode"] == "lockstep"
+    assert m["u_sha256"] == fixed_run["u_sha256"]
+    assert m["rms_error_m"] == fixed_run["rms_error_m"]
+    for f in ("metrics.json", "trace.csv", "link.tlog"):
+        assert (tmp_path / f).stat().st_size > 0
+    assert m["board"]["exit_status"] == 0
+    assert m["board"]["counters"]["steps"] == 20 * 500
+    assert m["board"]["counters"]["link_rx_bad_crc"] == 0
+
+
+def test_signed_lockstep_sil_is_transparent_too(fixed_run, tmp_path):
+    m = _afsmc("sil", "paper-uncertain", "--transport", "mavlink-udp", "--duration", "20",
+               "--signing-key", "a5" * 32, "--no-figures", "--out", str(tmp_path))
+    assert m["u_sha256"] == fixed_run["u_sha256"]
+    assert m["board"]["counters"]["link_rx_unsigned"] == 0
+    assert m["board"]["counters"]["link_rx_bad_signature"] == 0
+
+
+def test_link_tlog_is_read_by_mavlogdump(built, tmp_path):
+    _afsmc("sil", "paper-known", "--transport", "mavlink-udp", "--duration", "1",
+           "--no-figures", "--out", str(tmp_path))
+    tlog = tmp_path / "link.tlog"
+    tool = BINDIR / "mavlogdump.py"
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    # standard messages with pymavlink's default dialect
+    r = subprocess.run([PY, str(tool), "--types", "PARAM_VALUE,COMMAND_ACK,PARAM_SET", str(tlog)],
+                       capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    assert "PARAM_VALUE" in r.stdout and "COMMAND_ACK" in r.stdout and "CTL_MASS_HAT" in r.stdout
+    # the dialect's own messages, with the dialect the build placed beside pymavlink's
+    r = subprocess.run([PY, str(tool), "--dialect", "afsmc_board", "--types", "AFSMC_THRUST",
+                        str(tlog)], capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0, r.stderr
+    lines = [ln for ln in r.stdout.splitlines() if "AFSMC_THRUST" in ln]
+    assert len(lines) == 500 and "seq : 499" in lines[-1]
