@@ -139,3 +139,16 @@ def test_u_sha256_is_sha256_over_little_endian_int32_thrust_words():
     assert golden.u_sha256([1, -1]) == hashlib.sha256(
         b"\x01\x00\x00\x00\xff\xff\xff\xff").hexdigest()
     assert ctypes.sizeof(ctypes.c_int32) == 4
+
+
+@needs_qemu
+def test_target_runner_refuses_a_truncated_vector_file(manifest, tmp_path):
+    data = (GOLDEN / "paper-known.vec").read_bytes()
+    short = tmp_path / "short.vec"
+    short.write_bytes(data[: 16 + 4 * golden.PARAM_WORDS + 20 * 10 + 7])
+    with pytest.raises(RuntimeError, match="qemu exit 2: .*input ends early"):
+        golden.run_qemu("cortex-m3", elf("cortex-m3"), short, tmp_path / "short.out")
+    wrong = tmp_path / "wrong.vec"
+    wrong.write_bytes(b"XXXX" + data[4:])
+    with pytest.raises(RuntimeError, match="qemu exit 2: .*bad input header"):
+        golden.run_qemu("cortex-m0plus", elf("cortex-m0plus"), wrong, tmp_path / "wrong.out")

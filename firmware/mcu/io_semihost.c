@@ -5,7 +5,7 @@
 #include "runner.h"
 #include "semihost.h"
 
-static char cmdline[256];
+static char cmdline[1024]; /* room for two long absolute paths */
 
 int32_t io_args(int argc, char **argv, const char **in_path, const char **out_path)
 {
