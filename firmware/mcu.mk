@@ -5,7 +5,7 @@
 #                                      failed check (float helper, heap, FPU instruction,
 #                                      64-bit division reachable from afsmc_step) fails make
 #   build/host/golden_runner           the same runner built for the host (expected outputs)
-#   make mcu-size                      prints the size report of every target
+#   build/mcu-size.txt, make mcu-size  the size report of every target
 #   make bench-mcu                     instructions per step under QEMU, sizes: JSON on stdout
 #
 # Targets: cortex-m0plus runs on QEMU's microbit (a Cortex-M0: the same ARMv6-M instruction
@@ -92,15 +92,19 @@ $(MCU_HOST_RUNNER): $(MCU_CORE_SRCS) $(MCU_DIR)/runner.c $(MCU_DIR)/io_host.c $(
 	@mkdir -p $(@D)
 	$(MCU_HOST_CC) $(MCU_HOST_CFLAGS) $(filter %.c,$^) -o $@
 
-FIRMWARE_TARGETS += $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
+# The size report of all targets in one file (table, then JSON).
+$(BUILD)/mcu-size.txt: $(MCU_SIZES) $(MCU_DIR)/size_report.py
+	python3 $(MCU_DIR)/size_report.py $(MCU_SIZES) > $@
+
+FIRMWARE_TARGETS += $(MCU_ELVES) $(MCU_SIZES) $(BUILD)/mcu-size.txt $(MCU_HOST_RUNNER)
 BENCH_TARGETS += bench-mcu
 
 .PHONY: mcu mcu-size mcu-golden bench-mcu FORCE
 FORCE:
-mcu: $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER)
+mcu: $(MCU_ELVES) $(MCU_SIZES) $(BUILD)/mcu-size.txt $(MCU_HOST_RUNNER)
 
-mcu-size: $(MCU_SIZES)
-	@python3 $(MCU_DIR)/size_report.py $(MCU_SIZES)
+mcu-size: $(BUILD)/mcu-size.txt
+	@cat $<
 
 # Golden vectors (host/afsmc/golden.py): input files and the host's expected outputs.
 mcu-golden: $(VENV)/.installed $(MCU_HOST_RUNNER)
