@@ -38,8 +38,10 @@ firmware: $(SYSDEPS_STAMP) $(FIRMWARE_TARGETS)
 test: venv firmware
 	$(PY) -m pytest tests
 
+# `make sil TRANSPORT=NAME` runs the target sil-NAME that a fragment defines
+# (firmware/mavlink.mk: sil-mavlink); without TRANSPORT, the default below.
 sil: venv firmware
-	$(AFSMC) paper --out $(OUT)/paper
+	$(if $(TRANSPORT),@$(MAKE) --no-print-directory sil-$(TRANSPORT),$(AFSMC) paper --out $(OUT)/paper)
 
 paper: venv
 	$(AFSMC) paper --out $(OUT)/paper
