@@ -74,3 +74,15 @@ $(MAV_PY_STAMP): $(MAV_XML) firmware/mavlink.mk host/afsmc/transport/mavlink_dia
 mavlink-python: $(MAV_PY_STAMP)
 
 FIRMWARE_TARGETS += $(MAV_HEADER) $(MAV_F32_SO) $(MAV_PY_STAMP)
+
+# `make sil TRANSPORT=mavlink`: both paper cases, lockstep, over MAVLink/UDP (results/sil-mavlink/).
+.PHONY: sil-mavlink
+sil-mavlink: $(VENV)/.installed firmware
+	@for s in paper-known paper-uncertain; do \
+	  $(AFSMC) sil $$s --transport mavlink-udp --out $(OUT)/sil-mavlink/$$s || exit 1; done
+
+# Lockstep real-time factor of the paper scenario over MAVLink/UDP and where the time goes.
+.PHONY: bench-sil
+bench-sil: $(VENV)/.installed $(BUILD)/host/thruster-board $(MAV_PY_STAMP)
+	@$(PY) -m afsmc.transport.mavlink_bench --out $(BUILD)/bench-sil --json $(BUILD)/bench-sil.json
+BENCH_TARGETS += bench-sil

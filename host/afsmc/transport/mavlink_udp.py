@@ -464,13 +464,9 @@ class MavlinkUdpLink(BoardLink):
             return None
         if len(payload) < self._thrust_len:
             payload = payload + bytes(self._thrust_len - len(payload))
-        (_t, seq, thrust, s_q4, d_hat, k, step, mode, flags) = self._thrust_fmt.unpack(
-            payload[:self._thrust_len])
-        return StepReply(seq=seq, thrust_uN=thrust,
-                         mode=MODES[mode] if mode < len(MODES) else f"?{mode}",
-                         limited=bool(flags & 1), core_sat=bool(flags & 2),
-                         setpoint_stale=bool(flags & 4), forced_zero=bool(flags & 8), step=step,
-                         s_q4=s_q4, d_hat_uN=d_hat, k_uN=k)
+        (_t, seq, thrust, s_q4, d_hat, k, step, mode, flags) = self._thrust_fmt.unpack_from(payload)
+        return StepReply(seq, thrust, MODES[mode] if mode < 3 else f"?{mode}", bool(flags & 1),
+                         bool(flags & 2), bool(flags & 4), bool(flags & 8), step, s_q4, d_hat, k)
 
     def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
         """Lockstep hot path: one AFSMC_STATE_SAMPLE out, the AFSMC_THRUST echoing its seq

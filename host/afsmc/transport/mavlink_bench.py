@@ -1,0 +1,181 @@
+"""`make bench-sil`: the lockstep real-time factor of the paper scenario over MAVLink/UDP
+(simulated seconds per wall second) and where the time goes, per control step:
+
+    plant+loop   the closed loop outside the controller (plant RK4 substeps, reference,
+                 disturbance, trace), measured by timing around controller.step()
+    controller   LinkController's own work (quantisation, Sample and ControlOutput objects)
+    encode       packing the AFSMC_STATE_SAMPLE frame (struct, CRC, signature if signed)
+    round trip   send() to the AFSMC_THRUST datagram back: both kernels' UDP paths, the
+                 scheduling of two processes and the board's work
+    decode       checking (CRC, signature) and unpacking the AFSMC_THRUST frame
+    board CPU    the board process's user+system CPU time per step (/proc), part of the round
+                 trip: its poll/recvmsg/sendto and the firmware itself
+
+A benchmark, not a test: it prints figures and never fails on them. The in-process fixed-point
+run of the same scenario is printed beside it as the ceiling."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+from afsmc.firmware import convert
+from afsmc.firmware.controller import FixedController
+from afsmc.scenario import load_scenario
+from afsmc.sim import run_closed_loop
+from afsmc.transport.base import (BoardProcess, LinkController, LinkError, Sample, StepReply,
+                                  arm, configure_board, find_board_binary)
+from afsmc.transport.mavlink_udp import _TLOG_TS, MavlinkUdpLink, parse_key
+from afsmc.transport.params import board_params_from_raw
+
+
+class TimedController:
+    """Wraps a controller and sums the time spent inside step()."""
+
+    def __init__(self, inner) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.t_step = 0.0
+        self.n = 0
+
+    def step(self, inp):
+        t = time.perf_counter()
+        out = self.inner.step(inp)
+        self.t_step += time.perf_counter() - t
+        self.n += 1
+        return out
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+class TimedLink(MavlinkUdpLink):
+    """The link's lockstep exchange with timers around its parts (bench only)."""
+
+    t_exchange = t_encode = t_rtt = t_decode = 0.0
+
+    def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
+        t0 = time.perf_counter()
+        frame = self.encode_sample(sample)
+        t1 = time.perf_counter()
+        sock = self.sock
+        sock.send(frame)
+        if self._log is not None:
+            self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
+        self._settimeout(timeout_s)
+        want = sample.seq & 0xFFFFFFFF
+        while True:
+            try:
+                data = sock.recv(4096)
+            except (socket.timeout, BlockingIOError):
+                raise LinkError("bench: no thrust reply") from None
+            t2 = time.perf_counter()
+            if self._log is not None:
+                self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
+            if data[7:10] == self._msgid_thrust_bytes:
+                reply = self.decode_thrust(data)
+                if reply is not None and reply.seq == want:
+                    t3 = time.perf_counter()
+                    TimedLink.t_encode += t1 - t0
+                    TimedLink.t_rtt += t2 - t1
+                    TimedLink.t_decode += t3 - t2
+                    TimedLink.t_exchange += t3 - t0
+                    return reply
+
+
+def _cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
+    for k in ("t_exchange", "t_encode", "t_rtt", "t_decode"):
+        setattr(TimedLink, k, 0.0)
+    link = TimedLink(signing_key=key, log_path=out / "link.tlog", board_bin=binary)
+    proc = BoardProcess(binary, [*link.firmware_args(), "--lockstep"], stderr_path=out / "board.stderr")
+    try:
+        link.open()
+        link.wait_ready(10.0)
+        raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
+        configure_board(link, board_params_from_raw(raw))
+        arm(link)
+        ctrl = TimedController(LinkController(link, "lockstep",
+                                              control_dt_s=scenario.sim.control_dt_s))
+        cpu0 = _cpu_s(proc.proc.pid)
+        t0 = time.perf_counter()
+        trace = run_closed_loop(scenario, ctrl, progress=None)
+        wall = time.perf_counter() - t0
+        cpu = _cpu_s(proc.proc.pid) - cpu0
+    finally:
+        link.close()
+        proc.stop()
+    n = ctrl.n
+    us = 1e6 / n
+    return {
+        "signed": key is not None,
+        "steps": n,
+        "wall_s": wall,
+        "realtime_factor": trace.t[-1] / wall if len(trace.t) else 0.0,
+        "per_step_us": {
+            "total": wall * us,
+            "plant+loop": (wall - ctrl.t_step) * us,
+            "controller": (ctrl.t_step - TimedLink.t_exchange) * us,
+            "encode": TimedLink.t_encode * us,
+            "round trip": TimedLink.t_rtt * us,
+            "decode": TimedLink.t_decode * us,
+            "board CPU (in round trip)": cpu * us,
+        },
+    }
+
+
+def run_inprocess(scenario) -> dict:
+    ctrl = TimedController(FixedController(scenario))
+    t0 = time.perf_counter()
+    trace = run_closed_loop(scenario, ctrl, progress=None)
+    wall = time.perf_counter() - t0
+    us = 1e6 / ctrl.n
+    return {"wall_s": wall, "realtime_factor": trace.t[-1] / wall,
+            "per_step_us": {"total": wall * us, "plant+loop": (wall - ctrl.t_step) * us,
+                            "controller (ctypes firmware)": ctrl.t_step * us}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="afsmc.transport.mavlink_bench", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenario", default="paper-uncertain")
+    ap.add_argument("--duration", type=float, default=None)
+    ap.add_argument("--out", default="build/bench-sil")
+    ap.add_argument("--board", default=None)
+    ap.add_argument("--json", default=None, help="also write the figures here")
+    args = ap.parse_args(argv)
+    overrides = [f"sim.duration_s={args.duration}"] if args.duration else []
+    scenario = load_scenario(args.scenario, overrides)
+    binary = find_board_binary(args.board)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    s = scenario.sim
+    print(f"bench-sil: {scenario.name}, {s.duration_s:g} s simulated, control {s.control_rate_hz:g} Hz, "
+          f"plant {s.plant_rate_hz:g} Hz, lockstep over MAVLink/UDP on 127.0.0.1 "
+          f"({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f})")
+    res = {"scenario": scenario.name, "in_process": run_inprocess(scenario),
+           "mavlink": run_mavlink(scenario, None, binary, out),
+           "mavlink_signed": run_mavlink(scenario, parse_key("5a" * 32), binary, out)}
+    for name, r in (("in-process fixed", res["in_process"]), ("MAVLink/UDP", res["mavlink"]),
+                    ("MAVLink/UDP signed", res["mavlink_signed"])):
+        print(f"  {name:20s} real-time factor {r['realtime_factor']:6.1f}x  ({r['wall_s']:.2f} s wall)")
+        for k, v in r["per_step_us"].items():
+            print(f"      {k:28s} {v:7.2f} us/step")
+    rtf = res["mavlink"]["realtime_factor"]
+    print(f"  goal >= 50x lockstep over MAVLink/UDP: {'met' if rtf >= 50 else 'not met'} ({rtf:.1f}x)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
