@@ -86,3 +86,74 @@ sil-mavlink: $(VENV)/.installed firmware
 bench-sil: $(VENV)/.installed $(BUILD)/host/thruster-board $(MAV_PY_STAMP)
 	@$(PY) -m afsmc.transport.mavlink_bench --out $(BUILD)/bench-sil --json $(BUILD)/bench-sil.json
 BENCH_TARGETS += bench-sil
+
+# ---- Cortex-M4 and M0+ images of the MAVLink board ------------------------------------
+# firmware/mavlink/mcu_selftest.c on the board layer, the core and the MAVLink adapter, with
+# the mcu engineer's startup, semihosting and linker scripts (reused, not copied). Built -Os
+# soft-float; firmware/mcu/check_image.py proves no float helper, no heap, no FPU instruction;
+# `make mavlink-mcu` also runs both images under QEMU (exit status 0 = every check passed).
+MAV_MCU_TARGETS := cortex-m4 cortex-m0plus
+MAV_MCU_ARCH_cortex-m4 := -mcpu=cortex-m4 -mthumb -mfloat-abi=soft
+MAV_MCU_ARCH_cortex-m0plus := -mcpu=cortex-m0plus -mthumb -mfloat-abi=soft
+MAV_MCU_LDS_cortex-m4 := mem_mps2.ld
+MAV_MCU_LDS_cortex-m0plus := mem_microbit.ld
+MAV_MCU_QEMU_cortex-m4 := mps2-an386
+MAV_MCU_QEMU_cortex-m0plus := microbit
+MAV_MCU_COMMON := -ffreestanding -fno-builtin -Os -g -ffunction-sections -fdata-sections -fstack-usage \
+                  -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Wdouble-promotion -Werror
+MAV_MCU_C99   := -std=c99 -Wpedantic $(MAV_MCU_COMMON) -Ifirmware/include -Ifirmware/board -Ifirmware/mcu
+MAV_MCU_GNU99 := -std=gnu99 $(MAV_MCU_COMMON) $(MAV_INCS) -Ifirmware/mcu \
+                 -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
+MAV_MCU_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c
+MAV_MCU_CORE_SRC  := firmware/core/fixed.c firmware/core/afsmc.c
+MAV_MCU_MAV_SRC   := $(MAV_SRC) firmware/mavlink/mcu_selftest.c
+MAV_MCU_SUP_SRC   := firmware/mcu/startup.c firmware/mcu/semihost.c
+
+define MAV_MCU_RULES
+MAV_MCU_DIR_$(1) := $(BUILD)/$(1)/mavlink-board
+MAV_MCU_OBJ_$(1) := $$(patsubst firmware/%.c,$(BUILD)/$(1)/mavlink-board/%.o,\
+    $(MAV_MCU_BOARD_SRC) $(MAV_MCU_CORE_SRC) $(MAV_MCU_MAV_SRC) $(MAV_MCU_SUP_SRC))
+
+$(BUILD)/$(1)/mavlink-board/board/%.o: firmware/board/%.c $(MAV_HDR) firmware/mavlink.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
+$(BUILD)/$(1)/mavlink-board/core/%.o: firmware/core/%.c $(MAV_HDR) firmware/mavlink.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
+$(BUILD)/$(1)/mavlink-board/mcu/%.o: firmware/mcu/%.c firmware/mavlink.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
+$(BUILD)/$(1)/mavlink-board/mavlink/%.o: firmware/mavlink/%.c $(MAV_HDR) $(MAV_HEADER) firmware/mavlink.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_GNU99) -c $$< -o $$@
+
+$(BUILD)/$(1)/mavlink_board.elf: $$(MAV_MCU_OBJ_$(1)) firmware/mcu/sections.ld firmware/mcu/$(MAV_MCU_LDS_$(1))
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) -nostdlib -nostartfiles -Wl,--gc-sections -Lfirmware/mcu \
+	  -T $(MAV_MCU_LDS_$(1)) -Wl,-Map=$$(@:.elf=.map) $$(filter %.o,$$^) -lgcc -o $$@
+
+$(BUILD)/$(1)/mavlink_board.json: $(BUILD)/$(1)/mavlink_board.elf firmware/mcu/check_image.py
+	@python3 firmware/mcu/check_image.py $$< --target $(1) --step afsmc_step \
+	  --api afsmc_configure,afsmc_reset --state-symbol afsmc_mav_board \
+	  --su $$(patsubst %.o,%.su,$$(filter %/core/fixed.o %/core/afsmc.o,$$(MAV_MCU_OBJ_$(1)))) \
+	  --json $$@.tmp >/dev/null
+	@mv $$@.tmp $$@
+endef
+$(foreach t,$(MAV_MCU_TARGETS),$(eval $(call MAV_MCU_RULES,$(t))))
+
+MAV_MCU_ELVES := $(foreach t,$(MAV_MCU_TARGETS),$(BUILD)/$(t)/mavlink_board.elf)
+MAV_MCU_JSON  := $(foreach t,$(MAV_MCU_TARGETS),$(BUILD)/$(t)/mavlink_board.json)
+FIRMWARE_TARGETS += $(MAV_MCU_ELVES) $(MAV_MCU_JSON)
+
+# Flash and RAM of the MAVLink board images, by part (the linker map's input sections).
+.PHONY: mavlink-mcu mavlink-size
+mavlink-size: $(MAV_MCU_JSON)
+	@python3 firmware/mavlink/size_report.py $(foreach t,$(MAV_MCU_TARGETS),$(BUILD)/$(t)/mavlink_board.map)
+
+mavlink-mcu: $(MAV_MCU_JSON)
+	@for t in $(MAV_MCU_TARGETS); do \
+	  m=$$(case $$t in cortex-m4) echo mps2-an386;; *) echo microbit;; esac); \
+	  echo "== $$t ($$m)"; \
+	  timeout 60 qemu-system-arm -M $$m -nographic -monitor none -serial none \
+	    -semihosting-config enable=on,target=native -kernel $(BUILD)/$$t/mavlink_board.elf || exit 1; \
+	done
+	@$(MAKE) --no-print-directory mavlink-size

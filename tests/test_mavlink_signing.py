@@ -137,3 +137,15 @@ def test_the_board_signs_what_it_sends(board):
     crc = md.load().MAVLink_param_value_message.crc_extra
     assert check_frame(data, crc, KEY) is not None
     assert check_frame(data, crc, WRONG) is None
+
+
+def test_signed_frame_with_a_bad_crc_is_counted_once_as_bad_crc(board):
+    p = Peer(board.port, KEY)
+    frame = bytearray(p.d.MAVLink_param_set_message(1, 1, b"CTL_MASS_HAT", 60.0, 9).pack(p.mav))
+    frame[-14] ^= 0x5A  # the CRC's high byte; the 13 signature bytes follow it
+    before = board.link_status()
+    p.sock.send(bytes(frame))
+    after = board.link_status()
+    assert after["rx_bad_crc"] - before["rx_bad_crc"] == 1
+    assert after["rx_bad_signature"] == before["rx_bad_signature"]
+    assert _mass(board) == 50 * 65536

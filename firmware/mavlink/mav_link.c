@@ -119,6 +119,9 @@ void mav_link_rx_datagram(mav_link_t *link, const uint8_t *buf, size_t len, mav_
         if (r == MAVLINK_FRAMING_OK) {
             deliver(link, handler, ctx);
         } else if (r == MAVLINK_FRAMING_BAD_CRC) {
+            if (li->status.parse_state == MAVLINK_PARSE_STATE_SIGNATURE_WAIT_BAD_CRC) {
+                continue; /* signed frame: the library reports it again after the signature */
+            }
             if (mavlink_get_msg_entry(li->rx.msgid) == NULL) {
                 link->counters.rx_unknown_id++; /* no CRC_EXTRA: cannot even be checked */
             } else {
