@@ -39,9 +39,9 @@ test: venv firmware
 	$(PY) -m pytest tests
 
 # `make sil TRANSPORT=NAME` runs the target sil-NAME that a fragment defines
-# (firmware/mavlink.mk: sil-mavlink); without TRANSPORT, the default below.
+# (firmware/mavlink.mk: sil-mavlink); without TRANSPORT, vcan (firmware/board.mk: sil-vcan).
 sil: venv firmware
-	$(if $(TRANSPORT),@$(MAKE) --no-print-directory sil-$(TRANSPORT),$(AFSMC) paper --out $(OUT)/paper)
+	@$(MAKE) --no-print-directory sil-$(or $(TRANSPORT),vcan)
 
 paper: venv
 	$(AFSMC) paper --out $(OUT)/paper

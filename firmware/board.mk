@@ -87,3 +87,11 @@ board-size: $(BOARD_M4_OBJ) $(BOARD_M4_CORE)
 	  echo 'char sz[sizeof(board_t)];' >> $(BOARD_M4_DIR)/sz.c; \
 	  arm-none-eabi-gcc $(BOARD_M4_FLAGS) -c $(BOARD_M4_DIR)/sz.c -o $(BOARD_M4_DIR)/sz.o && \
 	  h=$$(arm-none-eabi-nm -S $(BOARD_M4_DIR)/sz.o | awk '{ print $$2 }') && echo "$$((16#$$h)) bytes (RAM, one board incl. core config and state)"
+
+# `make sil` (TRANSPORT=vcan, the default): both paper cases, lockstep, over SocketCAN vcan0,
+# in ONE VM boot where the kernel has no SocketCAN (results/sil-vcan/<case>/, with bus.log).
+.PHONY: sil-vcan
+sil-vcan: $(VENV)/.installed firmware
+	@mkdir -p $(OUT)/sil-vcan
+	@$(PY) -m afsmc.vm --rwdir $(OUT)/sil-vcan -- /bin/sh -c 'for s in paper-known paper-uncertain; do \
+	  $(abspath $(AFSMC)) sil $$s --transport vcan --lockstep --no-vm --out $(abspath $(OUT))/sil-vcan/$$s || exit 1; done'

@@ -169,7 +169,8 @@ class _VMProxy(pytest.Item):
         self.group = group
         self.original = original
         for m in original.iter_markers():
-            self.add_marker(m)
+            self.own_markers.append(m)
+            self.keywords[m.name] = m
 
     def runtest(self) -> None:
         self.group.run()
@@ -231,3 +232,15 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
         f"{outcomes.count('skipped')} skipped of {n} reported; log {group.log}")
     if group.error:
         terminalreporter.write_line(group.error)
+    for mpath in sorted((group.dir / "artifacts").glob("*/*/metrics.json")):
+        try:
+            m = json.loads(mpath.read_text())
+        except (OSError, ValueError):
+            continue
+        line = (f"  {mpath.parent.relative_to(group.dir)}: {m.get('transport')} {m.get('sil_mode')}, "
+                f"{m.get('control_steps')} steps, realtime factor {m.get('realtime_factor', 0):.3f}")
+        t = (m.get("board") or {}).get("timing") or {}
+        if m.get("sil_mode") == "realtime":
+            line += (f", timer lateness max {t.get('jitter_max_s', 0) * 1e6:.0f} us mean "
+                     f"{t.get('jitter_mean_s', 0) * 1e6:.0f} us, step max {t.get('exec_max_s', 0) * 1e6:.0f} us")
+        terminalreporter.write_line(line)

@@ -204,3 +204,31 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
         rc = 125 if vng_rc == 0 else vng_rc
     shutil.rmtree(scratch, ignore_errors=True)
     return rc
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m afsmc.vm [--rwdir DIR]... [--channel vcan0] -- CMD ARGS...`: runs CMD where
+    `channel` exists: natively if this kernel can give it, else inside the VM (one boot), with
+    the DIRs writable; exits with CMD's status."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m afsmc.vm", description=main.__doc__)
+    p.add_argument("--rwdir", action="append", default=[], type=Path)
+    p.add_argument("--channel", default="vcan0")
+    p.add_argument("cmd", nargs=argparse.REMAINDER)
+    args = p.parse_args(argv)
+    cmd = args.cmd[1:] if args.cmd[:1] == ["--"] else args.cmd
+    if not cmd:
+        p.error("no command")
+    try:
+        if needs_vm(args.channel):
+            return run_in_vm(cmd, rwdirs=args.rwdir, channel=args.channel)
+        ensure_native_vcan(args.channel)
+        return subprocess.run(cmd).returncode
+    except UserError as exc:
+        print(f"afsmc.vm: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -31,6 +31,9 @@ ID = {"BOARD_CMD": 0x080, "STATE": 0x100, "SETPOINT_POS": 0x101, "SETPOINT_ACC":
       "COUNTERS_A": 0x1F1, "COUNTERS_B": 0x1F2, "COUNTERS_C": 0x1F3, "TIMING": 0x1F4}
 
 
+VOLATILE = {"THRUST", "TELEM_A", "TELEM_B"}
+
+
 def load_dbc() -> cantools.database.Database:
     return cantools.database.load_file(str(DBC_PATH))
 
@@ -59,6 +62,7 @@ class VcanLink(BoardLink):
         self.frames_tx = 0
         self._pending_thrust: dict | None = None
         self._inbox: list[can.Message] = []
+        self._ranges: dict[str, dict[str, tuple[int, int]]] = {}
 
     # ---- command line ----
     @classmethod
@@ -131,12 +135,36 @@ class VcanLink(BoardLink):
         self.frames_tx += 1
         self._log(msg)
 
+    def drain(self, quiet_s: float = 0.2, max_s: float = 30.0) -> int:
+        """Reads (and logs) frames until none arrives for quiet_s; returns how many."""
+        n = 0
+        end = time.monotonic() + max_s
+        self._inbox.clear()
+        while time.monotonic() < end:
+            if self._recv(quiet_s) is None:
+                break
+            n += 1
+        return n
+
+    def _raw_ranges(self, m) -> dict[str, tuple[int, int]]:
+        r = self._ranges.get(m.name)
+        if r is None:
+            r = {s.name: (round((s.minimum - s.offset) / s.scale), round((s.maximum - s.offset) / s.scale))
+                 for s in m.signals}
+            self._ranges[m.name] = r
+        return r
+
     def send(self, name: str, **values: int) -> None:
+        """Encodes with cantools from the DBC; a value outside its DBC range is refused here
+        (the board would drop the frame as OUT_OF_RANGE)."""
         m = self.msgs[name]
-        try:
-            data = m.encode(values, scaling=False, strict=True)
-        except (cantools.database.errors.EncodeError, KeyError) as exc:
-            raise LinkError(f"{name}: {exc}") from exc
+        for sig, (lo, hi) in self._raw_ranges(m).items():
+            v = values.get(sig)
+            if v is None:
+                raise LinkError(f"{name}: signal {sig} missing")
+            if not lo <= v <= hi:
+                raise LinkError(f"{name}.{sig} = {v} is outside the DBC range {lo}..{hi} (raw)")
+        data = m.encode(values, scaling=False, strict=False)
         self.send_raw(m.frame_id, data)
 
     def _recv(self, timeout_s: float) -> can.Message | None:
@@ -182,7 +210,9 @@ class VcanLink(BoardLink):
                 dec = self._decode(msg)
                 if dec is not None and dec[0] in names and (match is None or match(dec[1])):
                     return dec
-                if keep_others:
+                # step replies are only of use to recv_reply: never queue them up (a realtime
+                # board sends one every 2 ms, armed or not)
+                if keep_others and (dec is None or dec[0] not in VOLATILE):
                     kept.append(msg)
         finally:
             if kept:
