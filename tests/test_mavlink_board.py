@@ -289,3 +289,29 @@ def test_realtime_mode_steps_at_500hz_and_reports_jitter(board_bin, tmp_path):
     assert 150 <= len(replies) <= 300, len(replies)  # 250 expected in 0.5 s
     assert rep.mode in ("ARMED", "FAILSAFE")
     assert rep.timing["jitter_max_s"] > 0
+
+
+def test_failsafe_is_reported_and_heartbeat_and_parameters_work_in_it(board_bin, tmp_path):
+    # realtime: armed and no sample -> the watchdog (BRD_WDG_US, 20 ms) trips
+    link = MavlinkUdpLink(board_bin=board_bin)
+    proc = BoardProcess(board_bin, [*link.firmware_args(), "--realtime"], stderr_path=tmp_path / "e")
+    link.open()
+    try:
+        link.wait_ready(5.0)
+        c = Client(link.port)
+        d = c.d
+        c.send(d.MAVLink_command_long_message(1, 1, d.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+        msgs = c.recv_all(1.5)
+        texts = [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
+        assert any("FAILSAFE" in t for t in texts), texts
+        hb = [m for m in msgs if m.get_type() == "HEARTBEAT"]
+        assert hb and hb[-1].custom_mode == 2 and hb[-1].system_status == d.MAV_STATE_CRITICAL
+        c.send(d.MAVLink_param_request_read_message(1, 1, b"BRD_WDG_US", -1))
+        pv = c.wait("PARAM_VALUE", 1.0, match=lambda m: m.param_id == "BRD_WDG_US")
+        assert pv is not None and pv.param_value == pytest.approx(0.02)
+        rep = link.report()
+        assert rep.mode == "FAILSAFE" and rep.faults["watchdog"] and rep.counters["watchdog_trips"] >= 1
+        c.close()
+    finally:
+        link.close()
+        assert proc.stop() == 0
