@@ -261,8 +261,11 @@ class MavlinkUdpLink(BoardLink):
         self._log_frame(data)
 
     def send_msg(self, msg) -> None:
-        """A pymavlink message of the dialect, packed (and signed) by pymavlink."""
-        self.send_bytes(msg.pack(self.mav))
+        """A pymavlink message of the dialect, packed (and signed) by pymavlink; the sequence
+        number advances as pymavlink's own send() advances it."""
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.send_bytes(data)
 
     def _settimeout(self, timeout_s: float) -> None:
         """The kernel's receive timeout of the blocking socket (SO_RCVTIMEO): one recv()
