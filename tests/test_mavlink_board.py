@@ -275,13 +275,17 @@ def test_realtime_mode_steps_at_500hz_and_reports_jitter(board_bin, tmp_path):
     try:
         link.wait_ready(5.0)
         arm(link)
-        link.send_sample(_sample(0))
         t0 = time.monotonic()
         replies = []
-        while time.monotonic() - t0 < 0.5:
-            r = link.recv_reply(0.1)
-            if r is not None:
-                replies.append(r)
+        i = 0
+        while time.monotonic() - t0 < 0.5:  # a sample every 2 ms keeps the watchdog fed
+            link.send_sample(_sample(i))
+            i += 1
+            until = t0 + 0.002 * i
+            while (left := until - time.monotonic()) > 0:
+                r = link.recv_reply(left)
+                if r is not None:
+                    replies.append(r)
         rep = link.report()
     finally:
         link.close()

@@ -218,6 +218,9 @@ static void step(hal_link_t *l)
 static void idle(hal_link_t *l, uint64_t mono_us)
 {
     mav_udp_t *u = l->impl;
+    /* keep the signing clock on real time (it only ever moves forward), so that a ground
+     * station joining later does not take the board's messages for old ones */
+    mav_link_update_clock(&u->mb.link, signing_now_10us());
     mav_board_poll(&u->mb, (uint32_t)((mono_us - u->t0_us) / 1000u));
 }
 
