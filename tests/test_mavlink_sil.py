@@ -75,3 +75,15 @@ def test_link_tlog_is_read_by_mavlogdump(built, tmp_path):
     assert r.returncode == 0, r.stderr
     lines = [ln for ln in r.stdout.splitlines() if "AFSMC_THRUST" in ln]
     assert len(lines) == 500 and "seq : 499" in lines[-1]
+
+
+def test_realtime_sil_over_mavlink_keeps_wall_clock_pace_and_reports_jitter(built, tmp_path):
+    m = _afsmc("sil", "paper-known", "--transport", "mavlink-udp", "--realtime", "--duration", "2",
+               "--no-figures", "--out", str(tmp_path))
+    assert m["sil_mode"] == "realtime"
+    assert 0.8 < m["realtime_factor"] < 1.05
+    b = m["board"]
+    assert b["mode_at_end"] == "ARMED" and b["counters"]["watchdog_trips"] == 0
+    assert b["counters"]["steps"] >= 900  # 1000 periods of 2 ms
+    assert b["late_replies"] < 100
+    assert 0 < b["timing"]["jitter_mean_s"] < 2e-3

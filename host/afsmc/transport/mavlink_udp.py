@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import select
 import socket
 import stat
 import struct
@@ -268,9 +269,10 @@ class MavlinkUdpLink(BoardLink):
         self.send_bytes(data)
 
     def _settimeout(self, timeout_s: float) -> None:
-        """The kernel's receive timeout of the blocking socket (SO_RCVTIMEO): one recv()
-        system call per datagram, no poll() before it."""
-        t = max(timeout_s, 1e-6)
+        """The kernel's receive timeout of the blocking socket (SO_RCVTIMEO), for the lockstep
+        exchange: one recv() system call per datagram, no poll() before it. Its resolution
+        is the kernel's tick (ms), fine for a reply timeout of seconds."""
+        t = max(timeout_s, 1e-3)
         if t != self._timeout:
             sec = int(t)
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
@@ -278,14 +280,15 @@ class MavlinkUdpLink(BoardLink):
             self._timeout = t
 
     def _recv_datagram(self, timeout_s: float) -> bytes | None:
+        """One datagram within timeout_s (precise: select, then a non-blocking recv)."""
         assert self.sock is not None
-        self._settimeout(timeout_s)
-        try:
-            data = self.sock.recv(4096)
-        except (socket.timeout, BlockingIOError):
+        if not select.select([self.sock], [], [], max(timeout_s, 0.0))[0]:
             return None
-        except ConnectionRefusedError:
-            time.sleep(min(timeout_s, 0.01))
+        try:
+            data = self.sock.recv(4096, socket.MSG_DONTWAIT)
+        except BlockingIOError:
+            return None
+        except ConnectionRefusedError:  # ICMP from before the board was up
             return None
         self.datagrams_rx += 1
         self._log_frame(data)
