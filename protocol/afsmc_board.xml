@@ -11,6 +11,13 @@
   <version>3</version>
   <dialect>0</dialect>
   <enums>
+    <enum name="MAV_CMD">
+      <description>Commands of the board beyond common.xml (value collides with no MAV_CMD of the dialects pymavlink ships).</description>
+      <entry value="54100" name="MAV_CMD_AFSMC_CLEAR_COUNTERS" hasLocation="false" isDestination="false">
+        <description>Zero the board's and the link's counters (the CAN link's CLEAR_COUNTERS).</description>
+        <param index="1">Reserved (0)</param>
+      </entry>
+    </enum>
     <enum name="AFSMC_BOARD_MODE">
       <description>Mode of the thruster board (the board layer's modes).</description>
       <entry value="0" name="AFSMC_BOARD_MODE_DISARMED"><description>Thrust held at zero; parameters may be written.</description></entry>

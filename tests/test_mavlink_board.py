@@ -320,3 +320,14 @@ def test_failsafe_is_reported_and_heartbeat_and_parameters_work_in_it(board_bin,
     finally:
         link.close()
         assert proc.stop() == 0
+
+
+def test_clear_counters_command_zeroes_board_and_link_counters(board, client):
+    d = client.d
+    client.send(d.MAVLink_system_time_message(0, 0))  # counted: not handled
+    assert board.link_status()["rx_unknown_id"] == 1
+    ack = board.command("CLEAR_COUNTERS")
+    assert ack.result == "OK"
+    rep = board.report()
+    assert rep.counters["drop_unknown_id"] == 0
+    assert rep.counters["link_rx_unknown_id"] == 0

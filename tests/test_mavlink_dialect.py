@@ -46,3 +46,16 @@ def test_c_headers_are_generated_into_build_and_none_is_committed():
     text = (gen / "mavlink_msg_afsmc_thrust.h").read_text()
     crc = int(re.search(r"MAVLINK_MSG_ID_AFSMC_THRUST_CRC (\d+)", text).group(1))
     assert crc == md.load().MAVLink_afsmc_thrust_message.crc_extra
+
+
+def test_dialect_command_id_collides_with_no_mav_cmd_that_pymavlink_ships():
+    def cmds(text: str) -> set[int]:
+        out: set[int] = set()
+        for m in re.finditer(r'<enum name="MAV_CMD"[^>]*>(.*?)</enum>', text, re.S):
+            out |= {int(v) for v in re.findall(r'<entry value="(\d+)"', m.group(1))}
+        return out
+
+    own = cmds(md.DIALECT_XML.read_text())
+    assert own == {54100}
+    for xml in md.shipped_xml_dir().glob("*.xml"):
+        assert not own & cmds(xml.read_text()), xml.name

@@ -456,7 +456,15 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
         }
         return MAV_RX_ACCEPTED;
     }
-    mb->board->cnt.cmd_rejected++;
+    if (cmd == MAV_CMD_AFSMC_CLEAR_COUNTERS) {
+        board_clear_counters(mb->board);
+        zero((uint8_t *)&mb->link.counters, sizeof mb->link.counters);
+        send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
+        return MAV_RX_ACCEPTED;
+    }
+    if (mb->board->cnt.cmd_rejected != UINT32_MAX) {
+        mb->board->cnt.cmd_rejected++;
+    }
     send_ack(mb, cmd, MAV_RESULT_UNSUPPORTED, 0, m);
     return MAV_RX_ACCEPTED;
 }

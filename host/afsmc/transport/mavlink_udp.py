@@ -400,6 +400,10 @@ class MavlinkUdpLink(BoardLink):
             mode = self.report(timeout_s).mode
             return CommandAck(command=command, result=result, mode=mode,
                               detail=int(ack.result_param2))
+        if command == "CLEAR_COUNTERS":
+            ack = self.command_long(self.d.MAV_CMD_AFSMC_CLEAR_COUNTERS, timeout_s=timeout_s)
+            return CommandAck(command=command, result="OK" if ack.result == 0 else "UNKNOWN_CMD",
+                              mode="?")
         if command == "STATUS_REQUEST":
             r = self.report(timeout_s)
             return CommandAck(command=command, result="OK", mode=r.mode)
