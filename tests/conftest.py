@@ -123,7 +123,10 @@ class _VMGroup:
         t0 = time.monotonic()
         with open(self.log, "w") as log:
             try:
-                self.rc = vm.run_in_vm(argv, rwdirs=[self.dir], cwd=self.config.invocation_params.dir,
+                # build/ is writable in the guest too: a library that rebuilds itself on load
+                # (the core's ctypes binding) does not fail on a read-only file system
+                self.rc = vm.run_in_vm(argv, rwdirs=[REPO / "build", self.dir],
+                                       cwd=self.config.invocation_params.dir,
                                        env={RESULTS_ENV: str(results_file)}, stdout=log,
                                        timeout_s=2400, quiet=True)
             except Exception as exc:  # VMError and friends: reported by every proxy
@@ -153,8 +156,8 @@ def _build_board() -> None:
     """The vcan tests need the board binary; build it on the host (the guest cannot write)."""
     import subprocess
 
-    subprocess.run(["make", "-s", "-C", str(REPO), "board"], check=False,
-                   stdout=subprocess.DEVNULL)
+    subprocess.run(["make", "-s", "-C", str(REPO), "board", "build/host/libafsmc.so"],
+                   check=False, stdout=subprocess.DEVNULL)
 
 
 class VMTestFailure(Exception):

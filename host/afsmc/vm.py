@@ -173,6 +173,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     script.write_text(_guest_script(argv, cwd, env or {}, channel, rc_file))
     script.chmod(0o755)
     dirs = [scratch, *[Path(d).resolve() for d in rwdirs]]
+    dirs = sorted(set(dirs), key=lambda d: len(d.parts))  # a parent share before its children
     for d in dirs:
         d.mkdir(parents=True, exist_ok=True)
     vng = _venv_bin() / "vng"

@@ -226,7 +226,9 @@ int main(int argc, char **argv)
                 deadline_us += (expirations - 1u) * period_us; /* the deadline that just passed */
                 late = woke > deadline_us ? (uint32_t)(woke - deadline_us) : 0u;
                 board_tick(&board, (uint32_t)woke);
-                link->step(link);
+                if (board.mode == BOARD_ARMED) {
+                    link->step(link); /* thrust stream while armed; disarmed, the board is quiet */
+                }
                 t1 = hal_mono_us();
                 if (board.mode == BOARD_ARMED) {
                     board_record_timing(&board, late, (uint32_t)(t1 - woke),

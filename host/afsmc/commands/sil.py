@@ -102,14 +102,20 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
         link.wait_ready(15.0)
         link.command("DISARM")
         link.command("CLEAR_COUNTERS")
+        if args.mode == "realtime":
+            # 500 Hz of THRUST + telemetry is more than an emulated host keeps up with:
+            # telemetry every 5th period (s, d_hat, K held in between); thrust every period
+            values = {**values, "BRD_TELEM_DIV": 5}
         configure_board(link, values)
         arm(link)
         ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
         t0 = time.perf_counter()
         trace = run_closed_loop(scenario, ctrl, progress=None)
         wall = time.perf_counter() - t0
-        report_end = link.report(2.0)
-        link.command("DISARM")
+        link.command("DISARM", 5.0)   # ends a realtime stream; counters and timing stay
+        if hasattr(link, "drain"):
+            link.drain()
+        report_end = link.report(5.0)
     except Exception:
         if not proc.alive():
             raise UserError(f"the board process exited ({proc.proc.returncode}): "
@@ -123,7 +129,7 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
     metrics["board"] = {
         "binary": str(binary),
         "exit_status": board_rc,
-        "mode_at_end": report_end.mode if report_end else None,
+        "mode_at_end": ctrl.last_mode,
         "faults": report_end.faults if report_end else {},
         "counters": report_end.counters if report_end else {},
         "timing": report_end.timing if report_end else {},

@@ -254,6 +254,7 @@ class LinkController:
         self._t0: float | None = None
         self._last: StepReply | None = None
         self._tel = (0, 0, 0)
+        self.last_mode: str | None = None
 
     def _sample(self, inp: ControlInput) -> Sample:
         raw = convert.quantise_input(inp)
@@ -266,6 +267,7 @@ class LinkController:
         else:
             reply = self._step_realtime(sample, inp.t_s)
         self.seq += 1
+        self.last_mode = reply.mode
         if reply.setpoint_stale:
             self.stale_setpoints += 1
         if reply.s_q4 is not None:
@@ -284,7 +286,9 @@ class LinkController:
             time.sleep(due - now)
         self.link.send_sample(sample)
         want = sample.seq % self.link.seq_modulus
-        next_due = due + self.dt
+        # the reply is due within one board period; a host behind the wall clock still waits
+        # that long for it
+        next_due = max(due + self.dt, time.perf_counter() + self.dt)
         got: StepReply | None = None
         while True:
             left = next_due - time.perf_counter()

@@ -8,6 +8,7 @@ a small VM (afsmc.vm); this module itself always talks to a real SocketCAN inter
 from __future__ import annotations
 
 import argparse
+import struct
 import time
 from pathlib import Path
 
@@ -32,6 +33,7 @@ ID = {"BOARD_CMD": 0x080, "STATE": 0x100, "SETPOINT_POS": 0x101, "SETPOINT_ACC":
 
 
 VOLATILE = {"THRUST", "TELEM_A", "TELEM_B"}
+_FRAME = struct.Struct("=IB3x8s")  # struct can_frame
 
 
 def load_dbc() -> cantools.database.Database:
@@ -63,6 +65,7 @@ class VcanLink(BoardLink):
         self._pending_thrust: dict | None = None
         self._inbox: list[can.Message] = []
         self._ranges: dict[str, dict[str, tuple[int, int]]] = {}
+        self.telem_div = 1
 
     # ---- command line ----
     @classmethod
@@ -124,11 +127,17 @@ class VcanLink(BoardLink):
         msg = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=extended,
                           is_remote_frame=remote, dlc=dlc if dlc is not None else len(data),
                           channel=self.channel, timestamp=time.time(), is_rx=False)
+        sock = getattr(self.bus, "socket", None)
         for attempt in range(50):
             try:
-                self.bus.send(msg)
+                if sock is not None and not extended and not remote:
+                    # python-can's own socket, one write per frame (its send() adds a
+                    # select() and debug logging per frame: a third of a step in the VM)
+                    sock.send(_FRAME.pack(arbitration_id, len(data), bytes(data).ljust(8, b"\0")))
+                else:
+                    self.bus.send(msg)
                 break
-            except can.CanOperationError as exc:  # ENOBUFS under a burst
+            except (can.CanOperationError, OSError) as exc:  # ENOBUFS under a burst
                 if attempt == 49:
                     raise LinkError(f"{self.channel}: send failed: {exc}") from exc
                 time.sleep(0.0005)
@@ -255,7 +264,10 @@ class VcanLink(BoardLink):
 
     def param_write_index(self, index: int, value: int, timeout_s: float = 1.0) -> ParamAck:
         self.send("PARAM_WRITE", index=index, value=value)
-        return self._param_ack(index, 2, timeout_s)
+        ack = self._param_ack(index, 2, timeout_s)
+        if ack.name == "BRD_TELEM_DIV":
+            self.telem_div = max(1, ack.value)
+        return ack
 
     def command(self, command: str, timeout_s: float = 1.0) -> CommandAck:
         code = COMMANDS.get(command)
@@ -314,7 +326,9 @@ class VcanLink(BoardLink):
             return None
         th = got[1]
         tel_a = tel_b = None
-        if not th["forced_zero"]:
+        # telemetry follows THRUST every BRD_TELEM_DIV steps (steps since arm; the frame's
+        # 16-bit step count decides it exactly for divisors of 2^16, else up to the wrap)
+        if not th["forced_zero"] and th["step"] % self.telem_div == 0:
             a = self.wait_for({"TELEM_A", "THRUST"}, 0.05, keep_others=True)
             if a is not None and a[0] == "TELEM_A":
                 tel_a = a[1]
