@@ -101,6 +101,8 @@ def test_cansend_bad_frames_are_dropped_by_reason_and_control_goes_on(armed):
     cansend("141#01")                          # PARAM_WRITE with 1 byte
     cansend("100#00000000808D5B05")            # STATE velocity 6 m/s (0x5B8D80): out of range
     cansend("100#0000000000000000")            # STATE seq 0 again: repeated
+    cansend("100#00000000000000FF")            # STATE seq 255, behind 0: stale
+    cansend("102#0000000500000000")            # SETPOINT_ACC seq 5 without its SETPOINT_POS
     assert link.recv_reply(0.3) is None
     # a parameter write from cansend while armed: refused, old value kept
     idx = link.param_index["BRD_WDG_US"]
@@ -114,6 +116,8 @@ def test_cansend_bad_frames_are_dropped_by_reason_and_control_goes_on(armed):
     assert d["drop_bad_length"] == 2
     assert d["drop_out_of_range"] == 1
     assert d["drop_repeated_seq"] == 1
+    assert d["drop_stale_seq"] == 1
+    assert d["drop_unpaired"] == 1
     assert d["param_rejected"] == 1
     assert link.param_read("BRD_WDG_US").value == 20000
     assert all(board == core for board, core in got), got
