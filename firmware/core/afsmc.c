@@ -1,9 +1,13 @@
 /* afsmc.c - the fixed-point AFSMC step. Formats: see afsmc/afsmc.h and firmware/RANGES.md.
  *
- * Internal force format "f16": int64, uN Q16 (LSB 1.5e-11 N). D^, d^ and K are clamped to
- * +-F16_MAX = (2^31 - 1) uN * 2^16 (+-2147 N), the drag terms too; m^ a_r and
- * m^ (mu-1)|a_r| are below 2^58 by construction, so no sum in the step overflows int64
- * (the largest, u before its clamp, is below 2^59). */
+ * The step works on 32-bit words and 32x32->64 products (one SMULL/UMULL/SMLAL each on
+ * ARMv7-M) whose result is either used whole (an int64 sum) or cut at a fixed bit position;
+ * no 64x64 product, no division, no variable 64-bit shift. Internal formats:
+ *   s            int32 um/s Q8 (LSB 3.9 nm/s, +-8.39 m/s, clamped: counter `s`)
+ *   D^           int64 uN Q32 in [-2^62, 2^62) (+-1073.7 N, clamped: counter `dhat_adapt`)
+ *   u terms      int64 uN Q16 (c^ z'|z'|, m^ a_r: clamped to +-2^47, i.e. +-2147 N) and
+ *                uN Q30 (d^ and K sat(s/phi), from int32 uN times a Q30 weight)
+ *   K            uint64 uN Q16, then int32 uN (clamped to 2147 N: counter `K`). */
 #include "afsmc/afsmc.h"
 
 #include "afsmc/fixed.h"
@@ -11,30 +15,51 @@
 #include <limits.h>
 #include <stddef.h>
 
-#define F16_MAX ((int64_t)INT32_MAX * 65536)
 #define ONE_Q16 ((int32_t)65536)
 #define ONE_Q30_U ((uint32_t)1 << 30)
 #define PERIOD_MAX_US 1000000u
-#define Q4_TO_Q24 ((int64_t)1 << 20)
-#define S24_MAX ((int64_t)INT32_MAX * Q4_TO_Q24) /* s range: that of int32 Q4 */
+#define F16_LIM ((int64_t)1 << 47)         /* force terms in uN Q16: [-2^47, 2^47) */
+#define D_LIM ((int64_t)1 << 62)           /* D^ in uN Q32: [-2^62, 2^62) */
+#define Q4_TO_Q8 16
 #define BIT(id) ((uint32_t)1 << (unsigned)(id))
 
-/* Ratio constants for x / d (see afsmc_config_t): inv = round(2^(31+b) / d), pre = b - 11. */
-static void ratio_constants(uint32_t d, uint32_t *inv, int8_t *pre)
+/* The step's partition search is written out for seven sets. */
+typedef char afsmc_nsets_is_7_[(AFSMC_NSETS == 7) ? 1 : -1];
+
+/* Ratio constants for x / d with d in [2^b, 2^(b+1)): inv = round(2^(31+b) / d) in
+ * (2^30, 2^31], sh = 31 - b, so that for 0 <= x < d: (x << sh) < 2^32 and
+ * round((x << sh) * inv / 2^32) = x / d in Q30 (see afsmc_config_t). */
+static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *sh)
 {
-    unsigned b = fx_msb_u64((uint64_t)d);       /* 2^b <= d < 2^(b+1), b <= 31 */
     unsigned k;
-    fx_reciprocal_q30(d, inv, &k);              /* inv = round(2^(30+k) / d), k = b + 1 */
-    *pre = (int8_t)((int)b - 11);               /* -11..20 */
+    fx_reciprocal_q30(d, inv, &k); /* inv = round(2^(30+k) / d), k = b + 1 */
+    *sh = (uint8_t)(32u - k);
+}
+
+/* round(2^46 / d), saturated to INT32_MAX (d < 2^15 + 1): e * this / 2^32 is a residual e
+ * (um/s Q24) over d (um/s Q8) in Q30. */
+static int32_t inv_fine(uint32_t d)
+{
+    uint64_t f = fx_udiv_round_u64((uint64_t)1 << 46, (uint64_t)d);
+    return f > (uint64_t)INT32_MAX ? INT32_MAX : (int32_t)f;
+}
+
+/* round(a * b / 2^24) for a, b > 0, when it fits int32 (else -1). */
+static int32_t mul_q24_pos(int32_t a, int32_t b)
+{
+    int64_t r = fx_rshift_round_s64(fx_mul_s32(a, b), 24u);
+    return r > (int64_t)INT32_MAX ? -1 : (int32_t)r;
 }
 
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
 {
-    afsmc_config_t *c = cfg; /* written only after every check passed */
+    afsmc_config_t c; /* copied to *cfg only after every check passed */
     int64_t m_mu;
     int64_t m_mu1;
     int64_t k0;
     uint64_t gdt;
+    int32_t m_l;
+    int32_t m1_l;
     int r;
 
     if (cfg == NULL || p == NULL) {
@@ -91,7 +116,7 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     /* m^ mu eta: kg Q16 * um/s^2 Q4 = uN Q20 -> Q16 ; plus delta */
     k0 = fx_rshift_round_s64(fx_mul_s32((int32_t)m_mu, p->eta_q4), 4u) +
          (int64_t)p->delta_uN * 65536;
-    if (k0 > F16_MAX) {
+    if (k0 >= F16_LIM) {
         return AFSMC_ERR_RANGE;
     }
     /* gamma dt: uN/(um/s)/s Q16 * us -> uN/(um/s) Q24 = gamma_q16 * period_us * 2^8 / 10^6 */
@@ -99,25 +124,70 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     if (gdt > (uint64_t)INT32_MAX) {
         return AFSMC_ERR_RANGE;
     }
+    /* m^ lambda and m^ (mu - 1) lambda: kg/s Q16 (a_r = z_d'' - lambda z~' is folded into them) */
+    m_l = mul_q24_pos(p->mass_hat_q16, p->lambda_q24);
+    m1_l = mul_q24_pos((int32_t)m_mu1, p->lambda_q24);
+    if (m_l < 0 || m1_l < 0) {
+        return AFSMC_ERR_RANGE;
+    }
+    /* phi and the centres in um/s Q8 (the format of s): |.| < 2^31 */
+    if (p->phi_q4 > INT32_MAX / Q4_TO_Q8 || p->centres_q4[0] < INT32_MIN / Q4_TO_Q8 ||
+        p->centres_q4[AFSMC_NSETS - 1] > INT32_MAX / Q4_TO_Q8) {
+        return AFSMC_ERR_RANGE;
+    }
 
-    c->mass_hat_q16 = p->mass_hat_q16;
-    c->drag_hat_q36 = p->drag_hat_q36;
-    c->drag_bound_q36 = p->drag_bound_q36;
-    c->lambda_q24 = p->lambda_q24;
-    c->m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
-    c->thrust_limit_uN = p->thrust_limit_uN;
-    c->k0_f16 = k0;
-    c->gdt_q24 = (uint32_t)gdt;
-    c->phi_q4 = p->phi_q4;
-    ratio_constants((uint32_t)p->phi_q4, &c->inv_phi, &c->phi_pre);
-    c->pad_[0] = 0u;
-    c->pad_[1] = 0u;
+    c.lambda_q24 = p->lambda_q24;
+    c.mass_hat_q16 = p->mass_hat_q16;
+    c.neg_m_lambda_q16 = -m_l;
+    c.m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
+    c.neg_m_mu1_lambda_q16 = -m1_l;
+    c.drag_hat_q36 = (uint32_t)p->drag_hat_q36;
+    c.drag_bound_q36 = (uint32_t)p->drag_bound_q36;
+    c.thrust_limit_uN = p->thrust_limit_uN;
+    /* round(u30 / 2^30) > L  <=>  u30 >= (L + 1/2) 2^30 ; round(u30 / 2^30) < -L  <=>
+     * u30 < (-L - 1/2) 2^30 (ties up) */
+    c.thrust_hi_f30 = (int64_t)p->thrust_limit_uN * ((int64_t)1 << 30) + ((int64_t)1 << 29);
+    c.thrust_lo_f30 = -(int64_t)p->thrust_limit_uN * ((int64_t)1 << 30) - ((int64_t)1 << 29);
+    c.k0r_f16 = k0 + 0x8000;
+    c.gdt_q24 = (int32_t)gdt;
+    c.phi_q8 = (uint32_t)p->phi_q4 * Q4_TO_Q8;
+    ratio_constants(c.phi_q8, &c.inv_phi, &c.phi_sh);
+    c.inv_fine_phi = inv_fine(c.phi_q8);
+    c.pad_ = 0u;
     for (r = 0; r < AFSMC_NSETS; ++r) {
-        c->centres_q4[r] = p->centres_q4[r];
+        c.centres_q8[r] = p->centres_q4[r] * Q4_TO_Q8;
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
-        uint32_t width = (uint32_t)((int64_t)p->centres_q4[r + 1] - (int64_t)p->centres_q4[r]);
-        ratio_constants(width, &c->inv_width[r], &c->width_pre[r]);
+        /* width in (0, 2^32): the unsigned difference is exact */
+        uint32_t width = (uint32_t)c.centres_q8[r + 1] - (uint32_t)c.centres_q8[r];
+        ratio_constants(width, &c.inv_width[r], &c.width_sh[r]);
+        c.inv_fine[r] = inv_fine(width);
+    }
+    /* member by member (no struct assignment: freestanding, no memcpy) */
+    cfg->lambda_q24 = c.lambda_q24;
+    cfg->mass_hat_q16 = c.mass_hat_q16;
+    cfg->neg_m_lambda_q16 = c.neg_m_lambda_q16;
+    cfg->m_mu1_q16 = c.m_mu1_q16;
+    cfg->neg_m_mu1_lambda_q16 = c.neg_m_mu1_lambda_q16;
+    cfg->drag_hat_q36 = c.drag_hat_q36;
+    cfg->drag_bound_q36 = c.drag_bound_q36;
+    cfg->thrust_limit_uN = c.thrust_limit_uN;
+    cfg->thrust_hi_f30 = c.thrust_hi_f30;
+    cfg->thrust_lo_f30 = c.thrust_lo_f30;
+    cfg->k0r_f16 = c.k0r_f16;
+    cfg->gdt_q24 = c.gdt_q24;
+    cfg->phi_q8 = c.phi_q8;
+    cfg->inv_phi = c.inv_phi;
+    cfg->inv_fine_phi = c.inv_fine_phi;
+    cfg->phi_sh = c.phi_sh;
+    cfg->pad_ = 0u;
+    for (r = 0; r < AFSMC_NSETS; ++r) {
+        cfg->centres_q8[r] = c.centres_q8[r];
+    }
+    for (r = 0; r < AFSMC_NSETS - 1; ++r) {
+        cfg->width_sh[r] = c.width_sh[r];
+        cfg->inv_width[r] = c.inv_width[r];
+        cfg->inv_fine[r] = c.inv_fine[r];
     }
     return AFSMC_OK;
 }
@@ -134,80 +204,104 @@ void afsmc_reset(afsmc_state_t *st)
     st->steps = 0u;
 }
 
-/* x / d in Q30 (x >= 0, x <= d * 2^20), clamped to 2^30: see afsmc_config_t. */
-static inline uint32_t ratio_q30(uint64_t x, uint32_t inv, int pre)
+/* Clamps are written so that gcc keeps every clamped value a plain 32-bit word (an if that
+ * assigns a computed value, an int32 min/max, or a mask select): a clamp constant merged into
+ * a 64-bit value would turn the 32x32->64 products that follow into full 64x64 ones. */
+
+/* Branch-free select: m is 0 or all ones. */
+static inline uint32_t sel(uint32_t m, uint32_t if_set, uint32_t if_clear)
 {
-    uint64_t xs;
-    uint64_t w;
-    if (pre > 0) {
-        xs = (x + ((uint64_t)1 << (unsigned)(pre - 1))) >> (unsigned)pre;  /* <= 2^32 */
-    } else {
-        xs = x << (unsigned)(-pre);                                        /* < 2^32 */
-    }
-    w = (xs * (uint64_t)inv + 0x80000000u) >> 32;                          /* xs inv <= 2^63 */
-    return w > (uint64_t)ONE_Q30_U ? ONE_Q30_U : (uint32_t)w;
+    return (if_set & m) | (if_clear & ~m);
 }
 
-/* Range checks as one unsigned compare each; the clamp itself is the rare path. */
-static inline int32_t clamp32(int64_t x, uint32_t *flags, uint32_t bit)
+/* x / d in Q30 for 0 <= x <= d (see ratio_constants): one 32x32->64 product, the high word.
+ * Within 1/2 LSB + 2^-31 relative of the exact ratio; x = 0 gives 0 and x = d gives 2^30
+ * exactly (inv <= 2^(31+b)/d + 1/2, so the product is below (2^30 + 1/4) 2^32 - 2^31). */
+static inline uint32_t ratio_q30(uint32_t x, uint32_t inv, unsigned sh)
 {
-    if ((uint64_t)x + 0x80000000u > 0xffffffffu) {
-        *flags |= bit;
-        return x < 0 ? INT32_MIN : INT32_MAX;
-    }
-    return (int32_t)x;
+    return (uint32_t)(((uint64_t)(x << sh) * inv + 0x80000000u) >> 32);
 }
 
-/* x in [-lim, lim], lim in 1..2^62 */
-static inline int64_t clamp64(int64_t x, int64_t lim, uint32_t *flags, uint32_t bit)
+/* The partition on s (um/s Q8) plus its rounding residual e (um/s Q24, |e| <= 2^15): a
+ * search over the centres, one ratio for s and a correction for e. */
+static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, int32_t *index,
+                             int32_t *w)
 {
-    if ((uint64_t)x + (uint64_t)lim > 2u * (uint64_t)lim) {
-        *flags |= bit;
-        return x < 0 ? -lim : lim;
-    }
-    return x;
-}
-
-/* x >= 0 clamped to INT32_MAX */
-static inline int32_t clamp_pos32(uint64_t x, uint32_t *flags, uint32_t bit)
-{
-    if (x > (uint64_t)INT32_MAX) {
-        *flags |= bit;
-        return INT32_MAX;
-    }
-    return (int32_t)x;
-}
-
-/* The partition on s (um/s Q24, |s| <= S24_MAX); s_floor = floor(s / 2^20) (um/s Q4). */
-static inline void partition(const afsmc_config_t *cfg, int64_t s24, int32_t s_floor,
-                             int32_t *index, uint32_t *w)
-{
+    const int32_t *c = cfg->centres_q8;
     int r;
-    if (s_floor < cfg->centres_q4[0]) {
-        *index = 0;
-        *w = 0u;
-        return;
+    uint32_t x, width;
+    int32_t wf;
+    if (s >= c[3]) {
+        r = s >= c[5] ? 5 : s >= c[4] ? 4 : 3;
+    } else {
+        r = s >= c[2] ? 2 : s >= c[1] ? 1 : 0;
     }
-    if (s_floor >= cfg->centres_q4[AFSMC_NSETS - 1]) {
-        *index = AFSMC_NSETS - 2;
-        *w = ONE_Q30_U;
-        return;
+    /* c[r] <= s < c[r+1] except on the shoulders (s < c[0] with r = 0, s >= c[6] with
+     * r = 5): x = s - c[r] is exact in uint32 when s >= c[r]; x is 0 below c[0] and clamped
+     * to the width above c[6], so the shoulders give w = 0 and w = 1 exactly. */
+    width = (uint32_t)c[r + 1] - (uint32_t)c[r];
+    x = (uint32_t)s - (uint32_t)c[r];
+    if (s < c[r]) {
+        x = x ^ x;
     }
-    r = 0;
-    while (r < AFSMC_NSETS - 2 && s_floor >= cfg->centres_q4[r + 1]) {
-        ++r;
-    }
-    /* c[r] <= s < c[r+1]: 0 <= x < (c[r+1] - c[r]) * 2^20 < 2^52 */
+    x = x < width ? x : width;
+    /* ratio, plus e over the width: round(e inv_fine / 2^32) with inv_fine = round(2^46 /
+     * width) (saturated for widths below 2^15, i.e. 128 um/s); |correction| <= 2^14, so w
+     * is then clamped to [0, 2^30] (e can push it just past a centre) */
+    wf = (int32_t)ratio_q30(x, cfg->inv_width[r], cfg->width_sh[r]) +
+         fx_hi32((int64_t)e * cfg->inv_fine[r] + 0x80000000);
+    wf = wf < 0 ? 0 : wf;
+    *w = wf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : wf;
     *index = r;
-    *w = ratio_q30((uint64_t)(s24 - (int64_t)cfg->centres_q4[r] * Q4_TO_Q24), cfg->inv_width[r],
-                   cfg->width_pre[r]);
 }
 
 void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, int32_t *w_q30)
 {
-    uint32_t w;
-    partition(cfg, (int64_t)s_q4 * Q4_TO_Q24, s_q4, index, &w);
-    *w_q30 = (int32_t)w;
+    int32_t s = s_q4 > INT32_MAX / Q4_TO_Q8   ? INT32_MAX
+                : s_q4 < INT32_MIN / Q4_TO_Q8 ? INT32_MIN
+                                              : s_q4 * Q4_TO_Q8;
+    partition(cfg, s, 0, index, w_q30);
+}
+
+/* a - b saturated to int32 (flagged). */
+static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *fl, uint32_t bit)
+{
+    uint32_t r = (uint32_t)a - (uint32_t)b;
+    if ((((uint32_t)a ^ (uint32_t)b) & ((uint32_t)a ^ r)) >> 31 != 0u) { /* overflow */
+        *fl |= bit;
+        r = ((uint32_t)a >> 31) + 0x7fffffffu; /* INT32_MIN if a < 0, else INT32_MAX */
+    }
+    return fx_s32(r);
+}
+
+/* x (uN Q16) clamped to [-2^47, 2^47) (flagged): one compare on the high word. */
+static inline int64_t clamp_f16(int64_t x, uint32_t *fl, uint32_t bit)
+{
+    if ((uint32_t)fx_hi32(x) + 0x8000u > 0xffffu) {
+        *fl |= bit;
+        return x < 0 ? -F16_LIM : F16_LIM - 1;
+    }
+    return x;
+}
+
+/* D^ (uN Q32) clamped to [-2^62, 2^62) (flagged). */
+static inline int64_t clamp_d(int64_t x, uint32_t *fl)
+{
+    if ((uint32_t)fx_hi32(x) + 0x40000000u > 0x7fffffffu) {
+        *fl |= BIT(AFSMC_SAT_DHAT_ADAPT);
+        return x < 0 ? -D_LIM : D_LIM - 1;
+    }
+    return x;
+}
+
+/* round(k a / 2^20) for a = |z'|: uN s/um^2 Q36 * um/s -> uN s/um Q16, clamped to INT32_MAX
+ * (flagged as drag). */
+static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
+{
+    uint64_t p = (uint64_t)k * a + 0x80000u;
+    uint32_t o = (uint32_t)((p >> 51) != 0u);
+    *fl |= o << AFSMC_SAT_DRAG;
+    return sel(0u - o, (uint32_t)INT32_MAX, (uint32_t)(p >> 20));
 }
 
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_t *in,
@@ -215,87 +309,126 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
 {
     uint32_t fl = 0u;
     const int32_t v = in->velocity_um_s;
+    const int32_t zdd = in->z_d_ddot_um_s2;
     const uint32_t av = fx_abs_u32(v);
-    int32_t zt, ztd, ar, idx;
-    uint32_t w, satm;
-    int64_t s24, d_lo, d_hi, dhat, drag, vs, ma, m1a, k, ksat, u;
+    int32_t zt, ztd, s, e, idx, w, rlo, rhi, dhat, u;
+    uint32_t satm, k_uN;
+    int64_t acc, d_lo, d_hi, dq30, drag, ma, u30;
+    uint64_t k;
 
-    /* z~ (um), z~' (um/s) */
-    zt = clamp32((int64_t)in->depth_um - (int64_t)in->z_d_um, &fl, BIT(AFSMC_SAT_ZTILDE));
-    ztd = clamp32((int64_t)v - (int64_t)in->z_d_dot_um_s, &fl, BIT(AFSMC_SAT_ZTILDE_DOT));
+    /* z~ (um), z~' (um/s), saturated to int32 */
+    zt = sub_sat32(in->depth_um, in->z_d_um, &fl, BIT(AFSMC_SAT_ZTILDE));
+    ztd = sub_sat32(v, in->z_d_dot_um_s, &fl, BIT(AFSMC_SAT_ZTILDE_DOT));
 
-    /* s = z~' + lambda z~ in um/s Q24 (lambda Q24 * um: exact), |.| <= 2^62 + 2^55 */
-    s24 = clamp64((int64_t)ztd * ((int64_t)1 << 24) + (int64_t)cfg->lambda_q24 * zt, S24_MAX,
-                  &fl, BIT(AFSMC_SAT_S));
+    /* s = z~' + lambda z~: exact in um/s Q24 (|.| < 2^63), rounded to um/s Q8 and clamped;
+     * e is what the rounding dropped (um/s Q24 in [-2^15, 2^15), 0 when clamped): the
+     * partition, the adaptation and the Q4 output use s + e, exact to Q24 */
+    acc = (int64_t)cfg->lambda_q24 * zt + (int64_t)ztd * 16777216 + 32768;
+    {
+        uint32_t hi = (uint32_t)fx_hi32(acc);
+        uint32_t o = (uint32_t)(hi + 0x8000u > 0xffffu); /* s outside int32 */
+        uint32_t m = 0u - o;
+        fl |= o << AFSMC_SAT_S;
+        /* clamped: INT32_MIN if acc < 0, else INT32_MAX */
+        s = fx_s32(sel(m, (hi >> 31) + 0x7fffffffu, (uint32_t)fx_shr_lo32(acc, 16u)));
+        e = fx_s32(((fx_lo32(acc) & 0xffffu) - 0x8000u) & ~m);
+    }
 
-    /* Psi and d^ = D^ . Psi = D_i + (D_{i+1} - D_i) w */
-    partition(cfg, s24, (int32_t)fx_floor_shr_s64(s24, 20u), &idx, &w);
+    /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
+    partition(cfg, s, e, &idx, &w);
     d_lo = st->d_hat_f16[idx];
     d_hi = st->d_hat_f16[idx + 1];
-    dhat = d_lo + fx_mul_s64_w30(d_hi - d_lo, w); /* |D| <= 2^47 */
+    rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
+    rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
+    dq30 = (int64_t)rlo * (AFSMC_ONE_Q30 - w) + (int64_t)rhi * w; /* uN Q30, |.| <= 2^60 */
+    dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
 
-    /* a_r = z_d'' - lambda z~' : um/s^2 Q4 */
-    ar = clamp32((int64_t)in->z_d_ddot_um_s2 * 16 -
-                     fx_round_shr_s64((int64_t)cfg->lambda_q24 * ztd, 20u),
-                 &fl, BIT(AFSMC_SAT_AR));
-
-    /* c^ z'|z'|: c^ |z'| (uN s/um Q36 -> Q16, int32) times z' -> uN Q16 */
-    drag = (int64_t)clamp_pos32(fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_hat_q36 * av, 20u),
-                                &fl, BIT(AFSMC_SAT_DRAG)) * v;
-    drag = clamp64(drag, F16_MAX, &fl, BIT(AFSMC_SAT_DRAG));
-    vs = 0;
-    if (cfg->drag_bound_q36 != 0) {
-        vs = (int64_t)clamp_pos32(fx_round_shr_u64((uint64_t)(uint32_t)cfg->drag_bound_q36 * av, 20u),
-                                  &fl, BIT(AFSMC_SAT_DRAG)) * (int64_t)av;
-        vs = clamp64(vs, F16_MAX, &fl, BIT(AFSMC_SAT_DRAG));
+    /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
+     * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
+     * increments sum to gamma dt (s + e) exactly. (Done here, before u, so fewer values are
+     * live at once; u uses the D^ of before the update, as the float reference does.) */
+    if (cfg->gdt_q24 != 0) {
+        const int32_t g = cfg->gdt_q24;
+        int32_t sw = fx_shr_lo32((int64_t)s * w + ((int64_t)1 << 29), 30u);
+        int32_t ce = fx_shr_lo32((int64_t)g * e, 16u);            /* |.| < 2^30 */
+        int32_t cw = fx_shr_lo32((int64_t)ce * w + ((int64_t)1 << 29), 30u);
+        st->d_hat_f16[idx] = clamp_d(d_lo - ((int64_t)g * (s - sw) + (ce - cw)), &fl);
+        st->d_hat_f16[idx + 1] = clamp_d(d_hi - ((int64_t)g * sw + cw), &fl);
     }
-    /* m^ a_r and m^ (mu-1) |a_r|: kg Q16 * um/s^2 Q4 -> uN Q16; |.| < 2^58 */
-    ma = fx_round_shr_s64((int64_t)cfg->mass_hat_q16 * ar, 4u);
-    m1a = (int64_t)fx_round_shr_u64((uint64_t)(uint32_t)cfg->m_mu1_q16 * fx_abs_u32(ar), 4u);
 
-    /* K (Eq. 18), recomputed every step; every term >= 0 */
-    k = clamp64(cfg->k0_f16 + vs + (dhat < 0 ? -dhat : dhat) + m1a, F16_MAX, &fl, BIT(AFSMC_SAT_K));
+    /* c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z' */
+    drag = clamp_f16((int64_t)fx_s32(coef_q16(cfg->drag_hat_q36, av, &fl)) * v, &fl,
+                     BIT(AFSMC_SAT_DRAG));
+    /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63) */
+    ma = clamp_f16((int64_t)cfg->mass_hat_q16 * zdd + (int64_t)cfg->neg_m_lambda_q16 * ztd, &fl,
+                   BIT(AFSMC_SAT_AR));
 
-    /* |sat(s / phi)| in Q30 without a division: min(|s|, phi) / phi */
+    /* K (Eq. 18), uN Q16, every term >= 0: the sum is below 2^64 */
+    k = (uint64_t)cfg->k0r_f16 + ((uint64_t)fx_abs_u32(dhat) << 16);
+    if (cfg->drag_bound_q36 != 0u) {
+        k += (uint64_t)clamp_f16((int64_t)((uint64_t)coef_q16(cfg->drag_bound_q36, av, &fl) * av),
+                                 &fl, BIT(AFSMC_SAT_DRAG));
+    }
+    if (cfg->m_mu1_q16 != 0) {
+        int64_t m1a = (int64_t)cfg->m_mu1_q16 * zdd + (int64_t)cfg->neg_m_mu1_lambda_q16 * ztd;
+        k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
+    }
+    /* round to uN (k0r includes the 2^15), clamped to INT32_MAX */
     {
-        uint64_t as = (uint64_t)(s24 < 0 ? -s24 : s24);
-        uint64_t phi24 = (uint64_t)cfg->phi_q4 * (uint64_t)Q4_TO_Q24;
-        satm = ratio_q30(as < phi24 ? as : phi24, cfg->inv_phi, cfg->phi_pre);
-    }
-    ksat = fx_mul_s64_w30(k, satm);
-    if (s24 < 0) {
-        ksat = -ksat;
+        uint32_t o = (uint32_t)((k >> 47) != 0u);
+        fl |= o << AFSMC_SAT_K;
+        k_uN = sel(0u - o, (uint32_t)INT32_MAX, (uint32_t)(k >> 16));
     }
 
-    /* u (Eq. 17), clamped to the thrust limit */
-    u = clamp64(fx_round_shr_s64(drag + dhat + ma - ksat, 16u), (int64_t)cfg->thrust_limit_uN,
-                &fl, BIT(AFSMC_SAT_THRUST));
+    /* |sat(s / phi)| in Q30 without a division: min(|s|, phi) / phi, plus the residual
+     * (+-e) over phi as in the partition, clamped to [0, 2^30] */
+    {
+        uint32_t as = fx_abs_u32(s);
+        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, cfg->inv_phi,
+                                        cfg->phi_sh) +
+                     fx_hi32((int64_t)(s < 0 ? -e : e) * cfg->inv_fine_phi + 0x80000000);
+        sf = sf < 0 ? 0 : sf;
+        satm = (uint32_t)(sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf);
+    }
 
-    /* D^ <- D^ - gamma dt s Psi (Eq. 10, force form): gdt Q24 * s Q24 / 2^32 = uN Q16 */
-    if (cfg->gdt_q24 != 0u) {
-        int64_t t = -fx_mul_s64_u32_shr32(s24, cfg->gdt_q24); /* |t| <= 2^50 */
-        int64_t inc_hi = fx_mul_s64_w30(t, w);               /* the two sum to t exactly */
-        st->d_hat_f16[idx] = clamp64(d_lo + (t - inc_hi), F16_MAX, &fl, BIT(AFSMC_SAT_DHAT_ADAPT));
-        st->d_hat_f16[idx + 1] = clamp64(d_hi + inc_hi, F16_MAX, &fl, BIT(AFSMC_SAT_DHAT_ADAPT));
+    /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
+     * (drag + m^ a_r) 2^14 < 2^62, d^ < 2^60, K sat < 2^61: the sum fits int64. Rounded once
+     * (the 2^29 is in the limits and added before the final shift). */
+    {
+        int64_t ks = (int64_t)((uint64_t)k_uN * satm);
+        u30 = fx_s64(((uint64_t)(drag + ma) << 14) + (uint64_t)(dq30 - (s < 0 ? -ks : ks)));
+    }
+    if (u30 >= cfg->thrust_hi_f30) {         /* round(u) > limit */
+        fl |= BIT(AFSMC_SAT_THRUST);
+        u = cfg->thrust_limit_uN;
+    } else if (u30 < cfg->thrust_lo_f30) {   /* round(u) < -limit */
+        fl |= BIT(AFSMC_SAT_THRUST);
+        u = -cfg->thrust_limit_uN;
+    } else {
+        u = fx_shr_lo32(u30 + ((int64_t)1 << 29), 30u);
     }
 
     if (fl != 0u) {
-        unsigned i;
-        for (i = 0u; i < (unsigned)AFSMC_SAT_COUNT; ++i) {
-            if ((fl & BIT(i)) != 0u && st->sat_events[i] != UINT32_MAX) {
-                st->sat_events[i] += 1u;
+        uint32_t *ev = st->sat_events;
+        for (; fl != 0u; fl >>= 1, ++ev) {
+            if ((fl & 1u) != 0u && *ev != UINT32_MAX) {
+                *ev += 1u;
             }
         }
     }
     st->steps += 1u;
 
-    out->thrust_uN = (int32_t)u;
-    out->s_q4 = (int32_t)fx_round_shr_s64(s24, 20u);
-    out->d_hat_uN = (int32_t)fx_round_shr_s64(dhat, 16u);
-    out->k_uN = (int32_t)fx_round_shr_s64(k, 16u);
-    out->sat_q30 = s24 < 0 ? -(int32_t)satm : (int32_t)satm;
+    out->thrust_uN = u;
+    /* s in um/s Q4: round(s / 16), ties up, on s + 2^31 (unsigned, no overflow); s Q8 + e Q24
+     * is the exact Q24 value, so a Q8 tie (s = 16 k + 8) with e < 0 rounds down: one rounding */
+    out->s_q4 = fx_s32((((((uint32_t)s ^ 0x80000000u) >> 3) + 1u) >> 1) -
+                       ((uint32_t)(((uint32_t)s & 15u) == 8u) & ((uint32_t)e >> 31))) -
+                0x8000000;
+    out->d_hat_uN = dhat;
+    out->k_uN = (int32_t)k_uN;
+    out->sat_q30 = s < 0 ? -(int32_t)satm : (int32_t)satm;
     out->psi_index = idx;
-    out->psi_w_q30 = (int32_t)w;
+    out->psi_w_q30 = w;
 }
 
 uint32_t afsmc_sizeof_params(void) { return (uint32_t)sizeof(afsmc_params_t); }

@@ -81,6 +81,10 @@ CASE(configure_refuses_each_bad_parameter_with_its_own_code)
         {"smoothing 7", AFSMC_ERR_SMOOTHING, 13, 7},
         {"m mu overflows Q16", AFSMC_ERR_RANGE, 14, 0},
         {"gamma dt overflows Q24", AFSMC_ERR_RANGE, 15, 0},
+        {"last centre beyond the s range (8.39 m/s)", AFSMC_ERR_RANGE, 16, 0},
+        {"first centre beyond the s range", AFSMC_ERR_RANGE, 17, 0},
+        {"phi beyond the s range", AFSMC_ERR_RANGE, 7, INT32_MAX / 16 + 1},
+        {"m lambda overflows Q16", AFSMC_ERR_RANGE, 18, 0},
     };
     size_t i;
     afsmc_params_t good = paper();
@@ -107,6 +111,9 @@ CASE(configure_refuses_each_bad_parameter_with_its_own_code)
         case 13: p.smoothing = (uint32_t)t[i].value; break;
         case 14: p.mass_hat_q16 = INT32_MAX; p.mu_q16 = 2 * 65536; break;
         case 15: p.gamma_q16 = INT32_MAX; p.period_us = 1000000; break;
+        case 16: p.centres_q4[6] = INT32_MAX / 16 + 1; break;
+        case 17: p.centres_q4[0] = INT32_MIN / 16 - 1; break;
+        case 18: p.mass_hat_q16 = 30000 * 65536; p.lambda_q24 = 2 << 24; break;
         default: break;
         }
         memset(&cfg, 0xA5, sizeof cfg);
@@ -122,6 +129,8 @@ static void check_partition(const afsmc_config_t *cfg, int32_t s, const char *wh
     int32_t idx, w, mu[AFSMC_NSETS];
     int r, nonzero = 0;
     long long sum = 0;
+    long long s16 = (long long)s * 16;
+    int32_t s8 = s16 > INT32_MAX ? INT32_MAX : s16 < INT32_MIN ? INT32_MIN : (int32_t)s16;
     afsmc_partition(cfg, s, &idx, &w);
     CHECK(idx >= 0 && idx <= AFSMC_NSETS - 2, "%s s=%d: index %d", what, s, idx);
     CHECK(w >= 0 && w <= ONE, "%s s=%d: w %d", what, s, w);
@@ -139,15 +148,16 @@ static void check_partition(const afsmc_config_t *cfg, int32_t s, const char *wh
     }
     CHECK(sum == ONE, "%s s=%d: memberships sum to %lld", what, s, sum);
     CHECK(nonzero >= 1 && nonzero <= 2, "%s s=%d: %d non-zero", what, s, nonzero);
-    /* exact rational: w = (s - c_i) / (c_{i+1} - c_i), within 1 LSB */
-    if (s > cfg->centres_q4[0] && s < cfg->centres_q4[AFSMC_NSETS - 1]) {
-        i128 width = (i128)cfg->centres_q4[idx + 1] - cfg->centres_q4[idx];
-        i128 num = ((i128)s - cfg->centres_q4[idx]) << 30;
+    /* exact rational: w = (s - c_i) / (c_{i+1} - c_i), within 1 LSB; the centres are kept in
+     * um/s Q8 (s in Q4 times 16, clamped to int32) */
+    if (s8 > cfg->centres_q8[0] && s8 < cfg->centres_q8[AFSMC_NSETS - 1]) {
+        i128 width = (i128)cfg->centres_q8[idx + 1] - cfg->centres_q8[idx];
+        i128 num = ((i128)s8 - cfg->centres_q8[idx]) << 30;
         i128 err = (i128)w * width - num;
-        CHECK(s >= cfg->centres_q4[idx] && s < cfg->centres_q4[idx + 1], "%s s=%d: wrong interval",
+        CHECK(s8 >= cfg->centres_q8[idx] && s8 < cfg->centres_q8[idx + 1], "%s s=%d: wrong interval",
               what, s);
         CHECK((err < 0 ? -err : err) <= width, "%s s=%d: w=%d off by more than 1 LSB", what, s, w);
-    } else if (s <= cfg->centres_q4[0]) {
+    } else if (s8 <= cfg->centres_q8[0]) {
         CHECK(idx == 0 && w == 0, "%s s=%d: left shoulder", what, s);
     } else {
         CHECK(idx == AFSMC_NSETS - 2 && w == ONE, "%s s=%d: right shoulder", what, s);
@@ -188,7 +198,9 @@ CASE(partition_with_extreme_centres_does_not_overflow)
 {
     afsmc_params_t p = paper();
     afsmc_config_t cfg;
-    static const int32_t c[AFSMC_NSETS] = {INT32_MIN, -1000000000, -1, 0, 1, 1000000000, INT32_MAX};
+    /* the widest centres the s range (um/s Q8 in int32) takes, in Q4 */
+    static const int32_t c[AFSMC_NSETS] = {INT32_MIN / 16, -100000000, -1, 0, 1, 100000000,
+                                           INT32_MAX / 16};
     int r;
     for (r = 0; r < AFSMC_NSETS; ++r) {
         p.centres_q4[r] = c[r];
@@ -236,8 +248,11 @@ CASE(step_matches_hand_computed_terms)
     CHECK(out.psi_index == 4 && iabs(out.psi_w_q30 - 214748416) <= 1 /* (s - 0.5 mm/s) / 0.5 mm/s, s = 600.0000238 um/s */, "Psi %d %d", out.psi_index,
           out.psi_w_q30);
     /* D^ <- D^ - 0.3 uN/(um/s) * 600 um/s * Psi: D4 -= 144 uN, D5 -= 36 uN */
-    CHECK(iabs(st.d_hat_f16[4] + 144LL * 65536) <= 66, "D4 %lld", (long long)st.d_hat_f16[4]);
-    CHECK(iabs(st.d_hat_f16[5] + 36LL * 65536) <= 66, "D5 %lld", (long long)st.d_hat_f16[5]);
+    /* D^ is uN Q32: the same tolerance as before (66 LSB of uN Q16 = 1e-3 uN) */
+    CHECK(iabs(st.d_hat_f16[4] + 144LL * 4294967296LL) <= 66LL * 65536, "D4 %lld",
+          (long long)st.d_hat_f16[4]);
+    CHECK(iabs(st.d_hat_f16[5] + 36LL * 4294967296LL) <= 66LL * 65536, "D5 %lld",
+          (long long)st.d_hat_f16[5]);
     CHECK(st.d_hat_f16[3] == 0 && st.d_hat_f16[6] == 0, "other sets untouched");
     /* drag: z' = z_d' = 0.1 m/s: u = c^ z'|z'| = 2.5 N */
     afsmc_reset(&st);
@@ -337,9 +352,10 @@ CASE(small_adaptation_increments_are_not_lost)
         CHECK(st.d_hat_f16[3] + st.d_hat_f16[4] < before, "step %d changed nothing", k);
     }
     total = st.d_hat_f16[3] + st.d_hat_f16[4];
-    /* exact: 10000 * lambda_q24 * gdt_q24 / 2^32 LSB; each step rounds by <= 1/2 LSB (Q16 uN) */
-    CHECK(iabs(total + (long long)(((i128)10000 * 10066330 * 5033165) >> 32)) <= 5000,
-          "sum of D^ %lld (expected -1800 uN in uN Q16)", total);
+    /* exact: 10000 * lambda_q24 * gdt_q24 / 2^16 LSB of uN Q32 (s kept exact to Q24 for the
+     * adaptation); the same bound as in uN Q16: 5000 LSB of Q16 */
+    CHECK(iabs(total + (long long)(((i128)10000 * 10066330 * 5033165) >> 16)) <= 5000LL * 65536,
+          "sum of D^ %lld (expected -1800 uN in uN Q32)", total);
 }
 
 CASE(saturation_counters_count_each_clamped_variable)

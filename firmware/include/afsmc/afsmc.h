@@ -83,25 +83,31 @@ typedef struct {
 } afsmc_params_t;
 
 /* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque).
- * A ratio x / d (x >= 0 in um/s Q24, d a width in um/s Q4, d in [2^b, 2^(b+1))) is formed in
- * Q30 without a division: X = x * 2^(11-b) (a left shift when b <= 11, a rounded right shift
- * otherwise; X < 2^32), inv = round(2^(31+b) / d) in (2^30, 2^31], w = round(X inv / 2^32). */
+ * A ratio x / d (0 <= x < d, both um/s Q8, d in [2^b, 2^(b+1))) is formed in Q30 without a
+ * division: inv = round(2^(31+b) / d) in (2^30, 2^31], sh = 31 - b (so x << sh < 2^32),
+ * w = round((x << sh) * inv / 2^32): one 32x32->64 product and its high word. */
 typedef struct {
-    int32_t mass_hat_q16;
-    int32_t drag_hat_q36;
-    int32_t drag_bound_q36;
-    int32_t lambda_q24;
-    int32_t m_mu1_q16;          /* m^ (mu - 1), kg Q16 */
+    int32_t lambda_q24;            /* lambda, 1/s Q24 */
+    int32_t mass_hat_q16;          /* m^, kg Q16 */
+    int32_t neg_m_lambda_q16;      /* -m^ lambda, kg/s Q16 */
+    int32_t m_mu1_q16;             /* m^ (mu - 1), kg Q16 */
+    int32_t neg_m_mu1_lambda_q16;  /* -m^ (mu - 1) lambda, kg/s Q16 */
+    uint32_t drag_hat_q36;         /* c^ */
+    uint32_t drag_bound_q36;       /* varsigma */
     int32_t thrust_limit_uN;
-    int64_t k0_f16;             /* m^ mu eta + delta, uN Q16 */
-    uint32_t gdt_q24;           /* gamma * dt, uN/(um/s) Q24 */
-    int32_t phi_q4;
+    int64_t k0r_f16;               /* m^ mu eta + delta + 1/2 uN (rounding), uN Q16, < 2^47 */
+    int64_t thrust_hi_f30;         /* (limit + 1/2) uN Q30: round(u) > limit from here */
+    int64_t thrust_lo_f30;         /* (-limit - 1/2) uN Q30: round(u) < -limit below this */
+    int32_t gdt_q24;               /* gamma * dt, uN/(um/s) Q24 */
+    uint32_t phi_q8;               /* phi, um/s Q8 */
     uint32_t inv_phi;
-    int8_t phi_pre;                          /* b - 11: > 0 right shift, < 0 left shift */
-    int8_t width_pre[AFSMC_NSETS - 1];
-    uint8_t pad_[2];
-    int32_t centres_q4[AFSMC_NSETS];
+    int32_t inv_fine_phi;          /* round(2^46 / phi_q8), saturated to INT32_MAX */
+    uint8_t phi_sh;                /* 31 - b of phi */
+    uint8_t width_sh[AFSMC_NSETS - 1];
+    uint8_t pad_;
+    int32_t centres_q8[AFSMC_NSETS]; /* um/s Q8 */
     uint32_t inv_width[AFSMC_NSETS - 1];
+    int32_t inv_fine[AFSMC_NSETS - 1];  /* round(2^46 / width), saturated to INT32_MAX */
 } afsmc_config_t;
 
 /* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX).
@@ -120,7 +126,9 @@ typedef enum {
 
 /* Controller state: 56 + 32 + 4 = 92 bytes (96 where int64 is 8-byte aligned). */
 typedef struct {
-    int64_t d_hat_f16[AFSMC_NSETS];     /* D^ per set, uN Q16, |.| <= (2^31-1) uN */
+    /* D^ per set, int64 uN Q32 (the name is historical: the format is Q32, not Q16),
+     * in [-2^62, 2^62), i.e. +-1073.7 N; the high word is floor(D^) in uN. */
+    int64_t d_hat_f16[AFSMC_NSETS];
     uint32_t sat_events[AFSMC_SAT_COUNT];
     uint32_t steps;                     /* steps since reset (wraps) */
 } afsmc_state_t;

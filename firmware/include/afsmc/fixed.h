@@ -121,6 +121,39 @@ static inline int64_t fx_mul_s64_w30(int64_t x, uint32_t w)
     return fx_mul_s64_u32_shr32(x * 4, w);
 }
 
+/* A uint32 as the int32 with the same two's-complement bits, without an implementation-
+ * defined conversion (compiles to no instruction). */
+static inline int32_t fx_s32(uint32_t u)
+{
+    return u <= (uint32_t)INT32_MAX ? (int32_t)u : -(int32_t)(~u) - 1;
+}
+
+/* A uint64 as the int64 with the same two's-complement bits (no instruction). */
+static inline int64_t fx_s64(uint64_t u)
+{
+    return u <= (uint64_t)INT64_MAX ? (int64_t)u : -(int64_t)(~u) - 1;
+}
+
+/* floor(x / 2^32): the high word of x, exact for any x. */
+static inline int32_t fx_hi32(int64_t x)
+{
+    return fx_s32((uint32_t)((uint64_t)x >> 32));
+}
+
+/* The low word of x (x mod 2^32). */
+static inline uint32_t fx_lo32(int64_t x)
+{
+    return (uint32_t)(uint64_t)x;
+}
+
+/* floor(x / 2^n) for n in 0..32 when that fits int32 (the caller's contract; otherwise the
+ * low 32 bits of it). A logical shift of the two's-complement bits, so no negative value is
+ * shifted: for n <= 32 the low 32 bits of the logical and arithmetic shifts agree. */
+static inline int32_t fx_shr_lo32(int64_t x, unsigned n)
+{
+    return fx_s32((uint32_t)((uint64_t)x >> n));
+}
+
 #ifdef __cplusplus
 }
 #endif

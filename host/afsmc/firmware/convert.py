@@ -160,5 +160,5 @@ def force_N(raw_uN: int) -> float:
 
 
 def d_hat_f16_N(raw: int) -> float:
-    """A D^ accumulator (uN Q16) in N."""
-    return raw / 65536.0 / UM
+    """A D^ accumulator (afsmc_state_t.d_hat_f16: int64 uN Q32 despite the name) in N."""
+    return raw / 4294967296.0 / UM

@@ -54,12 +54,14 @@ class Params(ctypes.Structure):
 
 
 class Config(ctypes.Structure):
-    _fields_ = [("mass_hat_q16", i32), ("drag_hat_q36", i32), ("drag_bound_q36", i32),
-                ("lambda_q24", i32), ("m_mu1_q16", i32), ("thrust_limit_uN", i32),
-                ("k0_f16", i64), ("gdt_q24", u32), ("phi_q4", i32), ("inv_phi", u32),
-                ("phi_pre", ctypes.c_int8), ("width_pre", ctypes.c_int8 * (NSETS - 1)),
-                ("pad_", u8 * 2), ("centres_q4", i32 * NSETS),
-                ("inv_width", u32 * (NSETS - 1))]
+    _fields_ = [("lambda_q24", i32), ("mass_hat_q16", i32), ("neg_m_lambda_q16", i32),
+                ("m_mu1_q16", i32), ("neg_m_mu1_lambda_q16", i32), ("drag_hat_q36", u32),
+                ("drag_bound_q36", u32), ("thrust_limit_uN", i32), ("k0r_f16", i64),
+                ("thrust_hi_f30", i64), ("thrust_lo_f30", i64),
+                ("gdt_q24", i32), ("phi_q8", u32), ("inv_phi", u32),
+                ("inv_fine_phi", i32), ("phi_sh", u8),
+                ("width_sh", u8 * (NSETS - 1)), ("pad_", u8), ("centres_q8", i32 * NSETS),
+                ("inv_width", u32 * (NSETS - 1)), ("inv_fine", i32 * (NSETS - 1))]
 
 
 class State(ctypes.Structure):
