@@ -175,3 +175,22 @@ def test_host_reference_agrees_with_numpy_float32_where_no_double_rounding_is_po
     for raw in EDGE_RAWS:
         assert fixed_to_f32(raw, sc) == int(np.float32(raw / 65536.0).view(np.uint32))
     assert bits_f32(fixed_to_f32(3276800, sc)) == 50.0
+
+
+def test_board_conversion_of_float32_agrees_with_the_projects_si_to_raw_quantisation(lib):
+    # afsmc.firmware.convert.quantise is the ONE SI->raw rule (half away from zero,
+    # saturating); on float32 inputs and these scales its double product is exact
+    from afsmc.firmware import convert
+
+    rng = random.Random(11)
+    cases = [(convert.UM, FxScale(1000000, 1, 0)), (convert.Q4_UM, FxScale(1000000, 1, 4)),
+             (convert.MASS_Q16, FxScale(1, 1, 16)), (convert.LAMBDA_Q24, FxScale(1, 1, 24))]
+    for _ in range(5000):
+        scale, sc = rng.choice(cases)
+        x = bits_f32(f32_bits(rng.uniform(-1.0, 1.0) * 10.0 ** rng.randint(-6, 4)))
+        st, raw = _c_to_fixed(lib, f32_bits(x), sc)
+        assert raw == convert.quantise(x, scale), (x, sc)
+        if abs(x * scale) < 2**30:
+            assert st == "ok"
+        elif abs(x * scale) > 2**31 + 1:
+            assert st == "saturated"
