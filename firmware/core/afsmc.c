@@ -38,10 +38,10 @@ static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *sh)
 
 /* round(2^46 / d), saturated to INT32_MAX (d < 2^15 + 1): e * this / 2^32 is a residual e
  * (um/s Q24) over d (um/s Q8) in Q30. */
-static int32_t inv_fine(uint32_t d)
+static uint32_t inv_fine(uint32_t d)
 {
     uint64_t f = fx_udiv_round_u64((uint64_t)1 << 46, (uint64_t)d);
-    return f > (uint64_t)INT32_MAX ? INT32_MAX : (int32_t)f;
+    return f > (uint64_t)INT32_MAX ? (uint32_t)INT32_MAX : (uint32_t)f;
 }
 
 /* round(a * b / 2^24) for a, b > 0, when it fits int32 (else -1). */
@@ -222,14 +222,14 @@ static inline uint32_t ratio_q30(uint32_t x, uint32_t inv, unsigned sh)
     return (uint32_t)(((uint64_t)(x << sh) * inv + 0x80000000u) >> 32);
 }
 
-/* The partition on s (um/s Q8) plus its rounding residual e (um/s Q24, |e| <= 2^15): a
+/* The partition on s (um/s Q8, floored) plus its residual e (um/s Q24, 0 <= e < 2^16): a
  * search over the centres, one ratio for s and a correction for e. */
 static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, int32_t *index,
                              int32_t *w)
 {
     const int32_t *c = cfg->centres_q8;
     int r;
-    uint32_t x, width;
+    uint32_t x, width, m;
     int32_t wf;
     if (s >= c[3]) {
         r = s >= c[5] ? 5 : s >= c[4] ? 4 : 3;
@@ -237,20 +237,18 @@ static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, in
         r = s >= c[2] ? 2 : s >= c[1] ? 1 : 0;
     }
     /* c[r] <= s < c[r+1] except on the shoulders (s < c[0] with r = 0, s >= c[6] with
-     * r = 5): x = s - c[r] is exact in uint32 when s >= c[r]; x is 0 below c[0] and clamped
-     * to the width above c[6], so the shoulders give w = 0 and w = 1 exactly. */
+     * r = 5); since e >= 0, the exact s + e / 2^16 lies in the same cell as s. x = s - c[r]
+     * is exact in uint32 when s >= c[r]; x and e are 0 below c[0], and x is clamped to the
+     * width above c[6]: the shoulders give w = 0 and w = 1 exactly. */
     width = (uint32_t)c[r + 1] - (uint32_t)c[r];
-    x = (uint32_t)s - (uint32_t)c[r];
-    if (s < c[r]) {
-        x = x ^ x;
-    }
+    m = 0u - (uint32_t)(s >= c[r]);
+    x = ((uint32_t)s - (uint32_t)c[r]) & m;
     x = x < width ? x : width;
     /* ratio, plus e over the width: round(e inv_fine / 2^32) with inv_fine = round(2^46 /
-     * width) (saturated for widths below 2^15, i.e. 128 um/s); |correction| <= 2^14, so w
-     * is then clamped to [0, 2^30] (e can push it just past a centre) */
+     * width) (saturated for widths below 2^15, i.e. 128 um/s), 0 <= correction < 2^15; the
+     * minimum with 2^30 takes the right shoulder and the roundings at a cell's end */
     wf = (int32_t)ratio_q30(x, cfg->inv_width[r], cfg->width_sh[r]) +
-         fx_hi32((int64_t)e * cfg->inv_fine[r] + 0x80000000);
-    wf = wf < 0 ? 0 : wf;
+         (int32_t)(((uint64_t)((uint32_t)e & m) * cfg->inv_fine[r] + 0x80000000u) >> 32);
     *w = wf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : wf;
     *index = r;
 }
@@ -308,22 +306,24 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
                 afsmc_output_t *out)
 {
     uint32_t fl = 0u;
-    const int32_t v = in->velocity_um_s;
-    const int32_t zdd = in->z_d_ddot_um_s2;
-    const uint32_t av = fx_abs_u32(v);
-    int32_t zt, ztd, s, e, idx, w, rlo, rhi, dhat, u;
-    uint32_t satm, k_uN;
-    int64_t acc, d_lo, d_hi, dq30, drag, ma, u30;
+    int32_t v, zdd, zt, ztd, s, e, idx, w, rlo, rhi, dhat, sat, u;
+    uint32_t av, k_uN;
+    int64_t acc, d_lo, d_hi, dq30, f16, u30, *dp;
     uint64_t k;
 
+    /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
+    v = in->velocity_um_s;
+    zdd = in->z_d_ddot_um_s2;
+    av = fx_abs_u32(v);
     /* z~ (um), z~' (um/s), saturated to int32 */
     zt = sub_sat32(in->depth_um, in->z_d_um, &fl, BIT(AFSMC_SAT_ZTILDE));
     ztd = sub_sat32(v, in->z_d_dot_um_s, &fl, BIT(AFSMC_SAT_ZTILDE_DOT));
 
-    /* s = z~' + lambda z~: exact in um/s Q24 (|.| < 2^63), rounded to um/s Q8 and clamped;
-     * e is what the rounding dropped (um/s Q24 in [-2^15, 2^15), 0 when clamped): the
-     * partition, the adaptation and the Q4 output use s + e, exact to Q24 */
-    acc = (int64_t)cfg->lambda_q24 * zt + (int64_t)ztd * 16777216 + 32768;
+    /* s = z~' + lambda z~: exact in um/s Q24 (|.| < 2^63), split as s (um/s Q8, the floor,
+     * clamped to int32) and e (the dropped fraction, um/s Q24 in [0, 2^16), 0 when clamped):
+     * s + e / 2^16 is exact, and sign(s + e / 2^16) = sign(s). The partition, sat, the
+     * adaptation and the Q4 output use both. */
+    acc = (int64_t)cfg->lambda_q24 * zt + (int64_t)ztd * 16777216;
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
         uint32_t o = (uint32_t)(hi + 0x8000u > 0xffffu); /* s outside int32 */
@@ -331,73 +331,81 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         fl |= o << AFSMC_SAT_S;
         /* clamped: INT32_MIN if acc < 0, else INT32_MAX */
         s = fx_s32(sel(m, (hi >> 31) + 0x7fffffffu, (uint32_t)fx_shr_lo32(acc, 16u)));
-        e = fx_s32(((fx_lo32(acc) & 0xffffu) - 0x8000u) & ~m);
+        e = (int32_t)(fx_lo32(acc) & 0xffffu & ~m);
     }
 
     /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
     partition(cfg, s, e, &idx, &w);
-    d_lo = st->d_hat_f16[idx];
-    d_hi = st->d_hat_f16[idx + 1];
+    dp = &st->d_hat_f16[idx];
+    d_lo = dp[0];
+    d_hi = dp[1];
     rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
     rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
     dq30 = (int64_t)rlo * (AFSMC_ONE_Q30 - w) + (int64_t)rhi * w; /* uN Q30, |.| <= 2^60 */
     dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
+    out->d_hat_uN = dhat;
+    out->psi_index = idx;
+    out->psi_w_q30 = w;
 
     /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
      * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
-     * increments sum to gamma dt (s + e) exactly. (Done here, before u, so fewer values are
-     * live at once; u uses the D^ of before the update, as the float reference does.) */
+     * increments sum to gamma dt (s + e) exactly. (u below uses the D^ of before the update,
+     * as the float reference does.) */
     if (cfg->gdt_q24 != 0) {
         const int32_t g = cfg->gdt_q24;
         int32_t sw = fx_shr_lo32((int64_t)s * w + ((int64_t)1 << 29), 30u);
-        int32_t ce = fx_shr_lo32((int64_t)g * e, 16u);            /* |.| < 2^30 */
+        int32_t ce = (int32_t)(((uint64_t)(uint32_t)g * (uint32_t)e) >> 16); /* [0, 2^31) */
         int32_t cw = fx_shr_lo32((int64_t)ce * w + ((int64_t)1 << 29), 30u);
-        st->d_hat_f16[idx] = clamp_d(d_lo - ((int64_t)g * (s - sw) + (ce - cw)), &fl);
-        st->d_hat_f16[idx + 1] = clamp_d(d_hi - ((int64_t)g * sw + cw), &fl);
+        dp[0] = clamp_d(d_lo - ((int64_t)g * (s - sw) + (ce - cw)), &fl);
+        dp[1] = clamp_d(d_hi - ((int64_t)g * sw + cw), &fl);
     }
 
-    /* c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z' */
-    drag = clamp_f16((int64_t)fx_s32(coef_q16(cfg->drag_hat_q36, av, &fl)) * v, &fl,
+    /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
+    f16 = clamp_f16((int64_t)cfg->mass_hat_q16 * zdd + (int64_t)cfg->neg_m_lambda_q16 * ztd, &fl,
+                    BIT(AFSMC_SAT_AR));
+    /* + c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z', clamped to +-2^47 */
+    f16 += clamp_f16((int64_t)fx_s32(coef_q16(cfg->drag_hat_q36, av, &fl)) * v, &fl,
                      BIT(AFSMC_SAT_DRAG));
-    /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63) */
-    ma = clamp_f16((int64_t)cfg->mass_hat_q16 * zdd + (int64_t)cfg->neg_m_lambda_q16 * ztd, &fl,
-                   BIT(AFSMC_SAT_AR));
 
-    /* K (Eq. 18), uN Q16, every term >= 0: the sum is below 2^64 */
-    k = (uint64_t)cfg->k0r_f16 + ((uint64_t)fx_abs_u32(dhat) << 16);
-    if (cfg->drag_bound_q36 != 0u) {
-        k += (uint64_t)clamp_f16((int64_t)((uint64_t)coef_q16(cfg->drag_bound_q36, av, &fl) * av),
-                                 &fl, BIT(AFSMC_SAT_DRAG));
-    }
+    /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
+     * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r|, varsigma z'^2; |d^| comes later */
+    k = (uint64_t)cfg->k0r_f16;
     if (cfg->m_mu1_q16 != 0) {
         int64_t m1a = (int64_t)cfg->m_mu1_q16 * zdd + (int64_t)cfg->neg_m_mu1_lambda_q16 * ztd;
         k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
     }
-    /* round to uN (k0r includes the 2^15), clamped to INT32_MAX */
+    if (cfg->drag_bound_q36 != 0u) {
+        k += (uint64_t)clamp_f16((int64_t)((uint64_t)coef_q16(cfg->drag_bound_q36, av, &fl) * av),
+                                 &fl, BIT(AFSMC_SAT_DRAG));
+    }
+    /* K += |d^|, rounded to uN (k0r holds the 1/2 uN), clamped to INT32_MAX */
+    k += (uint64_t)fx_abs_u32(dhat) << 16;
     {
         uint32_t o = (uint32_t)((k >> 47) != 0u);
         fl |= o << AFSMC_SAT_K;
         k_uN = sel(0u - o, (uint32_t)INT32_MAX, (uint32_t)(k >> 16));
     }
 
-    /* |sat(s / phi)| in Q30 without a division: min(|s|, phi) / phi, plus the residual
-     * (+-e) over phi as in the partition, clamped to [0, 2^30] */
+    /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
+     * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
+     * ea = -e mod 2^16), the fraction added over phi as in the partition, the magnitude
+     * capped at 2^30 */
     {
-        uint32_t as = fx_abs_u32(s);
+        uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
+        uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
+        uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
         int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, cfg->inv_phi,
                                         cfg->phi_sh) +
-                     fx_hi32((int64_t)(s < 0 ? -e : e) * cfg->inv_fine_phi + 0x80000000);
-        sf = sf < 0 ? 0 : sf;
-        satm = (uint32_t)(sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf);
+                     (int32_t)(((uint64_t)ea * cfg->inv_fine_phi + 0x80000000u) >> 32);
+        sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
+        sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }
 
     /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
      * (drag + m^ a_r) 2^14 < 2^62, d^ < 2^60, K sat < 2^61: the sum fits int64. Rounded once
-     * (the 2^29 is in the limits and added before the final shift). */
-    {
-        int64_t ks = (int64_t)((uint64_t)k_uN * satm);
-        u30 = fx_s64(((uint64_t)(drag + ma) << 14) + (uint64_t)(dq30 - (s < 0 ? -ks : ks)));
-    }
+     * (the 1/2 is in the limits and added before the final shift). */
+    u30 = fx_s64(((uint64_t)f16 << 14) +
+                 (uint64_t)(dq30 - (int64_t)fx_s32(k_uN) * sat));
     if (u30 >= cfg->thrust_hi_f30) {         /* round(u) > limit */
         fl |= BIT(AFSMC_SAT_THRUST);
         u = cfg->thrust_limit_uN;
@@ -419,16 +427,11 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     st->steps += 1u;
 
     out->thrust_uN = u;
-    /* s in um/s Q4: round(s / 16), ties up, on s + 2^31 (unsigned, no overflow); s Q8 + e Q24
-     * is the exact Q24 value, so a Q8 tie (s = 16 k + 8) with e < 0 rounds down: one rounding */
-    out->s_q4 = fx_s32((((((uint32_t)s ^ 0x80000000u) >> 3) + 1u) >> 1) -
-                       ((uint32_t)(((uint32_t)s & 15u) == 8u) & ((uint32_t)e >> 31))) -
-                0x8000000;
-    out->d_hat_uN = dhat;
+    /* s in um/s Q4: round((s + e / 2^16) / 16), ties up, = floor((s + 8) / 16) since
+     * 0 <= e / 2^16 < 1 and s + 8 is an integer; on s + 2^31 (unsigned, no overflow) */
+    out->s_q4 = fx_s32(((((uint32_t)s ^ 0x80000000u) >> 3) + 1u) >> 1) - 0x8000000;
     out->k_uN = (int32_t)k_uN;
-    out->sat_q30 = s < 0 ? -(int32_t)satm : (int32_t)satm;
-    out->psi_index = idx;
-    out->psi_w_q30 = w;
+    out->sat_q30 = sat;
 }
 
 uint32_t afsmc_sizeof_params(void) { return (uint32_t)sizeof(afsmc_params_t); }

@@ -101,13 +101,13 @@ typedef struct {
     int32_t gdt_q24;               /* gamma * dt, uN/(um/s) Q24 */
     uint32_t phi_q8;               /* phi, um/s Q8 */
     uint32_t inv_phi;
-    int32_t inv_fine_phi;          /* round(2^46 / phi_q8), saturated to INT32_MAX */
+    uint32_t inv_fine_phi;         /* round(2^46 / phi_q8), saturated to INT32_MAX */
     uint8_t phi_sh;                /* 31 - b of phi */
     uint8_t width_sh[AFSMC_NSETS - 1];
     uint8_t pad_;
     int32_t centres_q8[AFSMC_NSETS]; /* um/s Q8 */
     uint32_t inv_width[AFSMC_NSETS - 1];
-    int32_t inv_fine[AFSMC_NSETS - 1];  /* round(2^46 / width), saturated to INT32_MAX */
+    uint32_t inv_fine[AFSMC_NSETS - 1]; /* round(2^46 / width), saturated to INT32_MAX */
 } afsmc_config_t;
 
 /* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX).

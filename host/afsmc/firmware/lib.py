@@ -59,9 +59,9 @@ class Config(ctypes.Structure):
                 ("drag_bound_q36", u32), ("thrust_limit_uN", i32), ("k0r_f16", i64),
                 ("thrust_hi_f30", i64), ("thrust_lo_f30", i64),
                 ("gdt_q24", i32), ("phi_q8", u32), ("inv_phi", u32),
-                ("inv_fine_phi", i32), ("phi_sh", u8),
+                ("inv_fine_phi", u32), ("phi_sh", u8),
                 ("width_sh", u8 * (NSETS - 1)), ("pad_", u8), ("centres_q8", i32 * NSETS),
-                ("inv_width", u32 * (NSETS - 1)), ("inv_fine", i32 * (NSETS - 1))]
+                ("inv_width", u32 * (NSETS - 1)), ("inv_fine", u32 * (NSETS - 1))]
 
 
 class State(ctypes.Structure):
