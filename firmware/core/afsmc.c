@@ -26,40 +26,41 @@
 /* The step's partition search is written out for seven sets. */
 typedef char afsmc_nsets_is_7_[(AFSMC_NSETS == 7) ? 1 : -1];
 
-/* Ratio constants for x / d with d in [2^b, 2^(b+1)): inv = round(2^(31+b) / d) in
- * (2^30, 2^31], sh = 31 - b, so that for 0 <= x < d: (x << sh) < 2^32 and
- * round((x << sh) * inv / 2^32) = x / d in Q30 (see afsmc_config_t). */
-static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *sh)
+/* Ratio constants for x / d with d in [2^b, 2^(b+1)): inv = ceil(2^(31+b) / d) in
+ * (2^30, 2^31], sh = 31 - b, so that for 0 <= x <= d: (x << sh) < 2^32 and
+ * floor((x << sh) * inv / 2^32) is x / d in Q30 within 1 LSB, exact at x = 0 and x = d
+ * (see ratio_q30 and afsmc_config_t). Also the fine inverse round(2^46 / d), saturated to
+ * INT32_MAX (d <= 2^15): e * it / 2^32 is a residual e (um/s Q24) over d (um/s Q8) in Q30. */
+static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *sh, uint32_t *fine)
 {
-    unsigned k;
-    fx_reciprocal_q30(d, inv, &k); /* inv = round(2^(30+k) / d), k = b + 1 */
-    *sh = (uint8_t)(32u - k);
+    unsigned b = 0u;
+    uint64_t n;
+    uint64_t q;
+    while ((d >> b) > 1u) {
+        ++b;
+    }
+    n = (uint64_t)1 << (31u + b);
+    q = fx_udiv_round_u64(n, d);            /* round; q d <= 2^31 2^32 fits uint64 */
+    *inv = (uint32_t)(q + (uint64_t)(q * d < n)); /* ceil */
+    *sh = (uint8_t)(31u - b);
+    q = fx_udiv_round_u64((uint64_t)1 << 46, d);
+    *fine = q > (uint64_t)INT32_MAX ? (uint32_t)INT32_MAX : (uint32_t)q;
 }
 
-/* round(2^46 / d), saturated to INT32_MAX (d < 2^15 + 1): e * this / 2^32 is a residual e
- * (um/s Q24) over d (um/s Q8) in Q30. */
-static uint32_t inv_fine(uint32_t d)
+/* round(a * b / 2^n) for a, b >= 0 (ties up). */
+static uint64_t mul_round(int32_t a, int32_t b, unsigned n)
 {
-    uint64_t f = fx_udiv_round_u64((uint64_t)1 << 46, (uint64_t)d);
-    return f > (uint64_t)INT32_MAX ? (uint32_t)INT32_MAX : (uint32_t)f;
-}
-
-/* round(a * b / 2^24) for a, b > 0, when it fits int32 (else -1). */
-static int32_t mul_q24_pos(int32_t a, int32_t b)
-{
-    int64_t r = fx_rshift_round_s64(fx_mul_s32(a, b), 24u);
-    return r > (int64_t)INT32_MAX ? -1 : (int32_t)r;
+    return ((uint64_t)(uint32_t)a * (uint32_t)b + ((uint64_t)1 << (n - 1u))) >> n;
 }
 
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
 {
-    afsmc_config_t c; /* copied to *cfg only after every check passed */
-    int64_t m_mu;
-    int64_t m_mu1;
-    int64_t k0;
+    uint64_t m_mu;
+    uint64_t m_mu1;
+    uint64_t k0;
     uint64_t gdt;
-    int32_t m_l;
-    int32_t m1_l;
+    uint64_t m_l;
+    uint64_t m1_l;
     int r;
 
     if (cfg == NULL || p == NULL) {
@@ -107,87 +108,51 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
         return AFSMC_ERR_SMOOTHING;
     }
 
-    /* Derived constants, integer math only. */
-    m_mu = fx_rshift_round_s64(fx_mul_s32(p->mass_hat_q16, p->mu_q16), 16u); /* kg Q16 */
-    if (m_mu > (int64_t)INT32_MAX) {
-        return AFSMC_ERR_RANGE;
-    }
-    m_mu1 = fx_rshift_round_s64(fx_mul_s32(p->mass_hat_q16, p->mu_q16 - ONE_Q16), 16u);
+    /* Derived constants, integer math only (all operands >= 0); cfg is written only once
+     * every check has passed. */
+    m_mu = mul_round(p->mass_hat_q16, p->mu_q16, 16u); /* kg Q16 */
+    m_mu1 = mul_round(p->mass_hat_q16, p->mu_q16 - ONE_Q16, 16u);
     /* m^ mu eta: kg Q16 * um/s^2 Q4 = uN Q20 -> Q16 ; plus delta */
-    k0 = fx_rshift_round_s64(fx_mul_s32((int32_t)m_mu, p->eta_q4), 4u) +
-         (int64_t)p->delta_uN * 65536;
-    if (k0 >= F16_LIM) {
-        return AFSMC_ERR_RANGE;
-    }
+    k0 = m_mu > (uint64_t)INT32_MAX ? 0u
+                                   : mul_round((int32_t)m_mu, p->eta_q4, 4u) +
+                                         (uint64_t)p->delta_uN * 65536u;
     /* gamma dt: uN/(um/s)/s Q16 * us -> uN/(um/s) Q24 = gamma_q16 * period_us * 2^8 / 10^6 */
     gdt = fx_udiv_round_u64((uint64_t)p->gamma_q16 * (uint64_t)p->period_us * 256u, 1000000u);
-    if (gdt > (uint64_t)INT32_MAX) {
-        return AFSMC_ERR_RANGE;
-    }
-    /* m^ lambda and m^ (mu - 1) lambda: kg/s Q16 (a_r = z_d'' - lambda z~' is folded into them) */
-    m_l = mul_q24_pos(p->mass_hat_q16, p->lambda_q24);
-    m1_l = mul_q24_pos((int32_t)m_mu1, p->lambda_q24);
-    if (m_l < 0 || m1_l < 0) {
-        return AFSMC_ERR_RANGE;
-    }
-    /* phi and the centres in um/s Q8 (the format of s): |.| < 2^31 */
-    if (p->phi_q4 > INT32_MAX / Q4_TO_Q8 || p->centres_q4[0] < INT32_MIN / Q4_TO_Q8 ||
+    /* m^ lambda and m^ (mu - 1) lambda: kg/s Q16 (a_r = z_d'' - lambda z~' is folded in) */
+    m_l = mul_round(p->mass_hat_q16, p->lambda_q24, 24u);
+    m1_l = m_mu1 > (uint64_t)INT32_MAX ? 0u : mul_round((int32_t)m_mu1, p->lambda_q24, 24u);
+    /* phi and the centres in um/s Q8 (the format of s) must fit int32 */
+    if (m_mu > (uint64_t)INT32_MAX || k0 >= (uint64_t)F16_LIM || gdt > (uint64_t)INT32_MAX ||
+        m_l > (uint64_t)INT32_MAX || m1_l > (uint64_t)INT32_MAX ||
+        p->phi_q4 > INT32_MAX / Q4_TO_Q8 || p->centres_q4[0] < INT32_MIN / Q4_TO_Q8 ||
         p->centres_q4[AFSMC_NSETS - 1] > INT32_MAX / Q4_TO_Q8) {
         return AFSMC_ERR_RANGE;
     }
 
-    c.lambda_q24 = p->lambda_q24;
-    c.mass_hat_q16 = p->mass_hat_q16;
-    c.neg_m_lambda_q16 = -m_l;
-    c.m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
-    c.neg_m_mu1_lambda_q16 = -m1_l;
-    c.drag_hat_q36 = (uint32_t)p->drag_hat_q36;
-    c.drag_bound_q36 = (uint32_t)p->drag_bound_q36;
-    c.thrust_limit_uN = p->thrust_limit_uN;
+    cfg->lambda_q24 = p->lambda_q24;
+    cfg->mass_hat_q16 = p->mass_hat_q16;
+    cfg->neg_m_lambda_q16 = -(int32_t)m_l;
+    cfg->m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
+    cfg->neg_m_mu1_lambda_q16 = -(int32_t)m1_l;
+    cfg->drag_hat_q36 = (uint32_t)p->drag_hat_q36;
+    cfg->drag_bound_q36 = (uint32_t)p->drag_bound_q36;
+    cfg->thrust_limit_uN = p->thrust_limit_uN;
     /* round(u30 / 2^30) > L  <=>  u30 >= (L + 1/2) 2^30 ; round(u30 / 2^30) < -L  <=>
      * u30 < (-L - 1/2) 2^30 (ties up) */
-    c.thrust_hi_f30 = (int64_t)p->thrust_limit_uN * ((int64_t)1 << 30) + ((int64_t)1 << 29);
-    c.thrust_lo_f30 = -(int64_t)p->thrust_limit_uN * ((int64_t)1 << 30) - ((int64_t)1 << 29);
-    c.k0r_f16 = k0 + 0x8000;
-    c.gdt_q24 = (int32_t)gdt;
-    c.phi_q8 = (uint32_t)p->phi_q4 * Q4_TO_Q8;
-    ratio_constants(c.phi_q8, &c.inv_phi, &c.phi_sh);
-    c.inv_fine_phi = inv_fine(c.phi_q8);
-    c.pad_ = 0u;
+    cfg->thrust_hi_f30 = (int64_t)p->thrust_limit_uN * ((int64_t)1 << 30) + ((int64_t)1 << 29);
+    cfg->thrust_lo_f30 = -cfg->thrust_hi_f30;
+    cfg->k0r_f16 = (int64_t)k0 + 0x8000;
+    cfg->gdt_q24 = (int32_t)gdt;
+    cfg->phi_q8 = (uint32_t)p->phi_q4 * Q4_TO_Q8;
+    ratio_constants(cfg->phi_q8, &cfg->inv_phi, &cfg->phi_sh, &cfg->inv_fine_phi);
+    cfg->pad_ = 0u;
     for (r = 0; r < AFSMC_NSETS; ++r) {
-        c.centres_q8[r] = p->centres_q4[r] * Q4_TO_Q8;
+        cfg->centres_q8[r] = p->centres_q4[r] * Q4_TO_Q8;
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
         /* width in (0, 2^32): the unsigned difference is exact */
-        uint32_t width = (uint32_t)c.centres_q8[r + 1] - (uint32_t)c.centres_q8[r];
-        ratio_constants(width, &c.inv_width[r], &c.width_sh[r]);
-        c.inv_fine[r] = inv_fine(width);
-    }
-    /* member by member (no struct assignment: freestanding, no memcpy) */
-    cfg->lambda_q24 = c.lambda_q24;
-    cfg->mass_hat_q16 = c.mass_hat_q16;
-    cfg->neg_m_lambda_q16 = c.neg_m_lambda_q16;
-    cfg->m_mu1_q16 = c.m_mu1_q16;
-    cfg->neg_m_mu1_lambda_q16 = c.neg_m_mu1_lambda_q16;
-    cfg->drag_hat_q36 = c.drag_hat_q36;
-    cfg->drag_bound_q36 = c.drag_bound_q36;
-    cfg->thrust_limit_uN = c.thrust_limit_uN;
-    cfg->thrust_hi_f30 = c.thrust_hi_f30;
-    cfg->thrust_lo_f30 = c.thrust_lo_f30;
-    cfg->k0r_f16 = c.k0r_f16;
-    cfg->gdt_q24 = c.gdt_q24;
-    cfg->phi_q8 = c.phi_q8;
-    cfg->inv_phi = c.inv_phi;
-    cfg->inv_fine_phi = c.inv_fine_phi;
-    cfg->phi_sh = c.phi_sh;
-    cfg->pad_ = 0u;
-    for (r = 0; r < AFSMC_NSETS; ++r) {
-        cfg->centres_q8[r] = c.centres_q8[r];
-    }
-    for (r = 0; r < AFSMC_NSETS - 1; ++r) {
-        cfg->width_sh[r] = c.width_sh[r];
-        cfg->inv_width[r] = c.inv_width[r];
-        cfg->inv_fine[r] = c.inv_fine[r];
+        ratio_constants((uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r],
+                        &cfg->inv_width[r], &cfg->width_sh[r], &cfg->inv_fine[r]);
     }
     return AFSMC_OK;
 }
@@ -214,12 +179,13 @@ static inline uint32_t sel(uint32_t m, uint32_t if_set, uint32_t if_clear)
     return (if_set & m) | (if_clear & ~m);
 }
 
-/* x / d in Q30 for 0 <= x <= d (see ratio_constants): one 32x32->64 product, the high word.
- * Within 1/2 LSB + 2^-31 relative of the exact ratio; x = 0 gives 0 and x = d gives 2^30
- * exactly (inv <= 2^(31+b)/d + 1/2, so the product is below (2^30 + 1/4) 2^32 - 2^31). */
+/* x / d in Q30 for 0 <= x <= d (see ratio_constants): one 32x32->64 product, its high
+ * word. With inv rounded up and the product truncated, the result is in
+ * [floor(x 2^30 / d), x 2^30 / d + 1): within 1 LSB, and exactly 0 at x = 0 and 2^30 at
+ * x = d (the excess (x << sh) (inv - 2^(31+b)/d) / 2^32 is below 1). */
 static inline uint32_t ratio_q30(uint32_t x, uint32_t inv, unsigned sh)
 {
-    return (uint32_t)(((uint64_t)(x << sh) * inv + 0x80000000u) >> 32);
+    return (uint32_t)(((uint64_t)(x << sh) * inv) >> 32);
 }
 
 /* The partition on s (um/s Q8, floored) plus its residual e (um/s Q24, 0 <= e < 2^16): a
