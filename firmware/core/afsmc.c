@@ -262,10 +262,14 @@ static inline int64_t clamp_d(int64_t x, uint32_t *fl)
  * (flagged as drag). */
 static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
 {
-    uint64_t p = (uint64_t)k * a + 0x80000u;
-    uint32_t o = (uint32_t)((p >> 51) != 0u);
-    *fl |= o << AFSMC_SAT_DRAG;
-    return sel(0u - o, (uint32_t)INT32_MAX, (uint32_t)(p >> 20));
+    uint64_t p = (uint64_t)k * a + 0x80000u; /* k < 2^31, a <= 2^31: p < 2^62 */
+    uint32_t hi = (uint32_t)(p >> 32);       /* < 2^30 */
+    uint32_t m = 0u - ((0x7ffffu - hi) >> 31); /* all ones when p >= 2^51 (result >= 2^31) */
+    *fl |= m & BIT(AFSMC_SAT_DRAG);
+    /* the result (< 2^31 then), or all ones with the sign bit flipped: INT32_MAX. (Written
+     * so that gcc does not learn the sign bit is clear: it would then widen the product with
+     * z' as unsigned x signed, a 64x64 multiply.) */
+    return ((uint32_t)(p >> 20) | m) ^ (m & 0x80000000u);
 }
 
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_t *in,
@@ -348,8 +352,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     k += (uint64_t)fx_abs_u32(dhat) << 16;
     {
         uint32_t o = (uint32_t)((k >> 47) != 0u);
+        uint32_t m = 0u - o;
         fl |= o << AFSMC_SAT_K;
-        k_uN = sel(0u - o, (uint32_t)INT32_MAX, (uint32_t)(k >> 16));
+        k_uN = ((uint32_t)(k >> 16) | m) ^ (m & 0x80000000u); /* the result, or INT32_MAX */
     }
 
     /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
