@@ -130,6 +130,8 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     }
 
     cfg->lambda_q24 = p->lambda_q24;
+    cfg->one_q24 = (int32_t)1 << 24;
+    cfg->one_q16 = (int32_t)1 << 16;
     cfg->mass_hat_q16 = p->mass_hat_q16;
     cfg->neg_m_lambda_q16 = -(int32_t)m_l;
     cfg->m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
@@ -293,7 +295,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * clamped to int32) and e (the dropped fraction, um/s Q24 in [0, 2^16), 0 when clamped):
      * s + e / 2^16 is exact, and sign(s + e / 2^16) = sign(s). The partition, sat, the
      * adaptation and the Q4 output use both. */
-    acc = (int64_t)cfg->lambda_q24 * zt + (int64_t)ztd * 16777216;
+    acc = (int64_t)cfg->lambda_q24 * zt + (int64_t)ztd * cfg->one_q24; /* one_q24 = 2^24 */
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
         uint32_t o = (uint32_t)(hi + 0x8000u > 0xffffu); /* s outside int32 */
@@ -349,7 +351,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
                                  &fl, BIT(AFSMC_SAT_DRAG));
     }
     /* K += |d^|, rounded to uN (k0r holds the 1/2 uN), clamped to INT32_MAX */
-    k += (uint64_t)fx_abs_u32(dhat) << 16;
+    k += (uint64_t)fx_abs_u32(dhat) * (uint32_t)cfg->one_q16; /* one_q16 = 2^16 */
     {
         uint32_t o = (uint32_t)((k >> 47) != 0u);
         uint32_t m = 0u - o;

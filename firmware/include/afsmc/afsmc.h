@@ -88,6 +88,8 @@ typedef struct {
  * w = round((x << sh) * inv / 2^32): one 32x32->64 product and its high word. */
 typedef struct {
     int32_t lambda_q24;            /* lambda, 1/s Q24 */
+    int32_t one_q24;               /* 2^24: z~' in um/s Q24, as a multiply-accumulate */
+    int32_t one_q16;               /* 2^16: |d^| in uN Q16, likewise */
     int32_t mass_hat_q16;          /* m^, kg Q16 */
     int32_t neg_m_lambda_q16;      /* -m^ lambda, kg/s Q16 */
     int32_t m_mu1_q16;             /* m^ (mu - 1), kg Q16 */

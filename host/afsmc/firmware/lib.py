@@ -54,7 +54,8 @@ class Params(ctypes.Structure):
 
 
 class Config(ctypes.Structure):
-    _fields_ = [("lambda_q24", i32), ("mass_hat_q16", i32), ("neg_m_lambda_q16", i32),
+    _fields_ = [("lambda_q24", i32), ("one_q24", i32), ("one_q16", i32),
+                ("mass_hat_q16", i32), ("neg_m_lambda_q16", i32),
                 ("m_mu1_q16", i32), ("neg_m_mu1_lambda_q16", i32), ("drag_hat_q36", u32),
                 ("drag_bound_q36", u32), ("thrust_limit_uN", i32), ("k0r_f16", i64),
                 ("thrust_hi_f30", i64), ("thrust_lo_f30", i64),
