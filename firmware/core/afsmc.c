@@ -332,6 +332,21 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         dp[1] = clamp_d(d_hi - ((int64_t)g * sw + cw), &fl);
     }
 
+    /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
+     * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
+     * ea = -e mod 2^16), the fraction added over phi as in the partition, the magnitude
+     * capped at 2^30 */
+    {
+        uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
+        uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
+        uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
+        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, cfg->inv_phi,
+                                        cfg->phi_sh) +
+                     (int32_t)(((uint64_t)ea * cfg->inv_fine_phi + 0x80000000u) >> 32);
+        sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
+        sat = fx_s32(((uint32_t)sf ^ neg) - neg);
+    }
+
     /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
     f16 = clamp_f16((int64_t)cfg->mass_hat_q16 * zdd + (int64_t)cfg->neg_m_lambda_q16 * ztd, &fl,
                     BIT(AFSMC_SAT_AR));
@@ -357,21 +372,6 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         uint32_t m = 0u - o;
         fl |= o << AFSMC_SAT_K;
         k_uN = ((uint32_t)(k >> 16) | m) ^ (m & 0x80000000u); /* the result, or INT32_MAX */
-    }
-
-    /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
-     * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
-     * ea = -e mod 2^16), the fraction added over phi as in the partition, the magnitude
-     * capped at 2^30 */
-    {
-        uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
-        uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
-        uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
-        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, cfg->inv_phi,
-                                        cfg->phi_sh) +
-                     (int32_t)(((uint64_t)ea * cfg->inv_fine_phi + 0x80000000u) >> 32);
-        sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
-        sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }
 
     /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
