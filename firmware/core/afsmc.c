@@ -274,6 +274,32 @@ static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
     return ((uint32_t)(p >> 20) | m) ^ (m & 0x80000000u);
 }
 
+/* One saturation event on *ev when flagged, saturating at UINT32_MAX. */
+static inline void count_event(uint32_t *ev, uint32_t flagged)
+{
+    if (flagged != 0u && *ev != UINT32_MAX) {
+        *ev += 1u;
+    }
+}
+
+/* The counters of the flagged variables (bit i of fl: counter i), one test per counter.
+ * External linkage (declared here, not in the header) so that gcc keeps this rare path out
+ * of the step's register allocation. */
+void afsmc_count_events_(uint32_t *ev, uint32_t fl);
+void afsmc_count_events_(uint32_t *ev, uint32_t fl)
+{
+    count_event(&ev[0], fl & 1u);
+    count_event(&ev[1], fl & 2u);
+    count_event(&ev[2], fl & 4u);
+    count_event(&ev[3], fl & 8u);
+    count_event(&ev[4], fl & 16u);
+    count_event(&ev[5], fl & 32u);
+    count_event(&ev[6], fl & 64u);
+    count_event(&ev[7], fl & 128u);
+}
+
+typedef char afsmc_sat_count_is_8_[(AFSMC_SAT_COUNT == 8) ? 1 : -1];
+
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_t *in,
                 afsmc_output_t *out)
 {
@@ -389,13 +415,8 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         u = fx_shr_lo32(u30 + ((int64_t)1 << 29), 30u);
     }
 
-    if (fl != 0u) {
-        uint32_t *ev = st->sat_events;
-        for (; fl != 0u; fl >>= 1, ++ev) {
-            if ((fl & 1u) != 0u && *ev != UINT32_MAX) {
-                *ev += 1u;
-            }
-        }
+    if (fl != 0u) { /* rare: only when something was clamped */
+        afsmc_count_events_(st->sat_events, fl);
     }
     st->steps += 1u;
 
