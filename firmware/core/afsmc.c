@@ -31,7 +31,7 @@ typedef char afsmc_nsets_is_7_[(AFSMC_NSETS == 7) ? 1 : -1];
  * floor((x << sh) * inv / 2^32) is x / d in Q30 within 1 LSB, exact at x = 0 and x = d
  * (see ratio_q30 and afsmc_config_t). Also the fine inverse round(2^46 / d), saturated to
  * INT32_MAX (d <= 2^15): e * it / 2^32 is a residual e (um/s Q24) over d (um/s Q8) in Q30. */
-static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *sh, uint32_t *fine)
+static void ratio_constants(uint32_t d, afsmc_ratio_t *rc)
 {
     unsigned b = 0u;
     uint64_t n;
@@ -41,10 +41,10 @@ static void ratio_constants(uint32_t d, uint32_t *inv, uint8_t *sh, uint32_t *fi
     }
     n = (uint64_t)1 << (31u + b);
     q = fx_udiv_round_u64(n, d);            /* round; q d <= 2^31 2^32 fits uint64 */
-    *inv = (uint32_t)(q + (uint64_t)(q * d < n)); /* ceil */
-    *sh = (uint8_t)(31u - b);
+    rc->inv = (uint32_t)(q + (uint64_t)(q * d < n)); /* ceil */
+    rc->sh = 31u - b;
     q = fx_udiv_round_u64((uint64_t)1 << 46, d);
-    *fine = q > (uint64_t)INT32_MAX ? (uint32_t)INT32_MAX : (uint32_t)q;
+    rc->fine = q > (uint64_t)INT32_MAX ? (uint32_t)INT32_MAX : (uint32_t)q;
 }
 
 /* round(a * b / 2^n) for a, b >= 0 (ties up). */
@@ -146,15 +146,14 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     cfg->k0r_f16 = (int64_t)k0 + 0x8000;
     cfg->gdt_q24 = (int32_t)gdt;
     cfg->phi_q8 = (uint32_t)p->phi_q4 * Q4_TO_Q8;
-    ratio_constants(cfg->phi_q8, &cfg->inv_phi, &cfg->phi_sh, &cfg->inv_fine_phi);
-    cfg->pad_ = 0u;
+    ratio_constants(cfg->phi_q8, &cfg->phi);
     for (r = 0; r < AFSMC_NSETS; ++r) {
         cfg->centres_q8[r] = p->centres_q4[r] * Q4_TO_Q8;
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
         /* width in (0, 2^32): the unsigned difference is exact */
         ratio_constants((uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r],
-                        &cfg->inv_width[r], &cfg->width_sh[r], &cfg->inv_fine[r]);
+                        &cfg->cell[r]);
     }
     return AFSMC_OK;
 }
@@ -198,25 +197,33 @@ static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, in
     const int32_t *c = cfg->centres_q8;
     int r;
     uint32_t x, width, m;
-    int32_t wf;
+    int32_t wf, lo, hi;
     if (s >= c[3]) {
-        r = s >= c[5] ? 5 : s >= c[4] ? 4 : 3;
+        if (s >= c[5]) {
+            r = 5;
+        } else {
+            r = s >= c[4] ? 4 : 3;
+        }
+    } else if (s >= c[1]) {
+        r = s >= c[2] ? 2 : 1;
     } else {
-        r = s >= c[2] ? 2 : s >= c[1] ? 1 : 0;
+        r = 0;
     }
+    lo = c[r];
+    hi = c[r + 1];
     /* c[r] <= s < c[r+1] except on the shoulders (s < c[0] with r = 0, s >= c[6] with
      * r = 5); since e >= 0, the exact s + e / 2^16 lies in the same cell as s. x = s - c[r]
      * is exact in uint32 when s >= c[r]; x and e are 0 below c[0], and x is clamped to the
      * width above c[6]: the shoulders give w = 0 and w = 1 exactly. */
-    width = (uint32_t)c[r + 1] - (uint32_t)c[r];
-    m = 0u - (uint32_t)(s >= c[r]);
-    x = ((uint32_t)s - (uint32_t)c[r]) & m;
+    width = (uint32_t)hi - (uint32_t)lo;
+    m = 0u - (uint32_t)(s >= lo);
+    x = ((uint32_t)s - (uint32_t)lo) & m;
     x = x < width ? x : width;
     /* ratio, plus e over the width: round(e inv_fine / 2^32) with inv_fine = round(2^46 /
      * width) (saturated for widths below 2^15, i.e. 128 um/s), 0 <= correction < 2^15; the
      * minimum with 2^30 takes the right shoulder and the roundings at a cell's end */
-    wf = (int32_t)ratio_q30(x, cfg->inv_width[r], cfg->width_sh[r]) +
-         (int32_t)(((uint64_t)((uint32_t)e & m) * cfg->inv_fine[r] + 0x80000000u) >> 32);
+    wf = (int32_t)ratio_q30(x, cfg->cell[r].inv, cfg->cell[r].sh) +
+         (int32_t)(((uint64_t)((uint32_t)e & m) * cfg->cell[r].fine + 0x80000000u) >> 32);
     *w = wf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : wf;
     *index = r;
 }
@@ -366,9 +373,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
         uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
         uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
-        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, cfg->inv_phi,
-                                        cfg->phi_sh) +
-                     (int32_t)(((uint64_t)ea * cfg->inv_fine_phi + 0x80000000u) >> 32);
+        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, cfg->phi.inv,
+                                        cfg->phi.sh) +
+                     (int32_t)(((uint64_t)ea * cfg->phi.fine + 0x80000000u) >> 32);
         sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
         sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }

@@ -82,10 +82,20 @@ typedef struct {
     uint32_t smoothing;       /* AFSMC_SMOOTHING_SAT only                              */
 } afsmc_params_t;
 
+/* The constants of one ratio x / d (x, d in um/s Q8, d in [2^b, 2^(b+1))), formed in Q30
+ * without a division: w = floor((x << sh) * inv / 2^32) with inv = ceil(2^(31+b) / d) in
+ * (2^30, 2^31] and sh = 31 - b (so x << sh < 2^32): one 32x32->64 product, its high word;
+ * within 1 LSB, exact at x = 0 and x = d. A residual e (um/s Q24, 0 <= e < 2^16) adds
+ * round(e * fine / 2^32), fine = round(2^46 / d) (saturated to INT32_MAX for d < 2^15). */
+typedef struct {
+    uint32_t inv;
+    uint32_t fine;
+    uint32_t sh;
+} afsmc_ratio_t;
+
 /* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque).
- * A ratio x / d (0 <= x < d, both um/s Q8, d in [2^b, 2^(b+1))) is formed in Q30 without a
- * division: inv = round(2^(31+b) / d) in (2^30, 2^31], sh = 31 - b (so x << sh < 2^32),
- * w = round((x << sh) * inv / 2^32): one 32x32->64 product and its high word. */
+ * The one_* words are constants the step multiplies by, kept here so that the compiler emits
+ * one multiply-accumulate instead of a 64-bit shift-and-add sequence. */
 typedef struct {
     int32_t lambda_q24;            /* lambda, 1/s Q24 */
     int32_t one_q24;               /* 2^24: z~' in um/s Q24, as a multiply-accumulate */
@@ -102,14 +112,9 @@ typedef struct {
     int64_t thrust_lo_f30;         /* (-limit - 1/2) uN Q30: round(u) < -limit below this */
     int32_t gdt_q24;               /* gamma * dt, uN/(um/s) Q24 */
     uint32_t phi_q8;               /* phi, um/s Q8 */
-    uint32_t inv_phi;
-    uint32_t inv_fine_phi;         /* round(2^46 / phi_q8), saturated to INT32_MAX */
-    uint8_t phi_sh;                /* 31 - b of phi */
-    uint8_t width_sh[AFSMC_NSETS - 1];
-    uint8_t pad_;
+    afsmc_ratio_t phi;             /* x / phi */
     int32_t centres_q8[AFSMC_NSETS]; /* um/s Q8 */
-    uint32_t inv_width[AFSMC_NSETS - 1];
-    uint32_t inv_fine[AFSMC_NSETS - 1]; /* round(2^46 / width), saturated to INT32_MAX */
+    afsmc_ratio_t cell[AFSMC_NSETS - 1]; /* x / (c[r+1] - c[r]) */
 } afsmc_config_t;
 
 /* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX).

@@ -53,16 +53,18 @@ class Params(ctypes.Structure):
                 ("centres_q4", i32 * NSETS), ("thrust_limit_uN", i32), ("smoothing", u32)]
 
 
+class Ratio(ctypes.Structure):
+    _fields_ = [("inv", u32), ("fine", u32), ("sh", u32)]
+
+
 class Config(ctypes.Structure):
     _fields_ = [("lambda_q24", i32), ("one_q24", i32), ("one_q16", i32),
                 ("mass_hat_q16", i32), ("neg_m_lambda_q16", i32),
                 ("m_mu1_q16", i32), ("neg_m_mu1_lambda_q16", i32), ("drag_hat_q36", u32),
                 ("drag_bound_q36", u32), ("thrust_limit_uN", i32), ("k0r_f16", i64),
                 ("thrust_hi_f30", i64), ("thrust_lo_f30", i64),
-                ("gdt_q24", i32), ("phi_q8", u32), ("inv_phi", u32),
-                ("inv_fine_phi", u32), ("phi_sh", u8),
-                ("width_sh", u8 * (NSETS - 1)), ("pad_", u8), ("centres_q8", i32 * NSETS),
-                ("inv_width", u32 * (NSETS - 1)), ("inv_fine", u32 * (NSETS - 1))]
+                ("gdt_q24", i32), ("phi_q8", u32), ("phi", Ratio),
+                ("centres_q8", i32 * NSETS), ("cell", Ratio * (NSETS - 1))]
 
 
 class State(ctypes.Structure):
