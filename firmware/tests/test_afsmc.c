@@ -408,6 +408,69 @@ CASE(random_extreme_inputs_keep_invariants)
     }
 }
 
+/* The exact s of an input in um/s Q24: z~' 2^24 + lambda_q24 z~ (z~, z~' in range). */
+static i128 exact_s24(const afsmc_params_t *p, const afsmc_input_t *in)
+{
+    return ((i128)in->velocity_um_s - in->z_d_dot_um_s) * 16777216 +
+           (i128)p->lambda_q24 * ((i128)in->depth_um - in->z_d_um);
+}
+
+CASE(step_uses_s_exact_to_q24_for_the_q4_output_sat_and_partition)
+{
+    /* s = z~' + lambda z~ has a Q24 fraction below the Q8 word; the Q4 output is one rounding
+     * of the exact value (ties up), sat and the weight are within 1.5 LSB of the exact ratio
+     * (truncated ratio: [0, 1) LSB, plus the rounded residual term: 1/2 LSB) */
+    afsmc_params_t p = paper();
+    afsmc_config_t cfg;
+    afsmc_state_t st;
+    afsmc_output_t out;
+    int k;
+    CHECK(afsmc_configure(&cfg, &p) == AFSMC_OK, "configure");
+    afsmc_reset(&st);
+    for (k = 0; k < 200000 && !ctest_failed_now; ++k) {
+        /* |s| up to about 20 mm/s: every cell, both shoulders, inside and beyond phi */
+        afsmc_input_t in = input((int32_t)(rnd64() % 40001) - 20000, (int32_t)(rnd64() % 20001) - 10000,
+                                 0, (int32_t)(rnd64() % 201) - 100, 0);
+        i128 s24 = exact_s24(&p, &in);
+        i128 as24 = s24 < 0 ? -s24 : s24;
+        i128 phi24 = (i128)p.phi_q4 * 1048576;
+        i128 sat_exact_num, err;
+        afsmc_step(&cfg, &st, &in, &out);
+        /* Q4: floor(s24 / 2^20 + 1/2) */
+        {
+            i128 q = s24 + ((i128)1 << 19);
+            i128 fl = q >= 0 ? q / ((i128)1 << 20) : -((-q + ((i128)1 << 20) - 1) / ((i128)1 << 20));
+            CHECK(out.s_q4 == (int32_t)fl, "s_q4 %d expected %lld", out.s_q4, (long long)fl);
+        }
+        /* sat: sign(s) min(|s|, phi) / phi in Q30 */
+        sat_exact_num = (as24 < phi24 ? as24 : phi24) << 30; /* / phi24 */
+        err = (i128)(out.sat_q30 < 0 ? -out.sat_q30 : out.sat_q30) * phi24 - sat_exact_num;
+        err = err < 0 ? -err : err;
+        CHECK(err * 2 <= 3 * phi24, "sat %d off by more than 1.5 LSB (s24 %lld)", out.sat_q30,
+              (long long)s24);
+        CHECK(s24 == 0 || (out.sat_q30 < 0) == (s24 < 0), "sat sign");
+        CHECK(as24 < phi24 || out.sat_q30 == (s24 < 0 ? -ONE : ONE), "sat beyond phi is exactly 1");
+        /* the weight of the cell, against the exact position (centres in Q4 -> Q24) */
+        {
+            i128 c0 = (i128)p.centres_q4[0] * 1048576, c6 = (i128)p.centres_q4[AFSMC_NSETS - 1] * 1048576;
+            if (s24 < c0) {
+                CHECK(out.psi_index == 0 && out.psi_w_q30 == 0, "left shoulder exact: %d %d",
+                      out.psi_index, out.psi_w_q30);
+            } else if (s24 >= c6) {
+                CHECK(out.psi_index == AFSMC_NSETS - 2 && out.psi_w_q30 == ONE,
+                      "right shoulder exact: %d %d", out.psi_index, out.psi_w_q30);
+            } else {
+                i128 lo = (i128)p.centres_q4[out.psi_index] * 1048576;
+                i128 hi = (i128)p.centres_q4[out.psi_index + 1] * 1048576;
+                i128 werr = (i128)out.psi_w_q30 * (hi - lo) - ((s24 - lo) << 30);
+                werr = werr < 0 ? -werr : werr;
+                CHECK(s24 >= lo && s24 < hi, "cell of s24 %lld", (long long)s24);
+                CHECK(werr * 2 <= 3 * (hi - lo), "w %d off by more than 1.5 LSB", out.psi_w_q30);
+            }
+        }
+    }
+}
+
 CASE(state_is_smaller_than_128_bytes)
 {
     CHECK(sizeof(afsmc_state_t) < 128, "sizeof state %u", (unsigned)sizeof(afsmc_state_t));
@@ -429,6 +492,7 @@ int main(void)
     RUN(small_adaptation_increments_are_not_lost);
     RUN(saturation_counters_count_each_clamped_variable);
     RUN(random_extreme_inputs_keep_invariants);
+    RUN(step_uses_s_exact_to_q24_for_the_q4_output_sat_and_partition);
     RUN(state_is_smaller_than_128_bytes);
     return ctest_summary();
 }

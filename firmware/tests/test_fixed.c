@@ -444,6 +444,36 @@ CASE(inline_mul_s64_w30_is_exact_and_identity_at_one)
     }
 }
 
+CASE(inline_word_views_match_twos_complement_and_exact_floor_shifts)
+{
+    static const int64_t edge[] = {0, 1, -1, INT32_MAX, INT32_MIN, (int64_t)INT32_MAX + 1,
+                                   (int64_t)INT32_MIN - 1, INT64_MAX, INT64_MIN,
+                                   (int64_t)1 << 47, -((int64_t)1 << 47), 0x123456789abcdefLL};
+    size_t i;
+    int k;
+    CHECK(fx_s32(0u) == 0 && fx_s32(0x7fffffffu) == INT32_MAX, "s32 positive");
+    CHECK(fx_s32(0x80000000u) == INT32_MIN && fx_s32(0xffffffffu) == -1, "s32 negative");
+    CHECK(fx_s64(0x8000000000000000u) == INT64_MIN && fx_s64(UINT64_MAX) == -1, "s64");
+    for (k = 0; k < 20000 + (int)(sizeof edge / sizeof edge[0]) && !ctest_failed_now; ++k) {
+        int64_t x = k < (int)(sizeof edge / sizeof edge[0]) ? edge[k] : (int64_t)rnd64();
+        unsigned n;
+        /* high word = floor(x / 2^32), low word = x mod 2^32 */
+        CHECK(fx_hi32(x) == (int32_t)(((i128)x - (((i128)x % 4294967296 + 4294967296) % 4294967296)) / 4294967296),
+              "hi32 %lld", (long long)x);
+        CHECK((i128)fx_hi32(x) * 4294967296 + fx_lo32(x) == (i128)x, "hi/lo %lld", (long long)x);
+        for (n = 0; n <= 32u; ++n) {
+            i128 fl = (i128)x >> n; /* the compiler's arithmetic shift: floor for i128 */
+            if (fl >= INT32_MIN && fl <= INT32_MAX) {
+                CHECK(fx_shr_lo32(x, n) == (int32_t)fl, "shr_lo32 %lld >> %u", (long long)x, n);
+            }
+        }
+    }
+    for (i = 0; i < 32; ++i) {
+        int64_t x = ((int64_t)1 << 40) * (int64_t)i - ((int64_t)1 << 44); /* floor of negatives */
+        CHECK(fx_shr_lo32(x - 1, 16u) == (int32_t)(((i128)x - 1) >> 16), "shr_lo32 floor");
+    }
+}
+
 CASE(msb_u64_positions)
 {
     CHECK(fx_msb_u64(0) == 0 && fx_msb_u64(1) == 0 && fx_msb_u64(2) == 1, "small");
@@ -471,6 +501,7 @@ int main(void)
     RUN(inline_round_shr_ties_towards_plus_infinity);
     RUN(inline_mul_s64_u32_shr32_matches_exact_product);
     RUN(inline_mul_s64_w30_is_exact_and_identity_at_one);
+    RUN(inline_word_views_match_twos_complement_and_exact_floor_shifts);
     RUN(msb_u64_positions);
     return ctest_summary();
 }
