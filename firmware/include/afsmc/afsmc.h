@@ -24,11 +24,16 @@
  *     depth / position       int32 um                    (+-2147 m)
  *     velocity               int32 um/s                  (+-2147 m/s)
  *     acceleration           int32 um/s^2
- *     s, phi, centres        int32 Q4 um/s               (LSB 62.5 nm/s, +-134 m/s)
+ *     phi, centres (params)  int32 Q4 um/s               (LSB 62.5 nm/s, +-134 m/s)
+ *     s (output)             int32 Q4 um/s
  *     force (thrust, d^, K)  int32 uN at the boundary    (+-2147 N)
  *     weights (Psi, sat)     Q30 dimensionless           (1.0 == 1 << 30)
- * Inside the step s is kept in um/s Q24 (int64) and forces in uN Q16 (int64).
- * Rounding inside the step: to nearest, ties towards +infinity (branch-free, see fixed.h).
+ * Inside the step s is an int32 um/s Q8 word (the floor, +-8.39 m/s, clamped) plus its
+ * 16-bit Q24 fraction, so partition, sat and adaptation see s exact to Q24; phi and the
+ * centres must fit the Q8 range (|.| < 8.39 m/s, else AFSMC_ERR_RANGE). D^ is int64 uN Q32
+ * (+-1073.7 N); the force terms are int64 uN Q16 and uN Q30 sums of 32x32->64 products.
+ * Rounding inside the step: to nearest, ties towards +infinity, except the ratios (truncated
+ * products with rounded-up reciprocals: within 1 LSB, exact at both ends); see RANGES.md.
  * See firmware/RANGES.md for every variable's range and worst-case error.
  */
 #ifndef AFSMC_AFSMC_H
@@ -117,16 +122,15 @@ typedef struct {
     afsmc_ratio_t cell[AFSMC_NSETS - 1]; /* x / (c[r+1] - c[r]) */
 } afsmc_config_t;
 
-/* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX).
- * m^ a_r and m^ (mu-1)|a_r| need none: |.| < 2^58 in uN Q16 by construction. */
+/* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX). */
 typedef enum {
     AFSMC_SAT_ZTILDE = 0,      /* z~ clamped to int32 um */
     AFSMC_SAT_ZTILDE_DOT,      /* z~' clamped to int32 um/s */
-    AFSMC_SAT_S,               /* s clamped to +-(2^31-1) um/s Q4 (+-134 m/s) */
-    AFSMC_SAT_AR,              /* a_r clamped to int32 Q4 um/s^2 (+-134 m/s^2) */
+    AFSMC_SAT_S,               /* s clamped to int32 um/s Q8 (+-8.39 m/s) */
+    AFSMC_SAT_AR,              /* m^ a_r clamped to +-2^47 uN Q16 (+-2147 N) */
     AFSMC_SAT_DRAG,            /* c^ z'|z'| or varsigma z'^2 clamped (+-2147 N) */
     AFSMC_SAT_K,               /* K clamped to 2147 N */
-    AFSMC_SAT_DHAT_ADAPT,      /* a D^ element clamped to +-2147 N */
+    AFSMC_SAT_DHAT_ADAPT,      /* a D^ element clamped to [-2^62, 2^62) uN Q32 (+-1073.7 N) */
     AFSMC_SAT_THRUST,          /* u clamped to +-thrust_limit_uN */
     AFSMC_SAT_COUNT
 } afsmc_sat_id_t;
@@ -166,7 +170,8 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *params
 /* D^ = 0, counters = 0, steps = 0. */
 void afsmc_reset(afsmc_state_t *state);
 
-/* One control step. No division, no float; 32x32->64 multiplies, 64-bit adds and shifts.
+/* One control step. No division, no float; 32x32->64 multiplies, 64-bit adds and fixed
+ * shifts (no 64x64 product, no variable 64-bit shift).
  * cfg must be one that afsmc_configure accepted (its shift counts are trusted). */
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
                 afsmc_output_t *out);
