@@ -239,8 +239,9 @@ void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, in
 /* a - b saturated to int32 (flagged). */
 static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *fl, uint32_t bit)
 {
-    uint32_t r = (uint32_t)a - (uint32_t)b;
-    if ((((uint32_t)a ^ (uint32_t)b) & ((uint32_t)a ^ r)) >> 31 != 0u) { /* overflow */
+    int64_t d = (int64_t)a - b;
+    uint32_t r = fx_lo32(d);
+    if ((uint32_t)fx_hi32(d) + (r >> 31) != 0u) { /* d outside int32 */
         *fl |= bit;
         r = ((uint32_t)a >> 31) + 0x7fffffffu; /* INT32_MIN if a < 0, else INT32_MAX */
     }
