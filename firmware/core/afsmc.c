@@ -27,10 +27,7 @@
 typedef char afsmc_nsets_is_7_[(AFSMC_NSETS == 7) ? 1 : -1];
 
 /* Ratio constants for x / d with d in [2^b, 2^(b+1)): inv = ceil(2^(31+b) / d) in
- * (2^30, 2^31], sh = 31 - b, so that for 0 <= x <= d: (x << sh) < 2^32 and
- * floor((x << sh) * inv / 2^32) is x / d in Q30 within 1 LSB, exact at x = 0 and x = d
- * (see ratio_q30 and afsmc_config_t). Also the fine inverse round(2^46 / d), saturated to
- * INT32_MAX (d <= 2^15): e * it / 2^32 is a residual e (um/s Q24) over d (um/s Q8) in Q30. */
+ * (2^30, 2^31], sh = 31 - b, k = b (see afsmc_ratio_t and ratio_q30). */
 static void ratio_constants(uint32_t d, afsmc_ratio_t *rc)
 {
     unsigned b = 0u;
@@ -43,8 +40,7 @@ static void ratio_constants(uint32_t d, afsmc_ratio_t *rc)
     q = fx_udiv_round_u64(n, d);            /* round; q d <= 2^31 2^32 fits uint64 */
     rc->inv = (uint32_t)(q + (uint64_t)(q * d < n)); /* ceil */
     rc->sh = 31u - b;
-    q = fx_udiv_round_u64((uint64_t)1 << 46, d);
-    rc->fine = q > (uint64_t)INT32_MAX ? (uint32_t)INT32_MAX : (uint32_t)q;
+    rc->k = b;
 }
 
 /* round(a * b / 2^n) for a, b >= 0 (ties up). */
@@ -180,13 +176,16 @@ static inline uint32_t sel(uint32_t m, uint32_t if_set, uint32_t if_clear)
     return (if_set & m) | (if_clear & ~m);
 }
 
-/* x / d in Q30 for 0 <= x <= d (see ratio_constants): one 32x32->64 product, its high
- * word. With inv rounded up and the product truncated, the result is in
- * [floor(x 2^30 / d), x 2^30 / d + 1): within 1 LSB, and exactly 0 at x = 0 and 2^30 at
- * x = d (the excess (x << sh) (inv - 2^(31+b)/d) / 2^32 is below 1). */
-static inline uint32_t ratio_q30(uint32_t x, uint32_t inv, unsigned sh)
+/* x / d in Q30 from the normalised position X = (x << sh) + (E >> k), where x (um/s Q8,
+ * 0 <= x <= d) is the whole part and E = e << 15 carries the Q24 fraction e (0 <= e < 2^16):
+ * E >> k = floor(e 2^(sh - 16)) < 2^sh, so X < 2^32 and X is the exact position times 2^sh,
+ * floored. One 32x32->64 product, its high word: with inv rounded up and the product
+ * truncated, the result is within 1 LSB of X / 2^sh / d, i.e. within 1.5 LSB of the exact
+ * (x + e / 2^16) / d (the floor of X costs at most 2^30 / (d 2^sh) <= 1/2 LSB); exactly 0 at
+ * X = 0 and 2^30 at x = d, e = 0 (the excess X (inv - 2^(31+b)/d) / 2^32 is below 1). */
+static inline uint32_t ratio_q30(uint32_t x, uint32_t efrac, const afsmc_ratio_t *rc)
 {
-    return (uint32_t)(((uint64_t)(x << sh) * inv) >> 32);
+    return (uint32_t)(((uint64_t)((x << rc->sh) + (efrac >> rc->k)) * rc->inv) >> 32);
 }
 
 /* The partition on s (um/s Q8, floored) plus its residual e (um/s Q24, 0 <= e < 2^16): a
@@ -219,11 +218,9 @@ static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, in
     m = 0u - (uint32_t)(s >= lo);
     x = ((uint32_t)s - (uint32_t)lo) & m;
     x = x < width ? x : width;
-    /* ratio, plus e over the width: round(e inv_fine / 2^32) with inv_fine = round(2^46 /
-     * width) (saturated for widths below 2^15, i.e. 128 um/s), 0 <= correction < 2^15; the
-     * minimum with 2^30 takes the right shoulder and the roundings at a cell's end */
-    wf = (int32_t)ratio_q30(x, cfg->cell[r].inv, cfg->cell[r].sh) +
-         (int32_t)(((uint64_t)((uint32_t)e & m) * cfg->cell[r].fine + 0x80000000u) >> 32);
+    /* the ratio of the whole position (x and the fraction e); the minimum with 2^30 takes
+     * the right shoulder (x = width, e > 0) */
+    wf = (int32_t)ratio_q30(x, ((uint32_t)e << 15) & m, &cfg->cell[r]);
     *w = wf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : wf;
     *index = r;
 }
@@ -368,15 +365,13 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
 
     /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
      * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
-     * ea = -e mod 2^16), the fraction added over phi as in the partition, the magnitude
-     * capped at 2^30 */
+     * ea = -e mod 2^16), both in the ratio as in the partition, the magnitude capped at
+     * 2^30 */
     {
         uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
         uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
         uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
-        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, cfg->phi.inv,
-                                        cfg->phi.sh) +
-                     (int32_t)(((uint64_t)ea * cfg->phi.fine + 0x80000000u) >> 32);
+        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, ea << 15, &cfg->phi);
         sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
         sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }

@@ -88,14 +88,14 @@ typedef struct {
 } afsmc_params_t;
 
 /* The constants of one ratio x / d (x, d in um/s Q8, d in [2^b, 2^(b+1))), formed in Q30
- * without a division: w = floor((x << sh) * inv / 2^32) with inv = ceil(2^(31+b) / d) in
- * (2^30, 2^31] and sh = 31 - b (so x << sh < 2^32): one 32x32->64 product, its high word;
- * within 1 LSB, exact at x = 0 and x = d. A residual e (um/s Q24, 0 <= e < 2^16) adds
- * round(e * fine / 2^32), fine = round(2^46 / d) (saturated to INT32_MAX for d < 2^15). */
+ * without a division: w = floor(((x << sh) + (E >> k)) * inv / 2^32) with inv =
+ * ceil(2^(31+b) / d) in (2^30, 2^31], sh = 31 - b and k = b, where E = e << 15 carries the
+ * Q24 fraction e of x (0 <= e < 2^16): one 32x32->64 product, its high word; within 1.5 LSB
+ * of the exact ratio, exact at x = 0 and at x = d. */
 typedef struct {
     uint32_t inv;
-    uint32_t fine;
     uint32_t sh;
+    uint32_t k;
 } afsmc_ratio_t;
 
 /* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque).

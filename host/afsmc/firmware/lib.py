@@ -54,7 +54,7 @@ class Params(ctypes.Structure):
 
 
 class Ratio(ctypes.Structure):
-    _fields_ = [("inv", u32), ("fine", u32), ("sh", u32)]
+    _fields_ = [("inv", u32), ("sh", u32), ("k", u32)]
 
 
 class Config(ctypes.Structure):
