@@ -117,9 +117,12 @@ class _VMGroup:
                 f"--rootdir={self.config.rootpath}", "-m", "vcan",
                 *[self._arg(i) for i in self.items]]
         tr = self.config.pluginmanager.get_plugin("terminalreporter")
-        if tr is not None:
-            tr.write_line(f"\n[vcan] no SocketCAN here: running {len(self.items)} vcan tests in "
-                          f"one VM boot (log: {self.log.relative_to(REPO)})")
+        capman = self.config.pluginmanager.get_plugin("capturemanager")
+        if tr is not None and capman is not None:
+            with capman.global_and_fixture_disabled():
+                tr.write_line("")
+                tr.write_line(f"[vcan] no SocketCAN in this kernel: running {len(self.items)} vcan "
+                              f"tests in one VM boot (log: {self.log.relative_to(REPO)})")
         t0 = time.monotonic()
         with open(self.log, "w") as log:
             try:
