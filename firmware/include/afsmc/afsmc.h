@@ -33,7 +33,8 @@
  * centres must fit the Q8 range (|.| < 8.39 m/s, else AFSMC_ERR_RANGE). D^ is int64 uN Q32
  * (+-1073.7 N); the force terms are int64 uN Q16 and uN Q30 sums of 32x32->64 products.
  * Rounding inside the step: to nearest, ties towards +infinity, except the ratios (truncated
- * products with rounded-up reciprocals: within 1 LSB, exact at both ends); see RANGES.md.
+ * products with rounded-up reciprocals: within 1.5 LSB of the exact Q24 ratio, exact at both
+ * ends); see RANGES.md.
  * See firmware/RANGES.md for every variable's range and worst-case error.
  */
 #ifndef AFSMC_AFSMC_H

@@ -4,9 +4,11 @@
  * values are handled through their unsigned magnitude.
  *
  * Rounding rule of the out-of-line functions: round to nearest, ties AWAY FROM ZERO
- * (symmetric in sign). The inline primitives at the end (used by the control step, where
- * every instruction counts) round to nearest with ties TOWARDS +INFINITY; neither rule
- * truncates, so neither biases an accumulator by more than the rare exact tie.
+ * (symmetric in sign). The inline primitives at the end round to nearest with ties TOWARDS
+ * +INFINITY; neither rule truncates, so neither biases an accumulator by more than the rare
+ * exact tie. The control step (afsmc.c) uses the word views at the very end (fx_s32, fx_s64,
+ * fx_hi32, fx_lo32, fx_shr_lo32) and fx_abs_u32: plain 32-bit words and 32x32->64 products,
+ * with its roundings written out where they happen.
  *
  * Saturating functions clamp to the range of their result type; if `sat` is not NULL they
  * set *sat to true when they clamped (they never clear it), so the caller can count events.
@@ -79,7 +81,8 @@ unsigned fx_msb_u64(uint64_t x);
 void fx_reciprocal_q30(uint32_t d, uint32_t *inv, unsigned *shift);
 
 /* ---------------------------------------------------------------------------------------
- * Fast inline primitives used by the control step. Branch-free; the rounding rule of these
+ * Fast inline 64-bit primitives (the step used them before it moved to 32-bit words; kept,
+ * tested, for other callers). Branch-free; the rounding rule of these
  * is round to nearest, ties TOWARDS +INFINITY (floor(x + 1/2)), computed on the value
  * offset by 2^63 in unsigned arithmetic, so no signed right shift of a negative value and no
  * signed overflow is ever evaluated. Each states its overflow contract.
