@@ -33,7 +33,7 @@ FIRMWARE_TARGETS += $(BOARD_BIN) $(BOARD_SO)
 BENCH_TARGETS += board-size
 
 .PHONY: board board-size
-board: $(BOARD_BIN) $(BOARD_SO)
+board: $(BOARD_BIN) $(BOARD_SO) $(BUILD)/host/libthruster_board-ubsan.so
 
 $(BOARD_HOST_DIR)/%.o: firmware/board/%.c $(BOARD_HDR) firmware/board.mk
 	@mkdir -p $(@D)
@@ -95,3 +95,12 @@ sil-vcan: $(VENV)/.installed firmware
 	@mkdir -p $(OUT)/sil-vcan
 	@$(PY) -m afsmc.vm --rwdir $(OUT)/sil-vcan -- /bin/sh -c 'for s in paper-known paper-uncertain; do \
 	  $(abspath $(AFSMC)) sil $$s --transport vcan --lockstep --no-vm --out $(abspath $(OUT))/sil-vcan/$$s || exit 1; done'
+
+# The board layer and core under -fsanitize=undefined (no recovery: any UB aborts), for the
+# host tests (tests/test_board_ubsan.py runs the board-layer tests against it).
+BOARD_UBSAN_SO := $(BUILD)/host/libthruster_board-ubsan.so
+FIRMWARE_TARGETS += $(BOARD_UBSAN_SO)
+$(BOARD_UBSAN_SO): $(BOARD_FW_SRC) $(BOARD_CORE_SRC) $(BOARD_HDR) firmware/board.mk
+	@mkdir -p $(@D)
+	$(BOARD_CC) $(BOARD_CFLAGS) -fPIC -shared -fsanitize=undefined -fno-sanitize-recover=all \
+	  -o $@ $(BOARD_FW_SRC) $(BOARD_CORE_SRC)
