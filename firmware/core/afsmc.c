@@ -386,14 +386,14 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
      * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r|, varsigma z'^2; |d^| comes later */
     k = (uint64_t)cfg->k0r_f16;
-    if (cfg->m_mu1_q16 != 0) {
+    /* (computed whatever the parameters: mu = 1 or varsigma = 0 give 0, and every step
+     * takes the same path) */
+    {
         int64_t m1a = (int64_t)cfg->m_mu1_q16 * zdd + (int64_t)cfg->neg_m_mu1_lambda_q16 * ztd;
         k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
     }
-    if (cfg->drag_bound_q36 != 0u) {
-        k += (uint64_t)clamp_f16((int64_t)((uint64_t)coef_q16(cfg->drag_bound_q36, av, &fl) * av),
-                                 &fl, BIT(AFSMC_SAT_DRAG));
-    }
+    k += (uint64_t)clamp_f16((int64_t)((uint64_t)coef_q16(cfg->drag_bound_q36, av, &fl) * av),
+                             &fl, BIT(AFSMC_SAT_DRAG));
     /* K += |d^|, rounded to uN (k0r holds the 1/2 uN), clamped to INT32_MAX */
     k += (uint64_t)fx_abs_u32(dhat) * (uint32_t)cfg->one_q16; /* one_q16 = 2^16 */
     {
