@@ -104,3 +104,12 @@ $(BOARD_UBSAN_SO): $(BOARD_FW_SRC) $(BOARD_CORE_SRC) $(BOARD_HDR) firmware/board
 	@mkdir -p $(@D)
 	$(BOARD_CC) $(BOARD_CFLAGS) -fPIC -shared -fsanitize=undefined -fno-sanitize-recover=all \
 	  -o $@ $(BOARD_FW_SRC) $(BOARD_CORE_SRC)
+
+# `make bench-vcan`: SIL real-time factor over vcan0 (lockstep) with the per-step breakdown,
+# and the realtime mode's timer jitter; in the VM where the kernel has no SocketCAN.
+.PHONY: bench-vcan
+bench-vcan: $(VENV)/.installed $(BOARD_BIN)
+	@mkdir -p $(BUILD)/bench-vcan
+	@$(PY) -m afsmc.vm --rwdir $(BUILD)/bench-vcan -- $(abspath $(PY)) -m afsmc.transport.vcan_bench \
+	  --out $(abspath $(BUILD))/bench-vcan
+BENCH_TARGETS += bench-vcan

@@ -1,0 +1,107 @@
+"""`make bench-vcan`: the SIL real-time factor over SocketCAN and where the time goes.
+
+    python -m afsmc.transport.vcan_bench [--duration S] [--realtime-duration S] [--out DIR]
+
+Runs where vcan0 exists (make bench-vcan puts it in the VM on kernels without SocketCAN):
+lockstep paper-known for --duration simulated seconds, timing each step's parts on the host
+(encode + send of the three frames and their log lines; waiting for THRUST + telemetry, which
+covers the kernel, the board process and the decode; the plant and the loop), then a realtime
+run of --realtime-duration seconds for the board's timer figures. Prints a table; writes
+bench.json."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from afsmc import vm
+from afsmc.firmware import convert
+from afsmc.scenario import load_scenario
+from afsmc.sim import run_closed_loop
+from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_board,
+                                  find_board_binary)
+from afsmc.transport.params import board_params_from_raw
+from afsmc.transport.vcan import VcanLink
+
+
+class TimedLink(VcanLink):
+    def __init__(self, *a, **kw) -> None:
+        super().__init__(*a, **kw)
+        self.t_send = 0.0
+        self.t_reply = 0.0
+
+    def send_sample(self, sample) -> None:
+        t = time.perf_counter()
+        super().send_sample(sample)
+        self.t_send += time.perf_counter() - t
+
+    def recv_reply(self, timeout_s):
+        t = time.perf_counter()
+        r = super().recv_reply(timeout_s)
+        self.t_reply += time.perf_counter() - t
+        return r
+
+
+def run(mode: str, duration: float, out: Path) -> dict:
+    scenario = load_scenario("paper-known", [], duration)
+    values = board_params_from_raw(convert.to_raw_params(scenario.controller,
+                                                         scenario.sim.control_rate_hz))
+    if mode == "realtime":
+        values["BRD_TELEM_DIV"] = 5
+    out.mkdir(parents=True, exist_ok=True)
+    link = TimedLink("vcan0", log_path=out / f"bus-{mode}.log")
+    proc = BoardProcess(find_board_binary(), ["--can", "vcan0", f"--{mode}"])
+    try:
+        link.open()
+        link.wait_ready(15)
+        configure_board(link, values)
+        arm(link)
+        ctrl = LinkController(link, mode, control_dt_s=scenario.sim.control_dt_s)
+        t0 = time.perf_counter()
+        trace = run_closed_loop(scenario, ctrl)
+        wall = time.perf_counter() - t0
+        link.command("DISARM", 5.0)
+        link.drain()
+        rep = link.report(5.0)
+    finally:
+        link.close()
+        proc.stop()
+    n = len(trace.u_raw)
+    return {"mode": mode, "duration_s": duration, "steps": n, "wall_s": wall,
+            "realtime_factor": duration / wall, "step_us": wall / n * 1e6,
+            "send_us": link.t_send / n * 1e6, "reply_us": link.t_reply / n * 1e6,
+            "plant_loop_us": (wall - link.t_send - link.t_reply) / n * 1e6,
+            "late_replies": ctrl.late_replies, "timing": rep.timing,
+            "drops": {k: v for k, v in rep.counters.items() if k.startswith("drop_")}}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m afsmc.transport.vcan_bench", description=__doc__)
+    p.add_argument("--duration", type=float, default=20.0)
+    p.add_argument("--realtime-duration", type=float, default=10.0)
+    p.add_argument("--out", type=Path, default=Path("build/bench-vcan"))
+    args = p.parse_args(argv)
+    vm.ensure_native_vcan("vcan0")
+    where = "inside the VM (TCG)" if vm.in_vm() else "native"
+    lock = run("lockstep", args.duration, args.out)
+    rt = run("realtime", args.realtime_duration, args.out)
+    print(f"SIL over SocketCAN vcan0, {where}, paper-known, 500 Hz control, 1 kHz plant")
+    print(f"lockstep: {lock['steps']} steps in {lock['wall_s']:.1f} s: real-time factor "
+          f"{lock['realtime_factor']:.3f} ({lock['step_us']:.0f} us/step: send 3 frames "
+          f"{lock['send_us']:.0f} us, wait for THRUST+telemetry {lock['reply_us']:.0f} us, "
+          f"plant and loop {lock['plant_loop_us']:.0f} us)")
+    t = rt["timing"]
+    print(f"realtime: {rt['steps']} host steps in {rt['wall_s']:.1f} s (factor "
+          f"{rt['realtime_factor']:.3f}); board 500 Hz timer: wake-up lateness max "
+          f"{t['jitter_max_s'] * 1e6:.0f} us, mean {t['jitter_mean_s'] * 1e6:.0f} us; step max "
+          f"{t['exec_max_s'] * 1e6:.0f} us; missed periods {t['overruns']}; late replies "
+          f"{rt['late_replies']}")
+    (args.out / "bench.json").write_text(json.dumps({"where": where, "lockstep": lock,
+                                                     "realtime": rt}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
