@@ -9,6 +9,7 @@ import random
 import socket
 import struct
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -18,7 +19,7 @@ from afsmc.firmware import convert
 from afsmc.firmware.controller import FixedController
 from afsmc.scenario import load_scenario
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import BoardProcess, Sample, arm, configure_board, find_board_binary
+from afsmc.transport.base import BoardProcess, LinkError, Sample, arm, configure_board, find_board_binary
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, crc_mcrf4xx
 from afsmc.transport.params import board_params_from_raw
 
@@ -137,6 +138,7 @@ def test_messages_for_another_system_are_counted_and_ignored(board, attacker):
 def test_a_flood_is_survived_and_counted(board, attacker):
     rng = random.Random(2)
     before = _counts(board)
+    tx_before = board.datagrams_tx
     sent = 0
     for i in range(20000):
         try:
@@ -144,11 +146,21 @@ def test_a_flood_is_survived_and_counted(board, attacker):
             sent += 1
         except (BlockingIOError, ConnectionRefusedError):
             pass
-    rep = board.report(3.0)
+    # On a loaded machine the board may still be draining the flood when we ask, and a request
+    # can be dropped with it (then counted as lost like any flood datagram): ask until it
+    # answers, and count every request we sent.
+    deadline = time.monotonic() + 30.0
+    while True:
+        try:
+            rep = board.report(2.0)
+            break
+        except LinkError:
+            assert time.monotonic() < deadline, "the board stopped answering after the flood"
     after = _counts(board)
-    got = after["rx_datagrams"] - before["rx_datagrams"] - 3  # minus the three requests since
+    got = after["rx_datagrams"] - before["rx_datagrams"]
     lost = rep.counters["drop_rx_overflow"]
-    assert got + lost == sent  # every datagram seen by the board or counted as lost
+    requests = board.datagrams_tx - tx_before
+    assert got + lost == sent + requests  # every datagram seen by the board or counted as lost
     assert board.proc.alive()
 
 
