@@ -17,13 +17,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="afsmc", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"afsmc.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"afsmc.commands.{name}":
-                continue  # command not built yet in this checkout
-            raise
-        module.register(sub)
+        importlib.import_module(f"afsmc.commands.{name}").register(sub)
     return parser
 
 
