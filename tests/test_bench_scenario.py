@@ -126,3 +126,27 @@ def test_paper_writes_five_figures_and_a_metrics_table(tmp_path):
         (c, law) for c in ("paper-known", "paper-uncertain") for law in ("AFSMC", "SMC")}
     for m in rows:
         assert (out / f"{m['scenario']}-{m['law'].lower()}" / "trace.csv").exists()
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--set", "plant.mass_kg=1e-6", "--duration", "1"], "the plant diverged"),
+    (["--set", "plant.mass_kg=1e-6", "--duration", "1", "--controller", "fixed"], "the plant diverged"),
+    (["--duration", "1e-9"], "shorter than one control period"),
+    (["--set", "sim.duration_s=1e300"], "sim.duration_s: must be <="),
+    (["--set", "controller"], "expected KEY=VALUE"),
+    (["--duration", "1", "--out", "/proc/no-such-dir/x"], "/proc/no-such-dir: No such file"),
+])
+def test_bad_run_arguments_are_refused_in_one_line(tmp_path, args, needle):
+    if "--out" not in args:
+        args = [*args, "--out", str(tmp_path / "o")]
+    r = afsmc("sim", "paper-known", "--no-figures", *args)
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_a_scenario_that_is_not_utf8_is_refused_in_one_line(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes(GOOD.replace("# Case 1", "# Caf\xe9").encode("latin-1"))
+    r = afsmc("sim", str(path), "--out", str(tmp_path / "o"))
+    assert r.returncode == 2 and "not a UTF-8 text file" in r.stderr and "Traceback" not in r.stderr

@@ -29,6 +29,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except UserError as exc:
         print(f"afsmc: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # e.g. an --out folder that cannot be written
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"afsmc: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("afsmc: interrupted", file=sys.stderr)
         return 130

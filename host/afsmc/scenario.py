@@ -177,6 +177,7 @@ _DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
 }
 _TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial"}
 SMOOTHINGS = ("sat", "tanh")
+MAX_DURATION_S = 1.0e5  # about 28 h of simulated time: the trace is kept in memory
 
 
 class _Checker:
@@ -261,6 +262,11 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     chk.positive("sim.duration_s", s["duration_s"])
     chk.positive("sim.plant_rate_hz", s["plant_rate_hz"])
     chk.positive("sim.control_rate_hz", s["control_rate_hz"])
+    if s["duration_s"] * s["control_rate_hz"] < 1.0:
+        raise chk.fail("sim.duration_s", f"shorter than one control period "
+                       f"({1.0 / s['control_rate_hz']:g} s), got {s['duration_s']:g}")
+    if s["duration_s"] > MAX_DURATION_S:
+        raise chk.fail("sim.duration_s", f"must be <= {MAX_DURATION_S:g} s, got {s['duration_s']:g}")
     if s["plant_rate_hz"] % s["control_rate_hz"] != 0:
         raise chk.fail("sim.control_rate_hz",
                        f"the plant rate {s['plant_rate_hz']} Hz is not a whole multiple of "
@@ -372,6 +378,8 @@ def _read(name_or_path: str) -> tuple[str, str]:
             return str(path), path.read_text(encoding="utf-8")
         except OSError as exc:
             raise UserError(f"{path}: cannot read scenario: {exc.strerror}") from None
+        except UnicodeDecodeError as exc:
+            raise UserError(f"{path}: not a UTF-8 text file (byte {exc.start})") from None
     res = resources.files("afsmc") / "scenarios" / f"{name_or_path}.toml"
     if not res.is_file():
         raise UserError(f"unknown scenario {name_or_path!r}: not a file, and not a bundled "

@@ -6,6 +6,7 @@ its thrust over the plant steps of that period (zero-order hold), record."""
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -14,6 +15,7 @@ import numpy as np
 
 from afsmc.controller import ControlInput, Controller
 from afsmc.disturbance import Disturbance
+from afsmc.errors import UserError
 from afsmc.plant import HeavePlant
 from afsmc.scenario import Scenario, reference_at
 
@@ -92,6 +94,10 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
             u_raw.append(out.u_raw)
         for _ in range(sim.substeps):
             plant.step(out.u_N, h)
+        if not (math.isfinite(plant.z_m) and math.isfinite(plant.v_m_s)):
+            raise UserError(f"{scenario.source}: the plant diverged at t = {t:.3f} s "
+                            f"(z = {plant.z_m}, z' = {plant.v_m_s}): check plant.mass_kg, "
+                            f"the gains and the rates")
         if k % 500 == 0 or k == n - 1:
             bar.update(k + 1)
     wall = time.perf_counter() - t0

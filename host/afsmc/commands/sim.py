@@ -21,6 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scenario = scenario_from_args(args)
+    args.out.mkdir(parents=True, exist_ok=True)  # fail on an unwritable --out before the run
     controller = make_controller(args.controller, scenario)
     try:
         trace = run_closed_loop(scenario, controller, progress=None)
