@@ -27,16 +27,17 @@ $(SYSDEPS_STAMP): scripts/install-system-deps.sh
 	@mkdir -p $(BUILD) && touch $@
 
 venv: $(VENV_STAMP)
-$(VENV_STAMP): host/pyproject.toml
-	@test -x $(PY) || python3 -m venv $(VENV)
+$(VENV_STAMP): host/pyproject.toml $(SYSDEPS_STAMP)
+	@test -x $(VENV)/bin/pip || python3 -m venv --clear $(VENV)
 	@$(PY) -m pip install -q --upgrade pip
 	@$(PY) -m pip install -q -e 'host[test,vm]'
 	@touch $@
 
 firmware: $(SYSDEPS_STAMP) $(FIRMWARE_TARGETS)
 
+# -rs: every skipped test prints its reason in the summary.
 test: venv firmware
-	$(PY) -m pytest tests
+	$(PY) -m pytest -rs tests
 
 # `make sil TRANSPORT=NAME` runs the target sil-NAME that a fragment defines
 # (firmware/mavlink.mk: sil-mavlink); without TRANSPORT, vcan (firmware/board.mk: sil-vcan).

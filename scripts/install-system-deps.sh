@@ -5,7 +5,8 @@
 set -euo pipefail
 
 PACKAGES=(
-  build-essential
+  build-essential git
+  python3 python3-venv
   gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi
   qemu-system-arm
   qemu-system-x86 linux-image-amd64 busybox-static

@@ -159,8 +159,9 @@ def _build_board() -> None:
     """The vcan tests need the board binary; build it on the host (the guest cannot write)."""
     import subprocess
 
+    # check=True: a failed build must fail here, not boot the VM on a stale or missing binary
     subprocess.run(["make", "-s", "-C", str(REPO), "board", "build/host/libafsmc.so"],
-                   check=False, stdout=subprocess.DEVNULL)
+                   check=True, stdout=subprocess.DEVNULL)
 
 
 class VMTestFailure(Exception):

@@ -42,10 +42,14 @@ def test_pymavlink_ground_station_tools_list_set_read_back_and_arm(running_board
     m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
                                    source_component=190, dialect="common")
     try:
-        # a udpout link announces itself; the board answers whoever last sent to it
-        m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
-                             0, 0, 0)
-        hb = m.wait_heartbeat(timeout=5)
+        # a udpout link announces itself; the board answers whoever last sent to it. Announce
+        # until it answers: on a loaded machine the board may not have bound its port yet.
+        hb = None
+        deadline = time.time() + 10
+        while hb is None and time.time() < deadline:
+            m.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
+                                 mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            hb = m.wait_heartbeat(timeout=1)
         assert hb is not None and hb.type == mavutil.mavlink.MAV_TYPE_SUBMARINE
         assert (m.target_system, hb.get_srcComponent()) == (1, 1)
 

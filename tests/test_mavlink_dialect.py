@@ -40,7 +40,9 @@ def test_c_headers_are_generated_into_build_and_none_is_committed():
     subprocess.run(["make", "-s", "mavlink-headers"], cwd=ROOT, check=True)
     gen = ROOT / "build" / "mavlink" / "include" / "afsmc_board"
     assert (gen / "mavlink_msg_afsmc_state_sample.h").exists()
-    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout
+    assert "firmware/core/afsmc.c" in tracked  # the listing is real, not empty
     assert "mavlink_msg_" not in tracked and "afsmc_board.py" not in tracked
     # the C CRC_EXTRA of the dialect messages equals the host module's: same XML, same wire
     text = (gen / "mavlink_msg_afsmc_thrust.h").read_text()

@@ -28,7 +28,7 @@ static const board_param_info_t PARAMS[BOARD_NPARAMS] = {
     {"CTL_CENTRE_4",  "m/s",          -160000000,  160000000,    8000,        1000000u, 1u,      4},
     {"CTL_CENTRE_5",  "m/s",          -160000000,  160000000,    16000,       1000000u, 1u,      4},
     {"CTL_CENTRE_6",  "m/s",          -160000000,  160000000,    80000,       1000000u, 1u,      4},
-    {"CTL_THR_LIM",   "N",            1,           S32_MAX,      S32_MAX,     1000000u, 1u,      0},
+    {"CTL_THR_LIM",   "N",            1,           S32_MAX,      500000000,   1000000u, 1u,      0},
     {"CTL_SMOOTHING", "",             0,           0,            0,           1u,      1u,       0},
     {"BRD_WDG_US",    "s",            1000,        1000000,      20000,       1000000u, 1u,      0},
     {"BRD_THR_MAX",   "N",            S32_MIN,     S32_MAX,      S32_MAX,     1000000u, 1u,      0},

@@ -15,8 +15,14 @@ from pathlib import Path
 import can
 import cantools
 
+from afsmc.vm import in_vm
 from afsmc.transport.base import (REPO_ROOT, BoardLink, BoardReport, CommandAck, LinkError,
                                   MODES, ParamAck, Sample, StepReply)
+
+# Inside the emulated VM (TCG, no KVM) a reply can take far longer than on a real bus, and
+# a loaded host slows it further: parameter, command and status replies
+# get this much more time there. The control stream's own timeouts are not scaled.
+CONTROL_PLANE_SLACK = 5.0 if in_vm() else 1.0
 
 DBC_PATH = REPO_ROOT / "protocol" / "thruster_board.dbc"
 
@@ -243,6 +249,7 @@ class VcanLink(BoardLink):
         return self.param_index[name]
 
     def _param_ack(self, index: int, op: int, timeout_s: float) -> ParamAck:
+        timeout_s *= CONTROL_PLANE_SLACK
         got = self.wait_for({"PARAM_ACK"}, timeout_s,
                             match=lambda d: d["index"] == index and d["op"] == op)
         if got is None:
@@ -277,6 +284,7 @@ class VcanLink(BoardLink):
 
     def command_code(self, code: int, timeout_s: float = 1.0, keep_others: bool = False) -> CommandAck:
         self.send_raw(ID["BOARD_CMD"], bytes([code]))
+        timeout_s *= CONTROL_PLANE_SLACK
         got = self.wait_for({"CMD_ACK"}, timeout_s, keep_others=keep_others,
                             match=lambda d: d["cmd"] == code)
         if got is None:
@@ -290,7 +298,7 @@ class VcanLink(BoardLink):
         self.command_code(COMMANDS["STATUS_REQUEST"], timeout_s, keep_others=True)
         parts: dict[str, dict] = {}
         want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "TIMING"}
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + timeout_s * CONTROL_PLANE_SLACK
         while want - parts.keys():
             got = self.wait_for(want - parts.keys(), max(deadline - time.monotonic(), 0.0),
                                 keep_others=True)
