@@ -44,6 +44,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from afsmc.metrics import u_sha256
+
 IN_MAGIC = 0x56474641   # 'AFGV'
 OUT_MAGIC = 0x4F474641  # 'AFGO'
 VERSION = 1
@@ -152,11 +154,6 @@ def fnv1a(data: bytes) -> int:
     return h
 
 
-def u_sha256(thrust_words: list[int]) -> str:
-    """SHA-256 over the raw thrust words, int32 little-endian, in order (the team's digest)."""
-    return hashlib.sha256(struct.pack(f"<{len(thrust_words)}i", *thrust_words)).hexdigest()
-
-
 def first_difference(a: RunnerOutput, b: RunnerOutput) -> str | None:
     """A readable description of the first place two outputs differ, or None."""
     if a.status != b.status:
@@ -210,6 +207,7 @@ def _raw(scenario, **changes):
 
 
 def _clamp32(v: float) -> int:
+    """A synthetic test word (not an SI sample: those go through convert.quantise_input)."""
     return max(INT32_MIN, min(INT32_MAX, int(round(v))))
 
 
