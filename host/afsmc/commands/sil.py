@@ -26,7 +26,7 @@ from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_board,
-                                  find_board_binary)
+                                  find_board_binary, one_cpu_for_lockstep)
 from afsmc.transport.params import board_params_from_raw
 
 
@@ -94,6 +94,12 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
     values = board_params_from_raw(raw)
     link = link_cls.from_args(args, out / link_cls.log_name)
     link.prepare()
+    with one_cpu_for_lockstep(args.mode == "lockstep"):
+        return _run_board(scenario, link, binary, values, args, out)
+
+
+def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argparse.Namespace,
+               out: Path) -> dict:
     proc = BoardProcess(binary, [*link.firmware_args(), f"--{args.mode}"],
                         stderr_path=out / "board.stderr")
     report_end = None

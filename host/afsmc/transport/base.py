@@ -23,6 +23,8 @@ import signal
 import subprocess
 import time
 from abc import ABC, abstractmethod
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -174,6 +176,28 @@ def find_board_binary(explicit: str | Path | None = None) -> Path:
     if not path.is_file() or not os.access(path, os.X_OK):
         raise UserError(f"board firmware not found at {path}: build it with `make board`")
     return path
+
+
+@contextmanager
+def one_cpu_for_lockstep(enabled: bool = True) -> Iterator[int | None]:
+    """Pins this process, and the board process started inside the block (it inherits the
+    mask), to one CPU; restores the old mask after.
+
+    In lockstep the host and the board strictly take turns, so two CPUs buy nothing, and
+    each hand-over between CPUs wakes an idle core: measured on these 2-core VMs, a lockstep
+    MAVLink/UDP round trip took ~90 us with the cores idle and ~12 us with both processes on
+    one CPU (then a hand-over is a plain context switch). Yields the CPU, or None where
+    affinity is not available or not enabled."""
+    if not enabled or not hasattr(os, "sched_setaffinity"):
+        yield None
+        return
+    before = os.sched_getaffinity(0)
+    cpu = min(before)
+    os.sched_setaffinity(0, {cpu})
+    try:
+        yield cpu
+    finally:
+        os.sched_setaffinity(0, before)
 
 
 class BoardProcess:

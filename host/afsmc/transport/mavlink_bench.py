@@ -29,7 +29,7 @@ from afsmc.firmware.controller import FixedController
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (BoardProcess, LinkController, LinkError, Sample, StepReply,
-                                  arm, configure_board, find_board_binary)
+                                  arm, configure_board, find_board_binary, one_cpu_for_lockstep)
 from afsmc.transport.mavlink_udp import _TLOG_TS, MavlinkUdpLink, parse_key
 from afsmc.transport.params import board_params_from_raw
 
@@ -162,9 +162,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench-sil: {scenario.name}, {s.duration_s:g} s simulated, control {s.control_rate_hz:g} Hz, "
           f"plant {s.plant_rate_hz:g} Hz, lockstep over MAVLink/UDP on 127.0.0.1 "
           f"({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f})")
-    res = {"scenario": scenario.name, "in_process": run_inprocess(scenario),
-           "mavlink": run_mavlink(scenario, None, binary, out),
-           "mavlink_signed": run_mavlink(scenario, parse_key("5a" * 32), binary, out)}
+    with one_cpu_for_lockstep() as cpu:  # as `afsmc sil --lockstep` runs (see its docstring)
+        res = {"scenario": scenario.name, "in_process": run_inprocess(scenario),
+               "mavlink": run_mavlink(scenario, None, binary, out),
+               "mavlink_signed": run_mavlink(scenario, parse_key("5a" * 32), binary, out),
+               "pinned_cpu": cpu}
+    print(f"  host and board pinned to CPU {cpu}" if cpu is not None else "  not pinned")
     for name, r in (("in-process fixed", res["in_process"]), ("MAVLink/UDP", res["mavlink"]),
                     ("MAVLink/UDP signed", res["mavlink_signed"])):
         print(f"  {name:20s} real-time factor {r['realtime_factor']:6.1f}x  ({r['wall_s']:.2f} s wall)")
