@@ -130,9 +130,23 @@ class BoardLink(ABC):
     @abstractmethod
     def close(self) -> None: ...
 
-    @abstractmethod
+    ready_poll_s: float = 0.5     # how long each status request of wait_ready waits
+
+    @property
+    def where(self) -> str:
+        """The link's address, for messages (channel, endpoint)."""
+        return self.name
+
     def wait_ready(self, timeout_s: float) -> BoardReport:
-        """Until the board shows it is alive (heartbeat / status); LinkError on timeout."""
+        """Until the board answers a status request; LinkError on timeout. The board process
+        may still be starting, so each request that goes unanswered is simply repeated."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                return self.report(timeout_s=self.ready_poll_s)
+            except LinkError:
+                continue
+        raise LinkError(f"{self.where}: the board did not answer within {timeout_s:g} s")
 
     @abstractmethod
     def param_read(self, name: str, timeout_s: float = 1.0) -> ParamAck: ...

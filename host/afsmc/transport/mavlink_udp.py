@@ -445,14 +445,11 @@ class MavlinkUdpLink(BoardLink):
                                    "overruns": int(d["overruns"])},
                            board_time_s=d["board_time_us"] * 1e-6)
 
-    def wait_ready(self, timeout_s: float) -> BoardReport:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                return self.report(timeout_s=0.3)
-            except LinkError:
-                continue
-        raise LinkError(f"{self.endpoint}: the board did not answer within {timeout_s:g} s")
+    ready_poll_s = 0.3
+
+    @property
+    def where(self) -> str:
+        return self.endpoint
 
     # ---- BoardLink: the control stream (hot path) ----
     def encode_sample(self, sample: Sample) -> bytes:

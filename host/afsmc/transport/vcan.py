@@ -234,14 +234,11 @@ class VcanLink(BoardLink):
                 self._inbox[:0] = kept
 
     # ---- BoardLink ----
-    def wait_ready(self, timeout_s: float) -> BoardReport:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                return self.report(timeout_s=0.5)
-            except LinkError:
-                continue
-        raise LinkError(f"{self.channel}: the board did not answer within {timeout_s:g} s")
+    ready_poll_s = 0.5
+
+    @property
+    def where(self) -> str:
+        return self.channel
 
     def _index(self, name: str) -> int:
         if name not in self.param_index:
