@@ -251,3 +251,14 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
             line += (f", timer lateness max {t.get('jitter_max_s', 0) * 1e6:.0f} us mean "
                      f"{t.get('jitter_mean_s', 0) * 1e6:.0f} us, step max {t.get('exec_max_s', 0) * 1e6:.0f} us")
         terminalreporter.write_line(line)
+
+
+@pytest.fixture(scope="session")
+def board_bin() -> Path:
+    """The Linux board process (CAN and MAVLink links), built once per session."""
+    import subprocess
+
+    from afsmc.transport.base import find_board_binary
+
+    subprocess.run(["make", "-s", "build/host/thruster-board"], cwd=REPO, check=True)
+    return find_board_binary(REPO / "build" / "host" / "thruster-board")

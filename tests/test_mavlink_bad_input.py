@@ -8,7 +8,6 @@ from __future__ import annotations
 import random
 import socket
 import struct
-import subprocess
 import time
 from pathlib import Path
 
@@ -19,17 +18,11 @@ from afsmc.firmware import convert
 from afsmc.firmware.controller import FixedController
 from afsmc.scenario import load_scenario
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import BoardProcess, LinkError, Sample, arm, configure_board, find_board_binary
+from afsmc.transport.base import BoardProcess, LinkError, Sample, arm, configure_board
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, crc_mcrf4xx
 from afsmc.transport.params import board_params_from_raw
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def board_bin() -> Path:
-    subprocess.run(["make", "-s", "build/host/thruster-board"], cwd=ROOT, check=True)
-    return find_board_binary(ROOT / "build" / "host" / "thruster-board")
 
 
 @pytest.fixture

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import socket
-import subprocess
 import time
 from pathlib import Path
 
@@ -14,18 +13,11 @@ import pytest
 
 from afsmc.firmware.convert import RawInput
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import BoardProcess, Sample, arm, find_board_binary
+from afsmc.transport.base import BoardProcess, Sample, arm
 from afsmc.transport.mavlink_udp import MavlinkUdpLink
 from afsmc.transport.params import load_param_table
 
 ROOT = Path(__file__).resolve().parents[1]
-BIN = ROOT / "build" / "host" / "thruster-board"
-
-
-@pytest.fixture(scope="session")
-def board_bin() -> Path:
-    subprocess.run(["make", "-s", "build/host/thruster-board"], cwd=ROOT, check=True)
-    return find_board_binary(BIN)
 
 
 @pytest.fixture

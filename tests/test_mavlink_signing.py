@@ -6,25 +6,18 @@ still work unsigned; the board signs what it sends."""
 from __future__ import annotations
 
 import socket
-import subprocess
 from pathlib import Path
 
 import pytest
 
 from afsmc.firmware.convert import RawInput
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import BoardProcess, Sample, arm, find_board_binary
+from afsmc.transport.base import BoardProcess, Sample, arm
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, check_frame, signing_now_10us
 
 ROOT = Path(__file__).resolve().parents[1]
 KEY = bytes(range(32))
 WRONG = bytes(range(1, 33))
-
-
-@pytest.fixture(scope="module")
-def board_bin() -> Path:
-    subprocess.run(["make", "-s", "build/host/thruster-board"], cwd=ROOT, check=True)
-    return find_board_binary(ROOT / "build" / "host" / "thruster-board")
 
 
 @pytest.fixture
