@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-from afsmc import transport
+from afsmc import transport, vm
 from afsmc.commands.common import add_scenario_args, scenario_from_args
 from afsmc.errors import UserError
 from afsmc.firmware import convert
@@ -73,8 +73,6 @@ def run(args: argparse.Namespace) -> int:
     link_cls = transport.get(args.transport)
     out = Path(args.out).resolve()
     if not args.no_vm and link_cls.needs_vm(args):
-        from afsmc import vm
-
         out.mkdir(parents=True, exist_ok=True)
         return vm.run_in_vm(_vm_argv(args, out), rwdirs=[out], channel=getattr(args, "channel", "vcan0"))
     result = run_sil(scenario, link_cls, args, out)
@@ -94,7 +92,8 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
     values = board_params_from_raw(raw)
     link = link_cls.from_args(args, out / link_cls.log_name)
     link.prepare()
-    with one_cpu_for_lockstep(args.mode == "lockstep"):
+    # Not inside the emulated VM: there the gain was not measured, and one run looked slower.
+    with one_cpu_for_lockstep(args.mode == "lockstep" and not vm.in_vm()):
         return _run_board(scenario, link, binary, values, args, out)
 
 
