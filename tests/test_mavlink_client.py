@@ -7,6 +7,7 @@ set one, read it back and arm, exactly as a user pointing a ground station at th
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -117,6 +118,7 @@ def test_mavproxy_lists_sets_and_arms(running_board, tmp_path):
             p.wait()
         log.close()
     out = (tmp_path / "mavproxy.out").read_text(errors="replace")
-    assert "Received 24 parameters" in out or "CTL_GAMMA" in out, out[-2000:]
-    assert "110" in out, out[-2000:]
+    # `param show` answers "CTL_GAMMA   150.0" before the set and "CTL_GAMMA   110.0" after
+    shown = re.findall(r"CTL_GAMMA\s+([0-9.]+)", out)
+    assert [float(v) for v in shown] == [150.0, 110.0], out[-2000:]
     assert "COMPONENT_ARM_DISARM: ACCEPTED" in out, out[-2000:]
