@@ -90,11 +90,10 @@ board-size: $(BOARD_M4_OBJ) $(BOARD_M4_CORE)
 
 # `make sil` (TRANSPORT=vcan, the default): both paper cases, lockstep, over SocketCAN vcan0,
 # in ONE VM boot where the kernel has no SocketCAN (results/sil-vcan/<case>/, with bus.log).
+# One command: progress lines, both cases even if one fails, a closing table, exit 1 on failure.
 .PHONY: sil-vcan
 sil-vcan: $(VENV)/.installed firmware
-	@mkdir -p $(OUT)/sil-vcan
-	@$(PY) -m afsmc.vm --rwdir $(OUT)/sil-vcan -- /bin/sh -c 'for s in paper-known paper-uncertain; do \
-	  $(abspath $(AFSMC)) sil $$s --transport vcan --lockstep --no-vm --out $(abspath $(OUT))/sil-vcan/$$s || exit 1; done'
+	@$(AFSMC) sil paper-known paper-uncertain --transport vcan --lockstep --out $(OUT)/sil-vcan
 
 # The board layer and core under -fsanitize=undefined (no recovery: any UB aborts), for the
 # host tests (tests/test_board_ubsan.py runs the board-layer tests against it).

@@ -78,8 +78,7 @@ FIRMWARE_TARGETS += $(MAV_HEADER) $(MAV_F32_SO) $(MAV_PY_STAMP)
 # `make sil TRANSPORT=mavlink`: both paper cases, lockstep, over MAVLink/UDP (results/sil-mavlink/).
 .PHONY: sil-mavlink
 sil-mavlink: $(VENV)/.installed firmware
-	@for s in paper-known paper-uncertain; do \
-	  $(AFSMC) sil $$s --transport mavlink-udp --out $(OUT)/sil-mavlink/$$s || exit 1; done
+	@$(AFSMC) sil paper-known paper-uncertain --transport mavlink-udp --out $(OUT)/sil-mavlink
 
 # Lockstep real-time factor of the paper scenario over MAVLink/UDP and where the time goes.
 .PHONY: bench-sil

@@ -4,6 +4,7 @@ line that names the file, the key and the problem (no traceback, non-zero exit).
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -109,7 +110,25 @@ def test_sim_writes_metrics_trace_and_figures(tmp_path):
     assert len((out / "trace.csv").read_text().splitlines()) == 2001
     for fig in ("depth.png", "control.png", "error.png", "disturbance.png"):
         assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert r.stderr == "", "no progress bar when stderr is not a terminal"
+
+
+def test_progress_reports_plain_lines_when_stderr_is_not_a_terminal(tmp_path):
+    """A pipe gets one line at least every 10 % (or 10 s): case, simulated time, wall time,
+    real-time factor; never a carriage-return bar."""
+    r = afsmc("sim", "paper-known", "--duration", "4", "--no-figures", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    lines = r.stderr.splitlines()
+    assert "\r" not in r.stderr
+    assert len(lines) >= 10, r.stderr
+    pat = re.compile(r"^afsmc: paper-known float: t = (\d+\.\d)/4\.0 s \( *(\d+) %\), wall "
+                     r"\d+\.\d s, \d+\.\d\dx real time")
+    pcts = []
+    for line in lines:
+        m = pat.match(line)
+        assert m, line
+        pcts.append(int(m.group(2)))
+    assert pcts[-1] == 100 and lines[-1].split("t = ")[1].startswith("4.0/4.0")
+    assert all(b - a <= 10 for a, b in zip([0] + pcts, pcts)), pcts
 
 
 def test_paper_writes_five_figures_and_a_metrics_table(tmp_path):

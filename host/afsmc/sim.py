@@ -47,29 +47,64 @@ class Trace:
 
 
 class Progress:
-    """A one-line progress bar on a terminal; silent otherwise (logs, CI, pipes)."""
+    """Tells a person watching what is running and how long is left.
 
-    def __init__(self, total: int, label: str, enabled: bool | None = None) -> None:
-        self.total = total
+    On a terminal: one bar, redrawn in place. Elsewhere (a pipe, a log, CI): one plain line at
+    least every 10 % of the run or every `every_s` seconds of wall time, whichever comes first,
+    so that `make sil 2>&1 | cat` shows the run moving. Every line names the case, the
+    simulated time, the wall time and the real-time factor. `enabled=False` silences it."""
+
+    def __init__(self, total: int, label: str, dt_s: float = 0.002, enabled: bool | None = True,
+                 stream=None, tty: bool | None = None, every_s: float = 10.0) -> None:
+        self.total = max(total, 1)
         self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self._last = -1
+        self.dt_s = dt_s
+        self.stream = stream if stream is not None else sys.stderr
+        self.enabled = enabled is not False
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)()) if tty is None else tty
+        self.every_s = every_s
+        self._t0 = time.perf_counter()
+        self._last_line_t = self._t0
+        self._next_pct = 10
+        self._last_pct = -1
+
+    def _text(self, done: int, wall: float) -> str:
+        sim_t = done * self.dt_s
+        total_t = self.total * self.dt_s
+        rtf = sim_t / wall if wall > 0 else 0.0
+        left = (total_t - sim_t) / rtf if rtf > 0 else float("nan")
+        pct = 100 * done // self.total
+        eta = f", ~{left:.0f} s left" if done < self.total and math.isfinite(left) else ""
+        return (f"{self.label}: t = {sim_t:.1f}/{total_t:.1f} s ({pct:3d} %), wall {wall:.1f} s, "
+                f"{rtf:.2f}x real time{eta}")
 
     def update(self, done: int) -> None:
         if not self.enabled:
             return
-        pct = 100 * done // max(self.total, 1)
-        if pct != self._last:
-            self._last = pct
+        now = time.perf_counter()
+        pct = 100 * done // self.total
+        if self.tty:
+            if pct == self._last_pct and done < self.total:
+                return
+            self._last_pct = pct
             bar = "#" * (pct // 4)
-            sys.stderr.write(f"\r{self.label} [{bar:<25}] {pct:3d}%")
+            self.stream.write(f"\r[{bar:<25}] {self._text(done, now - self._t0)}\x1b[K")
             if done >= self.total:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
+                self.stream.write("\n")
+            self.stream.flush()
+            return
+        if pct >= self._next_pct or now - self._last_line_t >= self.every_s or done >= self.total:
+            while self._next_pct <= pct:
+                self._next_pct += 10
+            self._last_line_t = now
+            self.stream.write(f"afsmc: {self._text(done, now - self._t0)}\n")
+            self.stream.flush()
 
 
-def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool | None = False) -> Trace:
-    """Runs the scenario for its duration with `controller` in the loop."""
+def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool | None = False,
+                    label: str | None = None) -> Trace:
+    """Runs the scenario for its duration with `controller` in the loop. `progress`: False is
+    silent, True or None reports on stderr (see Progress); `label` names the run there."""
     sim = scenario.sim
     n = sim.control_steps
     h = sim.plant_dt_s
@@ -78,7 +113,8 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
                        z_m=scenario.initial.depth_m, v_m_s=scenario.initial.velocity_m_s)
     cols = {c: np.empty(n) for c in TRACE_COLUMNS + ("z_d_dot", "z_d_ddot")}
     u_raw: list[int] = []
-    bar = Progress(n, f"{scenario.name} {controller.name}", progress)
+    bar = Progress(n, label or f"{scenario.name} {controller.name}", sim.control_dt_s,
+                   enabled=progress is not False)
     t0 = time.perf_counter()
     for k in range(n):
         t = k * sim.control_dt_s
@@ -98,7 +134,7 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
             raise UserError(f"{scenario.source}: the plant diverged at t = {t:.3f} s "
                             f"(z = {plant.z_m}, z' = {plant.v_m_s}): check plant.mass_kg, "
                             f"the gains and the rates")
-        if k % 500 == 0 or k == n - 1:
+        if k % 50 == 49 or k == n - 1:
             bar.update(k + 1)
     wall = time.perf_counter() - t0
     return Trace(**cols, u_raw=u_raw, wall_s=wall)

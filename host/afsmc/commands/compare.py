@@ -76,7 +76,7 @@ def open_loop(scenario: Scenario, trace: Trace) -> dict[str, Any]:
 def closed_loop(scenario: Scenario, float_trace: Trace) -> dict[str, Any]:
     fix = FixedController(scenario)
     try:
-        tx = run_closed_loop(scenario, fix)
+        tx = run_closed_loop(scenario, fix, progress=True, label=f"{scenario.name} fixed")
     finally:
         fix.close()
     late = float_trace.t >= 0.5 * scenario.sim.duration_s
@@ -100,7 +100,7 @@ def closed_loop(scenario: Scenario, float_trace: Trace) -> dict[str, Any]:
 def compare(scenario: Scenario) -> tuple[dict[str, Any], dict[str, Any]]:
     """(compare.json content, data for the figures)."""
     flt = FloatController(scenario)
-    tf = run_closed_loop(scenario, flt)
+    tf = run_closed_loop(scenario, flt, progress=True, label=f"{scenario.name} float")
     ol = open_loop(scenario, tf)
     cl = closed_loop(scenario, tf)
     total = sum(ol["sat_events"].values()) + sum(cl["sat_events"].values())

@@ -43,7 +43,8 @@ def run_case(case: str, law: str, controller_kind: str, duration: float | None,
     scenario = load_scenario(case, overrides, duration)
     controller = make_controller(controller_kind, scenario)
     try:
-        trace = run_closed_loop(scenario, controller, progress=None)
+        trace = run_closed_loop(scenario, controller, progress=True,
+                                label=f"{case} {law} {controller_kind}")
     finally:
         controller.close()
     metrics = compute_metrics(trace, scenario, controller_kind, "inprocess")

@@ -1,14 +1,19 @@
 """`afsmc sil`: software in the loop. The firmware runs as its own process
 (build/host/thruster-board), the plant simulator talks to it only over a link.
 
-    afsmc sil SCENARIO --transport vcan [--channel vcan0] [--lockstep|--realtime]
+    afsmc sil SCENARIO [SCENARIO ...] --transport vcan [--channel vcan0] [--lockstep|--realtime]
               [--set KEY=VALUE ...] [--duration S] [--out DIR]
 
 Starts the board, configures it over the link (every controller parameter written and read
 back), arms it, runs the scenario's closed loop against it, and writes what `afsmc sim` writes
 (metrics.json with transport and u_sha256, trace.csv, figures) plus the link's log (bus.log on
 vcan). Where the kernel has no SocketCAN the whole command re-runs itself inside the vcan VM
-(afsmc.vm): the results land in the same --out folder, the exit status is passed through."""
+(afsmc.vm), one boot for every case: the results land in the same --out folder.
+
+With several scenarios, each case writes to --out/<case>/; a case that fails does not stop the
+others; the command ends with a table (case, transport, RMS error, late max error, real-time
+factor, whether u_sha256 equals the in-process fixed-point run's) and exits 1 if any case
+failed. The in-process digests are computed here, outside any VM, before the cases run."""
 
 from __future__ import annotations
 
@@ -16,6 +21,7 @@ import argparse
 import json
 import sys
 import time
+import traceback
 from pathlib import Path
 
 from afsmc import transport, vm
@@ -33,6 +39,8 @@ from afsmc.transport.params import board_params_from_raw
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sil", help="run a scenario against the board firmware over a link (vcan, ...)")
     add_scenario_args(p, "results/sil")
+    p.add_argument("more_scenarios", nargs="*", metavar="SCENARIO",
+                   help="more scenarios: each runs into --out/<case>/, then a summary table")
     links = transport.available()
     p.add_argument("--transport", choices=sorted(links), default="vcan",
                    help="the link to the board (default vcan)")
@@ -47,16 +55,23 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-figures", action="store_true", help="write metrics and trace only")
     p.add_argument("--no-vm", action="store_true",
                    help="never re-run inside the vcan VM (fail if the link is not available here)")
+    p.add_argument("--no-reference", action="store_true",
+                   help="do not run the in-process fixed-point reference for the u_sha256 check")
+    p.add_argument("--expect-sha", action="append", default=[], metavar="CASE=SHA256",
+                   help=argparse.SUPPRESS)  # the in-process digests, handed into the VM
     for cls in links.values():
         cls.add_arguments(p)
     p.set_defaults(func=run)
 
 
-def _vm_argv(args: argparse.Namespace, out: Path) -> list[str]:
-    argv = [sys.executable, "-m", "afsmc.cli", "sil", str(args.scenario), "--transport",
-            args.transport, f"--{args.mode}", "--out", str(out), "--no-vm"]
+def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str],
+             expected: dict[str, str]) -> list[str]:
+    argv = [sys.executable, "-m", "afsmc.cli", "sil", *scenarios, "--transport",
+            args.transport, f"--{args.mode}", "--out", str(out), "--no-vm", "--no-reference"]
     for o in args.overrides:
         argv += ["--set", o]
+    for case, sha in expected.items():
+        argv += ["--expect-sha", f"{case}={sha}"]
     if args.duration is not None:
         argv += ["--duration", repr(args.duration)]
     if args.board:
@@ -68,20 +83,103 @@ def _vm_argv(args: argparse.Namespace, out: Path) -> list[str]:
     return argv
 
 
+def _reference_sha(scenario) -> str | None:
+    """u_sha256 of the in-process fixed-point run: what a transparent lockstep link gives."""
+    from afsmc.firmware import FixedController
+
+    try:
+        ctrl = FixedController(scenario)
+    except UserError:
+        return None  # e.g. smoothing = "tanh": the firmware refuses it, and so will the board
+    try:
+        trace = run_closed_loop(scenario, ctrl, progress=True,
+                                label=f"{scenario.name} fixed in process (reference digest)")
+    finally:
+        ctrl.close()
+    return compute_metrics(trace, scenario, "fixed", "inprocess")["u_sha256"]
+
+
 def run(args: argparse.Namespace) -> int:
-    scenario = scenario_from_args(args)  # validate before any VM boot
+    names = [str(args.scenario), *args.more_scenarios]
+    scenarios = []
+    for name in names:  # validate every case before any VM boot
+        args.scenario = name
+        scenarios.append(scenario_from_args(args))
     link_cls = transport.get(args.transport)
     out = Path(args.out).resolve()
+    many = len(names) > 1
+    outs = {sc.name: (out / sc.name if many else out) for sc in scenarios}
+    if len(outs) != len(scenarios):
+        raise UserError("the same scenario twice: each case needs its own output folder")
+    expected = dict(e.split("=", 1) for e in args.expect_sha)
+    if args.mode == "lockstep" and not args.no_reference:
+        for sc in scenarios:
+            sha = _reference_sha(sc)
+            if sha:
+                expected[sc.name] = sha
     if not args.no_vm and link_cls.needs_vm(args):
         out.mkdir(parents=True, exist_ok=True)
-        return vm.run_in_vm(_vm_argv(args, out), rwdirs=[out], channel=getattr(args, "channel", "vcan0"))
-    result = run_sil(scenario, link_cls, args, out)
-    m = result["metrics"]
-    print(json.dumps({k: m.get(k) for k in ("scenario", "transport", "sil_mode", "rms_error_m",
-                                            "max_error_late_m", "realtime_factor", "u_sha256")}))
-    print(f"wrote {out}/metrics.json, trace.csv, {link_cls.log_name}"
-          f"{'' if args.no_figures else ' and figures'}")
-    return 0
+        rc = vm.run_in_vm(_vm_argv(args, out, names, expected), rwdirs=[out],
+                          channel=getattr(args, "channel", "vcan0"))
+        return rc
+    failed: dict[str, str] = {}
+    for sc in scenarios:
+        case_out = outs[sc.name]
+        try:
+            result = run_sil(sc, link_cls, args, case_out)
+        except UserError as exc:
+            if not many:
+                raise
+            failed[sc.name] = str(exc)
+            print(f"afsmc: error: {sc.name}: {exc}", file=sys.stderr)
+            continue
+        except Exception as exc:  # a bug: say where, go on with the other cases
+            if not many:
+                raise
+            failed[sc.name] = f"{type(exc).__name__}: {exc}"
+            traceback.print_exc()
+            continue
+        m = result["metrics"]
+        print(json.dumps({k: m.get(k) for k in ("scenario", "transport", "sil_mode", "rms_error_m",
+                                                "max_error_late_m", "realtime_factor", "u_sha256")}))
+        print(f"wrote {case_out}/metrics.json, trace.csv, {link_cls.log_name}"
+              f"{'' if args.no_figures else ' and figures'}")
+    mismatched = _summary(scenarios, outs, expected, failed, link_cls.name)
+    if many:
+        print(f"results in {out}/")
+    return 1 if failed or mismatched else 0
+
+
+def _summary(scenarios, outs: dict[str, Path], expected: dict[str, str], failed: dict[str, str],
+             link_name: str) -> bool:
+    """Prints the closing table; True if some lockstep digest differs from in process."""
+    rows = []
+    mismatch = False
+    for sc in scenarios:
+        if sc.name in failed:
+            rows.append((sc.name, link_name, "-", "-", "-", "-", "FAILED: " + failed[sc.name][:60]))
+            continue
+        try:
+            m = json.loads((outs[sc.name] / "metrics.json").read_text())
+        except (OSError, ValueError):
+            rows.append((sc.name, link_name, "-", "-", "-", "-", "FAILED: no metrics.json"))
+            continue
+        want = expected.get(sc.name)
+        if m.get("sil_mode") != "lockstep" or want is None:
+            same = "n/a"
+        else:
+            same = "yes" if m.get("u_sha256") == want else "NO"
+            mismatch |= same == "NO"
+        rows.append((sc.name, m.get("transport", link_name), f"{m['rms_error_m'] * 1e3:.3f}",
+                     f"{m['max_error_late_m'] * 1e3:.3f}", f"{m['realtime_factor']:.3f}", same,
+                     "ok" if same != "NO" else "DIGEST DIFFERS"))
+    head = ("case", "transport", "RMS error [mm]", "late max error [mm]", "real-time factor",
+            "u_sha256 = in process", "status")
+    widths = [max(len(str(r[i])) for r in [head, *rows]) for i in range(len(head))]
+    print()
+    for r in [head, tuple("-" * w for w in widths), *rows]:
+        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths)).rstrip())
+    return mismatch
 
 
 def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
@@ -115,7 +213,8 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         arm(link)
         ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
         t0 = time.perf_counter()
-        trace = run_closed_loop(scenario, ctrl, progress=None)
+        trace = run_closed_loop(scenario, ctrl, progress=True,
+                                label=f"{scenario.name} fixed over {link.name} ({args.mode})")
         wall = time.perf_counter() - t0
         link.command("DISARM", 5.0)   # ends a realtime stream; counters and timing stay
         if hasattr(link, "drain"):

@@ -24,7 +24,8 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)  # fail on an unwritable --out before the run
     controller = make_controller(args.controller, scenario)
     try:
-        trace = run_closed_loop(scenario, controller, progress=None)
+        trace = run_closed_loop(scenario, controller, progress=True,
+                                label=f"{scenario.name} {args.controller}")
     finally:
         controller.close()
     metrics = compute_metrics(trace, scenario, args.controller, "inprocess")
