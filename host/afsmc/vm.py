@@ -130,6 +130,21 @@ def vm_unavailable_reason() -> str | None:
     return None
 
 
+MPL_DIR = REPO_ROOT / "build" / "vm" / "mplconfig"
+
+
+def _prepare_font_cache(mpl_dir: Path = MPL_DIR) -> None:
+    """Builds matplotlib's font cache on the host, at native speed, in a folder the guest may
+    write: the guest then finds it on every boot instead of building it under TCG (about a
+    minute of "Matplotlib is building the font cache" before the first figure)."""
+    mpl_dir.mkdir(parents=True, exist_ok=True)
+    if any(mpl_dir.glob("fontlist-*.json")):
+        return
+    env = {**os.environ, "MPLCONFIGDIR": str(mpl_dir), "MPLBACKEND": "Agg"}
+    subprocess.run([sys.executable, "-c", "import matplotlib.font_manager"], env=env,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
 def _guest_script(argv: list[str], cwd: Path, env: dict[str, str], channel: str,
                   rc_file: Path) -> str:
     exports = "\n".join(f"export {k}={shlex.quote(v)}" for k, v in env.items())
@@ -144,11 +159,16 @@ fi
 ip link set {channel} txqueuelen 1000 up
 export {IN_VM_ENV}=1
 export PYTHONDONTWRITEBYTECODE=1
-export MPLCONFIGDIR=/tmp/afsmc-mpl
+export MPLCONFIGDIR={shlex.quote(str(MPL_DIR))}
 export MPLBACKEND=Agg
+# a crash of the interpreter prints the Python stack of every thread, not only the shell's
+# "Segmentation fault"
+export PYTHONFAULTHANDLER=1
 {exports}
 cd {shlex.quote(str(cwd))} || exit 125
-{cmd}
+# one stream: the guest's stdout and stderr reach the host through two separate virtio ports,
+# and lines written to both at once came out interleaved mid-line; merged here, in order
+{cmd} 2>&1
 rc=$?
 echo $rc > {shlex.quote(str(rc_file))}
 exit $rc
@@ -172,7 +192,8 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     script = scratch / "guest.sh"
     script.write_text(_guest_script(argv, cwd, env or {}, channel, rc_file))
     script.chmod(0o755)
-    dirs = [scratch, *[Path(d).resolve() for d in rwdirs]]
+    _prepare_font_cache()
+    dirs = [scratch, MPL_DIR, *[Path(d).resolve() for d in rwdirs]]
     dirs = sorted(set(dirs), key=lambda d: len(d.parts))  # a parent share before its children
     for d in dirs:
         d.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,7 @@ in-process fixed-point run, the bus log, realtime mode's timer, clean shutdown."
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -23,7 +24,7 @@ DURATION = 4.0  # 2000 lockstep steps: seq wraps several times; a few seconds in
 
 def afsmc_sil(out, *extra):
     cmd = [sys.executable, "-m", "afsmc.cli", "sil", "paper-known", "--transport", "vcan",
-           "--duration", str(DURATION), "--out", str(out), "--no-figures", "--no-vm", *extra]
+           "--duration", str(DURATION), "--out", str(out), "--no-figures", "--no-vm", "--no-reference", *extra]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=REPO_ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
     return json.loads((out / "metrics.json").read_text()), r
@@ -57,6 +58,24 @@ def test_lockstep_sil_over_vcan_is_bit_identical_to_the_in_process_fixed_run_and
     words = [db.decode_message(ID["THRUST"], m.data, scaling=False)["thrust"]
              for m in can.LogReader(str(log)) if m.arbitration_id == ID["THRUST"]]
     assert u_sha256(words) == metrics["u_sha256"]   # the log holds every thrust word
+
+
+def test_a_whole_sil_run_with_figures_exits_cleanly_where_the_guest_ran_it(vcan0, artifacts):
+    """The run `make sil` does (figures, the reference digest, the closing table), then the
+    interpreter's exit: a crash after the results were written (issue 8: `Segmentation fault`
+    after the figures, exit status 139) must fail here, with the faulthandler's stack."""
+    out = artifacts / "sil-figures"
+    cmd = [sys.executable, "-m", "afsmc.cli", "sil", "paper-known", "--transport", "vcan",
+           "--duration", str(DURATION), "--out", str(out), "--no-vm"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=REPO_ROOT,
+                       env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+    assert r.returncode == 0, f"exit status {r.returncode}\n{r.stdout}\n{r.stderr}"
+    for bad in ("Segmentation fault", "Fatal Python error", "Traceback", "Warning"):
+        assert bad not in r.stderr + r.stdout, r.stderr
+    for fig in ("depth.png", "control.png", "error.png", "disturbance.png"):
+        assert (out / fig).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", fig
+    row = [line for line in r.stdout.splitlines() if line.startswith("paper-known ")]
+    assert len(row) == 1 and row[0].split()[-2:] == ["yes", "ok"], r.stdout
 
 
 def test_realtime_mode_steps_on_the_500hz_timer_and_reports_its_jitter(vcan0, artifacts):
