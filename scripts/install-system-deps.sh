@@ -10,6 +10,7 @@ PACKAGES=(
   gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi
   qemu-system-arm
   qemu-system-x86 linux-image-amd64 busybox-static
+  qemu-user
   can-utils iproute2 kmod
 )
 

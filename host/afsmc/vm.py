@@ -29,6 +29,15 @@ from pathlib import Path
 from afsmc.errors import UserError
 
 IN_VM_ENV = "AFSMC_IN_VM"          # set to 1 inside the guest
+# The guest's CPU: QEMU's "max" without AVX, AVX2 and FMA. QEMU 7.2's TCG (Debian 12's)
+# emulates the AVX masked loads (VMASKMOVPS/PD, VPMASKMOVD/Q) by reading every lane, so a
+# masked-off lane on an unmapped page faults where a real CPU does not. numpy's AVX2 loops
+# (np.exp, np.log, ...) read an array's tail with exactly those loads: an array that ends just
+# before an unmapped page killed the interpreter with SIGSEGV, intermittently, depending on
+# where the allocator put the array (issue 8: `afsmc sil` in the VM, after its figures).
+# Without AVX in CPUID, numpy, OpenBLAS and glibc take their SSE paths, which have no such
+# loads. tests/test_vm_guest_cpu.py shows the fault and that this model avoids it.
+GUEST_CPU = "max,avx=off,avx2=off,fma=off"
 KERNEL_ENV = "AFSMC_VM_KERNEL"     # override the kernel image
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -175,6 +184,18 @@ exit $rc
 """
 
 
+def vng_command(script: Path, rwdirs: list[Path], cpus: int = 2, memory: str = "2G") -> list[str]:
+    """The virtme-ng command that boots the guest and runs `script` in it."""
+    vng = _venv_bin() / "vng"
+    cmd = [str(vng) if vng.exists() else "vng", "--disable-kvm", "--force-9p",
+           "--cpus", str(cpus), "--memory", memory, "--run", str(find_kernel()), "--user", "root",
+           # after vng's own "-cpu max": QEMU takes the last -cpu
+           f"--qemu-opts=-cpu {GUEST_CPU}"]
+    for d in rwdirs:
+        cmd += ["--rwdir", str(d)]
+    return cmd + ["--exec", str(script)]
+
+
 def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: Path | None = None,
               env: dict[str, str] | None = None, channel: str = "vcan0",
               timeout_s: float | None = None, cpus: int = 2, memory: str = "2G",
@@ -197,12 +218,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     dirs = sorted(set(dirs), key=lambda d: len(d.parts))  # a parent share before its children
     for d in dirs:
         d.mkdir(parents=True, exist_ok=True)
-    vng = _venv_bin() / "vng"
-    cmd = [str(vng) if vng.exists() else "vng", "--disable-kvm", "--force-9p",
-           "--cpus", str(cpus), "--memory", memory, "--run", str(find_kernel()), "--user", "root"]
-    for d in dirs:
-        cmd += ["--rwdir", str(d)]
-    cmd += ["--exec", str(script)]
+    cmd = vng_command(script, dirs, cpus, memory)
     penv = dict(os.environ)
     penv["PATH"] = f"{_venv_bin()}:{penv.get('PATH', '/usr/bin:/bin')}"
     t0 = time.monotonic()

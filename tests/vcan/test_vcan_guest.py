@@ -1,0 +1,21 @@
+"""Where the vcan group runs in the VM: the guest's CPU is afsmc.vm.GUEST_CPU, without the AVX
+masked loads that QEMU's TCG emulates unsafely (see tests/test_vm_guest_cpu.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from afsmc import vm
+
+
+def test_the_guest_cpu_advertises_no_avx_avx2_or_fma():
+    if not vm.in_vm():
+        pytest.skip("running natively (this kernel has SocketCAN): no guest CPU to check")
+    flags = set()
+    for line in Path("/proc/cpuinfo").read_text().splitlines():
+        if line.startswith("flags"):
+            flags |= set(line.split(":", 1)[1].split())
+    assert flags, "no flags line in /proc/cpuinfo"
+    assert not flags & {"avx", "avx2", "fma"}, sorted(flags & {"avx", "avx2", "fma"})
