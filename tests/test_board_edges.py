@@ -1,0 +1,223 @@
+"""Edges of the board layer (firmware/board/) through its CAN adapter, in process: every
+parameter at min, max, min-1 and max+1 against the documented table (protocol/PROTOCOL.md,
+the specification, not the firmware's own table), the sequence window's edges on the state
+and the setpoint streams, and asymmetric board thrust limits with a command of either sign.
+
+Expected thrust words are worked out by hand: on the first step after ARM with the paper's
+default parameters (D^ = 0), a depth error of 0.2 m and nothing else gives s = lambda z~ =
+0.12 m/s, far beyond phi, so u = -K sign(z~) with K = m^ mu eta + delta = 5 N + 5 N = 10 N
+exactly."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import pytest
+
+from afsmc.transport import boardlib
+from afsmc.transport.base import REPO_ROOT
+from afsmc.transport.vcan import ID, load_dbc
+
+DB = load_dbc()
+M = {m.name: m for m in DB.messages}
+PIDX = {str(n): int(i) for i, n in M["PARAM_WRITE"].get_signal_by_name("index").choices.items()}
+I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
+K_PAPER_UN = 10_000_000
+STATUS_OK, STATUS_RANGE = 0, 2
+PAPER_CENTRES_Q4 = (-80000, -16000, -8000, 0, 8000, 16000, 80000)
+
+
+def _num(text: str) -> int:
+    text = text.strip()
+    if text == "2^31-1":
+        return I32_MAX
+    if text == "-2^31":
+        return I32_MIN
+    return int(float(text)) if "e" in text else int(text)
+
+
+def documented_params() -> list[tuple[str, int, int, int]]:
+    """(name, min, max, default) of every row of PROTOCOL.md's parameter table."""
+    text = (REPO_ROOT / "protocol" / "PROTOCOL.md").read_text()
+    section = text.split("## Parameter table", 1)[1].split("\n## ", 1)[0]
+    rows = []
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 6 or not re.match(r"^\d+(-\d+)?$", cells[0]):
+            continue
+        # the range is the one cell of the form "A .. B", "int32" or "+-N" (a cell before
+        # it may itself contain a "|": CTL_THR_LIM's "|u| clamp"); the default follows it
+        k = next(i for i, c in enumerate(cells)
+                 if re.match(r"^(\S+ \.\. \S+|int32|\+-\d+)$", c))
+        rng, default = cells[k], cells[k + 1]
+        if rng == "int32":
+            lo, hi = I32_MIN, I32_MAX
+        elif rng.startswith("+-"):
+            hi = _num(rng[2:])
+            lo = -hi
+        else:
+            lo, hi = (_num(x) for x in rng.split(".."))
+        names = ([f"CTL_CENTRE_{k}" for k in range(7)] if cells[1].startswith("CTL_CENTRE")
+                 else [cells[1]])
+        d = re.match(r"^(-?[0-9^+-]+)", default.replace(" ", ""))
+        for n in names:
+            if n.startswith("CTL_CENTRE_"):  # the paper's centres, +-5, +-1, +-0.5, 0 mm/s, Q4
+                dflt = PAPER_CENTRES_Q4[int(n[-1])]
+            else:
+                dflt = _num(d.group(1))
+            rows.append((n, lo, hi, dflt))
+    return rows
+
+
+PARAMS = documented_params()
+
+
+@pytest.fixture(scope="module")
+def lib():
+    subprocess.run(["make", "-s", "-C", str(REPO_ROOT), "board"], check=True, stdout=subprocess.DEVNULL)
+    return boardlib.load()
+
+
+class Host:
+    def __init__(self, lib, lockstep: bool = True) -> None:
+        self.b = boardlib.InProcessBoard(lockstep=lockstep, lib=lib)
+
+    def send(self, name, **v):
+        return self.b.rx(ID[name], M[name].encode(v, scaling=False, strict=True))
+
+    @staticmethod
+    def decode(frames, name):
+        return [M[name].decode(f.data, scaling=False, decode_choices=False)
+                for f in frames if f.id == ID[name]]
+
+    def write(self, pname, value):
+        return self.decode(self.send("PARAM_WRITE", index=PIDX[pname], value=value), "PARAM_ACK")[0]
+
+    def read(self, pname):
+        return self.decode(self.send("PARAM_READ", index=PIDX[pname]), "PARAM_ACK")[0]["value"]
+
+    def arm(self):
+        ack = self.decode(self.b.rx(ID["BOARD_CMD"], bytes([1])), "CMD_ACK")[0]
+        assert ack["result"] == 0, ack
+
+    def counters(self):
+        fr = self.b.rx(ID["BOARD_CMD"], bytes([3]))
+        out = {}
+        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
+            out.update(self.decode(fr, n)[0])
+        return out
+
+    def setpoint(self, seq, z_d=0, t_us=0):
+        fr = self.send("SETPOINT_POS", z_d=z_d, z_d_dot=0, seq=seq)
+        return fr + self.send("SETPOINT_ACC", z_d_ddot=0, seq=seq, time=t_us)
+
+    def state(self, seq, depth=0):
+        """The THRUST answer (lockstep) or None when the sample was dropped."""
+        th = self.decode(self.send("STATE", depth=depth, velocity=0, seq=seq), "THRUST")
+        return th[0] if th else None
+
+
+# ---------------------------------------------------------------- the parameter table
+
+
+def test_the_documented_table_has_every_parameter_of_the_dbc():
+    assert sorted(n for n, *_ in PARAMS) == sorted(PIDX)
+    assert dict((n, (lo, hi)) for n, lo, hi, _ in PARAMS)["CTL_MU"] == (65536, 655360)
+
+
+@pytest.mark.parametrize("name,lo,hi,default", PARAMS, ids=[p[0] for p in PARAMS])
+def test_parameter_accepts_min_and_max_and_refuses_one_beyond_each(lib, name, lo, hi, default):
+    h = Host(lib)
+    assert h.read(name) == default
+    refused = 0
+    for value in (hi, lo):
+        ack = h.write(name, value)
+        assert (ack["status"], ack["value"]) == (STATUS_OK, value), (name, value)
+        assert h.read(name) == value
+        beyond = value + 1 if value == hi else value - 1
+        if I32_MIN <= beyond <= I32_MAX:
+            ack = h.write(name, beyond)
+            assert (ack["status"], ack["value"]) == (STATUS_RANGE, value), (name, beyond)
+            assert h.read(name) == value
+            refused += 1
+    assert h.counters()["param_rejected"] == refused
+
+
+# ---------------------------------------------------------------- sequence window (8 bits)
+
+
+@pytest.fixture
+def armed(lib):
+    h = Host(lib)
+    h.arm()
+    return h
+
+
+@pytest.mark.parametrize("first", [0, 200])
+def test_state_sequence_window_ahead_by_127_is_accepted_by_128_stale(armed, first):
+    h = armed
+    h.setpoint(first)
+    assert h.state(first) is not None
+    assert h.state((first + 128) % 256) is None            # half the range ahead: stale
+    c = h.counters()
+    assert (c["drop_stale_seq"], c["drop_repeated_seq"]) == (1, 0)
+    assert h.state((first + 127) % 256) is not None        # the last one ahead
+    assert h.state((first + 127) % 256) is None            # repeated
+    assert h.state((first + 127 + 128) % 256) is None      # stale again, from the new last
+    assert h.state((first + 127 + 127) % 256) is not None
+    c = h.counters()
+    assert (c["drop_stale_seq"], c["drop_repeated_seq"]) == (2, 1)
+
+
+@pytest.mark.parametrize("first", [0, 200])
+def test_setpoint_sequence_window_ahead_by_127_is_accepted_by_128_stale(armed, first):
+    h = armed
+    h.setpoint(first)
+    assert h.state(first) is not None
+    before = h.counters()
+    # the first half (SETPOINT_POS) 128 ahead: stale; its second half then has no pair
+    h.setpoint((first + 128) % 256)
+    c = h.counters()
+    assert c["drop_stale_seq"] - before["drop_stale_seq"] == 2
+    # 127 ahead: both halves accepted, the pair is the new setpoint
+    h.setpoint((first + 127) % 256, z_d=-200_000)
+    c2 = h.counters()
+    assert c2["drop_stale_seq"] == c["drop_stale_seq"] and c2["drop_unpaired"] == c["drop_unpaired"]
+    th = h.state((first + 127) % 256)
+    assert th is not None and th["setpoint_stale"] == 0
+    assert th["thrust"] == -K_PAPER_UN                    # z~ = +0.2 m against the new z_d
+    # the same setpoint seq again: repeated
+    h.setpoint((first + 127) % 256)
+    assert h.counters()["drop_repeated_seq"] - c2["drop_repeated_seq"] == 2
+
+
+# ---------------------------------------------------------------- board thrust limits
+
+
+def _limited(lib, lo, hi, depth):
+    h = Host(lib)
+    assert h.write("BRD_THR_MAX", hi)["status"] == STATUS_OK
+    assert h.write("BRD_THR_MIN", lo)["status"] == STATUS_OK
+    h.arm()
+    fr = h.setpoint(0)
+    fr = h.send("STATE", depth=depth, velocity=0, seq=0)
+    th = Host.decode(fr, "THRUST")[0]
+    tb = Host.decode(fr, "TELEM_B")[0]
+    return th["thrust"], th["limited"], tb["limit_events"]
+
+
+@pytest.mark.parametrize("lo,hi,depth,want,limited", [
+    (-1_000_000, 3_000_000, 200_000, -1_000_000, 1),      # negative command, the lower limit
+    (-3_000_000, 1_000_000, 200_000, -3_000_000, 1),
+    (-1_000_000, 3_000_000, -200_000, 3_000_000, 1),      # positive command, the upper limit
+    (-3_000_000, 1_000_000, -200_000, 1_000_000, 1),
+    (-10_000_000, 0, 200_000, -10_000_000, 0),            # exactly at the lower limit
+    (-9_999_999, 0, 200_000, -9_999_999, 1),
+    (0, 10_000_000, -200_000, 10_000_000, 0),             # exactly at the upper limit
+    (0, 9_999_999, -200_000, 9_999_999, 1),
+    (-20_000_000, -15_000_000, -200_000, -15_000_000, 1),  # both limits negative
+    (15_000_000, 20_000_000, 200_000, 15_000_000, 1),     # both positive
+])
+def test_asymmetric_board_thrust_limits(lib, lo, hi, depth, want, limited):
+    assert _limited(lib, lo, hi, depth) == (want, limited, limited)
