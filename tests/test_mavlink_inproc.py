@@ -1,0 +1,216 @@
+"""The MAVLink adapter and the board layer in process (build/host/libafsmc_mav_inproc.so, no
+socket, no clock): signing-clock advance, replay and old timestamps on a new stream, and the
+32-bit sequence window's edges, with frames built by pymavlink.
+
+Signing timestamps are in 10 us units; the MAVLink library refuses the first message of a
+new stream when its timestamp is more than 60 s (6 000 000 units) older than the link's
+clock, and a message of a known stream whose timestamp is not newer than that stream's last
+one. The board counts both as rx_replay."""
+
+from __future__ import annotations
+
+import ctypes
+import subprocess
+
+import pytest
+
+from afsmc.transport import mavlink_dialect as md
+from afsmc.transport.base import REPO_ROOT
+
+LIB = REPO_ROOT / "build" / "host" / "libafsmc_mav_inproc.so"
+KEY = bytes(range(32))
+T0 = 30_000_000_000_000          # 10 us units: about 9.5 years after 2015
+MINUTE = 6_000_000
+LINK = ("rx_ok", "rx_bad_crc", "rx_garbage", "rx_unknown_id", "rx_other_target", "rx_unsigned",
+        "rx_bad_signature", "rx_replay", "rx_bad_value", "rx_datagrams", "tx_datagrams")
+DROPS = ("unknown_id", "bad_length", "out_of_range", "stale_seq", "repeated_seq", "unpaired",
+         "rx_overflow")
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+
+
+@pytest.fixture(scope="module")
+def so():
+    subprocess.run(["make", "-s", "-C", str(REPO_ROOT), str(LIB.relative_to(REPO_ROOT))],
+                   check=True, stdout=subprocess.DEVNULL)
+    lib = ctypes.CDLL(str(LIB))
+    lib.mav_inproc_sizeof.restype = ctypes.c_uint32
+    lib.mav_inproc_init.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    lib.mav_inproc_set_key.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint64]
+    lib.mav_inproc_update_clock.argtypes = [ctypes.c_void_p, ctypes.c_uint64]
+    lib.mav_inproc_rx.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint32]
+    lib.mav_inproc_rx.restype = ctypes.c_uint32
+    lib.mav_inproc_take.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    lib.mav_inproc_take.restype = ctypes.c_uint32
+    return lib
+
+
+class Board:
+    def __init__(self, so, key: bytes | None = None, clock: int = T0) -> None:
+        self.so = so
+        self.p = ctypes.create_string_buffer(so.mav_inproc_sizeof())
+        so.mav_inproc_init(self.p, 1)
+        if key is not None:
+            so.mav_inproc_set_key(self.p, key, clock)
+
+    def rx(self, data: bytes) -> int:
+        return self.so.mav_inproc_rx(self.p, data, len(data))
+
+    def link(self) -> dict[str, int]:
+        a = (ctypes.c_uint32 * 11)()
+        self.so.mav_inproc_link_counters(self.p, a)
+        return dict(zip(LINK, a))
+
+    def board(self) -> dict[str, int]:
+        a = (ctypes.c_uint32 * (len(DROPS) + 2))()
+        self.so.mav_inproc_board_counters(self.p, a)
+        out = dict(zip(DROPS, a))
+        out["steps"], out["mode"] = a[len(DROPS)], a[len(DROPS) + 1]
+        return out
+
+    def sent(self) -> list[bytes]:
+        out = []
+        buf = ctypes.create_string_buffer(300)
+        while (n := self.so.mav_inproc_take(self.p, buf)) != 0:
+            out.append(buf.raw[:n])
+        return out
+
+
+class Peer:
+    """A ground station: pymavlink's own framing and signing, its clock set by hand."""
+
+    def __init__(self, sysid: int = 251, key: bytes | None = None, timestamp: int = T0,
+                 link_id: int = 3) -> None:
+        self.d = md.load()
+        self.mav = self.d.MAVLink(None, srcSystem=sysid, srcComponent=190)
+        if key is not None:
+            self.mav.signing.secret_key = key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.link_id = link_id
+            self.mav.signing.timestamp = timestamp
+
+    def param_set(self, value: float = 60.0) -> bytes:
+        return self.d.MAVLink_param_set_message(1, 1, b"CTL_MASS_HAT", value, 9).pack(self.mav)
+
+    def arm(self) -> bytes:
+        return self.d.MAVLink_command_long_message(1, 1, MAV_CMD_COMPONENT_ARM_DISARM, 0, 1,
+                                                   0, 0, 0, 0, 0, 0).pack(self.mav)
+
+    def sample(self, seq: int, depth_um: int = 0) -> bytes:
+        return self.d.MAVLink_afsmc_state_sample_message(seq * 2000, seq, depth_um, 0, 0, 0, 0,
+                                                         1, 1).pack(self.mav)
+
+
+def signature_timestamp(frame: bytes) -> int:
+    """The 48-bit timestamp of a signed MAVLink 2 frame (after the link id byte)."""
+    assert frame[0] == 0xFD and frame[2] & 0x01, "not a signed MAVLink 2 frame"
+    return int.from_bytes(frame[-12:-6], "little")
+
+
+def delta(before: dict, after: dict) -> dict:
+    """What changed in the receive counters (what the board sent is checked apart)."""
+    return {k: after[k] - before[k] for k in after
+            if after[k] != before[k] and k != "tx_datagrams"}
+
+
+# ---------------------------------------------------------------- signing clock and replay
+
+
+def test_a_new_stream_within_a_minute_of_the_clock_is_accepted(so):
+    b = Board(so, KEY, T0)
+    before = b.link()
+    assert b.rx(Peer(key=KEY, timestamp=T0 - MINUTE).param_set()) == 1
+    assert delta(before, b.link()) == {"rx_ok": 1, "rx_datagrams": 1}
+
+
+def test_a_new_stream_older_than_a_minute_is_a_replay_not_a_bad_signature(so):
+    b = Board(so, KEY, T0)
+    before = b.link()
+    assert b.rx(Peer(key=KEY, timestamp=T0 - MINUTE - 1).param_set()) == 0
+    assert delta(before, b.link()) == {"rx_replay": 1, "rx_datagrams": 1}
+    assert b.sent() == []
+
+
+def test_the_signing_clock_moves_forward_with_the_boards_clock(so):
+    """After update_clock(T0 + 10 min), a new stream 9 minutes behind it is refused; one
+    30 s behind is accepted; the board's own messages carry the advanced clock."""
+    b = Board(so, KEY, T0)
+    so.mav_inproc_update_clock(b.p, T0 + 10 * MINUTE)
+    before = b.link()
+    assert b.rx(Peer(sysid=10, key=KEY, timestamp=T0 + MINUTE).param_set()) == 0
+    assert delta(before, b.link()) == {"rx_replay": 1, "rx_datagrams": 1}
+    assert b.rx(Peer(sysid=11, key=KEY, timestamp=T0 + 10 * MINUTE - MINUTE // 2).param_set()) == 1
+    sent = b.sent()
+    assert sent and all(signature_timestamp(f) >= T0 + 10 * MINUTE for f in sent)
+
+
+def test_the_signing_clock_never_moves_back(so):
+    b = Board(so, KEY, T0)
+    so.mav_inproc_update_clock(b.p, T0 + 10 * MINUTE)
+    so.mav_inproc_update_clock(b.p, T0)
+    assert b.rx(Peer(sysid=10, key=KEY, timestamp=T0 + MINUTE).param_set()) == 0
+    assert b.link()["rx_replay"] == 1
+
+
+def test_what_the_board_signs_carries_its_clock(so):
+    b = Board(so, KEY, T0)
+    so.mav_inproc_update_clock(b.p, T0 + 123 * MINUTE)
+    assert b.rx(Peer(key=KEY, timestamp=T0 + 123 * MINUTE).param_set()) == 1
+    ts = [signature_timestamp(f) for f in b.sent()]
+    assert ts and ts[0] >= T0 + 123 * MINUTE and ts == sorted(set(ts))   # strictly increasing
+
+
+def test_the_newest_timestamp_received_moves_the_clock_for_new_streams(so):
+    """A board without a clock of its own (0) takes the newest timestamp it accepts."""
+    b = Board(so, KEY, 0)
+    assert b.rx(Peer(sysid=20, key=KEY, timestamp=T0 + 60 * MINUTE).param_set()) == 1
+    before = b.link()
+    assert b.rx(Peer(sysid=21, key=KEY, timestamp=T0 + MINUTE).param_set()) == 0
+    assert delta(before, b.link()) == {"rx_replay": 1, "rx_datagrams": 1}
+
+
+def test_replay_on_a_known_stream_and_the_same_frame_from_a_new_link_id(so):
+    b = Board(so, KEY, T0)
+    p = Peer(key=KEY, timestamp=T0 + 5)
+    frame = p.param_set()
+    assert b.rx(frame) == 1
+    before = b.link()
+    assert b.rx(frame) == 0                                   # the same bytes again
+    assert delta(before, b.link()) == {"rx_replay": 1, "rx_datagrams": 1}
+    # the captured frame with its link id changed: the signature no longer matches
+    forged = bytearray(frame)
+    forged[-13] ^= 0x01
+    before = b.link()
+    assert b.rx(bytes(forged)) == 0
+    assert delta(before, b.link()) == {"rx_bad_signature": 1, "rx_datagrams": 1}
+    # the same stream with a newer timestamp: accepted
+    assert b.rx(p.param_set()) == 1
+
+
+def test_wrong_key_is_a_bad_signature_not_a_replay(so):
+    b = Board(so, KEY, T0)
+    before = b.link()
+    assert b.rx(Peer(key=bytes(range(1, 33)), timestamp=T0 - 10 * MINUTE).param_set()) == 0
+    assert delta(before, b.link()) == {"rx_bad_signature": 1, "rx_datagrams": 1}
+
+
+# ---------------------------------------------------------------- sequence window (32 bits)
+
+
+@pytest.mark.parametrize("first", [0, 7, (1 << 32) - 3])
+def test_sample_sequence_window_ahead_by_2_31_minus_1_accepted_by_2_31_stale(so, first):
+    b = Board(so)
+    p = Peer()
+    assert b.rx(p.arm()) == 1 and b.board()["mode"] == 1
+    m = (1 << 32) - 1
+    assert b.rx(p.sample(first)) == 1
+    assert b.rx(p.sample((first + (1 << 31)) & m)) == 0           # half the range: stale
+    c = b.board()
+    assert (c["stale_seq"], c["repeated_seq"], c["steps"]) == (1, 0, 1)
+    last = (first + (1 << 31) - 1) & m
+    assert b.rx(p.sample(last)) == 1                              # the farthest ahead
+    assert b.rx(p.sample(last)) == 0                              # repeated
+    assert b.rx(p.sample((last + (1 << 31)) & m)) == 0            # stale from the new last
+    assert b.rx(p.sample((last - 1) & m)) == 0                    # one behind: stale
+    assert b.rx(p.sample((last + 1) & m)) == 1
+    c = b.board()
+    assert (c["stale_seq"], c["repeated_seq"], c["steps"]) == (3, 1, 3)
