@@ -1,0 +1,353 @@
+"""The host package on small cases whose answers are known by hand: the closed loop's
+bookkeeping (what the trace records at each control time, the zero-order hold over the plant
+steps), the metrics on synthetic traces, the disturbance and the reference at given times,
+and the scenario validation's edges."""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import math
+import tomllib
+from fractions import Fraction
+
+import numpy as np
+import pytest
+
+from afsmc.controller import ControlInput, ControlOutput
+from afsmc.disturbance import Disturbance
+from afsmc.errors import ScenarioError
+from afsmc.metrics import compute_metrics, late_window, remark1_region
+from afsmc.reference import FloatController, memberships, sat
+from afsmc.scenario import (ConstantDisturbance, CosineReference, SineDisturbance,
+                            StepDisturbance, parse_scenario, reference_at)
+from afsmc.sim import Trace, run_closed_loop
+from afsmc.plant import HeavePlant
+from importlib import resources
+
+BASE = tomllib.loads((resources.files("afsmc") / "scenarios" / "paper-known.toml").read_text())
+
+
+def scenario(**changes):
+    """paper-known with dotted-key changes, e.g. scenario(**{"sim.duration_s": 1.0})."""
+    data = copy.deepcopy(BASE)
+    for key, value in changes.items():
+        node = data
+        *path, last = key.split(".")
+        for p in path:
+            node = node.setdefault(p, {})
+        if value is None:
+            node.pop(last, None)
+        else:
+            node[last] = value
+    return parse_scenario(data, "test.toml")
+
+
+# ---------------------------------------------------------------- the closed loop
+
+
+class Scripted:
+    """Answers a given thrust per step and records what it was asked."""
+
+    name = "scripted"
+
+    def __init__(self, thrusts):
+        self.thrusts = list(thrusts)
+        self.inputs = []
+
+    def step(self, inp):
+        self.inputs.append(inp)
+        u = self.thrusts[len(self.inputs) - 1]
+        return ControlOutput(u_N=u, s_m_s=0.5 * u, d_hat_N=0.25 * u, K_N=2.0 * u, u_raw=int(u))
+
+    def close(self):
+        pass
+
+
+def _free_fall_scenario(n_steps=6, **extra):
+    """No drag, mass 2 kg, a constant reference: the plant is z'' = (u - d) / m, which RK4
+    integrates exactly (a quadratic in t over each step)."""
+    return scenario(**{"sim.duration_s": n_steps / 500.0, "plant.mass_kg": 2.0,
+                       "plant.drag_coeff": 0.0, "reference": {"kind": "constant", "depth_m": 0.25},
+                       "disturbance.components": [], "initial.depth_m": 0.0,
+                       "initial.velocity_m_s": 0.0, **extra})
+
+
+def test_loop_holds_each_thrust_over_two_plant_steps_and_records_the_state_before_it():
+    sc = _free_fall_scenario()
+    thrusts = [4.0, -2.0, 0.0, 6.0, 1.0, 3.0]
+    ctl = Scripted(thrusts)
+    tr = run_closed_loop(sc, ctl)
+    dt = Fraction(1, 500)
+    z, v = Fraction(0), Fraction(0)
+    for k, u in enumerate(thrusts):
+        assert tr.t[k] == pytest.approx(float(k * dt), abs=1e-15)
+        assert tr.z[k] == pytest.approx(float(z), abs=1e-15)
+        assert tr.velocity[k] == pytest.approx(float(v), abs=1e-15)
+        inp = ctl.inputs[k]
+        assert (inp.t_s, inp.z_m, inp.z_dot_m_s) == (tr.t[k], tr.z[k], tr.velocity[k])
+        a = Fraction(u) / 2
+        z, v = z + v * dt + a * dt * dt / 2, v + a * dt
+    assert list(tr.u) == thrusts and tr.u_raw == [int(u) for u in thrusts]
+    assert list(tr.s) == [0.5 * u for u in thrusts]
+    assert list(tr.d_hat) == [0.25 * u for u in thrusts]
+    assert list(tr.K) == [2.0 * u for u in thrusts]
+    assert list(tr.z_d) == [0.25] * 6
+    assert tr.error == pytest.approx([float(x) - 0.25 for x in tr.z], abs=1e-15)
+    assert list(tr.z_d_dot) == [0.0] * 6 and list(tr.z_d_ddot) == [0.0] * 6
+
+
+def test_loop_records_d_at_the_control_time_not_a_plant_step_later():
+    """A 3 N step at t = 10.5 ms, between two control samples (10 and 12 ms) and just after
+    the plant step at 10 ms: the trace's d is 0 at 10 ms and 3 N from 12 ms."""
+    sc = _free_fall_scenario(n_steps=8, **{"disturbance.components": [
+        {"kind": "step", "time_s": 0.0105, "amplitude_N": 3.0}]})
+    tr = run_closed_loop(sc, Scripted([0.0] * 8))
+    assert list(tr.d) == [0.0] * 6 + [3.0, 3.0]
+    # and the plant felt it from 10.5 ms on: z'' = -d / m = -1.5 m/s^2
+    assert tr.velocity[5] == 0.0 and tr.velocity[6] < 0.0
+
+
+def test_loop_feeds_the_controller_the_reference_at_each_control_time():
+    sc = _free_fall_scenario(n_steps=4, reference={"kind": "cosine", "amplitude_m": 0.5,
+                                                   "omega_rad_s": 2.0})
+    ctl = Scripted([0.0] * 4)
+    tr = run_closed_loop(sc, ctl)
+    for k, inp in enumerate(ctl.inputs):
+        t = k / 500.0
+        assert inp.z_d_m == pytest.approx(0.5 * (1 - math.cos(2 * t)), abs=1e-15)
+        assert inp.z_d_dot_m_s == pytest.approx(1.0 * math.sin(2 * t), abs=1e-15)
+        assert inp.z_d_ddot_m_s2 == pytest.approx(2.0 * math.cos(2 * t), abs=1e-15)
+        assert tr.z_d_dot[k] == inp.z_d_dot_m_s and tr.z_d_ddot[k] == inp.z_d_ddot_m_s2
+
+
+def test_plant_acceleration_is_u_minus_drag_minus_d_over_m():
+    p = HeavePlant(4.0, 10.0, lambda t: 2.0 + t)
+    assert p.acceleration(1.0, -0.5, 7.0) == pytest.approx((7.0 + 10.0 * 0.25 - 3.0) / 4.0)
+    assert p.acceleration(0.0, 0.5, 7.0) == pytest.approx((7.0 - 10.0 * 0.25 - 2.0) / 4.0)
+
+
+# ---------------------------------------------------------------- disturbance and reference
+
+
+def test_disturbance_components_at_given_times():
+    comps = (SineDisturbance(2.0, 0.25, 0.5), StepDisturbance(1.0, -3.0),
+             StepDisturbance(2.0, 0.5), ConstantDisturbance(0.75), ConstantDisturbance(-0.25))
+    d = Disturbance(comps, 10.0, 1e-3)
+    for t in (0.0, 0.999, 1.0, 1.5, 2.0, 3.0):
+        want = 2.0 * math.sin(2 * math.pi * 0.25 * t + 0.5) + 0.5
+        want += -3.0 if t >= 1.0 else 0.0
+        want += 0.5 if t >= 2.0 else 0.0
+        assert d(t) == pytest.approx(want, abs=1e-15), t
+
+
+def test_reference_at_given_times():
+    ref = CosineReference(0.5, math.pi / 10)
+    assert reference_at(ref, 0.0) == (0.0, 0.0, pytest.approx(0.5 * (math.pi / 10) ** 2))
+    z, zd, zdd = reference_at(ref, 5.0)                    # a quarter period
+    assert z == pytest.approx(0.5) and zd == pytest.approx(0.05 * math.pi)
+    assert zdd == pytest.approx(0.0, abs=1e-17)
+    z, zd, zdd = reference_at(ref, 10.0)                   # half a period
+    assert z == pytest.approx(1.0) and zd == pytest.approx(0.0, abs=1e-16)
+    assert zdd == pytest.approx(-0.5 * (math.pi / 10) ** 2)
+
+
+# ---------------------------------------------------------------- the float reference
+
+
+def test_reference_partition_weights_by_hand():
+    c = (-5e-3, -1e-3, -0.5e-3, 0.0, 0.5e-3, 1e-3, 5e-3)
+    assert memberships(-1.0, c) == [1.0, 0, 0, 0, 0, 0, 0]
+    assert memberships(-5e-3, c) == [1.0, 0, 0, 0, 0, 0, 0]
+    assert memberships(5e-3, c) == [0, 0, 0, 0, 0, 0, 1.0]
+    assert memberships(2e-3, c)[5:] == pytest.approx([0.75, 0.25])
+    assert memberships(-4e-3, c)[:2] == pytest.approx([0.75, 0.25])
+    assert memberships(0.0, c)[3] == 1.0
+    assert (sat(-2.0), sat(-0.25), sat(0.5), sat(3.0)) == (-1.0, -0.25, 0.5, 1.0)
+
+
+def test_reference_adapts_against_s_and_uses_the_old_estimate_in_u():
+    sc = scenario(**{"controller.mu": 1.0})
+    ctl = FloatController(sc)
+    # z~ = 0, z~' = 2 mm/s: s = 2e-3 (weights 0.75, 0.25 on sets 5 and 6), a_r = -1.2e-3
+    out = ctl.step(ControlInput(0.0, 0.1, 0.002, 0.1, 0.0, 0.0))
+    assert out.d_hat_N == 0.0
+    assert out.K_N == pytest.approx(50 * 0.1 + 5.0)
+    assert out.u_N == pytest.approx(250 * 4e-6 + 50 * -1.2e-3 - 10.0 * 0.2)
+    g = 150 * 2e-3 * 0.002
+    assert ctl.D == pytest.approx([0, 0, 0, 0, 0, -0.75 * g, -0.25 * g])
+    out2 = ctl.step(ControlInput(0.002, 0.1, 0.002, 0.1, 0.0, 0.0))
+    dh = -0.75 * g * 0.75 - 0.25 * g * 0.25
+    assert out2.d_hat_N == pytest.approx(dh)
+    assert out2.K_N == pytest.approx(10.0 + abs(dh))
+    assert out2.u_N == pytest.approx(250 * 4e-6 + dh + 50 * -1.2e-3 - (10.0 + abs(dh)) * 0.2)
+
+
+def test_reference_k_has_the_mu_and_varsigma_terms():
+    sc = scenario(**{"controller.mu": 1.5, "controller.drag_bound": 20.0, "controller.gamma": 0.0})
+    ctl = FloatController(sc)
+    out = ctl.step(ControlInput(0.0, 0.0, -0.1, 0.0, 0.0, 0.3))     # z~' = -0.1, a_r = 0.36
+    assert out.K_N == pytest.approx(50 * 1.5 * 0.1 + 20 * 0.01 + 5.0 + 50 * 0.5 * 0.36)
+    assert ctl.D == [0.0] * 7
+
+
+# ---------------------------------------------------------------- metrics on synthetic traces
+
+
+def _trace(t, error, u, velocity=None, z_d_dot=None, d_hat=None, d=None, u_raw=()):
+    n = len(t)
+    z = np.zeros(n)
+    arr = lambda x: np.asarray(x if x is not None else [0.0] * n, dtype=float)  # noqa: E731
+    return Trace(t=arr(t), z=z, z_d=z, error=arr(error), velocity=arr(velocity), u=arr(u),
+                 s=z, d_hat=arr(d_hat), d=arr(d), K=z, z_d_dot=arr(z_d_dot), z_d_ddot=z,
+                 u_raw=list(u_raw), wall_s=0.5)
+
+
+def test_metrics_of_a_four_sample_trace():
+    sc = scenario(**{"sim.duration_s": 1.0})
+    tr = _trace(t=[0.0, 0.25, 0.5, 0.75], error=[0.003, -0.004, 0.002, -0.001],
+                u=[1.0, -2.0, 3.0, 3.0], d_hat=[0.0, 5.0, 1.0, 2.0], d=[9.0, 0.0, 0.0, -1.0])
+    m = compute_metrics(tr, sc, "ctl", "inprocess")
+    assert m["control_steps"] == 4 and m["duration_s"] == 1.0
+    assert m["rms_error_m"] == pytest.approx(math.sqrt((9 + 16 + 4 + 1) / 4) * 1e-3, rel=1e-12)
+    assert m["max_error_m"] == pytest.approx(0.004, rel=1e-12)
+    assert m["max_error_late_m"] == pytest.approx(0.002, rel=1e-12)       # t >= 0.5 s only
+    assert m["rms_u_N"] == pytest.approx(math.sqrt((1 + 4 + 9 + 9) / 4), rel=1e-12)
+    assert m["max_abs_u_N"] == 3.0
+    assert m["u_total_variation_N_per_s"] == pytest.approx((3 + 5 + 0) / 1.0, rel=1e-12)
+    assert m["rms_dhat_error_N"] == pytest.approx(math.sqrt((1 + 9) / 2), rel=1e-12)
+    assert m["rms_d_N"] == pytest.approx(math.sqrt((0 + 1) / 2), rel=1e-12)
+    assert m["wall_s"] == 0.5 and m["realtime_factor"] == pytest.approx(2.0)
+    assert (m["scenario"], m["controller"], m["transport"], m["gamma"]) == (
+        "paper-known", "ctl", "inprocess", 150.0)
+    assert "u_sha256" not in m
+
+
+def test_total_variation_is_per_second_of_the_run():
+    sc = scenario(**{"sim.duration_s": 4.0})
+    tr = _trace(t=[0.0, 1.0, 2.0, 3.0], error=[0.0] * 4, u=[0.0, -1.0, 1.0, -1.0])
+    assert compute_metrics(tr, sc, "c", "t")["u_total_variation_N_per_s"] == pytest.approx(5 / 4)
+
+
+def test_metrics_with_a_given_wall_time_and_raw_words():
+    sc = scenario(**{"sim.duration_s": 1.0})
+    tr = _trace(t=[0.0, 0.5], error=[0.0, 0.0], u=[0.0, 0.0], u_raw=[1, -1])
+    m = compute_metrics(tr, sc, "c", "t", wall_s=0.25)
+    assert m["wall_s"] == 0.25 and m["realtime_factor"] == pytest.approx(4.0)
+    # int32 little-endian words 1 and -1
+    assert m["u_sha256"] == hashlib.sha256(bytes([1, 0, 0, 0, 255, 255, 255, 255])).hexdigest()
+    assert compute_metrics(tr, sc, "c", "t", wall_s=0.0)["realtime_factor"] == math.inf
+
+
+def test_late_window_is_the_second_half_from_its_first_sample():
+    tr = _trace(t=[0.0, 0.499, 0.5, 0.9], error=[0] * 4, u=[0] * 4)
+    assert list(late_window(tr, 1.0)) == [False, False, True, True]
+
+
+@pytest.mark.parametrize("edot,entered,entry,exits", [
+    # 2 phi = 0.02 m/s; |z~'| = 1.5 phi is inside the region (not inside |z~'| <= phi)
+    ([0.03, 0.015, -0.019, 0.021, 0.0], True, 0.25, 1),
+    ([0.03, 0.02, -0.02, 0.0201, 0.0], True, 0.25, 1),         # the edge 2 phi is inside
+    ([0.015, 0.015, 0.015, 0.015, 0.015], True, 0.0, 0),
+    ([0.03, 0.03, 0.03, 0.03, 0.03], False, None, 0),
+])
+def test_remark1_region_on_z_tilde_dot(edot, entered, entry, exits):
+    sc = scenario()                                   # phi = 0.01, lambda = 0.6
+    tr = _trace(t=[0.0, 0.25, 0.5, 0.75, 1.0], error=[0.001] * 5, u=[0.0] * 5, velocity=edot)
+    r = remark1_region(tr, sc)
+    assert r == {"remark1_entered": entered, "remark1_entry_s": entry, "remark1_exits": exits}
+
+
+def test_remark1_region_on_z_tilde_and_the_velocity_error():
+    """|z~| <= phi / lambda = 1/60 m; z~' is the velocity minus z_d'."""
+    sc = scenario()
+    lim = 0.01 / 0.6
+    tr = _trace(t=[0.0, 0.25, 0.5, 0.75], error=[0.02, -lim, lim * 0.999, -0.017], u=[0.0] * 4,
+                velocity=[0.0, 0.5, 0.5, 0.5], z_d_dot=[0.0, 0.5, 0.49, 0.5])
+    r = remark1_region(tr, sc)
+    assert r == {"remark1_entered": True, "remark1_entry_s": 0.25, "remark1_exits": 1}
+
+
+# ---------------------------------------------------------------- scenario validation edges
+
+
+@pytest.mark.parametrize("key,value,needle", [
+    ("controller.centers", [-5e-3, -1e-3, -1e-3, 0.0, 0.5e-3, 1e-3, 5e-3], "strictly increasing"),
+    ("controller.centers", [-5e-3, -1e-3, -0.5e-3, 0.0, 0.5e-3, 5e-3, 5e-3], "strictly increasing"),
+    ("controller.centers", [0.0, 0.0], "strictly increasing"),
+    ("controller.centers", [1e-3, 0.0], "strictly increasing"),
+    ("controller.centers", [0.0], "at least 2"),
+    ("sim.duration_s", 100000.001, "<= 100000"),
+    ("sim.duration_s", 150000.0, "<= 100000"),
+    ("sim.duration_s", 0.00199, "shorter than one control period"),
+    ("sim.duration_s", 0.0, "must be > 0"),
+    ("sim.plant_rate_hz", 0, "must be > 0"),
+    ("sim.control_rate_hz", 0, "must be > 0"),
+    ("sim.control_rate_hz", 300, "whole multiple"),
+    ("plant.mass_kg", 0.0, "must be > 0"),
+    ("plant.drag_coeff", -1e-9, "must be >= 0"),
+    ("controller.mass_hat_kg", 0.0, "must be > 0"),
+    ("controller.drag_hat", -1e-9, "must be >= 0"),
+    ("controller.mu", 0.9999, "must be >= 1"),
+    ("controller.drag_bound", -1e-9, "must be >= 0"),
+    ("controller.delta_N", -1e-9, "must be >= 0"),
+    ("controller.eta", -1e-9, "must be >= 0"),
+    ("controller.gamma", -1e-9, "must be >= 0"),
+    ("controller.lambda", 0.0, "must be > 0"),
+    ("controller.phi", 0.0, "must be > 0"),
+    ("controller.smoothing", "sign", "unknown smoothing"),
+    ("controller.gamma", True, "expected a number"),
+    ("sim.plant_rate_hz", 1000.0, "expected an integer"),
+    ("disturbance.components", [{"kind": "sine", "amplitude_N": 1.0, "frequency_hz": -1e-9}],
+     "must be >= 0"),
+    ("disturbance.components", [{"kind": "noise", "std_N": -1e-9, "cutoff_hz": 1.0, "seed": 1}],
+     "must be >= 0"),
+    ("disturbance.components", [{"kind": "noise", "std_N": 1.0, "cutoff_hz": 0.0, "seed": 1}],
+     "must be > 0"),
+])
+def test_scenario_refuses_just_beyond_each_bound(key, value, needle):
+    with pytest.raises(ScenarioError, match=needle) as exc:
+        scenario(**{key: value})
+    assert key.split(".")[0] in str(exc.value)
+
+
+@pytest.mark.parametrize("key,value", [
+    ("controller.centers", [-1e-9, 0.0]),
+    ("controller.centers", [0.0, 5e-324]),
+    ("sim.duration_s", 100000.0),
+    ("sim.duration_s", 0.002),                          # exactly one control period
+    ("sim.control_rate_hz", 1000),
+    ("sim.control_rate_hz", 250),
+    ("plant.drag_coeff", 0.0),
+    ("controller.drag_hat", 0.0),
+    ("controller.mu", 1.0),
+    ("controller.drag_bound", 0.0),
+    ("controller.delta_N", 0.0),
+    ("controller.eta", 0.0),
+    ("controller.gamma", 0.0),
+    ("controller.lambda", 1e-300),
+    ("controller.phi", 1e-300),
+    ("controller.smoothing", "tanh"),
+    ("controller.smoothing", None),                     # default: sat
+    ("disturbance.components", [{"kind": "sine", "amplitude_N": 1.0, "frequency_hz": 0.0}]),
+    ("disturbance.components", [{"kind": "noise", "std_N": 0.0, "cutoff_hz": 1e-9, "seed": 1}]),
+])
+def test_scenario_accepts_each_bound_itself(key, value):
+    sc = scenario(**{key: value})
+    if key == "sim.duration_s":
+        assert sc.sim.duration_s == value and sc.sim.control_steps == round(value * 500)
+    if key == "controller.smoothing":
+        assert sc.controller.smoothing == (value or "sat")
+    if key == "controller.centers":
+        assert sc.controller.centers == tuple(value)
+
+
+def test_scenario_rates_give_the_substeps_and_periods():
+    sc = scenario(**{"sim.plant_rate_hz": 2000, "sim.control_rate_hz": 250, "sim.duration_s": 0.5})
+    assert sc.sim.substeps == 8 and sc.sim.control_steps == 125
+    assert sc.sim.plant_dt_s == 1 / 2000 and sc.sim.control_dt_s == 1 / 250
+
+
+def test_initial_depth_defaults_to_the_reference_start():
+    sc = scenario(**{"initial.depth_m": None, "reference": {"kind": "constant", "depth_m": 3.5}})
+    assert sc.initial.depth_m == 3.5 and sc.initial.velocity_m_s == 0.0
