@@ -1,0 +1,306 @@
+"""What the MAVLink adapter sends, message by message and field by field, in process
+(build/host/libafsmc_mav_inproc.so, HAL time given by hand): the 1 Hz and 10 Hz messages,
+the answer to a state sample, the parameter protocol against the documented table
+(protocol/PROTOCOL.md) and the commands. Expected values are worked out by hand: a state
+sample 0.2 m below z_d on the first step after ARM with the paper's defaults gives
+s = lambda z~ = 0.12 m/s and u = -K = -(m^ mu eta + delta) = -10 N."""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import struct
+import subprocess
+from fractions import Fraction
+
+import pytest
+
+from afsmc.transport import mavlink_dialect as md
+from afsmc.transport.base import REPO_ROOT
+
+from test_board_edges import PARAMS as DOC_PARAMS   # the documented table (PROTOCOL.md)
+
+LIB = REPO_ROOT / "build" / "host" / "libafsmc_mav_inproc.so"
+PEER_SYS, PEER_COMP = 250, 190
+ARM_DISARM, REQUEST_MESSAGE, REQUEST_CAPS, CLEAR_COUNTERS = 400, 512, 520, 54100
+ACCEPTED, DENIED, UNSUPPORTED = 0, 2, 3
+PERIODIC = ["HEARTBEAT", "SYS_STATUS", "AFSMC_LINK_STATUS", "AFSMC_BOARD_STATUS"]
+TELEMETRY = ["NAMED_VALUE_FLOAT"] * 4 + ["ACTUATOR_OUTPUT_STATUS"]
+# SI value of one raw LSB of each parameter, from the raw format column of PROTOCOL.md
+LSB = {"CTL_MASS_HAT": Fraction(1, 2**16), "CTL_DRAG_HAT": Fraction(10**6, 2**36),
+       "CTL_MU": Fraction(1, 2**16), "CTL_DRAG_BND": Fraction(10**6, 2**36),
+       "CTL_DELTA": Fraction(1, 10**6), "CTL_LAMBDA": Fraction(1, 2**24),
+       "CTL_ETA": Fraction(1, 16 * 10**6), "CTL_PHI": Fraction(1, 16 * 10**6),
+       "CTL_GAMMA": Fraction(1, 2**16), "CTL_PERIOD": Fraction(1, 10**6),
+       **{f"CTL_CENTRE_{k}": Fraction(1, 16 * 10**6) for k in range(7)},
+       "CTL_THR_LIM": Fraction(1, 10**6), "CTL_SMOOTHING": Fraction(1),
+       "BRD_WDG_US": Fraction(1, 10**6), "BRD_THR_MAX": Fraction(1, 10**6),
+       "BRD_THR_MIN": Fraction(1, 10**6), "BRD_TELEM_DIV": Fraction(1),
+       "BRD_HB_MS": Fraction(1, 1000)}
+
+
+def f32(x) -> float:
+    """The float32 nearest to x, as a Python float."""
+    return struct.unpack("<f", struct.pack("<f", float(x)))[0]
+
+
+@pytest.fixture(scope="module")
+def so():
+    subprocess.run(["make", "-s", "-C", str(REPO_ROOT), str(LIB.relative_to(REPO_ROOT))],
+                   check=True, stdout=subprocess.DEVNULL)
+    lib = ctypes.CDLL(str(LIB))
+    lib.mav_inproc_sizeof.restype = ctypes.c_uint32
+    lib.mav_inproc_init.argtypes = [ctypes.c_void_p, ctypes.c_int]
+    lib.mav_inproc_rx.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint32]
+    lib.mav_inproc_rx.restype = ctypes.c_uint32
+    lib.mav_inproc_poll.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
+    lib.mav_inproc_take.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+    lib.mav_inproc_take.restype = ctypes.c_uint32
+    return lib
+
+
+class Bench:
+    def __init__(self, so):
+        self.so = so
+        self.p = ctypes.create_string_buffer(so.mav_inproc_sizeof())
+        so.mav_inproc_init(self.p, 1)
+        self.d = md.load()
+        self.gcs = self.d.MAVLink(None, srcSystem=PEER_SYS, srcComponent=PEER_COMP)
+        self.rxp = self.d.MAVLink(None, srcSystem=0, srcComponent=0)
+
+    def sent(self):
+        out = []
+        buf = ctypes.create_string_buffer(300)
+        while (n := self.so.mav_inproc_take(self.p, buf)) != 0:
+            msgs = self.rxp.parse_buffer(buf.raw[:n])
+            assert msgs and len(msgs) == 1, buf.raw[:n]
+            out.append(msgs[0])
+        return out
+
+    def send(self, msg):
+        data = msg.pack(self.gcs)
+        self.so.mav_inproc_rx(self.p, data, len(data))
+        return self.sent()
+
+    def raw(self, data: bytes):
+        self.so.mav_inproc_rx(self.p, data, len(data))
+        return self.sent()
+
+    def poll(self, ms):
+        self.so.mav_inproc_poll(self.p, ms)
+        return self.sent()
+
+    def cmd(self, command, p1=0.0, target=(1, 1)):
+        return self.send(self.d.MAVLink_command_long_message(*target, command, 0, p1,
+                                                             0, 0, 0, 0, 0, 0))
+
+    def sample(self, seq, depth_um=0, time_us=None, z_d_um=0):
+        return self.send(self.d.MAVLink_afsmc_state_sample_message(
+            seq * 2000 if time_us is None else time_us, seq, depth_um, 0, z_d_um, 0, 0, 1, 1))
+
+    def param_set(self, name, value, target=(1, 1)):
+        return self.send(self.d.MAVLink_param_set_message(*target, name.encode(), value, 9))
+
+    def status(self):
+        return {m.get_type(): m for m in self.cmd(REQUEST_MESSAGE, 54103.0)}.get("AFSMC_BOARD_STATUS")
+
+
+def types(msgs):
+    return [m.get_type() for m in msgs]
+
+
+def text(msgs):
+    return [m.text for m in msgs if m.get_type() == "STATUSTEXT"]
+
+
+@pytest.fixture
+def bench(so):
+    """A board after its first housekeeping call at HAL time 0 (what it then sent is kept in
+    bench.boot: the boot's mode announcement and the first 1 Hz messages)."""
+    b = Bench(so)
+    b.boot = b.poll(0)
+    return b
+
+
+# ---------------------------------------------------------------- periodic messages
+
+
+def test_periodic_messages_at_1hz_with_their_fields_before_any_sample(bench):
+    msgs = bench.boot
+    assert types(msgs) == ["STATUSTEXT", "HEARTBEAT"] + PERIODIC   # no telemetry before a step
+    assert text(msgs) == ["AFSMC board: DISARMED"]
+    hb, sys_, link, board = msgs[2:]
+    assert (hb.type, hb.autopilot, hb.base_mode, hb.system_status, hb.custom_mode,
+            hb.mavlink_version) == (12, 0, 1, 3, 0, 3)  # SUBMARINE, GENERIC, CUSTOM_MODE, STANDBY
+    assert (sys_.voltage_battery, sys_.current_battery, sys_.battery_remaining) == (65535, -1, -1)
+    assert (sys_.drop_rate_comm, sys_.errors_comm, sys_.errors_count1, sys_.errors_count2,
+            sys_.errors_count3, sys_.errors_count4) == (0, 0, 0, 0, 0, 0)
+    assert link.tx_datagrams == 5 and link.rx_ok == 0 and link.steps == 0   # 5: itself included
+    assert (board.mode, board.faults, board.clock_sim, board.last_config_status) == (0, 0, 1, 0)
+    assert bench.poll(999) == []
+    assert types(bench.poll(1000)) == PERIODIC
+    assert bench.poll(1999) == []
+
+
+def test_heartbeat_shows_armed_and_the_mode_change_is_announced(bench):
+    msgs = bench.cmd(ARM_DISARM, 1.0)
+    assert types(msgs) == ["COMMAND_ACK", "STATUSTEXT", "HEARTBEAT"]
+    ack, st, hb = msgs
+    assert (ack.command, ack.result, ack.target_system, ack.target_component) == (
+        ARM_DISARM, ACCEPTED, PEER_SYS, PEER_COMP)
+    assert (st.severity, st.text) == (5, "AFSMC board: ARMED")
+    assert (hb.base_mode, hb.system_status, hb.custom_mode) == (1 | 128, 4, 1)  # ARMED, ACTIVE
+    msgs = bench.cmd(ARM_DISARM, 0.0)
+    assert text(msgs) == ["AFSMC board: DISARMED"]
+    assert msgs[-1].base_mode == 1 and msgs[-1].system_status == 3
+
+
+def test_state_sample_is_answered_by_one_thrust_with_every_field(bench):
+    assert bench.cmd(ARM_DISARM, 1.0)[0].result == ACCEPTED
+    msgs = bench.sample(5, depth_um=200_000, time_us=12345)
+    assert types(msgs) == ["AFSMC_THRUST"]
+    t = msgs[0]
+    assert (t.time_us, t.seq, t.thrust_uN, t.s_q4, t.d_hat_uN, t.k_uN, t.step, t.mode,
+            t.flags) == (12345, 5, -10_000_000, 1_920_000, 0, 10_000_000, 1, 1, 0)
+    t = bench.sample(6, depth_um=-200_000, time_us=14345)[0]
+    # the other way: s on the left shoulder, whose D^ the first step (right shoulder) left at
+    # zero: u = +K
+    assert (t.time_us, t.seq, t.step, t.thrust_uN, t.d_hat_uN, t.k_uN, t.s_q4) == (
+        14345, 6, 2, 10_000_000, 0, 10_000_000, -1_920_000)
+
+
+def test_telemetry_at_10hz_carries_the_last_step_in_si_units(bench):
+    bench.cmd(ARM_DISARM, 1.0)
+    bench.sample(0, depth_um=200_000)
+    msgs = bench.poll(100)
+    assert types(msgs) == TELEMETRY
+    named = {m.name: (m.value, m.time_boot_ms) for m in msgs[:4]}
+    assert named == {"s": (f32(0.12), 100), "d_hat": (0.0, 100), "K": (10.0, 100),
+                     "u": (-10.0, 100)}
+    act = msgs[4]
+    assert (act.time_usec, act.active, act.actuator[0]) == (100_000, 1, -10.0)
+    assert bench.poll(199) == []
+    assert types(bench.poll(200)) == TELEMETRY
+
+
+def test_thrust_flags_limited_and_forced_zero(bench):
+    t = bench.sample(0, depth_um=200_000)[0]
+    assert (t.thrust_uN, t.flags, t.mode, t.step) == (0, 0x08, 0, 0)        # not armed
+    assert bench.param_set("BRD_THR_MIN", -1.0)[0].param_value == -1.0
+    bench.cmd(ARM_DISARM, 1.0)
+    t = bench.sample(1, depth_um=200_000)[0]
+    assert (t.thrust_uN, t.flags) == (-1_000_000, 0x01)                      # board limit
+
+
+def test_drop_rate_and_error_counts_in_sys_status(bench):
+    bench.raw(b"\x00\x01\x02")                              # 3 bytes of garbage
+    bench.send(bench.d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))  # accepted
+    bench.send(bench.d.MAVLink_param_request_read_message(7, 1, b"CTL_MU", -1))  # other target
+    sys_ = {m.get_type(): m for m in bench.poll(1000)}["SYS_STATUS"]
+    drops, seen = 4, 5                                      # 3 garbage + 1 other target; + 1 ok
+    assert sys_.errors_comm == drops and sys_.drop_rate_comm == drops * 10000 // seen
+    assert sys_.errors_count1 == 3 and sys_.errors_count2 == 0
+
+
+# ---------------------------------------------------------------- parameters
+
+
+def test_param_list_is_the_documented_table_in_si_units(bench):
+    msgs = bench.send(bench.d.MAVLink_param_request_list_message(1, 1))
+    assert types(msgs) == ["PARAM_VALUE"] * len(DOC_PARAMS)
+    for i, (m, (name, lo, hi, default)) in enumerate(zip(msgs, DOC_PARAMS)):
+        assert (m.param_id, m.param_index, m.param_count, m.param_type) == (name, i, 24, 9)
+        assert m.param_value == f32(default * LSB[name]), name
+
+
+@pytest.mark.parametrize("name", [p[0] for p in DOC_PARAMS])
+def test_param_set_of_the_documented_max_is_echoed_in_si_units(bench, name):
+    _, lo, hi, _ = next(p for p in DOC_PARAMS if p[0] == name)
+    checked = 0
+    for raw in (lo, hi, (lo + hi) // 2):
+        si = raw * LSB[name]
+        if f32(si) != float(si) and abs(f32(si) / LSB[name] - raw) >= 0.5:
+            continue                 # no float32 stands for this raw word exactly enough
+        msgs = bench.param_set(name, float(si))
+        assert types(msgs) == ["PARAM_VALUE"], (name, raw, text(msgs))
+        assert msgs[0].param_value == f32(si)
+        checked += 1
+    assert checked >= 1, name
+
+
+def test_param_set_refusals_answer_the_old_value_and_say_why(bench):
+    msgs = bench.param_set("CTL_MU", 0.5)
+    assert [m.param_value for m in msgs if m.get_type() == "PARAM_VALUE"] == [1.0]
+    assert text(msgs) == ["PARAM_SET CTL_MU refused: out of range"]
+    assert text(bench.param_set("CTL_MU", math.nan)) == ["PARAM_SET CTL_MU refused: not finite"]
+    assert text(bench.param_set("CTL_MU", 1e30)) == ["PARAM_SET CTL_MU refused: out of range"]
+    assert text(bench.param_set("NO_SUCH_PARAM", 1.0)) == ["PARAM_SET: unknown parameter"]
+    bench.cmd(ARM_DISARM, 1.0)
+    assert text(bench.param_set("CTL_MU", 2.0)) == ["PARAM_SET CTL_MU refused: armed"]
+    assert bench.param_set("CTL_MU", 2.0)[0].param_value == 1.0
+    assert bench.param_set("CTL_MU", 2.0, target=(9, 1)) == []       # other target: no answer
+
+
+def test_param_read_by_name_by_index_and_unknown(bench):
+    m = bench.send(bench.d.MAVLink_param_request_read_message(1, 1, b"CTL_GAMMA", -1))
+    assert (m[0].param_id, m[0].param_value, m[0].param_index) == ("CTL_GAMMA", 150.0, 8)
+    m = bench.send(bench.d.MAVLink_param_request_read_message(0, 0, b"", 23))
+    assert (m[0].param_id, m[0].param_value) == ("BRD_HB_MS", f32(0.1))
+    m = bench.send(bench.d.MAVLink_param_request_read_message(1, 1, b"", 24))
+    assert text(m) == ["PARAM_REQUEST_READ: unknown parameter"]
+    m = bench.send(bench.d.MAVLink_param_request_read_message(1, 1, b"CTL_GAMM", -1))
+    assert text(m) == ["PARAM_REQUEST_READ: unknown parameter"]
+
+
+# ---------------------------------------------------------------- commands
+
+
+def test_commands_requests_and_refusals(bench):
+    ack = bench.cmd(ARM_DISARM, 2.0)
+    assert (ack[0].command, ack[0].result) == (ARM_DISARM, DENIED)
+    m = bench.cmd(REQUEST_MESSAGE, 0.0)                      # HEARTBEAT
+    assert types(m) == ["COMMAND_ACK", "HEARTBEAT"] and m[0].result == ACCEPTED
+    m = bench.cmd(REQUEST_MESSAGE, 1.0)                      # SYS_STATUS
+    assert types(m) == ["COMMAND_ACK", "SYS_STATUS"]
+    m = bench.cmd(REQUEST_MESSAGE, 54102.0)
+    assert types(m) == ["COMMAND_ACK", "AFSMC_LINK_STATUS"]
+    m = bench.cmd(REQUEST_MESSAGE, 33.0)                     # not offered
+    assert types(m) == ["COMMAND_ACK"] and m[0].result == DENIED
+    m = bench.cmd(REQUEST_CAPS, 1.0)
+    assert types(m) == ["COMMAND_ACK", "AUTOPILOT_VERSION"]
+    # MAVLINK2 | PARAM_FLOAT | PARAM_ENCODE_C_CAST
+    assert m[1].capabilities == 8192 | 2 | 131072 and m[1].flight_sw_version == 0x00010000
+    m = bench.cmd(12345, 0.0)
+    assert (m[0].command, m[0].result) == (12345, UNSUPPORTED)
+    assert bench.status().cmd_rejected == 1
+    assert bench.cmd(ARM_DISARM, 1.0, target=(1, 7)) == []    # another component
+    assert bench.status().mode == 0
+
+
+def test_arm_refused_by_the_controller_says_so_with_the_status(bench):
+    assert types(bench.param_set("CTL_CENTRE_0", 1.0)) == ["PARAM_VALUE"]   # not increasing
+    m = bench.cmd(ARM_DISARM, 1.0)
+    assert (m[0].result, m[0].result_param2) == (DENIED, 12)                  # AFSMC_ERR_CENTRES
+    assert text(m) == ["ARM refused: parameters rejected by the controller"]
+    st = bench.status()
+    assert (st.mode, st.faults, st.last_config_status, st.cmd_rejected) == (0, 0x02, 12, 1)
+
+
+def test_clear_counters_zeroes_board_and_link_counters(bench):
+    bench.raw(b"\x00")
+    bench.cmd(12345, 0.0)
+    m = bench.cmd(CLEAR_COUNTERS, 0.0)
+    assert (m[0].command, m[0].result) == (CLEAR_COUNTERS, ACCEPTED)
+    st = bench.status()
+    assert st.cmd_rejected == 0
+    link = {x.get_type(): x for x in bench.cmd(REQUEST_MESSAGE, 54102.0)}["AFSMC_LINK_STATUS"]
+    assert (link.rx_garbage, link.rx_ok) == (0, 2)     # the two requests since the clear
+
+
+def test_ftp_is_refused_at_once_with_a_nak(bench):
+    payload = bytes([7, 0, 1, 4, 0, 0, 0, 0]) + bytes(243)   # seq 7, session 1, opcode 4
+    m = bench.send(bench.d.MAVLink_file_transfer_protocol_message(0, 1, 1, list(payload)))
+    assert types(m) == ["FILE_TRANSFER_PROTOCOL"]
+    r = bytes(m[0].payload)
+    assert (m[0].target_system, m[0].target_component) == (PEER_SYS, PEER_COMP)
+    assert (r[0] | r[1] << 8, r[2], r[3], r[4], r[5], r[12]) == (8, 1, 129, 1, 4, 10)
