@@ -49,11 +49,14 @@ MODULES = {
     "core": {
         "sources": ["firmware/core/afsmc.c", "firmware/core/fixed.c"],
         "build": ["build/host/libafsmc.so", "build/host/golden_runner",
-                  "build/host/tests/test_afsmc", "build/host/tests/test_fixed"],
+                  "build/host/tests/test_afsmc", "build/host/tests/test_fixed",
+                  "build/host/tests/test_fixed_edges"],
         "old": [],
         "tests": [["build/host/tests/test_afsmc"], ["build/host/tests/test_fixed"],
-                  PYTEST + ["tests/test_core_exact.py", "tests/test_golden_outputs.py",
-                            "-k", "not closed_loop", "tests/test_core_binding.py"]],
+                  ["build/host/tests/test_fixed_edges"],
+                  PYTEST + ["tests/test_core_exact.py", "tests/test_core_configure_edges.py",
+                            "tests/test_golden_outputs.py", "-k", "not closed_loop",
+                            "tests/test_core_binding.py"]],
     },
     "board": {
         "sources": ["firmware/board/board.c", "firmware/board/board_can.c",
