@@ -56,6 +56,8 @@ def so():
     lib.mav_inproc_poll.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
     lib.mav_inproc_take.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
     lib.mav_inproc_take.restype = ctypes.c_uint32
+    lib.mav_inproc_param_raw.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
+    lib.mav_inproc_param_raw.restype = ctypes.c_int32
     return lib
 
 
@@ -213,19 +215,31 @@ def test_param_list_is_the_documented_table_in_si_units(bench):
         assert m.param_value == f32(default * LSB[name]), name
 
 
-@pytest.mark.parametrize("name", [p[0] for p in DOC_PARAMS])
-def test_param_set_of_the_documented_max_is_echoed_in_si_units(bench, name):
-    _, lo, hi, _ = next(p for p in DOC_PARAMS if p[0] == name)
+def nearest_raw(si: float, lsb: Fraction) -> int:
+    """The raw word nearest to an SI value (half away from zero; no tie is used here)."""
+    q = Fraction(si) / lsb
+    return int(math.copysign(math.floor(abs(q) + Fraction(1, 2)), q))
+
+
+@pytest.mark.parametrize("index,name", list(enumerate(p[0] for p in DOC_PARAMS)))
+def test_param_set_in_si_units_stores_the_nearest_raw_word_and_echoes_it(bench, index, name):
+    """The SI value of a raw word near each documented bound and in the middle, as a
+    float32: the board stores the raw word nearest to it (the documented scale) and answers
+    that word's SI value."""
+    _, lo, hi, _ = DOC_PARAMS[index]
+    lsb = LSB[name]
     checked = 0
-    for raw in (lo, hi, (lo + hi) // 2):
-        si = raw * LSB[name]
-        if f32(si) != float(si) and abs(f32(si) / LSB[name] - raw) >= 0.5:
-            continue                 # no float32 stands for this raw word exactly enough
-        msgs = bench.param_set(name, float(si))
+    for raw in (lo, hi, (lo + hi) // 2, lo + 12345, hi - 54321):
+        si = f32(raw * lsb)
+        want = nearest_raw(si, lsb)
+        if not lo <= want <= hi:
+            continue                                 # float32 rounding left the range
+        msgs = bench.param_set(name, si)
         assert types(msgs) == ["PARAM_VALUE"], (name, raw, text(msgs))
-        assert msgs[0].param_value == f32(si)
+        assert bench.so.mav_inproc_param_raw(bench.p, index) == want, (name, si)
+        assert msgs[0].param_value == f32(want * lsb)
         checked += 1
-    assert checked >= 1, name
+    assert checked >= 3, name
 
 
 def test_param_set_refusals_answer_the_old_value_and_say_why(bench):

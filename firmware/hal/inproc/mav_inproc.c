@@ -112,3 +112,11 @@ uint32_t mav_inproc_take(mav_inproc_t *p, uint8_t *buf)
     p->n_out--;
     return n;
 }
+
+/* The raw word of parameter index now in the board's table (0 for an unknown index). */
+int32_t mav_inproc_param_raw(const mav_inproc_t *p, uint32_t index)
+{
+    int32_t v = 0;
+    (void)board_param_get(&p->board, index, &v);
+    return v;
+}
