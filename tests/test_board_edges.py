@@ -221,3 +221,22 @@ def _limited(lib, lo, hi, depth):
 ])
 def test_asymmetric_board_thrust_limits(lib, lo, hi, depth, want, limited):
     assert _limited(lib, lo, hi, depth) == (want, limited, limited)
+
+
+# ---------------------------------------------------------------- memory
+
+
+def test_board_init_writes_its_own_struct_and_nothing_beyond(lib):
+    """board_init zeroes the whole board_t (every counter starts at 0) and not one byte more:
+    the struct sits in a buffer with a guard pattern after it."""
+    import ctypes
+
+    n = lib.board_sizeof()
+    buf = ctypes.create_string_buffer(b"\xa5" * (n + 64), n + 64)
+    lib.board_init(buf, 0, 8)
+    raw = buf.raw
+    assert raw[n:n + 64] == b"\xa5" * 64
+    assert raw[:n].count(0xA5) < n // 4          # the struct itself was written
+    h = Host(lib)
+    c = h.counters()
+    assert all(v == 0 for v in c.values()), c
