@@ -351,3 +351,20 @@ def test_scenario_rates_give_the_substeps_and_periods():
 def test_initial_depth_defaults_to_the_reference_start():
     sc = scenario(**{"initial.depth_m": None, "reference": {"kind": "constant", "depth_m": 3.5}})
     assert sc.initial.depth_m == 3.5 and sc.initial.velocity_m_s == 0.0
+
+
+def test_metrics_of_an_empty_trace_are_zero():
+    sc = scenario(**{"sim.duration_s": 1.0})
+    m = compute_metrics(_trace(t=[], error=[], u=[]), sc, "c", "t")
+    for key in ("rms_error_m", "max_error_m", "max_error_late_m", "rms_u_N", "max_abs_u_N",
+                "u_total_variation_N_per_s", "rms_dhat_error_N", "rms_d_N"):
+        assert m[key] == 0.0, key
+    assert m["control_steps"] == 0 and m["remark1_entered"] is False
+
+
+def test_late_window_metrics_of_a_trace_that_ends_before_it_are_zero():
+    sc = scenario(**{"sim.duration_s": 10.0})
+    tr = _trace(t=[0.0, 1.0], error=[0.5, -0.25], u=[2.0, -1.0], d_hat=[1.0, 1.0])
+    m = compute_metrics(tr, sc, "c", "t")
+    assert m["max_error_late_m"] == 0.0 and m["rms_dhat_error_N"] == 0.0
+    assert m["max_error_m"] == 0.5 and m["max_abs_u_N"] == 2.0
