@@ -368,3 +368,42 @@ def test_late_window_metrics_of_a_trace_that_ends_before_it_are_zero():
     m = compute_metrics(tr, sc, "c", "t")
     assert m["max_error_late_m"] == 0.0 and m["rms_dhat_error_N"] == 0.0
     assert m["max_error_m"] == 0.5 and m["max_abs_u_N"] == 2.0
+
+
+# ---------------------------------------------------------------- the progress bar
+
+
+def test_progress_bar_prints_each_new_percentage_once_and_ends_the_line(capsys):
+    from afsmc.sim import Progress
+
+    bar = Progress(8, "run", enabled=True)
+    for done in (0, 1, 1, 2, 3, 4, 5, 6, 7, 8):
+        bar.update(done)
+    err = capsys.readouterr().err
+    want = ""
+    for pct in (0, 12, 25, 37, 50, 62, 75, 87, 100):      # 100 * done // 8, each once
+        want += f"\rrun [{'#' * (pct // 4):<25}] {pct:3d}%"
+    assert err == want + "\n"
+
+
+def test_progress_bar_is_silent_when_disabled_or_not_a_terminal(capsys):
+    from afsmc.sim import Progress
+
+    Progress(3, "x", enabled=False).update(3)
+    Progress(3, "x").update(3)                    # stderr is captured: not a terminal
+    Progress(0, "x", enabled=False).update(0)
+    assert capsys.readouterr().err == ""
+    p = Progress(0, "zero", enabled=True)          # no division by zero on an empty run
+    p.update(0)
+    assert capsys.readouterr().err == f"\rzero [{'':<25}]   0%\n"
+
+
+def test_closed_loop_reports_progress_every_500_steps_and_at_the_end(capsys):
+    sc = _free_fall_scenario(n_steps=1001)
+    run_closed_loop(sc, Scripted([0.0] * 1001), progress=True)
+    err = capsys.readouterr().err
+    want = "".join(f"\rpaper-known scripted [{'#' * (p // 4):<25}] {p:3d}%"
+                   for p in (0, 50, 100))            # after steps 1, 501 and 1001
+    assert err == want + "\n"
+    run_closed_loop(sc, Scripted([0.0] * 1001))      # default: no progress bar
+    assert capsys.readouterr().err == ""
