@@ -407,3 +407,23 @@ def test_closed_loop_reports_progress_every_500_steps_and_at_the_end(capsys):
     assert err == want + "\n"
     run_closed_loop(sc, Scripted([0.0] * 1001))      # default: no progress bar
     assert capsys.readouterr().err == ""
+
+
+def test_rk4_step_on_a_state_dependent_ode_is_the_fourth_order_taylor_polynomial():
+    """z'' = -z from (1, 0): for a linear system one RK4 step is exp(hA) cut after h^4:
+    z = 1 - h^2/2 + h^4/24, z' = -h + h^3/6."""
+    from afsmc.plant import rk4_step
+
+    for h in (0.1, 0.25, -0.2):
+        z, v = rk4_step(lambda t, z, v: (v, -z), 0.0, 1.0, 0.0, h)
+        assert z == pytest.approx(1 - h**2 / 2 + h**4 / 24, abs=1e-15)
+        assert v == pytest.approx(-h + h**3 / 6, abs=1e-15)
+    # time enters at t, t + h/2 and t + h: z' = t from z(1) = 0 is exactly (t^2 - 1) / 2
+    z, v = rk4_step(lambda t, z, v: (t, 0.0), 1.0, 0.0, 5.0, 0.5)
+    assert (z, v) == (pytest.approx(0.5 * (1.5**2 - 1.0)), 5.0)
+
+
+def test_plant_state_has_fixed_fields():
+    p = HeavePlant(1.0, 0.0, lambda t: 0.0)
+    with pytest.raises(AttributeError):
+        p.velocity = 1.0                     # a typo of v_m_s is an error, not a new field
