@@ -427,3 +427,25 @@ def test_plant_state_has_fixed_fields():
     p = HeavePlant(1.0, 0.0, lambda t: 0.0)
     with pytest.raises(AttributeError):
         p.velocity = 1.0                     # a typo of v_m_s is an error, not a new field
+
+
+def test_noise_disturbance_is_the_documented_filtered_sequence_interpolated():
+    """y0 = w0, y_k = a y_(k-1) + sqrt(1 - a^2) w_k on a grid of half the plant step, with
+    a = exp(-2 pi f_c dt) and w the seed's standard normal stream; d = std y, linear between
+    grid points."""
+    from afsmc.scenario import NoiseDisturbance
+
+    d = Disturbance((NoiseDisturbance(2.0, 5.0, 7),), 1.0, 1e-3)
+    dt = 5e-4
+    a = math.exp(-2 * math.pi * 5.0 * dt)
+    g = math.sqrt(1 - a * a)
+    w = np.random.default_rng(7).standard_normal(4)
+    y0 = w[0]
+    y1 = a * y0 + g * w[1]
+    y2 = a * y1 + g * w[2]
+    assert d(0.0) == pytest.approx(2 * y0, abs=1e-12)
+    assert d(dt) == pytest.approx(2 * y1, abs=1e-12)
+    assert d(2 * dt) == pytest.approx(2 * y2, abs=1e-12)
+    assert d(0.5 * dt) == pytest.approx(y0 + y1, abs=1e-12)
+    assert d(0.25 * dt) == pytest.approx(2 * (0.75 * y0 + 0.25 * y1), abs=1e-12)
+    assert math.isfinite(d(1.0 + 1e-3))                  # the last RK4 stage of a run
