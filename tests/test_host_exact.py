@@ -449,3 +449,28 @@ def test_noise_disturbance_is_the_documented_filtered_sequence_interpolated():
     assert d(0.5 * dt) == pytest.approx(y0 + y1, abs=1e-12)
     assert d(0.25 * dt) == pytest.approx(2 * (0.75 * y0 + 0.25 * y1), abs=1e-12)
     assert math.isfinite(d(1.0 + 1e-3))                  # the last RK4 stage of a run
+
+
+@pytest.mark.parametrize("key", [
+    "sim.duration_s", "sim.plant_rate_hz", "sim.control_rate_hz", "plant.mass_kg",
+    "plant.drag_coeff", "controller.mass_hat_kg", "controller.drag_hat", "controller.mu",
+    "controller.drag_bound", "controller.delta_N", "controller.lambda", "controller.eta",
+    "controller.phi", "controller.gamma", "controller.centers", "reference.amplitude_m",
+    "reference.omega_rad_s"])
+def test_scenario_refuses_each_missing_required_key_by_name(key):
+    with pytest.raises(ScenarioError, match="missing required key") as exc:
+        scenario(**{key: None})
+    assert key in str(exc.value)
+
+
+@pytest.mark.parametrize("table", ["sim", "plant", "controller", "reference"])
+def test_scenario_refuses_each_missing_required_table(table):
+    with pytest.raises(ScenarioError, match="missing required table"):
+        scenario(**{table: None})
+
+
+def test_scenario_optional_keys_take_their_defaults():
+    sc = scenario(**{"controller.smoothing": None, "initial.velocity_m_s": None,
+                     "disturbance": None, "description": None})
+    assert sc.controller.smoothing == "sat" and sc.initial.velocity_m_s == 0.0
+    assert sc.disturbance == () and sc.description == ""
