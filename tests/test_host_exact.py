@@ -474,3 +474,30 @@ def test_scenario_optional_keys_take_their_defaults():
                      "disturbance": None, "description": None})
     assert sc.controller.smoothing == "sat" and sc.initial.velocity_m_s == 0.0
     assert sc.disturbance == () and sc.description == ""
+
+
+def test_scenario_values_are_frozen():
+    import dataclasses as dc
+
+    sc = scenario()
+    for part, field in ((sc, "name"), (sc.sim, "duration_s"), (sc.plant, "mass_kg"),
+                        (sc.controller, "gamma"), (sc.reference, "amplitude_m"),
+                        (sc.disturbance[0], "amplitude_N"), (sc.initial, "depth_m")):
+        with pytest.raises(dc.FrozenInstanceError):
+            setattr(part, field, 1.0)
+
+
+def test_sine_disturbance_phase_defaults_to_zero():
+    sc = scenario(**{"disturbance.components": [
+        {"kind": "sine", "amplitude_N": 2.0, "frequency_hz": 0.5}]})
+    assert sc.disturbance[0].phase_rad == 0.0
+    assert Disturbance(sc.disturbance, 1.0, 1e-3)(0.5) == pytest.approx(2.0 * math.sin(0.5 * math.pi))
+
+
+def test_float_reference_needs_a_period_with_bare_parameters():
+    sc = scenario()
+    with pytest.raises(ValueError, match="dt_s"):
+        FloatController(sc.controller)
+    ctl = FloatController(sc.controller, dt_s=0.004)
+    assert ctl.dt_s == 0.004 and FloatController(sc).dt_s == 0.002
+    assert FloatController(sc, dt_s=0.01).dt_s == 0.01
