@@ -501,3 +501,39 @@ def test_float_reference_needs_a_period_with_bare_parameters():
     ctl = FloatController(sc.controller, dt_s=0.004)
     assert ctl.dt_s == 0.004 and FloatController(sc).dt_s == 0.002
     assert FloatController(sc, dt_s=0.01).dt_s == 0.01
+
+
+# ---------------------------------------------------------------- the SI <-> raw conversion
+
+
+def test_parameter_conversion_accepts_exactly_the_int32_range():
+    from afsmc.firmware import ConversionError, convert
+
+    assert convert._param("x", -2147.483648, 1e6) == -(1 << 31)
+    assert convert._param("x", 2147.483647, 1e6) == (1 << 31) - 1
+    for v in (2147.4836475, -2147.4836485, 1e300):
+        with pytest.raises(ConversionError, match="outside the firmware format"):
+            convert._param("x", v, 1e6)
+    with pytest.raises(ConversionError, match="not finite"):
+        convert._param("x", math.inf, 1e6)
+
+
+@pytest.mark.parametrize("rate,us", [(500, 2000), (3, 333333), (2e6 / 3, 2), (1e6, 1), (1, 1_000_000),
+                                     (1.0e6 / 1_000_000.4, 1_000_000), (2.5e6, None), (0.999999, None)])
+def test_control_period_is_the_rounded_period_within_1_us_to_1_s(rate, us):
+    from afsmc.firmware import ConversionError, convert
+
+    if us is None:
+        with pytest.raises(ConversionError, match="1..1000000 us"):
+            convert.control_period_us(rate)
+    else:
+        assert convert.control_period_us(rate) == us
+
+
+def test_raw_output_words_to_si():
+    from afsmc.firmware import convert
+
+    assert convert.d_hat_f16_N((1 << 32) * 10**6) == 1.0
+    assert convert.d_hat_f16_N(-(1 << 31) * 10**6) == -0.5
+    assert convert.thrust_N(-2_500_000) == -2.5 and convert.force_N(1) == 1e-6
+    assert convert.s_m_s(16) == 1e-6
