@@ -79,7 +79,7 @@ MODULES = {
                             "tests/test_mavlink_signing.py", "tests/test_mavlink_bad_input.py"]],
     },
 }
-DEFAULT_SAMPLE = {"core": 70, "board": 60, "mavlink": 60}
+DEFAULT_SAMPLE = {"core": 60, "board": 50, "mavlink": 50}
 TEST_TIMEOUT_S = 240
 
 

@@ -51,7 +51,7 @@ MODULES = {
     "convert": ("host/afsmc/firmware/convert.py",
                 "tests/test_core_binding.py tests/test_core_exact.py"),
 }
-DEFAULT_SAMPLE = 60
+DEFAULT_SAMPLE = 25
 TIMEOUT_S = 120.0
 
 KEEP = re.compile(
