@@ -39,9 +39,13 @@ def main(argv: list[str] | None = None) -> int:
         report.update(mutate_host.run(list(mutate_host.MODULES), mutate_host.DEFAULT_SAMPLE))
     total = round(time.monotonic() - t0, 1)
     out = mutate_c.WORK / "report.json"
+    if a.only and out.exists():   # a partial run updates its modules in the last report
+        old = json.loads(out.read_text()).get("modules", {})
+        old.update(report)
+        report = old
     out.write_text(json.dumps({"seconds": total, "modules": report}, indent=1) + "\n")
     summary = {m: {k: r[k] for k in KEYS if k in r} for m, r in report.items()}
-    summary["total_seconds"] = total
+    summary["this_run_seconds"] = total
     summary["survivors"] = {m: [f"{s['mutant']}  [{s['line_text'][:60]}]"
                                 + (f"  accepted: {s['accepted']}" if s.get("accepted") else "")
                                 for s in r["survivors"]] for m, r in report.items()}
