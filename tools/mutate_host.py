@@ -44,8 +44,9 @@ MODULES = {
     "disturbance": ("host/afsmc/disturbance.py",
                     "tests/test_host_exact.py tests/test_bench_plant.py"),
     "scenario": ("host/afsmc/scenario.py",
+                 # the in-process ones (the others run the CLI in a subprocess per case)
                  "tests/test_host_exact.py tests/test_bench_scenario.py -k "
-                 "'not writes and not figures and not utf8'"),
+                 "'bundled or overrides_a_dotted or initial_depth or host_exact'"),
     "reference": ("host/afsmc/reference.py",
                   "tests/test_host_exact.py tests/test_bench_reference.py -k 'not tanh'"),
     "convert": ("host/afsmc/firmware/convert.py",
