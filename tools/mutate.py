@@ -30,7 +30,11 @@ def main(argv: list[str] | None = None) -> int:
     which = a.only or [*mutate_c.MODULES, "host"]
     log = (lambda *_: None) if a.quiet else (lambda s: print(s, file=sys.stderr, flush=True))
     t0 = time.monotonic()
-    mutate_c.prepare_tree()
+    c_modules = [m for m in mutate_c.MODULES if m in which]
+    if c_modules:
+        mutate_c.prepare_tree(mutate_c.TREE)
+    if "host" in which and (mutate_host.TREE != mutate_c.TREE or not c_modules):
+        mutate_c.prepare_tree(mutate_host.TREE)
     report: dict = {}
     for mod in mutate_c.MODULES:
         if mod in which:

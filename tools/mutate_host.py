@@ -33,7 +33,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build" / "mutate"
-TREE = WORK / "tree"
+# MUTATE_TREE: another copy, so that the host can run beside a C run
+TREE = Path(os.environ["MUTATE_TREE"]).resolve() if os.environ.get("MUTATE_TREE") else WORK / "tree"
 ACCEPTED = ROOT / "tools" / "mutate_accepted.json"
 PYTEST = "python -m pytest -x -q -p no:cacheprovider --no-header"
 
@@ -65,7 +66,7 @@ KEEP = re.compile(
 
 def config(name: str) -> Path:
     path, tests = MODULES[name]
-    cfg = WORK / f"cr-{name}.toml"
+    cfg = TREE.parent / f"cr-{TREE.name}-{name}.toml"
     cfg.write_text(
         "[cosmic-ray]\n"
         f'module-path = "{path}"\n'
@@ -90,7 +91,7 @@ def init(name: str, n: int) -> tuple[Path, int, int]:
     from cosmic_ray.work_item import WorkResult, WorkerOutcome
 
     cfg = config(name)
-    db = WORK / f"cr-{name}.sqlite"
+    db = TREE.parent / f"cr-{TREE.name}-{name}.sqlite"
     db.unlink(missing_ok=True)
     subprocess.run(["cosmic-ray", "init", str(cfg), str(db)], cwd=TREE, env=env(), check=True)
     with use_db(str(db), WorkDB.Mode.open) as wdb:
@@ -165,10 +166,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--list", action="store_true")
     ap.add_argument("--json", type=Path, default=WORK / "host-results.json")
     a = ap.parse_args(argv)
-    if not (TREE / "host" / "afsmc").exists():
+    if not (TREE / "host" / "afsmc").exists() or os.environ.get("MUTATE_TREE"):
         sys.path.insert(0, str(ROOT / "tools"))
         import mutate_c
-        mutate_c.prepare_tree()
+        mutate_c.prepare_tree(TREE)
     names = a.module or list(MODULES)
     if a.list:
         for name in names:
