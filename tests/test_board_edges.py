@@ -240,3 +240,21 @@ def test_board_init_writes_its_own_struct_and_nothing_beyond(lib):
     h = Host(lib)
     c = h.counters()
     assert all(v == 0 for v in c.values()), c
+
+
+def test_a_new_arm_starts_the_controller_from_a_zero_estimate(lib):
+    """Two steps 0.2 m deep let D^ adapt (the second step's d^ is not 0); after DISARM and a
+    new ARM the first step is again the fresh board's: d^ = 0 and u = -K = -10 N exactly."""
+    h = Host(lib)
+    h.arm()
+    for seq in (0, 1):
+        fr = h.setpoint(seq, t_us=2000 * seq)
+        fr = h.send("STATE", depth=200_000, velocity=0, seq=seq)
+    assert Host.decode(fr, "TELEM_A")[0]["d_hat"] != 0
+    assert Host.decode(h.b.rx(ID["BOARD_CMD"], bytes([2])), "CMD_ACK")[0]["mode"] == 0
+    h.arm()
+    h.setpoint(0)
+    fr = h.send("STATE", depth=200_000, velocity=0, seq=0)
+    assert Host.decode(fr, "TELEM_A")[0]["d_hat"] == 0
+    th = Host.decode(fr, "THRUST")[0]
+    assert (th["thrust"], th["step"]) == (-K_PAPER_UN, 1)
