@@ -258,3 +258,53 @@ def test_a_new_arm_starts_the_controller_from_a_zero_estimate(lib):
     assert Host.decode(fr, "TELEM_A")[0]["d_hat"] == 0
     th = Host.decode(fr, "THRUST")[0]
     assert (th["thrust"], th["step"]) == (-K_PAPER_UN, 1)
+
+
+def test_watchdog_interval_restarts_when_the_local_clock_goes_back(lib):
+    """BOARD_CLOCK_LOCAL: a clock that jumps back is a new time base; the 20 ms watchdog
+    counts from the jump, not from the old (now future) sample time."""
+    h = Host(lib, lockstep=False)
+    h.b.tick(1_000_000)
+    h.arm()
+    h.setpoint(0)
+    h.send("STATE", depth=0, velocity=0, seq=0)
+    h.b.tick(500_000)                            # back by half a second
+    h.b.tick(519_000)
+    st = Host.decode(h.b.rx(ID["BOARD_CMD"], bytes([3])), "STATUS")[0]
+    assert st["mode"] == 1
+    h.b.tick(521_000)                            # 21 ms after the jump
+    st = Host.decode(h.b.rx(ID["BOARD_CMD"], bytes([3])), "STATUS")[0]
+    assert st["mode"] == 2 and st["fault_watchdog"] == 1
+
+
+def test_narrow_sequence_counters_store_the_setpoint_seq_modulo_their_width(lib):
+    """board_init with 4-bit counters: setpoint 17 is setpoint 1, so state sample 1 steps
+    with a setpoint of the same sequence number (not flagged stale)."""
+    import ctypes
+
+    class Setpoint(ctypes.Structure):
+        _fields_ = [("seq", ctypes.c_uint32), ("z_d_um", ctypes.c_int32),
+                    ("z_d_dot_um_s", ctypes.c_int32), ("z_d_ddot_um_s2", ctypes.c_int32),
+                    ("time_us", ctypes.c_uint32)]
+
+    class Sample(ctypes.Structure):
+        _fields_ = [("seq", ctypes.c_uint32), ("depth_um", ctypes.c_int32),
+                    ("velocity_um_s", ctypes.c_int32)]
+
+    class Output(ctypes.Structure):
+        _fields_ = [("thrust_uN", ctypes.c_int32), ("seq", ctypes.c_uint32), ("mode", ctypes.c_uint8),
+                    ("limited", ctypes.c_bool), ("core_sat", ctypes.c_bool),
+                    ("setpoint_stale", ctypes.c_bool), ("forced_zero", ctypes.c_bool),
+                    ("step", ctypes.c_uint32), ("s_q4", ctypes.c_int32), ("d_hat_uN", ctypes.c_int32),
+                    ("k_uN", ctypes.c_int32), ("publish_telemetry", ctypes.c_bool)]
+
+    b = ctypes.create_string_buffer(lib.board_sizeof())
+    lib.board_init(b, 0, 4)
+    detail = ctypes.c_uint8(0)
+    assert lib.board_arm(b, ctypes.byref(detail)) == 0
+    drop_count = 7                                           # BOARD_DROP_COUNT: accepted
+    assert lib.board_on_setpoint(b, ctypes.byref(Setpoint(17, 0, 0, 0, 0))) == drop_count
+    assert lib.board_on_sample(b, ctypes.byref(Sample(1, 200_000, 0))) == drop_count
+    out = Output()
+    lib.board_step(b, ctypes.byref(out))
+    assert (out.seq, out.setpoint_stale, out.thrust_uN, out.step) == (1, False, -K_PAPER_UN, 1)
