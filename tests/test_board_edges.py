@@ -308,3 +308,20 @@ def test_narrow_sequence_counters_store_the_setpoint_seq_modulo_their_width(lib)
     out = Output()
     lib.board_step(b, ctypes.byref(out))
     assert (out.seq, out.setpoint_stale, out.thrust_uN, out.step) == (1, False, -K_PAPER_UN, 1)
+
+
+def test_receive_overflow_alone_raises_the_overflow_fault(lib):
+    """board_count_drops (the HAL's bulk count): any reason adds n to its counter; only a
+    non-zero RX_OVERFLOW count sets the fault."""
+    h = Host(lib)
+    lib.board_count_drops(h.b._board, 1, 3)        # BAD_LENGTH x3
+    lib.board_count_drops(h.b._board, 6, 0)        # RX_OVERFLOW x0
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    assert Host.decode(fr, "STATUS")[0]["fault_rx_overflow"] == 0
+    c = h.counters()
+    assert (c["drop_bad_length"], c["drop_rx_overflow"]) == (3, 0)
+    lib.board_count_drops(h.b._board, 6, 2)
+    lib.board_count_drops(h.b._board, 7, 5)        # not a reason: ignored
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    assert Host.decode(fr, "STATUS")[0]["fault_rx_overflow"] == 1
+    assert h.counters()["drop_rx_overflow"] == 2

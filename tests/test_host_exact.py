@@ -537,3 +537,39 @@ def test_raw_output_words_to_si():
     assert convert.d_hat_f16_N(-(1 << 31) * 10**6) == -0.5
     assert convert.thrust_N(-2_500_000) == -2.5 and convert.force_N(1) == 1e-6
     assert convert.s_m_s(16) == 1e-6
+
+
+def test_progress_bar_edge_counts(capsys):
+    from afsmc.sim import Progress
+
+    Progress(100, "a", enabled=True).update(1)       # the first percentage shown is 1 %
+    Progress(1, "b", enabled=True).update(1)         # one step: 100 %
+    assert capsys.readouterr().err == (f"\ra [{'':<25}]   1%" + f"\rb [{'#' * 25:<25}] 100%\n")
+
+
+def test_closed_loop_updates_the_progress_after_steps_1_501_and_the_last(monkeypatch):
+    import afsmc.sim as sim
+
+    seen = []
+    monkeypatch.setattr(sim.Progress, "update", lambda self, done: seen.append(done))
+    run_closed_loop(_free_fall_scenario(n_steps=1001), Scripted([0.0] * 1001))
+    assert seen == [1, 501, 1001]
+
+
+@pytest.mark.parametrize("bad", ["z", "v"])
+def test_closed_loop_stops_when_either_plant_state_is_not_finite(monkeypatch, bad):
+    import afsmc.sim as sim
+    from afsmc.errors import UserError
+
+    class Diverging(sim.HeavePlant):
+        def step(self, u_N, h_s):
+            super().step(u_N, h_s)
+            if self.steps >= 4:
+                if bad == "z":
+                    self.z_m = math.inf
+                else:
+                    self.v_m_s = math.nan
+
+    monkeypatch.setattr(sim, "HeavePlant", Diverging)
+    with pytest.raises(UserError, match="diverged at t = 0.002 s"):
+        run_closed_loop(_free_fall_scenario(n_steps=10), Scripted([0.0] * 10))
