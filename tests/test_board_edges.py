@@ -325,3 +325,15 @@ def test_receive_overflow_alone_raises_the_overflow_fault(lib):
     fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
     assert Host.decode(fr, "STATUS")[0]["fault_rx_overflow"] == 1
     assert h.counters()["drop_rx_overflow"] == 2
+
+
+def test_timing_report_gives_max_mean_and_overruns(lib):
+    h = Host(lib)
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    t = Host.decode(fr, "TIMING")[0]
+    assert (t["jitter_max"], t["jitter_mean"], t["exec_max"], t["overruns"]) == (0, 0, 0, 0)
+    lib.board_record_timing(h.b._board, 30, 5, 1)
+    lib.board_record_timing(h.b._board, 11, 9, 2)
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    t = Host.decode(fr, "TIMING")[0]
+    assert (t["jitter_max"], t["jitter_mean"], t["exec_max"], t["overruns"]) == (30, 20, 9, 3)
