@@ -337,3 +337,24 @@ def test_timing_report_gives_max_mean_and_overruns(lib):
     fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
     t = Host.decode(fr, "TIMING")[0]
     assert (t["jitter_max"], t["jitter_mean"], t["exec_max"], t["overruns"]) == (30, 20, 9, 3)
+
+
+def test_c_unpack_of_thrust_reads_every_field_cantools_encodes(lib):
+    """tb_unpack_thrust (for a receiver of the board's answer) on each flag alone and on
+    edge words."""
+    fields = {"thrust_uN": "thrust", "seq": "seq", "mode": "mode", "limited": "limited",
+              "core_sat": "core_sat", "setpoint_stale": "setpoint_stale",
+              "forced_zero": "forced_zero", "step": "step"}
+    base = {"thrust": -123456789, "seq": 201, "mode": 2, "limited": 0, "core_sat": 0,
+            "setpoint_stale": 0, "forced_zero": 0, "step": 65535}
+    cases = [base] + [{**base, flag: 1} for flag in ("limited", "core_sat", "setpoint_stale",
+                                                     "forced_zero")]
+    cases.append({**base, "thrust": I32_MIN, "seq": 0, "mode": 0, "step": 0})
+    cases.append({**base, "thrust": I32_MAX, "seq": 255, "mode": 1, "step": 1, "limited": 1,
+                  "core_sat": 1, "setpoint_stale": 1, "forced_zero": 1})
+    for v in cases:
+        data = M["THRUST"].encode(v, scaling=False, strict=True)
+        status, got = boardlib.unpack(lib, "THRUST", data)
+        assert status == "OK"
+        assert {s: int(got[c]) for c, s in fields.items()} == v
+    assert boardlib.unpack(lib, "THRUST", bytes(7))[0] == "BAD_LENGTH"
