@@ -410,14 +410,16 @@ def test_closed_loop_reports_progress_every_500_steps_and_at_the_end(capsys):
 
 
 def test_rk4_step_on_a_state_dependent_ode_is_the_fourth_order_taylor_polynomial():
-    """z'' = -z from (1, 0): for a linear system one RK4 step is exp(hA) cut after h^4:
-    z = 1 - h^2/2 + h^4/24, z' = -h + h^3/6."""
+    """z'' = -z: for a linear system one RK4 step is exp(hA) cut after h^4, here
+    z1 = c z0 + s v0, v1 = c v0 - s z0 with c = 1 - h^2/2 + h^4/24, s = h - h^3/6."""
     from afsmc.plant import rk4_step
 
     for h in (0.1, 0.25, -0.2):
-        z, v = rk4_step(lambda t, z, v: (v, -z), 0.0, 1.0, 0.0, h)
-        assert z == pytest.approx(1 - h**2 / 2 + h**4 / 24, abs=1e-15)
-        assert v == pytest.approx(-h + h**3 / 6, abs=1e-15)
+        for z0, v0 in ((1.0, 0.0), (1.0, 0.5), (-0.3, 2.0)):
+            c, s = 1 - h**2 / 2 + h**4 / 24, h - h**3 / 6
+            z, v = rk4_step(lambda t, z, v: (v, -z), 0.0, z0, v0, h)
+            assert z == pytest.approx(c * z0 + s * v0, abs=1e-14)
+            assert v == pytest.approx(c * v0 - s * z0, abs=1e-14)
     # time enters at t, t + h/2 and t + h: z' = t from z(1) = 0 is exactly (t^2 - 1) / 2
     z, v = rk4_step(lambda t, z, v: (t, 0.0), 1.0, 0.0, 5.0, 0.5)
     assert (z, v) == (pytest.approx(0.5 * (1.5**2 - 1.0)), 5.0)
