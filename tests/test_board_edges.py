@@ -358,3 +358,13 @@ def test_c_unpack_of_thrust_reads_every_field_cantools_encodes(lib):
         assert status == "OK"
         assert {s: int(got[c]) for c, s in fields.items()} == v
     assert boardlib.unpack(lib, "THRUST", bytes(7))[0] == "BAD_LENGTH"
+
+
+def test_c_pack_clamps_a_mode_beyond_failsafe_to_failsafe(lib):
+    for name in ("CMD_ACK", "STATUS"):
+        st = boardlib.MESSAGES[name][0]
+        vals = {f: 0 for f, _ in st._fields_}
+        for mode, want in ((0, 0), (1, 1), (2, 2), (3, 2), (200, 2)):
+            vals["mode"] = mode
+            data = boardlib.pack(lib, name, **vals)
+            assert M[name].decode(data, scaling=False, decode_choices=False)["mode"] == want
