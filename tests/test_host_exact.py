@@ -279,7 +279,7 @@ def test_remark1_region_on_z_tilde_and_the_velocity_error():
     ("controller.centers", [0.0], "at least 2"),
     ("sim.duration_s", 100000.001, "<= 100000"),
     ("sim.duration_s", 150000.0, "<= 100000"),
-    ("sim.duration_s", 0.00199, "shorter than one control period"),
+    ("sim.duration_s", 0.00199, r"shorter than one control period \(0.002 s\), got 0.00199"),
     ("sim.duration_s", 0.0, "must be > 0"),
     ("sim.plant_rate_hz", 0, "must be > 0"),
     ("sim.control_rate_hz", 0, "must be > 0"),
@@ -575,3 +575,15 @@ def test_closed_loop_stops_when_either_plant_state_is_not_finite(monkeypatch, ba
     monkeypatch.setattr(sim, "HeavePlant", Diverging)
     with pytest.raises(UserError, match="diverged at t = 0.002 s"):
         run_closed_loop(_free_fall_scenario(n_steps=10), Scripted([0.0] * 10))
+
+
+def test_set_overrides_reach_any_depth_and_name_a_scalar_in_the_way():
+    from afsmc.errors import UserError
+    from afsmc.scenario import apply_overrides
+
+    assert apply_overrides({}, ["x.y.z=1", "x.w=2", "v='a'"]) == {"x": {"y": {"z": 1}, "w": 2},
+                                                                  "v": "a"}
+    with pytest.raises(UserError, match=r": 'x' is not a table"):   # the part looked up in 1.0
+        apply_overrides({"sim": {"duration_s": 1.0}}, ["sim.duration_s.x.y=1"])
+    with pytest.raises(UserError, match=r"'sim.duration_s' is not a table"):
+        apply_overrides({"sim": {"duration_s": 1.0}}, ["sim.duration_s.x=1"])
