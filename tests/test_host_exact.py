@@ -587,3 +587,13 @@ def test_set_overrides_reach_any_depth_and_name_a_scalar_in_the_way():
         apply_overrides({"sim": {"duration_s": 1.0}}, ["sim.duration_s.x.y=1"])
     with pytest.raises(UserError, match=r"'sim.duration_s' is not a table"):
         apply_overrides({"sim": {"duration_s": 1.0}}, ["sim.duration_s.x=1"])
+
+
+def test_reference_adapts_with_gamma_one():
+    from afsmc.controller import ControlInput as CI
+
+    sc = scenario(**{"controller.gamma": 1.0})
+    ctl = FloatController(sc)
+    ctl.step(CI(0.0, 0.1, 0.002, 0.1, 0.0, 0.0))           # s = 2e-3: sets 5 and 6
+    g = 1.0 * 2e-3 * 0.002
+    assert ctl.D == pytest.approx([0, 0, 0, 0, 0, -0.75 * g, -0.25 * g])
