@@ -597,3 +597,14 @@ def test_reference_adapts_with_gamma_one():
     ctl.step(CI(0.0, 0.1, 0.002, 0.1, 0.0, 0.0))           # s = 2e-3: sets 5 and 6
     g = 1.0 * 2e-3 * 0.002
     assert ctl.D == pytest.approx([0, 0, 0, 0, 0, -0.75 * g, -0.25 * g])
+
+
+def test_raw_words_are_frozen():
+    import dataclasses as dc
+
+    from afsmc.firmware.convert import RawInput
+
+    r = RawInput(1, 2, 3, 4, 5)
+    with pytest.raises(dc.FrozenInstanceError):
+        r.depth_um = 0
+    assert r.as_tuple() == (1, 2, 3, 4, 5)

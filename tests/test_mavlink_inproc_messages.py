@@ -318,3 +318,39 @@ def test_ftp_is_refused_at_once_with_a_nak(bench):
     r = bytes(m[0].payload)
     assert (m[0].target_system, m[0].target_component) == (PEER_SYS, PEER_COMP)
     assert (r[0] | r[1] << 8, r[2], r[3], r[4], r[5], r[12]) == (8, 1, 129, 1, 4, 10)
+
+
+def test_sys_status_sums_every_kind_of_drop(bench):
+    """One message of each kind the link drops, with a signing key set: errors_comm is their
+    sum (8), errors_count1 framing (bad CRC, garbage), errors_count2 signing (unsigned, bad
+    signature, replay), and the drop rate their share of all messages seen, in 1/10000."""
+    key = bytes(range(32))
+    t0 = 30_000_000_000_000
+    bench.so.mav_inproc_set_key.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint64]
+    bench.so.mav_inproc_set_key(bench.p, key, t0)
+    d = bench.d
+    signed = d.MAVLink(None, srcSystem=PEER_SYS, srcComponent=PEER_COMP)
+    signed.signing.secret_key, signed.signing.sign_outgoing = key, True
+    signed.signing.link_id, signed.signing.timestamp = 1, t0 + 1
+    wrong = d.MAVLink(None, srcSystem=PEER_SYS + 1, srcComponent=PEER_COMP)
+    wrong.signing.secret_key, wrong.signing.sign_outgoing = bytes(32), True
+    wrong.signing.link_id, wrong.signing.timestamp = 1, t0 + 1
+    good = d.MAVLink_param_set_message(1, 1, b"CTL_MU", 2.0, 9).pack(signed)
+    bench.raw(good)                                                        # rx_ok
+    bench.raw(good)                                                        # replay
+    bench.raw(b"\x00")                                                     # garbage
+    bad = bytearray(d.MAVLink_param_set_message(1, 1, b"CTL_MU", 3.0, 9).pack(signed))
+    bad[-14] ^= 0x5A
+    bench.raw(bytes(bad))                                                  # bad CRC
+    bench.raw(d.MAVLink_system_time_message(1, 2).pack(signed))            # unknown id
+    bench.raw(d.MAVLink_param_request_read_message(7, 1, b"CTL_MU", -1).pack(signed))  # other target
+    bench.send(d.MAVLink_param_set_message(1, 1, b"CTL_MU", 2.0, 9))       # unsigned
+    bench.raw(d.MAVLink_param_set_message(1, 1, b"CTL_MU", 2.0, 9).pack(wrong))  # bad signature
+    bench.raw(d.MAVLink_param_set_message(1, 1, b"NOPE", 2.0, 9).pack(signed))   # bad value
+    msgs = {m.get_type(): m for m in bench.poll(1000)}
+    link, sys_ = msgs["AFSMC_LINK_STATUS"], msgs["SYS_STATUS"]
+    assert (link.rx_ok, link.rx_bad_crc, link.rx_garbage, link.rx_unknown_id, link.rx_other_target,
+            link.rx_unsigned, link.rx_bad_signature, link.rx_replay, link.rx_bad_value) == (
+        1, 1, 1, 1, 1, 1, 1, 1, 1)
+    assert (sys_.errors_comm, sys_.errors_count1, sys_.errors_count2) == (8, 2, 3)
+    assert sys_.drop_rate_comm == 8 * 10000 // 9

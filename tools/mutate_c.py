@@ -38,7 +38,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 WORK = ROOT / "build" / "mutate"
-TREE = WORK / "tree"
+# MUTATE_C_TREE: another copy (e.g. beside a run that still uses the default one)
+TREE = Path(os.environ["MUTATE_C_TREE"]).resolve() if os.environ.get("MUTATE_C_TREE") else WORK / "tree"
 ACCEPTED = ROOT / "tools" / "mutate_accepted.json"
 PYTEST = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "--no-header"]
 

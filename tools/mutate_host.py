@@ -51,7 +51,7 @@ MODULES = {
     "reference": ("host/afsmc/reference.py",
                   "tests/test_host_exact.py tests/test_bench_reference.py -k 'not tanh'"),
     "convert": ("host/afsmc/firmware/convert.py",
-                "tests/test_core_binding.py tests/test_core_exact.py"),
+                "tests/test_host_exact.py tests/test_core_binding.py tests/test_core_exact.py"),
 }
 DEFAULT_SAMPLE = 25
 TIMEOUT_S = 120.0
