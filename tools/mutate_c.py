@@ -295,10 +295,14 @@ def run_tests(module: str, env: dict[str, str], tree: Path = TREE,
     return "survived", ""
 
 
-def run_module(module: str, n: int, log) -> dict:
+def run_module(module: str, n: int, log, keys: set[str] | None = None) -> dict:
+    """The module's sample of n mutants, or (keys) only those mutants, e.g. the survivors of
+    an earlier run replayed after new tests."""
     spec = MODULES[module]
     cands = [c for f in spec["sources"] for c in candidates(f)]
     muts = sample(cands, n, module)
+    if keys is not None:
+        muts = [m for m in cands if m.key in keys]
     env = env_for(module)
     ok, out = build(module, env)
     if not ok:
@@ -348,8 +352,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--list", action="store_true", help="count the candidates and exit")
     ap.add_argument("--json", type=Path, default=WORK / "c-results.json")
     ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--keys", type=Path, help="JSON list of mutant keys: run only those")
     a = ap.parse_args(argv)
     modules = a.module or list(MODULES)
+    keys = set(json.loads(a.keys.read_text())) if a.keys else None
     if a.list:
         for mod in modules:
             cands = [c for f in MODULES[mod]["sources"] for c in candidates(f)]
@@ -362,7 +368,7 @@ def main(argv: list[str] | None = None) -> int:
     prepare_tree()
     report = {}
     for mod in modules:
-        report[f"firmware/{mod}"] = run_module(mod, a.sample or DEFAULT_SAMPLE[mod], log)
+        report[f"firmware/{mod}"] = run_module(mod, a.sample or DEFAULT_SAMPLE[mod], log, keys)
     a.json.parent.mkdir(parents=True, exist_ok=True)
     a.json.write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps(report, indent=1))
