@@ -554,8 +554,15 @@ def test_closed_loop_updates_the_progress_after_steps_1_501_and_the_last(monkeyp
 
     seen = []
     monkeypatch.setattr(sim.Progress, "update", lambda self, done: seen.append(done))
-    run_closed_loop(_free_fall_scenario(n_steps=1001), Scripted([0.0] * 1001))
-    assert seen == [1, 501, 1001]
+    run_closed_loop(_free_fall_scenario(n_steps=1002), Scripted([0.0] * 1002))
+    assert seen == [1, 501, 1001, 1002]
+
+
+def test_a_trace_without_raw_words_or_wall_time_has_none():
+    z = np.zeros(1)
+    tr = Trace(t=z, z=z, z_d=z, error=z, velocity=z, u=z, s=z, d_hat=z, d=z, K=z, z_d_dot=z,
+               z_d_ddot=z)
+    assert tr.u_raw == [] and tr.wall_s == 0.0
 
 
 @pytest.mark.parametrize("bad", ["z", "v"])
