@@ -1,0 +1,370 @@
+"""Edges of the board layer (firmware/board/) through its CAN adapter, in process: every
+parameter at min, max, min-1 and max+1 against the documented table (protocol/PROTOCOL.md,
+the specification, not the firmware's own table), the sequence window's edges on the state
+and the setpoint streams, and asymmetric board thrust limits with a command of either sign.
+
+Expected thrust words are worked out by hand: on the first step after ARM with the paper's
+default parameters (D^ = 0), a depth error of 0.2 m and nothing else gives s = lambda z~ =
+0.12 m/s, far beyond phi, so u = -K sign(z~) with K = m^ mu eta + delta = 5 N + 5 N = 10 N
+exactly."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+
+import pytest
+
+from afsmc.transport import boardlib
+from afsmc.transport.base import REPO_ROOT
+from afsmc.transport.vcan import ID, load_dbc
+
+DB = load_dbc()
+M = {m.name: m for m in DB.messages}
+PIDX = {str(n): int(i) for i, n in M["PARAM_WRITE"].get_signal_by_name("index").choices.items()}
+I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
+K_PAPER_UN = 10_000_000
+STATUS_OK, STATUS_RANGE = 0, 2
+PAPER_CENTRES_Q4 = (-80000, -16000, -8000, 0, 8000, 16000, 80000)
+
+
+def _num(text: str) -> int:
+    text = text.strip()
+    if text == "2^31-1":
+        return I32_MAX
+    if text == "-2^31":
+        return I32_MIN
+    return int(float(text)) if "e" in text else int(text)
+
+
+def documented_params() -> list[tuple[str, int, int, int]]:
+    """(name, min, max, default) of every row of PROTOCOL.md's parameter table."""
+    text = (REPO_ROOT / "protocol" / "PROTOCOL.md").read_text()
+    section = text.split("## Parameter table", 1)[1].split("\n## ", 1)[0]
+    rows = []
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) < 6 or not re.match(r"^\d+(-\d+)?$", cells[0]):
+            continue
+        # the range is the one cell of the form "A .. B", "int32" or "+-N" (a cell before
+        # it may itself contain a "|": CTL_THR_LIM's "|u| clamp"); the default follows it
+        k = next(i for i, c in enumerate(cells)
+                 if re.match(r"^(\S+ \.\. \S+|int32|\+-\d+)$", c))
+        rng, default = cells[k], cells[k + 1]
+        if rng == "int32":
+            lo, hi = I32_MIN, I32_MAX
+        elif rng.startswith("+-"):
+            hi = _num(rng[2:])
+            lo = -hi
+        else:
+            lo, hi = (_num(x) for x in rng.split(".."))
+        names = ([f"CTL_CENTRE_{k}" for k in range(7)] if cells[1].startswith("CTL_CENTRE")
+                 else [cells[1]])
+        d = re.match(r"^(-?[0-9^+-]+)", default.replace(" ", ""))
+        for n in names:
+            if n.startswith("CTL_CENTRE_"):  # the paper's centres, +-5, +-1, +-0.5, 0 mm/s, Q4
+                dflt = PAPER_CENTRES_Q4[int(n[-1])]
+            else:
+                dflt = _num(d.group(1))
+            rows.append((n, lo, hi, dflt))
+    return rows
+
+
+PARAMS = documented_params()
+
+
+@pytest.fixture(scope="module")
+def lib():
+    subprocess.run(["make", "-s", "-C", str(REPO_ROOT), "board"], check=True, stdout=subprocess.DEVNULL)
+    return boardlib.load()
+
+
+class Host:
+    def __init__(self, lib, lockstep: bool = True) -> None:
+        self.b = boardlib.InProcessBoard(lockstep=lockstep, lib=lib)
+
+    def send(self, name, **v):
+        return self.b.rx(ID[name], M[name].encode(v, scaling=False, strict=True))
+
+    @staticmethod
+    def decode(frames, name):
+        return [M[name].decode(f.data, scaling=False, decode_choices=False)
+                for f in frames if f.id == ID[name]]
+
+    def write(self, pname, value):
+        return self.decode(self.send("PARAM_WRITE", index=PIDX[pname], value=value), "PARAM_ACK")[0]
+
+    def read(self, pname):
+        return self.decode(self.send("PARAM_READ", index=PIDX[pname]), "PARAM_ACK")[0]["value"]
+
+    def arm(self):
+        ack = self.decode(self.b.rx(ID["BOARD_CMD"], bytes([1])), "CMD_ACK")[0]
+        assert ack["result"] == 0, ack
+
+    def counters(self):
+        fr = self.b.rx(ID["BOARD_CMD"], bytes([3]))
+        out = {}
+        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
+            out.update(self.decode(fr, n)[0])
+        return out
+
+    def setpoint(self, seq, z_d=0, t_us=0):
+        fr = self.send("SETPOINT_POS", z_d=z_d, z_d_dot=0, seq=seq)
+        return fr + self.send("SETPOINT_ACC", z_d_ddot=0, seq=seq, time=t_us)
+
+    def state(self, seq, depth=0):
+        """The THRUST answer (lockstep) or None when the sample was dropped."""
+        th = self.decode(self.send("STATE", depth=depth, velocity=0, seq=seq), "THRUST")
+        return th[0] if th else None
+
+
+# ---------------------------------------------------------------- the parameter table
+
+
+def test_the_documented_table_has_every_parameter_of_the_dbc():
+    assert sorted(n for n, *_ in PARAMS) == sorted(PIDX)
+    assert dict((n, (lo, hi)) for n, lo, hi, _ in PARAMS)["CTL_MU"] == (65536, 655360)
+
+
+@pytest.mark.parametrize("name,lo,hi,default", PARAMS, ids=[p[0] for p in PARAMS])
+def test_parameter_accepts_min_and_max_and_refuses_one_beyond_each(lib, name, lo, hi, default):
+    h = Host(lib)
+    assert h.read(name) == default
+    refused = 0
+    for value in (hi, lo):
+        ack = h.write(name, value)
+        assert (ack["status"], ack["value"]) == (STATUS_OK, value), (name, value)
+        assert h.read(name) == value
+        beyond = value + 1 if value == hi else value - 1
+        if I32_MIN <= beyond <= I32_MAX:
+            ack = h.write(name, beyond)
+            assert (ack["status"], ack["value"]) == (STATUS_RANGE, value), (name, beyond)
+            assert h.read(name) == value
+            refused += 1
+    assert h.counters()["param_rejected"] == refused
+
+
+# ---------------------------------------------------------------- sequence window (8 bits)
+
+
+@pytest.fixture
+def armed(lib):
+    h = Host(lib)
+    h.arm()
+    return h
+
+
+@pytest.mark.parametrize("first", [0, 200])
+def test_state_sequence_window_ahead_by_127_is_accepted_by_128_stale(armed, first):
+    h = armed
+    h.setpoint(first)
+    assert h.state(first) is not None
+    assert h.state((first + 128) % 256) is None            # half the range ahead: stale
+    c = h.counters()
+    assert (c["drop_stale_seq"], c["drop_repeated_seq"]) == (1, 0)
+    assert h.state((first + 127) % 256) is not None        # the last one ahead
+    assert h.state((first + 127) % 256) is None            # repeated
+    assert h.state((first + 127 + 128) % 256) is None      # stale again, from the new last
+    assert h.state((first + 127 + 127) % 256) is not None
+    c = h.counters()
+    assert (c["drop_stale_seq"], c["drop_repeated_seq"]) == (2, 1)
+
+
+@pytest.mark.parametrize("first", [0, 200])
+def test_setpoint_sequence_window_ahead_by_127_is_accepted_by_128_stale(armed, first):
+    h = armed
+    h.setpoint(first)
+    assert h.state(first) is not None
+    before = h.counters()
+    # the first half (SETPOINT_POS) 128 ahead: stale; its second half then has no pair
+    h.setpoint((first + 128) % 256)
+    c = h.counters()
+    assert c["drop_stale_seq"] - before["drop_stale_seq"] == 2
+    # 127 ahead: both halves accepted, the pair is the new setpoint
+    h.setpoint((first + 127) % 256, z_d=-200_000)
+    c2 = h.counters()
+    assert c2["drop_stale_seq"] == c["drop_stale_seq"] and c2["drop_unpaired"] == c["drop_unpaired"]
+    th = h.state((first + 127) % 256)
+    assert th is not None and th["setpoint_stale"] == 0
+    assert th["thrust"] == -K_PAPER_UN                    # z~ = +0.2 m against the new z_d
+    # the same setpoint seq again: repeated
+    h.setpoint((first + 127) % 256)
+    assert h.counters()["drop_repeated_seq"] - c2["drop_repeated_seq"] == 2
+
+
+# ---------------------------------------------------------------- board thrust limits
+
+
+def _limited(lib, lo, hi, depth):
+    h = Host(lib)
+    assert h.write("BRD_THR_MAX", hi)["status"] == STATUS_OK
+    assert h.write("BRD_THR_MIN", lo)["status"] == STATUS_OK
+    h.arm()
+    fr = h.setpoint(0)
+    fr = h.send("STATE", depth=depth, velocity=0, seq=0)
+    th = Host.decode(fr, "THRUST")[0]
+    tb = Host.decode(fr, "TELEM_B")[0]
+    return th["thrust"], th["limited"], tb["limit_events"]
+
+
+@pytest.mark.parametrize("lo,hi,depth,want,limited", [
+    (-1_000_000, 3_000_000, 200_000, -1_000_000, 1),      # negative command, the lower limit
+    (-3_000_000, 1_000_000, 200_000, -3_000_000, 1),
+    (-1_000_000, 3_000_000, -200_000, 3_000_000, 1),      # positive command, the upper limit
+    (-3_000_000, 1_000_000, -200_000, 1_000_000, 1),
+    (-10_000_000, 0, 200_000, -10_000_000, 0),            # exactly at the lower limit
+    (-9_999_999, 0, 200_000, -9_999_999, 1),
+    (0, 10_000_000, -200_000, 10_000_000, 0),             # exactly at the upper limit
+    (0, 9_999_999, -200_000, 9_999_999, 1),
+    (-20_000_000, -15_000_000, -200_000, -15_000_000, 1),  # both limits negative
+    (15_000_000, 20_000_000, 200_000, 15_000_000, 1),     # both positive
+])
+def test_asymmetric_board_thrust_limits(lib, lo, hi, depth, want, limited):
+    assert _limited(lib, lo, hi, depth) == (want, limited, limited)
+
+
+# ---------------------------------------------------------------- memory
+
+
+def test_board_init_writes_its_own_struct_and_nothing_beyond(lib):
+    """board_init zeroes the whole board_t (every counter starts at 0) and not one byte more:
+    the struct sits in a buffer with a guard pattern after it."""
+    import ctypes
+
+    n = lib.board_sizeof()
+    buf = ctypes.create_string_buffer(b"\xa5" * (n + 64), n + 64)
+    lib.board_init(buf, 0, 8)
+    raw = buf.raw
+    assert raw[n:n + 64] == b"\xa5" * 64
+    assert raw[:n].count(0xA5) < n // 4          # the struct itself was written
+    h = Host(lib)
+    c = h.counters()
+    assert all(v == 0 for v in c.values()), c
+
+
+def test_a_new_arm_starts_the_controller_from_a_zero_estimate(lib):
+    """Two steps 0.2 m deep let D^ adapt (the second step's d^ is not 0); after DISARM and a
+    new ARM the first step is again the fresh board's: d^ = 0 and u = -K = -10 N exactly."""
+    h = Host(lib)
+    h.arm()
+    for seq in (0, 1):
+        fr = h.setpoint(seq, t_us=2000 * seq)
+        fr = h.send("STATE", depth=200_000, velocity=0, seq=seq)
+    assert Host.decode(fr, "TELEM_A")[0]["d_hat"] != 0
+    assert Host.decode(h.b.rx(ID["BOARD_CMD"], bytes([2])), "CMD_ACK")[0]["mode"] == 0
+    h.arm()
+    h.setpoint(0)
+    fr = h.send("STATE", depth=200_000, velocity=0, seq=0)
+    assert Host.decode(fr, "TELEM_A")[0]["d_hat"] == 0
+    th = Host.decode(fr, "THRUST")[0]
+    assert (th["thrust"], th["step"]) == (-K_PAPER_UN, 1)
+
+
+def test_watchdog_interval_restarts_when_the_local_clock_goes_back(lib):
+    """BOARD_CLOCK_LOCAL: a clock that jumps back is a new time base; the 20 ms watchdog
+    counts from the jump, not from the old (now future) sample time."""
+    h = Host(lib, lockstep=False)
+    h.b.tick(1_000_000)
+    h.arm()
+    h.setpoint(0)
+    h.send("STATE", depth=0, velocity=0, seq=0)
+    h.b.tick(500_000)                            # back by half a second
+    h.b.tick(519_000)
+    st = Host.decode(h.b.rx(ID["BOARD_CMD"], bytes([3])), "STATUS")[0]
+    assert st["mode"] == 1
+    h.b.tick(521_000)                            # 21 ms after the jump
+    st = Host.decode(h.b.rx(ID["BOARD_CMD"], bytes([3])), "STATUS")[0]
+    assert st["mode"] == 2 and st["fault_watchdog"] == 1
+
+
+def test_narrow_sequence_counters_store_the_setpoint_seq_modulo_their_width(lib):
+    """board_init with 4-bit counters: setpoint 17 is setpoint 1, so state sample 1 steps
+    with a setpoint of the same sequence number (not flagged stale)."""
+    import ctypes
+
+    class Setpoint(ctypes.Structure):
+        _fields_ = [("seq", ctypes.c_uint32), ("z_d_um", ctypes.c_int32),
+                    ("z_d_dot_um_s", ctypes.c_int32), ("z_d_ddot_um_s2", ctypes.c_int32),
+                    ("time_us", ctypes.c_uint32)]
+
+    class Sample(ctypes.Structure):
+        _fields_ = [("seq", ctypes.c_uint32), ("depth_um", ctypes.c_int32),
+                    ("velocity_um_s", ctypes.c_int32)]
+
+    class Output(ctypes.Structure):
+        _fields_ = [("thrust_uN", ctypes.c_int32), ("seq", ctypes.c_uint32), ("mode", ctypes.c_uint8),
+                    ("limited", ctypes.c_bool), ("core_sat", ctypes.c_bool),
+                    ("setpoint_stale", ctypes.c_bool), ("forced_zero", ctypes.c_bool),
+                    ("step", ctypes.c_uint32), ("s_q4", ctypes.c_int32), ("d_hat_uN", ctypes.c_int32),
+                    ("k_uN", ctypes.c_int32), ("publish_telemetry", ctypes.c_bool)]
+
+    b = ctypes.create_string_buffer(lib.board_sizeof())
+    lib.board_init(b, 0, 4)
+    detail = ctypes.c_uint8(0)
+    assert lib.board_arm(b, ctypes.byref(detail)) == 0
+    drop_count = 7                                           # BOARD_DROP_COUNT: accepted
+    assert lib.board_on_setpoint(b, ctypes.byref(Setpoint(17, 0, 0, 0, 0))) == drop_count
+    assert lib.board_on_sample(b, ctypes.byref(Sample(1, 200_000, 0))) == drop_count
+    out = Output()
+    lib.board_step(b, ctypes.byref(out))
+    assert (out.seq, out.setpoint_stale, out.thrust_uN, out.step) == (1, False, -K_PAPER_UN, 1)
+
+
+def test_receive_overflow_alone_raises_the_overflow_fault(lib):
+    """board_count_drops (the HAL's bulk count): any reason adds n to its counter; only a
+    non-zero RX_OVERFLOW count sets the fault."""
+    h = Host(lib)
+    lib.board_count_drops(h.b._board, 1, 3)        # BAD_LENGTH x3
+    lib.board_count_drops(h.b._board, 6, 0)        # RX_OVERFLOW x0
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    assert Host.decode(fr, "STATUS")[0]["fault_rx_overflow"] == 0
+    c = h.counters()
+    assert (c["drop_bad_length"], c["drop_rx_overflow"]) == (3, 0)
+    lib.board_count_drops(h.b._board, 6, 2)
+    lib.board_count_drops(h.b._board, 7, 5)        # not a reason: ignored
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    assert Host.decode(fr, "STATUS")[0]["fault_rx_overflow"] == 1
+    assert h.counters()["drop_rx_overflow"] == 2
+
+
+def test_timing_report_gives_max_mean_and_overruns(lib):
+    h = Host(lib)
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    t = Host.decode(fr, "TIMING")[0]
+    assert (t["jitter_max"], t["jitter_mean"], t["exec_max"], t["overruns"]) == (0, 0, 0, 0)
+    lib.board_record_timing(h.b._board, 30, 5, 1)
+    lib.board_record_timing(h.b._board, 11, 9, 2)
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))
+    t = Host.decode(fr, "TIMING")[0]
+    assert (t["jitter_max"], t["jitter_mean"], t["exec_max"], t["overruns"]) == (30, 20, 9, 3)
+
+
+def test_c_unpack_of_thrust_reads_every_field_cantools_encodes(lib):
+    """tb_unpack_thrust (for a receiver of the board's answer) on each flag alone and on
+    edge words."""
+    fields = {"thrust_uN": "thrust", "seq": "seq", "mode": "mode", "limited": "limited",
+              "core_sat": "core_sat", "setpoint_stale": "setpoint_stale",
+              "forced_zero": "forced_zero", "step": "step"}
+    base = {"thrust": -123456789, "seq": 201, "mode": 2, "limited": 0, "core_sat": 0,
+            "setpoint_stale": 0, "forced_zero": 0, "step": 65535}
+    cases = [base] + [{**base, flag: 1} for flag in ("limited", "core_sat", "setpoint_stale",
+                                                     "forced_zero")]
+    cases.append({**base, "thrust": I32_MIN, "seq": 0, "mode": 0, "step": 0})
+    cases.append({**base, "thrust": I32_MAX, "seq": 255, "mode": 1, "step": 1, "limited": 1,
+                  "core_sat": 1, "setpoint_stale": 1, "forced_zero": 1})
+    for v in cases:
+        data = M["THRUST"].encode(v, scaling=False, strict=True)
+        status, got = boardlib.unpack(lib, "THRUST", data)
+        assert status == "OK"
+        assert {s: int(got[c]) for c, s in fields.items()} == v
+    assert boardlib.unpack(lib, "THRUST", bytes(7))[0] == "BAD_LENGTH"
+
+
+def test_c_pack_clamps_a_mode_beyond_failsafe_to_failsafe(lib):
+    for name in ("CMD_ACK", "STATUS"):
+        st = boardlib.MESSAGES[name][0]
+        vals = {f: 0 for f, _ in st._fields_}
+        for mode, want in ((0, 0), (1, 1), (2, 2), (3, 2), (200, 2)):
+            vals["mode"] = mode
+            data = boardlib.pack(lib, name, **vals)
+            assert M[name].decode(data, scaling=False, decode_choices=False)["mode"] == want
