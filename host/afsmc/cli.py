@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from collections.abc import Sequence
 
 from afsmc.errors import UserError
@@ -25,9 +26,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with warnings.catch_warnings():
+            # a numerical warning (overflow, invalid value) is a result nobody should trust:
+            # it stops the run with one line instead of printing a warning and going on
+            warnings.simplefilter("error", RuntimeWarning)
+            return int(args.func(args) or 0)
+    except RuntimeWarning as exc:
+        print(f"afsmc: error: numerical failure ({_one_line(str(exc))}): the run diverged",
+              file=sys.stderr)
+        return 2
     except UserError as exc:
-        print(f"afsmc: error: {exc}", file=sys.stderr)
+        print(f"afsmc: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
     except OSError as exc:  # e.g. an --out folder that cannot be written
         where = f"{exc.filename}: " if exc.filename else ""
@@ -36,6 +45,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("afsmc: interrupted", file=sys.stderr)
         return 130
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":

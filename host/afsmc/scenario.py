@@ -178,6 +178,18 @@ _DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
 _TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial"}
 SMOOTHINGS = ("sat", "tanh")
 MAX_DURATION_S = 1.0e5  # about 28 h of simulated time: the trace is kept in memory
+# Rates: the firmware's shortest control period is 100 us (CTL_PERIOD); the plant integrates
+# at most 100 kHz. The work of one run is bounded too (plant steps, trace rows in memory).
+MAX_CONTROL_RATE_HZ = 10_000
+MAX_PLANT_RATE_HZ = 100_000
+MAX_PLANT_STEPS = 20_000_000      # duration_s * plant_rate_hz: ~5.5 h at the paper's 1 kHz
+MAX_SEED = 2**64 - 1              # numpy's generators take seeds 0..2^64-1 here
+# Physical magnitudes no heave model of an underwater vehicle reaches (values beyond them are
+# typos or probes, and they would overflow the float64 plant long before any metric means
+# anything): depth and lengths, speed (the speed of sound in water), force.
+MAX_LENGTH_M = 1.0e5
+MAX_SPEED_M_S = 1500.0
+MAX_FORCE_N = 1.0e7
 
 
 class _Checker:
@@ -193,9 +205,15 @@ class _Checker:
         if kind == _NUM:
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise self.fail(key, f"expected a number, got {_describe(value)}")
+            if isinstance(value, int):
+                try:
+                    value = float(value)
+                except OverflowError:
+                    raise self.fail(key, f"number too large for a float64, got an integer of "
+                                         f"{len(str(abs(value)))} digits") from None
             if not math.isfinite(value):
                 raise self.fail(key, f"expected a finite number, got {value}")
-            return float(value)
+            return value
         if kind == _INT:
             if isinstance(value, bool) or not isinstance(value, int):
                 raise self.fail(key, f"expected an integer, got {_describe(value)}")
@@ -219,7 +237,11 @@ class _Checker:
         allowed = set(allowed)
         for k in table:
             if k not in allowed:
-                raise self.fail(f"{prefix}{k}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+                raise self.fail(f"{prefix}{_key(k)}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+
+    def at_most(self, key: str, value: float, limit: float, why: str) -> None:
+        if abs(value) > limit:
+            raise self.fail(key, f"magnitude must be <= {limit:g} ({why}), got {value:g}")
 
     def positive(self, key: str, value: float) -> None:
         if not value > 0:
@@ -231,7 +253,22 @@ class _Checker:
 
 
 def _describe(value: Any) -> str:
-    return f"{type(value).__name__} {value!r}"
+    """A short one-line description of a value (type and its repr, cut at 60 characters)."""
+    try:
+        text = repr(value)
+    except RecursionError:  # a structure too deeply nested to print
+        text = "(deeply nested)"
+    if len(text) > 60:
+        text = text[:57] + "..."
+    return f"{type(value).__name__} {text}"
+
+
+def _key(name: Any) -> str:
+    """A key for a message: printable keys as they are, others quoted and escaped (one line)."""
+    text = str(name)
+    if text.isprintable() and len(text) <= 60 and text.strip() == text and text:
+        return text
+    return repr(text[:60])
 
 
 def _fields(chk: _Checker, name: str, table: Any, schema: Mapping[str, tuple[str, bool]],
@@ -267,6 +304,16 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
                        f"({1.0 / s['control_rate_hz']:g} s), got {s['duration_s']:g}")
     if s["duration_s"] > MAX_DURATION_S:
         raise chk.fail("sim.duration_s", f"must be <= {MAX_DURATION_S:g} s, got {s['duration_s']:g}")
+    if s["control_rate_hz"] > MAX_CONTROL_RATE_HZ:
+        raise chk.fail("sim.control_rate_hz", f"must be <= {MAX_CONTROL_RATE_HZ} Hz (the "
+                       f"firmware's shortest period, 100 us), got {s['control_rate_hz']}")
+    if s["plant_rate_hz"] > MAX_PLANT_RATE_HZ:
+        raise chk.fail("sim.plant_rate_hz", f"must be <= {MAX_PLANT_RATE_HZ} Hz, got "
+                       f"{s['plant_rate_hz']}")
+    if s["duration_s"] * s["plant_rate_hz"] > MAX_PLANT_STEPS:
+        raise chk.fail("sim.duration_s", f"{s['duration_s']:g} s at {s['plant_rate_hz']} Hz is "
+                       f"{s['duration_s'] * s['plant_rate_hz']:.3g} plant steps, more than "
+                       f"{MAX_PLANT_STEPS:.0e} (shorten the run or lower the plant rate)")
     if s["plant_rate_hz"] % s["control_rate_hz"] != 0:
         raise chk.fail("sim.control_rate_hz",
                        f"the plant rate {s['plant_rate_hz']} Hz is not a whole multiple of "
@@ -276,6 +323,7 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     p = _fields(chk, "plant", data["plant"], _SCHEMA["plant"])
     chk.positive("plant.mass_kg", p["mass_kg"])
     chk.non_negative("plant.drag_coeff", p["drag_coeff"])
+    _physical(chk, "plant", p, {"mass_kg": (1e-9, 1e7), "drag_coeff": (0.0, 1e7)})
     plant = PlantParams(**p)
 
     c = _fields(chk, "controller", data["controller"], _SCHEMA["controller"], {"smoothing": "sat"})
@@ -295,6 +343,12 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     if c["smoothing"] not in SMOOTHINGS:
         raise chk.fail("controller.smoothing",
                        f"unknown smoothing {c['smoothing']!r} (allowed: {', '.join(SMOOTHINGS)})")
+    _physical(chk, "controller", c, {"mass_hat_kg": (1e-9, 1e7), "drag_hat": (0.0, 1e7),
+                                     "mu": (1.0, 1e3), "drag_bound": (0.0, 1e7),
+                                     "delta_N": (0.0, MAX_FORCE_N), "lambda": (1e-6, 1e6),
+                                     "eta": (0.0, 1e6), "phi": (1e-9, 1e6), "gamma": (0.0, 1e12)})
+    for n, v in enumerate(centers):
+        chk.at_most(f"controller.centers[{n}]", v, MAX_SPEED_M_S, "the speed of sound in water, m/s")
     c["lambda_"] = c.pop("lambda")
     controller = ControllerParams(**c)
 
@@ -302,6 +356,10 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     disturbance = _parse_disturbance(chk, data.get("disturbance", {"components": []}))
     i = _fields(chk, "initial", data.get("initial", {}), _SCHEMA["initial"],
                 {"depth_m": None, "velocity_m_s": 0.0})
+    if i["depth_m"] is not None:
+        chk.at_most("initial.depth_m", i["depth_m"], MAX_LENGTH_M, "m")
+    chk.at_most("initial.velocity_m_s", i["velocity_m_s"], MAX_SPEED_M_S,
+                "the speed of sound in water, m/s")
     if i["depth_m"] is None:  # default: start on the trajectory, z~(0) = 0 as in the paper
         i["depth_m"] = reference_at(reference, 0.0)[0]
     initial = InitialState(**i)
@@ -319,7 +377,14 @@ def _parse_reference(chk: _Checker, value: Any) -> Reference:
     schema = {k: (t, True) for k, t in _REFERENCE_KINDS[kind].items()}
     fields = _fields(chk, "reference", {k: v for k, v in tab.items() if k != "kind"}, schema)
     if kind == "cosine":
+        chk.at_most("reference.amplitude_m", fields["amplitude_m"], MAX_LENGTH_M, "m")
+        chk.at_most("reference.omega_rad_s", fields["omega_rad_s"], 1e4, "rad/s")
+        a, w = abs(fields["amplitude_m"]), abs(fields["omega_rad_s"])
+        if a * w > MAX_SPEED_M_S:
+            raise chk.fail("reference", f"amplitude_m * omega_rad_s = {a * w:g} m/s exceeds "
+                           f"{MAX_SPEED_M_S:g} m/s (the speed of sound in water)")
         return CosineReference(**fields)
+    chk.at_most("reference.depth_m", fields["depth_m"], MAX_LENGTH_M, "m")
     return ConstantReference(**fields)
 
 
@@ -340,8 +405,14 @@ def _parse_disturbance(chk: _Checker, value: Any) -> tuple[DisturbanceComponent,
             raise chk.fail(f"{key}.kind",
                            f"unknown kind {kind!r} (allowed: {', '.join(_DISTURBANCE_KINDS)})")
         f = _fields(chk, key, {k: v for k, v in ctab.items() if k != "kind"}, _DISTURBANCE_KINDS[kind])
+        for force in ("amplitude_N", "value_N", "std_N"):
+            if force in f:
+                chk.at_most(f"{key}.{force}", f[force], MAX_FORCE_N, "N")
         if kind == "sine":
             chk.non_negative(f"{key}.frequency_hz", f["frequency_hz"])
+            chk.at_most(f"{key}.frequency_hz", f["frequency_hz"], MAX_PLANT_RATE_HZ, "Hz")
+            if "phase_rad" in f:
+                chk.at_most(f"{key}.phase_rad", f["phase_rad"], 1e6, "rad")
             out.append(SineDisturbance(**f))
         elif kind == "step":
             out.append(StepDisturbance(**f))
@@ -350,8 +421,20 @@ def _parse_disturbance(chk: _Checker, value: Any) -> tuple[DisturbanceComponent,
         else:
             chk.non_negative(f"{key}.std_N", f["std_N"])
             chk.positive(f"{key}.cutoff_hz", f["cutoff_hz"])
+            chk.at_most(f"{key}.cutoff_hz", f["cutoff_hz"], 1e9, "Hz")
+            if not 0 <= f["seed"] <= MAX_SEED:
+                raise chk.fail(f"{key}.seed", f"must be an integer 0..2^64-1, got {f['seed']}")
             out.append(NoiseDisturbance(**f))
     return tuple(out)
+
+
+def _physical(chk: _Checker, table: str, values: Mapping[str, float],
+              ranges: Mapping[str, tuple[float, float]]) -> None:
+    """Each value within [lo, hi] (physically sane bounds, named in the error)."""
+    for key, (lo, hi) in ranges.items():
+        v = values[key]
+        if not lo <= v <= hi:
+            raise chk.fail(f"{table}.{key}", f"must be within {lo:g} .. {hi:g}, got {v:g}")
 
 
 def reference_at(ref: Reference, t_s: float) -> tuple[float, float, float]:
@@ -400,6 +483,9 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         value = tomllib.loads(f"v = {raw.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw.strip()
+    except (RecursionError, ValueError, OverflowError, MemoryError) as exc:
+        raise UserError(f"--set {key}: the value cannot be read as TOML "
+                        f"({_parser_failure(exc)})") from None
     return key.split("."), value
 
 
@@ -417,6 +503,18 @@ def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str,
     return data
 
 
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _parser_failure(exc: BaseException) -> str:
+    if isinstance(exc, RecursionError):
+        return "nested too deeply"
+    if isinstance(exc, MemoryError):
+        return "too large"
+    return _one_line(str(exc))[:120] or type(exc).__name__
+
+
 def load_scenario(name_or_path: str, overrides: Iterable[str] = (),
                   duration_s: float | None = None) -> Scenario:
     """Load, override (`--set`, `--duration`) and validate a scenario."""
@@ -424,7 +522,10 @@ def load_scenario(name_or_path: str, overrides: Iterable[str] = (),
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{source}: not valid TOML: {exc}") from None
+        raise UserError(f"{source}: not valid TOML: {_one_line(str(exc))}") from None
+    except (RecursionError, ValueError, OverflowError, MemoryError) as exc:
+        # tomllib recurses per nesting level; any failure of the parser is the file's problem
+        raise UserError(f"{source}: not valid TOML: {_parser_failure(exc)}") from None
     overrides = list(overrides)
     if duration_s is not None:
         overrides.append(f"sim.duration_s={duration_s!r}")

@@ -17,7 +17,7 @@ from afsmc.controller import ControlInput, Controller
 from afsmc.disturbance import Disturbance
 from afsmc.errors import UserError
 from afsmc.plant import HeavePlant
-from afsmc.scenario import Scenario, reference_at
+from afsmc.scenario import MAX_LENGTH_M, MAX_SPEED_M_S, Scenario, reference_at
 
 TRACE_COLUMNS = ("t", "z", "z_d", "error", "velocity", "u", "s", "d_hat", "d", "K")
 
@@ -68,6 +68,18 @@ class Progress:
             sys.stderr.flush()
 
 
+def _check_bounded(scenario: Scenario, t: float, error_m: float, v_m_s: float, u_N: float) -> None:
+    """The plant diverged: a state that is not finite, or one no vehicle reaches (faster than
+    sound in water, an error beyond MAX_LENGTH_M), or a thrust that is not finite. One line."""
+    if (math.isfinite(error_m) and math.isfinite(v_m_s) and math.isfinite(u_N)
+            and abs(v_m_s) <= MAX_SPEED_M_S and abs(error_m) <= MAX_LENGTH_M):
+        return
+    raise UserError(f"{scenario.source}: the plant diverged at t = {t:.3f} s "
+                    f"(error {error_m:.3g} m, z' = {v_m_s:.3g} m/s, u = {u_N:.3g} N; bounds "
+                    f"{MAX_LENGTH_M:g} m, {MAX_SPEED_M_S:g} m/s): check plant.mass_kg, the gains "
+                    f"and the rates")
+
+
 def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool | None = False) -> Trace:
     """Runs the scenario for its duration with `controller` in the loop."""
     sim = scenario.sim
@@ -92,12 +104,12 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
             cols[name][k] = value
         if out.u_raw is not None:
             u_raw.append(out.u_raw)
-        for _ in range(sim.substeps):
-            plant.step(out.u_N, h)
-        if not (math.isfinite(plant.z_m) and math.isfinite(plant.v_m_s)):
-            raise UserError(f"{scenario.source}: the plant diverged at t = {t:.3f} s "
-                            f"(z = {plant.z_m}, z' = {plant.v_m_s}): check plant.mass_kg, "
-                            f"the gains and the rates")
+        try:
+            for _ in range(sim.substeps):
+                plant.step(out.u_N, h)
+        except (OverflowError, ValueError, ZeroDivisionError):
+            plant.v_m_s = math.nan
+        _check_bounded(scenario, t, plant.z_m - z_d, plant.v_m_s, out.u_N)
         if k % 500 == 0 or k == n - 1:
             bar.update(k + 1)
     wall = time.perf_counter() - t0
