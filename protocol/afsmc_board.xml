@@ -64,6 +64,9 @@
       <field type="uint32_t" name="rx_datagrams">Datagrams received.</field>
       <field type="uint32_t" name="tx_datagrams">Datagrams sent.</field>
       <field type="uint32_t" name="steps">Control steps run.</field>
+      <extensions/>
+      <field type="uint32_t" name="rx_rate_limited">Parameter read requests from a non-peer (with signing: unsigned ones) beyond the rate the board answers (not answered).</field>
+      <field type="uint32_t" name="rx_peer_refused">Accepted messages whose sender was not made the peer: the peer is fixed while armed (not a drop).</field>
     </message>
     <message id="54103" name="AFSMC_BOARD_STATUS">
       <description>The board layer's status, counters and realtime timing (the same content as the CAN STATUS, COUNTERS_A..C and TIMING frames). Sent at 1 Hz and on MAV_CMD_REQUEST_MESSAGE.</description>

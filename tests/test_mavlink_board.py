@@ -224,15 +224,19 @@ def test_thrust_is_zero_and_flagged_while_disarmed(board):
     assert r.thrust_uN == 0 and r.forced_zero and r.mode == "DISARMED"
 
 
-def test_repeated_and_stale_samples_are_dropped_and_counted(board):
+def test_a_repeated_sample_is_answered_again_without_a_step_and_stale_or_altered_ones_are_dropped(board):
     arm(board)
-    board.exchange(_sample(10), 1.0)
-    board.send_sample(_sample(10))  # repeated
-    board.send_sample(_sample(3))   # stale
+    first = board.exchange(_sample(10), 1.0)
+    board.send_sample(_sample(10))  # repeated: the host lost the answer, the same one again
+    again = board.recv_reply(0.5)
+    assert again == first and again.step == 1          # the same reply, no second step
+    board.send_sample(_sample(10, 999))  # the same seq with other words: not an answer
+    board.send_sample(_sample(3))        # stale
     assert board.recv_reply(0.3) is None
     c = board.report().counters
-    assert c["drop_repeated_seq"] == 1 and c["drop_stale_seq"] == 1
-    assert board.exchange(_sample(11), 1.0).seq == 11
+    assert c["drop_repeated_seq"] == 2 and c["drop_stale_seq"] == 1
+    nxt = board.exchange(_sample(11), 1.0)
+    assert nxt.seq == 11 and nxt.step == 2
 
 
 def test_out_of_range_sample_is_dropped_and_counted(board):
@@ -248,7 +252,9 @@ def test_telemetry_named_values_and_actuator_output_while_stepping(board, client
     r = None
     for i in range(20):
         r = board.exchange(_sample(i, 20000), 1.0)
-    # telemetry goes to the last peer: make the client the peer, then watch 10 Hz telemetry
+    # telemetry goes to the peer, which is fixed while armed: disarm, make the client the
+    # peer, then watch the 10 Hz telemetry of the last step
+    board.command("DISARM")
     client.send(d.MAVLink_heartbeat_message(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
     msgs = client.recv_all(0.5)
     named = {m.name: m.value for m in msgs if m.get_type() == "NAMED_VALUE_FLOAT"}

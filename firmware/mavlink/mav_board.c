@@ -62,10 +62,42 @@ static void send_text(mav_board_t *mb, uint8_t severity, const char *a, const ch
     send_msg(mb, MAVLINK_MSG_ID_STATUSTEXT, p, (uint8_t)sizeof p);
 }
 
+/* Sum of the drop counters, saturating at 2^32 - 1. */
 static uint32_t total_drops(const mav_counters_t *c)
 {
-    return c->rx_bad_crc + c->rx_garbage + c->rx_unknown_id + c->rx_other_target +
-           c->rx_unsigned + c->rx_bad_signature + c->rx_replay + c->rx_bad_value;
+    const uint32_t parts[9] = {c->rx_bad_crc,       c->rx_garbage, c->rx_unknown_id,
+                               c->rx_other_target,  c->rx_unsigned, c->rx_bad_signature,
+                               c->rx_replay,        c->rx_bad_value, c->rx_rate_limited};
+    uint32_t sum = 0u;
+    size_t i;
+    for (i = 0u; i < 9u; i++) {
+        sum = parts[i] > 0xffffffffu - sum ? 0xffffffffu : sum + parts[i];
+    }
+    return sum;
+}
+
+/* A read request from a non-peer (with signing: an unsigned one) spends `cost` answers of
+ * the bucket; false when it cannot afford them (the request is then not answered). */
+static bool read_allowed(mav_board_t *mb, const mav_rx_msg_t *m, uint32_t cost)
+{
+    const bool limited = mb->link.signing ? !m->is_signed : !mb->rx_from_peer;
+    const uint32_t elapsed_ms = mb->now_ms - mb->read_refill_ms;
+    if (!limited) {
+        return true;
+    }
+    if (elapsed_ms >= 10u) { /* refill in 10 ms slices: rate * elapsed, capped at one second's */
+        const uint32_t add = elapsed_ms >= 1000u ? MAV_BOARD_READ_RATE_PER_S
+                                                 : (MAV_BOARD_READ_RATE_PER_S * elapsed_ms) / 1000u;
+        mb->read_tokens = mb->read_tokens + add > MAV_BOARD_READ_RATE_PER_S
+                              ? MAV_BOARD_READ_RATE_PER_S
+                              : mb->read_tokens + add;
+        mb->read_refill_ms = mb->now_ms;
+    }
+    if (mb->read_tokens < cost) {
+        return false;
+    }
+    mb->read_tokens -= cost;
+    return true;
 }
 
 /* ---- periodic messages ---------------------------------------------------------------- */
@@ -137,6 +169,8 @@ static void send_link_status(mav_board_t *mb)
     /* + 1: this message itself */
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, tx_datagrams), c->tx_datagrams + 1u);
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, steps), mb->board->cnt.steps);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_rate_limited), c->rx_rate_limited);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_peer_refused), c->rx_peer_refused);
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_LINK_STATUS, p, (uint8_t)sizeof p);
 }
 
@@ -300,6 +334,9 @@ static mav_rx_result_t on_param_request_list(mav_board_t *mb, const mav_rx_msg_t
                 m->payload[OFF(mavlink_param_request_list_t, target_component)])) {
         return MAV_RX_OTHER_TARGET;
     }
+    if (!read_allowed(mb, m, board_param_count())) {
+        return MAV_RX_RATE_LIMITED;
+    }
     for (i = 0u; i < board_param_count(); i++) {
         send_param(mb, i);
     }
@@ -324,6 +361,9 @@ static mav_rx_result_t on_param_request_read(mav_board_t *mb, const mav_rx_msg_t
     if (!for_us(mb, m->payload[OFF(mavlink_param_request_read_t, target_system)],
                 m->payload[OFF(mavlink_param_request_read_t, target_component)])) {
         return MAV_RX_OTHER_TARGET;
+    }
+    if (!read_allowed(mb, m, 1u)) {
+        return MAV_RX_RATE_LIMITED;
     }
     if (raw_index == 0xffffu) { /* -1: by name */
         index = find_param(&m->payload[OFF(mavlink_param_request_read_t, param_id)]);
@@ -405,12 +445,31 @@ static void send_ack(mav_board_t *mb, uint16_t command, uint8_t result, int32_t 
     send_msg(mb, MAVLINK_MSG_ID_COMMAND_ACK, p, (uint8_t)sizeof p);
 }
 
+/* A float32 parameter that must be an exact integer (a command's argument, not a measured
+ * value): true with *v when the bit pattern is exactly an integer within int32 (-0.0 is 0);
+ * 0.5, 1.49, -0.4, NaN and infinities give false. No float arithmetic: the integer found by
+ * the rounding conversion must convert back to the very same bit pattern. Cannot overflow
+ * (afsmc_f32_to_i32 saturates and reports it). */
+static bool f32_exact_int(uint32_t bits, int32_t *v)
+{
+    int32_t r = 0;
+    if ((bits & 0x7fffffffu) == 0u) {
+        *v = 0;
+        return true;
+    }
+    if (afsmc_f32_to_i32(bits, &SCALE_UNIT, &r) != AFSMC_F32_OK ||
+        afsmc_i32_to_f32(r, &SCALE_UNIT) != bits) {
+        return false;
+    }
+    *v = r;
+    return true;
+}
+
 static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
 {
     const uint16_t cmd = mav_get_u16(m->payload, OFF(mavlink_command_long_t, command));
     int32_t p1 = 0;
-    const afsmc_f32_status_t st =
-        afsmc_f32_to_i32(mav_get_u32(m->payload, OFF(mavlink_command_long_t, param1)), &SCALE_UNIT, &p1);
+    const bool p1_int = f32_exact_int(mav_get_u32(m->payload, OFF(mavlink_command_long_t, param1)), &p1);
     if (!for_us(mb, m->payload[OFF(mavlink_command_long_t, target_system)],
                 m->payload[OFF(mavlink_command_long_t, target_component)])) {
         return MAV_RX_OTHER_TARGET;
@@ -418,11 +477,16 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
     if (cmd == MAV_CMD_COMPONENT_ARM_DISARM) {
         uint8_t detail = 0u;
         board_cmd_status_t r;
-        if (st != AFSMC_F32_OK || (p1 != 0 && p1 != 1)) {
+        if (!p1_int || (p1 != 0 && p1 != 1)) { /* exactly 1 or 0, as CAN's ARM / DISARM codes */
             send_ack(mb, cmd, MAV_RESULT_DENIED, 0, m);
+            send_text(mb, MAV_SEVERITY_WARNING, "ARM_DISARM refused: param1 must be 1 or 0", NULL,
+                      NULL);
             return MAV_RX_BAD_VALUE;
         }
         r = p1 == 1 ? board_arm(mb->board, &detail) : board_disarm(mb->board);
+        if (p1 == 1 && r == BOARD_CMD_OK) {
+            mb->rx_armed = true; /* the sender of an accepted ARM becomes the peer */
+        }
         if (r == BOARD_CMD_OK || r == BOARD_CMD_ALREADY) {
             send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
             return MAV_RX_ACCEPTED;
@@ -434,7 +498,7 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
     }
     if (cmd == MAV_CMD_REQUEST_MESSAGE || cmd == MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES) {
         const int32_t id = cmd == MAV_CMD_REQUEST_MESSAGE ? p1 : (int32_t)MAVLINK_MSG_ID_AUTOPILOT_VERSION;
-        if (st != AFSMC_F32_OK ||
+        if ((cmd == MAV_CMD_REQUEST_MESSAGE && !p1_int) ||
             (id != (int32_t)MAVLINK_MSG_ID_HEARTBEAT && id != (int32_t)MAVLINK_MSG_ID_SYS_STATUS &&
              id != (int32_t)MAVLINK_MSG_ID_AUTOPILOT_VERSION &&
              id != (int32_t)MAVLINK_MSG_ID_AFSMC_LINK_STATUS &&
@@ -506,6 +570,18 @@ static bool in_range(int32_t v, long lo, long hi)
     return (long)v >= lo && (long)v <= hi;
 }
 
+/* The sample (seq and every word) is the one the last step answered. */
+static bool is_last_sample(const mav_board_t *mb, const board_sample_t *smp,
+                           const board_setpoint_t *sp, uint64_t t_us)
+{
+    const board_t *b = mb->board;
+    return mb->have_out && b->have_sample && b->have_setpoint && mb->last_out.seq == smp->seq &&
+           b->sample.seq == smp->seq && b->sample.depth_um == smp->depth_um &&
+           b->sample.velocity_um_s == smp->velocity_um_s && b->setpoint.seq == sp->seq &&
+           b->setpoint.z_d_um == sp->z_d_um && b->setpoint.z_d_dot_um_s == sp->z_d_dot_um_s &&
+           b->setpoint.z_d_ddot_um_s2 == sp->z_d_ddot_um_s2 && mb->last_sample_time_us == t_us;
+}
+
 static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
 {
     const uint8_t *p = m->payload;
@@ -534,6 +610,10 @@ static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
         return MAV_RX_BAD_VALUE;
     }
     if (board_on_setpoint(mb->board, &sp) != BOARD_DROP_COUNT) {
+        if (mb->lockstep && is_last_sample(mb, &smp, &sp, t_us)) {
+            send_thrust(mb, &mb->last_out); /* the host lost our answer: the same one again */
+            return MAV_RX_ACCEPTED;
+        }
         return MAV_RX_BAD_VALUE; /* counted by the board (stale, repeated) */
     }
     if (board_on_sample(mb->board, &smp) != BOARD_DROP_COUNT) {
@@ -578,7 +658,7 @@ static mav_rx_result_t handle(void *ctx, const mav_rx_msg_t *m)
         r = on_state_sample(mb, m);
         break;
     case MAVLINK_MSG_ID_HEARTBEAT:
-        r = MAV_RX_ACCEPTED; /* a ground station's presence */
+        r = MAV_RX_ACCEPTED; /* a ground station's presence (with signing: signed only) */
         break;
     case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
         r = on_param_request_list(mb, m);
@@ -601,6 +681,9 @@ static mav_rx_result_t handle(void *ctx, const mav_rx_msg_t *m)
     }
     if (r == MAV_RX_ACCEPTED) {
         board_count_rx_ok(mb->board);
+        if (!mb->link.signing || m->is_signed) {
+            mb->rx_claim = true; /* unsigned reads under signing never claim the peer */
+        }
     }
     publish_events(mb);
     return r;
@@ -615,14 +698,26 @@ void mav_board_init(mav_board_t *mb, board_t *board, bool lockstep, mav_send_fn 
     mb->lockstep = lockstep;
     mb->send = send;
     mb->send_ctx = send_ctx;
+    mb->read_tokens = MAV_BOARD_READ_RATE_PER_S;
     mav_link_init(&mb->link, MAV_BOARD_SYSID, MAV_BOARD_COMPID);
 }
 
-uint32_t mav_board_rx(mav_board_t *mb, const uint8_t *buf, size_t len)
+bool mav_board_rx(mav_board_t *mb, const uint8_t *buf, size_t len, bool from_peer)
 {
-    const uint32_t before = mb->link.counters.rx_ok;
+    mb->rx_from_peer = from_peer;
+    mb->rx_claim = false;
+    mb->rx_armed = false;
     mav_link_rx_datagram(&mb->link, buf, len, handle, mb);
-    return mb->link.counters.rx_ok - before;
+    if (!mb->rx_claim) {
+        return false;
+    }
+    if (from_peer || mb->rx_armed || mb->board->mode == BOARD_DISARMED) {
+        return true;
+    }
+    if (mb->link.counters.rx_peer_refused != 0xffffffffu) {
+        mb->link.counters.rx_peer_refused++; /* the peer is fixed while armed */
+    }
+    return false;
 }
 
 void mav_board_step(mav_board_t *mb)

@@ -18,6 +18,14 @@ static link_impl_t *impl(mav_link_t *link)
     return (link_impl_t *)(void *)&link->impl;
 }
 
+/* Counters saturate at 2^32 - 1, never wrap. */
+static void inc(uint32_t *c)
+{
+    if (*c != 0xffffffffu) {
+        (*c)++;
+    }
+}
+
 static void zero(void *p, size_t n)
 {
     uint8_t *b = p;
@@ -26,12 +34,14 @@ static void zero(void *p, size_t n)
     }
 }
 
-/* With a key, only read-only requests may come unsigned. */
+/* With a key, only the read-only parameter requests may come unsigned (protocol/MAVLINK.md,
+ * "Signing"). Not HEARTBEAT: an unsigned heartbeat is the cheapest thing to forge, and the
+ * board has no use for a stranger's. Not RADIO_STATUS either (the MAVLink signing guide lets
+ * a radio's through): this board has no radio link to adapt to. */
 static bool accept_unsigned(const mavlink_status_t *status, uint32_t msgid)
 {
     (void)status;
-    return msgid == MAVLINK_MSG_ID_HEARTBEAT || msgid == MAVLINK_MSG_ID_PARAM_REQUEST_READ ||
-           msgid == MAVLINK_MSG_ID_PARAM_REQUEST_LIST;
+    return msgid == MAVLINK_MSG_ID_PARAM_REQUEST_READ || msgid == MAVLINK_MSG_ID_PARAM_REQUEST_LIST;
 }
 
 void mav_link_init(mav_link_t *link, uint8_t sysid, uint8_t compid)
@@ -77,23 +87,30 @@ static void deliver(mav_link_t *link, mav_handler_fn handler, void *ctx)
     m.sysid = li->rx.sysid;
     m.compid = li->rx.compid;
     m.len = li->rx.len;
-    m.is_signed = (li->rx.incompat_flags & MAVLINK_IFLAG_SIGNED) != 0u;
+    /* signed = signed with the key: a frame that carries the signed flag but fails the check
+     * is delivered only when accept_unsigned lets its message through unsigned, and then it
+     * counts as unsigned (a forged signature must not buy a stranger what a real one does) */
+    m.is_signed = link->signing && (li->rx.incompat_flags & MAVLINK_IFLAG_SIGNED) != 0u &&
+                  li->signing.last_status == MAVLINK_SIGNING_STATUS_OK;
     for (i = 0u; i < MAV_LINK_MAX_PAYLOAD; i++) {
         m.payload[i] = i < m.len ? src[i] : 0u;
     }
     switch (handler(ctx, &m)) {
     case MAV_RX_ACCEPTED:
-        link->counters.rx_ok++;
+        inc(&link->counters.rx_ok);
         break;
     case MAV_RX_UNKNOWN:
-        link->counters.rx_unknown_id++;
+        inc(&link->counters.rx_unknown_id);
         break;
     case MAV_RX_OTHER_TARGET:
-        link->counters.rx_other_target++;
+        inc(&link->counters.rx_other_target);
+        break;
+    case MAV_RX_RATE_LIMITED:
+        inc(&link->counters.rx_rate_limited);
         break;
     case MAV_RX_BAD_VALUE:
     default:
-        link->counters.rx_bad_value++;
+        inc(&link->counters.rx_bad_value);
         break;
     }
 }
@@ -103,7 +120,7 @@ void mav_link_rx_datagram(mav_link_t *link, const uint8_t *buf, size_t len, mav_
 {
     link_impl_t *li = impl(link);
     size_t i;
-    link->counters.rx_datagrams++;
+    inc(&link->counters.rx_datagrams);
     li->status.parse_state = MAVLINK_PARSE_STATE_IDLE; /* frames never span datagrams */
     for (i = 0u; i < len; i++) {
         const uint8_t c = buf[i];
@@ -111,7 +128,7 @@ void mav_link_rx_datagram(mav_link_t *link, const uint8_t *buf, size_t len, mav_
                           li->status.parse_state == MAVLINK_PARSE_STATE_UNINIT;
         uint8_t r;
         if (idle && c != MAVLINK_STX && c != MAVLINK_STX_MAVLINK1) {
-            link->counters.rx_garbage++;
+            inc(&link->counters.rx_garbage);
             continue;
         }
         li->signing.last_status = MAVLINK_SIGNING_STATUS_NONE;
@@ -123,26 +140,26 @@ void mav_link_rx_datagram(mav_link_t *link, const uint8_t *buf, size_t len, mav_
                 continue; /* signed frame: the library reports it again after the signature */
             }
             if (mavlink_get_msg_entry(li->rx.msgid) == NULL) {
-                link->counters.rx_unknown_id++; /* no CRC_EXTRA: cannot even be checked */
+                inc(&link->counters.rx_unknown_id); /* no CRC_EXTRA: cannot even be checked */
             } else {
-                link->counters.rx_bad_crc++;
+                inc(&link->counters.rx_bad_crc);
             }
         } else if (r == MAVLINK_FRAMING_BAD_SIGNATURE) {
             if ((li->rx.incompat_flags & MAVLINK_IFLAG_SIGNED) == 0u) {
-                link->counters.rx_unsigned++;
+                inc(&link->counters.rx_unsigned);
             } else if (li->signing.last_status == MAVLINK_SIGNING_STATUS_REPLAY ||
                        li->signing.last_status == MAVLINK_SIGNING_STATUS_OLD_TIMESTAMP) {
-                link->counters.rx_replay++;
+                inc(&link->counters.rx_replay);
             } else {
-                link->counters.rx_bad_signature++;
+                inc(&link->counters.rx_bad_signature);
             }
         } else if (!idle && (li->status.parse_state == MAVLINK_PARSE_STATE_IDLE)) {
-            link->counters.rx_garbage++; /* header refused (length, incompatible flags) */
+            inc(&link->counters.rx_garbage); /* header refused (length, incompatible flags) */
         }
     }
     if (li->status.parse_state != MAVLINK_PARSE_STATE_IDLE &&
         li->status.parse_state != MAVLINK_PARSE_STATE_UNINIT) {
-        link->counters.rx_garbage++; /* truncated frame at the end of the datagram */
+        inc(&link->counters.rx_garbage); /* truncated frame at the end of the datagram */
         li->status.parse_state = MAVLINK_PARSE_STATE_IDLE;
     }
 }
@@ -167,6 +184,6 @@ uint16_t mav_link_pack(mav_link_t *link, uint32_t msgid, const uint8_t *payload,
                                           e->min_msg_len, len, e->crc_extra);
     link->tx_seq = li->status.current_tx_seq;
     n = mavlink_msg_to_send_buffer(out, &li->tx);
-    link->counters.tx_datagrams++;
+    inc(&link->counters.tx_datagrams);
     return n;
 }

@@ -8,8 +8,10 @@
  * signed with the key; unsigned ones count as rx_unsigned, wrong signatures as
  * rx_bad_signature, and a timestamp not newer than the last one of the same stream (sysid,
  * compid, link id), or more than a minute older than the newest seen, as rx_replay.
- * Read-only requests (HEARTBEAT, PARAM_REQUEST_READ, PARAM_REQUEST_LIST) are accepted either
- * way so that a ground station without the key can still watch. Outgoing messages are signed. */
+ * Only the read-only requests PARAM_REQUEST_READ and PARAM_REQUEST_LIST are accepted unsigned
+ * (the adapter answers them to their sender only, rate-limited, and they never make the sender
+ * the board's peer); everything else unsigned, HEARTBEAT included, is dropped as rx_unsigned.
+ * Outgoing messages are signed. */
 #ifndef AFSMC_MAVLINK_MAV_LINK_H
 #define AFSMC_MAVLINK_MAV_LINK_H
 
@@ -33,6 +35,9 @@ typedef struct {
     uint32_t rx_bad_signature;
     uint32_t rx_replay;
     uint32_t rx_bad_value;
+    uint32_t rx_rate_limited;  /* read requests beyond the rate allowed to non-peers */
+    uint32_t rx_peer_refused;  /* accepted messages whose sender was not made the peer
+                                  (the peer is fixed while armed); not a drop */
     uint32_t rx_datagrams;
     uint32_t tx_datagrams;
 } mav_counters_t;
@@ -42,7 +47,8 @@ typedef enum {
     MAV_RX_ACCEPTED = 0,
     MAV_RX_UNKNOWN = 1,      /* valid frame, message not handled */
     MAV_RX_OTHER_TARGET = 2, /* addressed to another system or component */
-    MAV_RX_BAD_VALUE = 3     /* refused value (range, not finite, bad sequence) */
+    MAV_RX_BAD_VALUE = 3,    /* refused value (range, not finite, bad sequence) */
+    MAV_RX_RATE_LIMITED = 4  /* a read request beyond the rate allowed (not answered) */
 } mav_rx_result_t;
 
 /* A received message as the handler sees it: payload zero-extended to 255 bytes, so fields

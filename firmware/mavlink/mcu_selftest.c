@@ -83,7 +83,7 @@ static bool board_send(void *ctx, const uint8_t *buf, uint16_t len)
 static void gcs_send(uint32_t msgid, const uint8_t *payload, uint8_t len)
 {
     const uint16_t n = mav_link_pack(&g_gcs, msgid, payload, len, g_buf);
-    (void)mav_board_rx(&g_mb, g_buf, n);
+    (void)mav_board_rx(&g_mb, g_buf, n, true);
 }
 
 static void zero(uint8_t *p, size_t n)
@@ -189,11 +189,11 @@ int main(void)
     {
         static const uint8_t junk[5] = {0x00, 0x11, 0x22, 0x33, 0x44};
         uint16_t n;
-        (void)mav_board_rx(&g_mb, junk, sizeof junk);
+        (void)mav_board_rx(&g_mb, junk, sizeof junk, true);
         zero(p, sizeof p);
         n = mav_link_pack(&g_gcs, MAVLINK_MSG_ID_HEARTBEAT, p, MAVLINK_MSG_ID_HEARTBEAT_LEN, g_buf);
         g_buf[n - 14u] ^= 0x5au; /* the CRC's low byte (13 signature bytes follow it) */
-        (void)mav_board_rx(&g_mb, g_buf, n);
+        (void)mav_board_rx(&g_mb, g_buf, n, true);
     }
     if (!(g_mb.link.counters.rx_garbage == 5u && g_mb.link.counters.rx_bad_crc == 1u)) {
         failed |= 1u << 4u;

@@ -27,18 +27,23 @@
 #include "link.h"
 
 static volatile sig_atomic_t g_stop = 0;
-
-static void on_signal(int sig)
-{
-    (void)sig;
-    g_stop = 1;
-}
+static volatile uint64_t g_signal_us = 0; /* when the first stop signal came (Linux x86-64 and
+                                             arm64 store a uint64_t in one instruction) */
 
 uint64_t hal_mono_us(void)
 {
     struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts);
+    clock_gettime(CLOCK_MONOTONIC, &ts); /* async-signal-safe (POSIX) */
     return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+static void on_signal(int sig)
+{
+    (void)sig;
+    if (!g_stop) {
+        g_signal_us = hal_mono_us();
+    }
+    g_stop = 1;
 }
 
 static void usage(FILE *f)
@@ -262,5 +267,10 @@ int main(int argc, char **argv)
         close(tfd);
     }
     link->close(link);
+    if (g_signal_us != 0u) {
+        /* how long the board took from the signal to here: its loop's share of a shutdown */
+        fprintf(stderr, "thruster-board: exit %llu us after the stop signal\n",
+                (unsigned long long)(hal_mono_us() - g_signal_us));
+    }
     return rc;
 }

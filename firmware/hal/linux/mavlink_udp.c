@@ -2,9 +2,12 @@
  *
  *   thruster-board --mavlink udp:HOST:PORT[,key-file=PATH] [--lockstep | --realtime]
  *
- * The board binds HOST:PORT (PORT 0: any free port; the port is printed on stderr) and
- * answers whoever last sent it an accepted message; the answers to a request go to its
- * sender. Garbage from another address changes nothing. One datagram per message.
+ * The board binds HOST:PORT (PORT 0: any free port; the port is printed on stderr). Answers
+ * to a request go to its sender; everything else to the peer, which mav_board decides
+ * (mav_board.h: the sender of an accepted message while disarmed, with signing a signed one;
+ * fixed while armed). Garbage from another address changes nothing. One datagram per
+ * message. At most HAL_RX_BUDGET datagrams are read per wake-up, so that under a flood the
+ * main loop still sees its timer, its signals and its housekeeping on time.
  * Signing: a 32-byte key, 64 hex digits, from key-file=PATH or from the environment variable
  * THRUSTER_BOARD_SIGNING_KEY (never on the command line, where `ps` would show it).
  * Heartbeat, status and telemetry run on the monotonic clock in both modes (main calls
@@ -24,6 +27,11 @@
 #include "board.h"
 #include "link.h"
 #include "mav_board.h"
+
+/* Datagrams read per service_rx call (per wake-up of the main loop). At a few microseconds
+ * each, 64 keep a wake-up well under the 2 ms control period, while a lockstep exchange
+ * (one datagram) never waits for the budget. */
+#define HAL_RX_BUDGET 64
 
 /* 2015-01-01T00:00:00Z in Unix seconds: the MAVLink signing epoch */
 #define SIGNING_EPOCH_S 1420070400LL
@@ -163,50 +171,82 @@ static int load_key(const char *key_file, uint8_t key[MAV_LINK_KEY_LEN], bool *h
     return 0;
 }
 
+static bool same_addr(const struct sockaddr_in *a, const struct sockaddr_in *b)
+{
+    return a->sin_addr.s_addr == b->sin_addr.s_addr && a->sin_port == b->sin_port;
+}
+
+/* One batch of datagrams per recvmmsg() call: under a flood one system call fetches many. */
+#define HAL_RX_BATCH 16
+
+typedef struct {
+    uint8_t buf[HAL_RX_BATCH][2048];
+    char cbuf[HAL_RX_BATCH][CMSG_SPACE(sizeof(uint32_t))];
+    struct sockaddr_in src[HAL_RX_BATCH];
+    struct iovec iov[HAL_RX_BATCH];
+    struct mmsghdr mh[HAL_RX_BATCH];
+} rx_batch_t;
+
+static rx_batch_t g_rx; /* one link per process; too large for the stack of a small thread */
+
+/* The kernel's count of datagrams it dropped for a full receive queue (SO_RXQ_OVFL). */
+static void take_overflow(mav_udp_t *u, struct msghdr *mh)
+{
+    struct cmsghdr *c;
+    for (c = CMSG_FIRSTHDR(mh); c != NULL; c = CMSG_NXTHDR(mh, c)) {
+        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+            uint32_t total;
+            memcpy(&total, CMSG_DATA(c), sizeof total);
+            if (total != u->ovfl_last) {
+                board_count_drops(u->board, BOARD_DROP_RX_OVERFLOW, total - u->ovfl_last);
+                u->ovfl_last = total;
+            }
+        }
+    }
+}
+
 static int service_rx(hal_link_t *l)
 {
     mav_udp_t *u = l->impl;
-    for (;;) {
-        uint8_t buf[2048];
-        char cbuf[CMSG_SPACE(sizeof(uint32_t))];
-        struct sockaddr_in src;
-        struct iovec iov;
-        struct msghdr mh;
-        struct cmsghdr *c;
-        ssize_t n;
-        iov.iov_base = buf;
-        iov.iov_len = sizeof buf;
-        memset(&mh, 0, sizeof mh);
-        mh.msg_name = &src;
-        mh.msg_namelen = sizeof src;
-        mh.msg_iov = &iov;
-        mh.msg_iovlen = 1;
-        mh.msg_control = cbuf;
-        mh.msg_controllen = sizeof cbuf;
-        n = recvmsg(u->fd, &mh, MSG_DONTWAIT);
+    rx_batch_t *b = &g_rx;
+    int done = 0;
+    while (done < HAL_RX_BUDGET) {
+        int i, n;
+        for (i = 0; i < HAL_RX_BATCH; i++) {
+            b->iov[i].iov_base = b->buf[i];
+            b->iov[i].iov_len = sizeof b->buf[i];
+            memset(&b->mh[i], 0, sizeof b->mh[i]);
+            b->mh[i].msg_hdr.msg_name = &b->src[i];
+            b->mh[i].msg_hdr.msg_namelen = sizeof b->src[i];
+            b->mh[i].msg_hdr.msg_iov = &b->iov[i];
+            b->mh[i].msg_hdr.msg_iovlen = 1;
+            b->mh[i].msg_hdr.msg_control = b->cbuf[i];
+            b->mh[i].msg_hdr.msg_controllen = sizeof b->cbuf[i];
+        }
+        n = recvmmsg(u->fd, b->mh, HAL_RX_BATCH, MSG_DONTWAIT, NULL);
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR || errno == ECONNREFUSED) {
                 return 0;
             }
             return -1;
         }
-        for (c = CMSG_FIRSTHDR(&mh); c != NULL; c = CMSG_NXTHDR(&mh, c)) {
-            if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
-                uint32_t total;
-                memcpy(&total, CMSG_DATA(c), sizeof total);
-                if (total != u->ovfl_last) {
-                    board_count_drops(u->board, BOARD_DROP_RX_OVERFLOW, total - u->ovfl_last);
-                    u->ovfl_last = total;
-                }
+        for (i = 0; i < n; i++) {
+            const struct sockaddr_in *src = &b->src[i];
+            take_overflow(u, &b->mh[i].msg_hdr);
+            u->reply_to = src;
+            if (mav_board_rx(&u->mb, b->buf[i], (size_t)b->mh[i].msg_len,
+                             !u->have_peer || same_addr(src, &u->peer))) {
+                u->peer = *src;
+                u->have_peer = true;
             }
+            u->reply_to = NULL;
         }
-        u->reply_to = &src;
-        if (mav_board_rx(&u->mb, buf, (size_t)n) > 0u) {
-            u->peer = src;
-            u->have_peer = true;
+        done += n;
+        if (n < HAL_RX_BATCH) {
+            return 0; /* the queue is empty */
         }
-        u->reply_to = NULL;
     }
+    return 0; /* budget spent: main's loop polls again (at once if more is queued) */
 }
 
 static void step(hal_link_t *l)
@@ -235,13 +275,15 @@ static void close_link(hal_link_t *l)
     mav_udp_t *u = l->impl;
     fprintf(stderr,
             "thruster-board: mavlink: rx %u datagrams, %u accepted; dropped: bad_crc %u garbage %u "
-            "unknown_id %u other_target %u unsigned %u bad_signature %u replay %u bad_value %u; "
-            "tx %u\n",
+            "unknown_id %u other_target %u unsigned %u bad_signature %u replay %u bad_value %u "
+            "rate_limited %u; peer_refused %u; tx %u\n",
             (unsigned)u->mb.link.counters.rx_datagrams, (unsigned)u->mb.link.counters.rx_ok,
             (unsigned)u->mb.link.counters.rx_bad_crc, (unsigned)u->mb.link.counters.rx_garbage,
             (unsigned)u->mb.link.counters.rx_unknown_id, (unsigned)u->mb.link.counters.rx_other_target,
             (unsigned)u->mb.link.counters.rx_unsigned, (unsigned)u->mb.link.counters.rx_bad_signature,
             (unsigned)u->mb.link.counters.rx_replay, (unsigned)u->mb.link.counters.rx_bad_value,
+            (unsigned)u->mb.link.counters.rx_rate_limited,
+            (unsigned)u->mb.link.counters.rx_peer_refused,
             (unsigned)u->mb.link.counters.tx_datagrams);
     if (u->fd >= 0) {
         close(u->fd);

@@ -55,10 +55,15 @@ static bool can_send(void *ctx, const board_can_frame_t *f)
     return false;
 }
 
+/* Frames read per can_service_rx call (per wake-up of the main loop): see HAL_RX_BUDGET in
+ * mavlink_udp.c. A lockstep step is three frames. */
+#define HAL_CAN_RX_BUDGET 64
+
 static int can_service_rx(hal_link_t *l)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
-    for (;;) {
+    int budget;
+    for (budget = 0; budget < HAL_CAN_RX_BUDGET; budget++) {
         struct can_frame cf;
         struct iovec iov;
         struct msghdr msg;
@@ -110,6 +115,7 @@ static int can_service_rx(hal_link_t *l)
         memcpy(f.data, cf.data, f.len);
         board_can_rx(&im->can, &f);
     }
+    return 0; /* budget spent: main's loop polls again (at once if more is queued) */
 }
 
 static void can_step(hal_link_t *l)

@@ -94,6 +94,20 @@ class BoardReport:
     board_time_s: float = 0.0
 
 
+# Lockstep recovery: a sample (or its answer) lost on the way is sent again, the same seq and
+# the same words, every RESEND_INTERVAL_S of silence until the reply timeout; the board
+# answers a repeated sample from its last reply without stepping again (PROTOCOL.md and
+# MAVLINK.md, "lockstep"), so a resend is harmless even when only the answer was slow. Far
+# above a round trip (~0.02-0.5 ms native, a few ms in the emulated VM), so that a healthy
+# run never resends.
+RESEND_INTERVAL_S = 0.25
+
+
+def resend_tries(timeout_s: float) -> int:
+    """How many times a lockstep sample is sent within timeout_s: bounded, at least 2."""
+    return max(2, int(timeout_s / RESEND_INTERVAL_S))
+
+
 class BoardLink(ABC):
     """A link to one board. Subclasses set `name` (the metrics' transport) and `seq_modulus`."""
 
@@ -171,18 +185,36 @@ class BoardLink(ABC):
         """The next thrust reply (with its telemetry, if sent), or None at the timeout."""
 
     def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
-        """Lockstep: send one sample, return the reply that echoes its seq."""
-        self.send_sample(sample)
+        """Lockstep: send one sample, return the reply that echoes its seq. Sent again after
+        each RESEND_INTERVAL_S without that reply, at most resend_tries(timeout_s) times."""
         want = sample.seq % self.seq_modulus
-        deadline = time.monotonic() + timeout_s
-        while True:
-            left = deadline - time.monotonic()
-            reply = self.recv_reply(max(left, 0.0)) if left > 0 else None
-            if reply is None:
-                raise LinkError(f"{self.name}: no thrust reply to sample seq {sample.seq} "
-                                f"within {timeout_s:g} s")
-            if reply.seq == want:
-                return reply
+        tries = resend_tries(timeout_s)
+        for _ in range(tries):
+            self.send_sample(sample)
+            deadline = time.monotonic() + timeout_s / tries
+            while (left := deadline - time.monotonic()) > 0:
+                reply = self.recv_reply(left)
+                if reply is None:
+                    break
+                if reply.seq == want:
+                    return reply
+        raise self.no_reply_error(sample, timeout_s, tries)
+
+    def no_reply_error(self, sample: Sample, timeout_s: float, tries: int) -> "LinkError":
+        """The error for a sample never answered, naming the likeliest cause: the board's
+        receive queue overflowing (a flood), as the board counts it, if it still answers."""
+        head = (f"{self.name}: no thrust reply to sample seq {sample.seq} within {timeout_s:g} s "
+                f"({tries} tries)")
+        try:
+            rep = self.report(timeout_s=1.0)
+        except LinkError:
+            return LinkError(f"{head}; the board does not answer a status request either "
+                             f"(gone, or its receive queue is flooded)")
+        ovf = int(rep.counters.get("drop_rx_overflow", 0))
+        if ovf:
+            return LinkError(f"{head}; the board's receive queue overflowed: its kernel dropped "
+                             f"{ovf} messages (drop_rx_overflow), a flood out-paces the board")
+        return LinkError(f"{head}; the board is {rep.mode} and reports no receive overflow")
 
 
 def find_board_binary(explicit: str | Path | None = None) -> Path:

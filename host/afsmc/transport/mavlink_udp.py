@@ -30,8 +30,9 @@ import time
 from pathlib import Path
 
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import (BoardLink, BoardReport, CommandAck, LinkError, MODES, ParamAck,
-                                  Sample, StepReply, find_board_binary)
+from afsmc.transport.base import (RESEND_INTERVAL_S, BoardLink, BoardReport, CommandAck,
+                                  LinkError, MODES, ParamAck, Sample, StepReply,
+                                  find_board_binary, resend_tries)
 
 try:  # pymavlink uses the same package for its CRC when it is installed
     from fastcrc import crc16 as _crc16
@@ -58,6 +59,7 @@ MAV_RESULT = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPO
               4: "FAILED", 5: "IN_PROGRESS", 6: "CANCELLED"}
 MAV_PARAM_TYPE_REAL32 = 9
 _TLOG_TS = struct.Struct(">Q")
+CONTROL_TRIES = 3   # a configuration request is sent at most this many times (see _ask)
 
 
 def parse_key(hex_key: str) -> bytes:
@@ -342,11 +344,27 @@ class MavlinkUdpLink(BoardLink):
     def _scale(info) -> md.FxScale:
         return md.FxScale(info.scale_mult, info.scale_div, info.exp2)
 
-    def _param_value(self, name: str, timeout_s: float):
-        m = self.wait_for({"PARAM_VALUE"}, timeout_s, keep_others=True,
-                          match=lambda m: m.param_id == name)
+    def _ask(self, msg, types: set[str], timeout_s: float, match=None):
+        """Send a request and wait for its answer; sent again (packed anew) while unanswered,
+        at most CONTROL_TRIES times in all, each waiting timeout_s. Every request the board
+        takes is idempotent (a parameter write, a read, a status request; ARM answers ACCEPTED
+        when already armed), so a resend after a lost answer changes nothing."""
+        for _ in range(CONTROL_TRIES):
+            self.send_msg(msg)
+            m = self.wait_for(types, timeout_s, keep_others=True, match=match)
+            if m is not None:
+                return m
+        return None
+
+    def _param_value(self, name: str, timeout_s: float, msg=None):
+        if msg is None:
+            m = self.wait_for({"PARAM_VALUE"}, timeout_s, keep_others=True,
+                              match=lambda m: m.param_id == name)
+        else:
+            m = self._ask(msg, {"PARAM_VALUE"}, timeout_s, match=lambda m: m.param_id == name)
         if m is None:
-            raise LinkError(f"no PARAM_VALUE for {name} within {timeout_s:g} s")
+            raise LinkError(f"no PARAM_VALUE for {name} within {timeout_s:g} s "
+                            f"({CONTROL_TRIES} tries)")
         return m
 
     def _raw_of(self, info, value: float) -> int:
@@ -357,9 +375,8 @@ class MavlinkUdpLink(BoardLink):
 
     def param_read(self, name: str, timeout_s: float = 1.0) -> ParamAck:
         info = self._info(name)
-        self.send_msg(self.d.MAVLink_param_request_read_message(
+        m = self._param_value(name, timeout_s, self.d.MAVLink_param_request_read_message(
             BOARD_SYSID, BOARD_COMPID, name.encode(), -1))
-        m = self._param_value(name, timeout_s)
         return ParamAck(name=name, index=int(m.param_index), op="READ", status="OK",
                         value=self._raw_of(info, m.param_value))
 
@@ -370,9 +387,8 @@ class MavlinkUdpLink(BoardLink):
             raise LinkError(f"{name} = {value} (raw) has no float32 that the board converts back "
                             f"to exactly that word; it cannot be set over MAVLink PARAM_SET")
         self._inbox = [m for m in self._inbox if m.get_type() != "STATUSTEXT"]
-        self.send_msg(self.d.MAVLink_param_set_message(
+        m = self._param_value(name, timeout_s, self.d.MAVLink_param_set_message(
             BOARD_SYSID, BOARD_COMPID, name.encode(), md.bits_f32(bits), MAV_PARAM_TYPE_REAL32))
-        m = self._param_value(name, timeout_s)
         held = self._raw_of(info, m.param_value)
         status = "OK"
         if held != int(value):
@@ -385,11 +401,11 @@ class MavlinkUdpLink(BoardLink):
 
     def command_long(self, command: int, *params: float, timeout_s: float = 1.0):
         p = list(params) + [0.0] * (7 - len(params))
-        self.send_msg(self.d.MAVLink_command_long_message(BOARD_SYSID, BOARD_COMPID, command, 0, *p))
-        ack = self.wait_for({"COMMAND_ACK"}, timeout_s, keep_others=True,
-                            match=lambda a: a.command == command)
+        ack = self._ask(self.d.MAVLink_command_long_message(BOARD_SYSID, BOARD_COMPID, command, 0, *p),
+                        {"COMMAND_ACK"}, timeout_s, match=lambda a: a.command == command)
         if ack is None:
-            raise LinkError(f"no COMMAND_ACK for command {command} within {timeout_s:g} s")
+            raise LinkError(f"no COMMAND_ACK for command {command} within {timeout_s:g} s "
+                            f"({CONTROL_TRIES} tries)")
         return ack
 
     def command(self, command: str, timeout_s: float = 1.0) -> CommandAck:
@@ -475,21 +491,29 @@ class MavlinkUdpLink(BoardLink):
         return StepReply(seq, thrust, MODES[mode] if mode < 3 else f"?{mode}", bool(flags & 1),
                          bool(flags & 2), bool(flags & 4), bool(flags & 8), step, s_q4, d_hat, k)
 
+    def _send_sample_frame(self, sample: Sample) -> None:
+        frame = self.encode_sample(sample)  # packed anew: a resend needs a newer signature
+        try:
+            self.sock.send(frame)
+        except ConnectionRefusedError:
+            self.sock.send(frame)
+        self.datagrams_tx += 1
+        if self._log is not None:
+            self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
+
     def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
         """Lockstep hot path: one AFSMC_STATE_SAMPLE out, the AFSMC_THRUST echoing its seq
-        back; other datagrams (heartbeat, status, telemetry) only go into link.tlog."""
+        back; other datagrams (heartbeat, status, telemetry) only go into link.tlog. A sample
+        whose reply does not come within RESEND_INTERVAL_S is sent again (the same seq and
+        words, a new signature), at most resend_tries(timeout_s) times in timeout_s."""
         sock = self.sock
         assert sock is not None
-        frame = self.encode_sample(sample)
+        self._send_sample_frame(sample)
         log = self._log
-        try:
-            sock.send(frame)
-        except ConnectionRefusedError:
-            sock.send(frame)
-        self.datagrams_tx += 1
-        if log is not None:
-            log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
-        self._settimeout(timeout_s)
+        tries = resend_tries(timeout_s)
+        interval = timeout_s / tries
+        self._settimeout(interval)  # constant: no system call per step after the first
+        sent = 1
         want = sample.seq & 0xFFFFFFFF
         tid = self._msgid_thrust_bytes
         deadline = None
@@ -500,9 +524,13 @@ class MavlinkUdpLink(BoardLink):
                 data = None
             except ConnectionRefusedError:
                 data = b""
-            if data is None:
-                raise LinkError(f"{self.name}: no thrust reply to sample seq {sample.seq} "
-                                f"within {timeout_s:g} s")
+            if data is None:  # silence for one interval: the sample or its reply was lost
+                if sent >= tries:
+                    raise self.no_reply_error(sample, timeout_s, tries)
+                self._send_sample_frame(sample)
+                sent += 1
+                deadline = time.monotonic() + interval
+                continue
             if data:
                 self.datagrams_rx += 1
                 if log is not None:
@@ -511,11 +539,16 @@ class MavlinkUdpLink(BoardLink):
                     reply = self.decode_thrust(data)
                     if reply is not None and reply.seq == want:
                         return reply
+            # other datagrams (telemetry, heartbeats, old replies): they show the board alive
+            # but are no answer; after one interval of them, the sample is sent again
             if deadline is None:
-                deadline = time.monotonic() + timeout_s
+                deadline = time.monotonic() + interval
             elif time.monotonic() > deadline:
-                raise LinkError(f"{self.name}: no thrust reply to sample seq {sample.seq} "
-                                f"within {timeout_s:g} s")
+                if sent >= tries:
+                    raise self.no_reply_error(sample, timeout_s, tries)
+                self._send_sample_frame(sample)
+                sent += 1
+                deadline = time.monotonic() + interval
 
     def recv_reply(self, timeout_s: float) -> StepReply | None:
         deadline = time.monotonic() + timeout_s
