@@ -255,3 +255,27 @@ def test_each_kind_of_bad_frame_is_dropped_counted_by_reason_and_control_goes_on
     assert c["drop_unpaired"] == 1
     assert c["mode"] == 1
     assert got == expect[:4]             # the bad frames changed nothing
+
+
+def test_a_resent_lockstep_step_is_answered_again_without_a_second_step(armed):
+    """A host that lost the THRUST sends the step's three frames again (issue 9): the setpoint
+    halves are dropped as repeated, the identical STATE is answered with the same THRUST and
+    no step; a repeated STATE with other words gets no answer."""
+    first = armed.step(0, 0, raw(depth=1000, vel=50))
+    again = armed.step(0, 0, raw(depth=1000, vel=50))
+    assert again == first and again["step"] == 1
+    assert armed.step(0, 0, raw(depth=1001, vel=50)) is None
+    nxt = armed.step(1, 2000, raw(depth=1000, vel=50))
+    assert nxt["seq"] == 1 and nxt["step"] == 2
+    c = armed.counters()
+    assert c["drop_repeated_seq"] == 6   # two resends x (POS, ACC, STATE)
+
+
+def test_a_lost_state_is_taken_when_the_step_is_resent(armed, scenario):
+    ref = FixedController(scenario)
+    r0 = raw(depth=1000, vel=50, zd=900)
+    s = 0
+    armed.send("SETPOINT_POS", z_d=r0.z_d_um, z_d_dot=r0.z_d_dot_um_s, seq=s)
+    armed.send("SETPOINT_ACC", z_d_ddot=r0.z_d_ddot_um_s2, seq=s, time=0)   # STATE lost
+    th = armed.step(0, 0, r0)                                               # the resend
+    assert th["thrust"] == ref.step_raw(r0).thrust_uN and th["step"] == 1

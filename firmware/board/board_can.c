@@ -114,6 +114,8 @@ void board_can_step(board_can_t *c)
 {
     board_output_t o;
     board_step(c->board, &o);
+    c->last_out = o;
+    c->have_out = true;
     publish_output(c, &o);
     board_can_service(c);
 }
@@ -128,6 +130,8 @@ void board_can_init(board_can_t *c, board_t *b, bool lockstep, board_can_send_fn
     c->pos.z_d_um = 0;
     c->pos.z_d_dot_um_s = 0;
     c->pos.seq = 0u;
+    c->have_out = false;
+    c->refresh_counters = (void (*)(void *))0;
 }
 
 static bool unpack_ok(board_can_t *c, tb_unpack_t r)
@@ -218,6 +222,12 @@ static void on_state(board_can_t *c, const board_can_frame_t *f)
     s.depth_um = m.depth_um;
     s.velocity_um_s = m.velocity_um_s;
     if (board_on_sample(c->board, &s) != BOARD_DROP_COUNT) {
+        const board_t *b = c->board;
+        if (c->lockstep && c->have_out && b->have_sample && c->last_out.seq == b->sample.seq &&
+            b->sample.seq == (uint32_t)m.seq && b->sample.depth_um == s.depth_um &&
+            b->sample.velocity_um_s == s.velocity_um_s) {
+            publish_output(c, &c->last_out); /* the host lost the THRUST: the same one again */
+        }
         return;
     }
     board_count_rx_ok(c->board);
@@ -243,6 +253,9 @@ static void on_cmd(board_can_t *c, const board_can_frame_t *f)
     case TB_CMD_ARM:
         rc = board_arm(c->board, &ack.detail);
         c->pos_valid = false;
+        if (rc == BOARD_CMD_OK) {
+            c->have_out = false; /* nothing of the last arming is answered again */
+        }
         break;
     case TB_CMD_DISARM:
         rc = board_disarm(c->board);
@@ -264,6 +277,9 @@ static void on_cmd(board_can_t *c, const board_can_frame_t *f)
     n = tb_pack_cmd_ack(&ack, d);
     send_frame(c, TB_ID_CMD_ACK, d, n);
     if (m.cmd == TB_CMD_STATUS_REQUEST) {
+        if (c->refresh_counters != (void (*)(void *))0) {
+            c->refresh_counters(c->send_ctx);
+        }
         board_can_publish_report(c);
     }
 }

@@ -35,12 +35,19 @@ typedef struct {
     bool lockstep;                 /* each accepted STATE runs one step and one THRUST */
     bool pos_valid;                /* first half of a setpoint waiting for its second */
     tb_setpoint_pos_t pos;
+    bool have_out;                 /* lockstep: the last step's output, answered again to a */
+    board_output_t last_out;       /* repeated STATE (the host lost the THRUST)             */
+    /* Optional (NULL: none): called before the board reports its counters (STATUS_REQUEST),
+     * so that a HAL that counts some drops lazily (unknown IDs, filtered in hardware) can
+     * bring them up to date. */
+    void (*refresh_counters)(void *ctx);
 } board_can_t;
 
 void board_can_init(board_can_t *c, board_t *b, bool lockstep, board_can_send_fn send, void *ctx);
 
 /* One received frame: decode, check, apply; answers (THRUST, acks, status) go out through
- * send before it returns. */
+ * send before it returns. Lockstep: a STATE repeating the last stepped one (same seq and
+ * words) is answered again with the last THRUST (+ telemetry), without a step. */
 void board_can_rx(board_can_t *c, const board_can_frame_t *frame);
 
 /* Realtime mode: one control step on the latest sample, THRUST (+ telemetry) out. */

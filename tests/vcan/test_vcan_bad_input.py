@@ -100,7 +100,8 @@ def test_cansend_bad_frames_are_dropped_by_reason_and_control_goes_on(armed):
     cansend("100#0011")                        # STATE with 2 bytes
     cansend("141#01")                          # PARAM_WRITE with 1 byte
     cansend("100#00000000808D5B05")            # STATE velocity 6 m/s (0x5B8D80): out of range
-    cansend("100#0000000000000000")            # STATE seq 0 again: repeated
+    cansend("100#0100000000000000")            # STATE seq 0 again, other words: repeated
+    #   (the same words would be answered again: a host's resend, test_vcan_busy_bus.py)
     cansend("100#00000000000000FF")            # STATE seq 255, behind 0: stale
     cansend("102#0000000500000000")            # SETPOINT_ACC seq 5 without its SETPOINT_POS
     assert link.recv_reply(0.3) is None
@@ -128,7 +129,7 @@ def test_a_flood_is_dropped_and_counted_frame_for_frame_and_control_goes_on(arme
     got = [good_step(b, 0)]
     before = counters(b)
     n = 5000
-    rep_state = encode(link, "STATE", depth=0, velocity=0, seq=0)   # seq 0 again: repeated
+    rep_state = encode(link, "STATE", depth=1, velocity=0, seq=0)   # seq 0 again: repeated
     for i in range(n):
         if i % 2:
             link.send_raw(0x7FF, bytes([i & 0xFF]) * 8)

@@ -1,8 +1,24 @@
-/* socketcan.c - the SocketCAN link of the Linux target: raw CAN socket <-> board_can. */
+/* socketcan.c - the SocketCAN link of the Linux target: raw CAN socket <-> board_can.
+ *
+ * A shared bus carries other nodes' traffic. The kernel filters it (CAN_RAW_FILTER): the
+ * board's socket receives only the six standard data frames it takes (BOARD_CMD, STATE,
+ * SETPOINT_POS/ACC, PARAM_READ/WRITE), so a busy bus costs the board nothing per foreign
+ * frame. Everything else (other IDs, extended and remote frames of any ID) is still counted
+ * as UNKNOWN_ID, cheaply: a second socket whose joined, inverted filters match exactly what
+ * the first one does not take, with a bounded receive queue that the loop drains at most every
+ * MONITOR_PERIOD_US, MONITOR_BUDGET frames at a time (before a status report: all of it, at
+ * most its ~80 frames); what its full queue drops, the kernel counts (SO_MEMINFO's drops)
+ * and the board adds, so that the count is exact at every report. The board sends its own
+ * frames from that second socket: a socket does not receive what it sends itself, so the
+ * board's THRUST, acks and status are not counted, while the same IDs sent by another node
+ * are. Where the kernel
+ * lacks CAN_RAW_JOIN_FILTERS (before Linux 4.15) there is no second socket and foreign
+ * frames are not counted. */
 #include <errno.h>
 #include <fcntl.h>
 #include <linux/can.h>
 #include <linux/can/raw.h>
+#include <linux/sock_diag.h>
 #include <net/if.h>
 #include <poll.h>
 #include <stdio.h>
@@ -19,6 +35,21 @@
 #define SO_RXQ_OVFL 40
 #endif
 
+#ifndef CAN_RAW_JOIN_FILTERS
+#define CAN_RAW_JOIN_FILTERS 6
+#endif
+#ifndef SO_MEMINFO
+#define SO_MEMINFO 55
+#endif
+
+#define MONITOR_PERIOD_US 100000u /* drain the unknown-ID counter socket at most 10 times/s */
+#define MONITOR_BUDGET 64         /* frames read from it per drain */
+
+/* The frames the board takes: standard data frames with these IDs (protocol/PROTOCOL.md). */
+static const canid_t k_rx_ids[] = {TB_ID_BOARD_CMD,    TB_ID_STATE,      TB_ID_SETPOINT_POS,
+                                   TB_ID_SETPOINT_ACC, TB_ID_PARAM_READ, TB_ID_PARAM_WRITE};
+#define N_RX_IDS (sizeof k_rx_ids / sizeof k_rx_ids[0])
+
 typedef struct {
     hal_link_t link;
     board_can_t can;
@@ -26,6 +57,10 @@ typedef struct {
     int sock;
     uint32_t ovfl_seen;      /* cumulative kernel drop count last reported */
     bool ovfl_valid;
+    int mon;                 /* the unknown-ID counter socket, -1 if none */
+    int tx;                  /* where frames are sent from: mon, or sock without it */
+    uint32_t mon_ovfl_seen;
+    uint64_t mon_last_us;
 } can_impl_t;
 
 static bool can_send(void *ctx, const board_can_frame_t *f)
@@ -38,13 +73,13 @@ static bool can_send(void *ctx, const board_can_frame_t *f)
     cf.can_dlc = f->len;
     memcpy(cf.data, f->data, f->len);
     for (attempt = 0; attempt < 3; attempt++) {
-        ssize_t n = write(im->sock, &cf, sizeof(cf));
+        ssize_t n = write(im->tx, &cf, sizeof(cf));
         if (n == (ssize_t)sizeof(cf)) {
             return true;
         }
         if (n < 0 && (errno == EAGAIN || errno == ENOBUFS || errno == EINTR)) {
             struct pollfd p;
-            p.fd = im->sock;
+            p.fd = im->tx;
             p.events = POLLOUT;
             p.revents = 0;
             (void)poll(&p, 1, 2);
@@ -118,6 +153,39 @@ static int can_service_rx(hal_link_t *l)
     return 0; /* budget spent: main's loop polls again (at once if more is queued) */
 }
 
+/* Count the frames waiting on the unknown-ID socket, and those its full queue dropped, as
+ * UNKNOWN_ID drops; at most `budget` frames read (the rest at the next drain). The drop
+ * count is the socket's own (SO_MEMINFO), read first: a frame dropped after it is counted
+ * at the next drain, never twice. Counts saturate (board_count_drops). */
+static void drain_monitor(can_impl_t *im, int budget)
+{
+    uint32_t mem[SK_MEMINFO_VARS];
+    socklen_t len = sizeof(mem);
+    struct can_frame cf;
+    int i;
+    if (im->mon < 0) {
+        return;
+    }
+    memset(mem, 0, sizeof(mem));
+    if (getsockopt(im->mon, SOL_SOCKET, SO_MEMINFO, mem, &len) == 0 &&
+        len > (socklen_t)(SK_MEMINFO_DROPS * sizeof(uint32_t))) {
+        board_count_drops(im->board, BOARD_DROP_UNKNOWN_ID, mem[SK_MEMINFO_DROPS] - im->mon_ovfl_seen);
+        im->mon_ovfl_seen = mem[SK_MEMINFO_DROPS];
+    }
+    for (i = 0; i < budget; i++) {
+        if (recv(im->mon, &cf, sizeof(cf), MSG_DONTWAIT) < 0) {
+            return; /* empty (EAGAIN) or broken: nothing to count */
+        }
+        board_count_drop(im->board, BOARD_DROP_UNKNOWN_ID);
+    }
+}
+
+/* Before a status report: the whole queue (it holds at most ~80 frames). */
+static void refresh_counters(void *ctx)
+{
+    drain_monitor((can_impl_t *)ctx, 256);
+}
+
 static void can_step(hal_link_t *l)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
@@ -127,7 +195,10 @@ static void can_step(hal_link_t *l)
 static void can_idle(hal_link_t *l, uint64_t mono_us)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
-    (void)mono_us;
+    if (mono_us - im->mon_last_us >= MONITOR_PERIOD_US) {
+        im->mon_last_us = mono_us;
+        drain_monitor(im, MONITOR_BUDGET);
+    }
     board_can_service(&im->can);
 }
 
@@ -143,11 +214,51 @@ static void can_close(hal_link_t *l)
     if (im->sock >= 0) {
         close(im->sock);
     }
+    if (im->mon >= 0) {
+        close(im->mon);
+    }
     free(im);
+}
+
+/* The unknown-ID counter socket on ifindex: every frame that the board's socket filter does
+ * not pass (each inverted filter matches "not this ID as a standard data frame"; joined, all
+ * must match). -1 where the kernel cannot join filters. */
+static int open_monitor(int ifindex)
+{
+    struct can_filter inv[N_RX_IDS];
+    struct sockaddr_can addr;
+    int on = 1, queue = 64 * 1024, s;
+    size_t i;
+    s = socket(PF_CAN, SOCK_RAW, CAN_RAW);
+    if (s < 0) {
+        return -1;
+    }
+    for (i = 0u; i < N_RX_IDS; i++) {
+        inv[i].can_id = k_rx_ids[i] | CAN_INV_FILTER;
+        inv[i].can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
+    }
+    if (setsockopt(s, SOL_CAN_RAW, CAN_RAW_JOIN_FILTERS, &on, sizeof(on)) != 0 ||
+        setsockopt(s, SOL_CAN_RAW, CAN_RAW_FILTER, inv, sizeof(inv)) != 0) {
+        close(s);
+        return -1;
+    }
+    /* some 80 frames: a burst between two drains is counted exactly; beyond, the kernel's
+     * drop count arrives with the next frame queued */
+    (void)setsockopt(s, SOL_SOCKET, SO_RCVBUF, &queue, sizeof(queue));
+    memset(&addr, 0, sizeof(addr));
+    addr.can_family = AF_CAN;
+    addr.can_ifindex = ifindex;
+    if (bind(s, (struct sockaddr *)&addr, sizeof(addr)) < 0) {
+        close(s);
+        return -1;
+    }
+    return s;
 }
 
 hal_link_t *hal_can_open(const char *iface, board_t *board, bool lockstep, char *err, size_t errlen)
 {
+    struct can_filter want[N_RX_IDS];
+    size_t k;
     can_impl_t *im;
     struct ifreq ifr;
     struct sockaddr_can addr;
@@ -170,6 +281,15 @@ hal_link_t *hal_can_open(const char *iface, board_t *board, bool lockstep, char 
         return NULL;
     }
     (void)setsockopt(s, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof(on));
+    for (k = 0u; k < N_RX_IDS; k++) { /* standard data frames of the board's IDs only */
+        want[k].can_id = k_rx_ids[k];
+        want[k].can_mask = CAN_SFF_MASK | CAN_EFF_FLAG | CAN_RTR_FLAG;
+    }
+    if (setsockopt(s, SOL_CAN_RAW, CAN_RAW_FILTER, want, sizeof(want)) != 0) {
+        snprintf(err, errlen, "CAN_RAW_FILTER on %s: %s", iface, strerror(errno));
+        close(s);
+        return NULL;
+    }
     memset(&addr, 0, sizeof(addr));
     addr.can_family = AF_CAN;
     addr.can_ifindex = ifr.ifr_ifindex;
@@ -187,8 +307,15 @@ hal_link_t *hal_can_open(const char *iface, board_t *board, bool lockstep, char 
     }
     im->sock = s;
     im->board = board;
+    im->mon = open_monitor(ifr.ifr_ifindex);
+    im->tx = im->mon >= 0 ? im->mon : s;
+    if (im->mon < 0) {
+        fprintf(stderr, "thruster-board: can: no CAN_RAW_JOIN_FILTERS in this kernel: frames of "
+                        "other IDs are filtered out and not counted\n");
+    }
     board_set_seq_bits(board, 8u);
     board_can_init(&im->can, board, lockstep, can_send, im);
+    im->can.refresh_counters = refresh_counters;
     im->link.name = "can";
     im->link.fd = s;
     im->link.impl = im;

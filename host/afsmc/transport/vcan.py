@@ -15,14 +15,18 @@ from pathlib import Path
 import can
 import cantools
 
-from afsmc.vm import in_vm
 from afsmc.transport.base import (REPO_ROOT, BoardLink, BoardReport, CommandAck, LinkError,
                                   MODES, ParamAck, Sample, StepReply)
 
-# Inside the emulated VM (TCG, no KVM) a reply can take far longer than on a real bus, and
-# a loaded host slows it further: parameter, command and status replies
-# get this much more time there. The control stream's own timeouts are not scaled.
-CONTROL_PLANE_SLACK = 5.0 if in_vm() else 1.0
+# Control-plane timeouts are bounded by progress, not by a guess of how slow a machine is
+# (the emulated VM is 100x slower than a native bus): a request's timeout is a time of
+# *silence*, restarted by every frame the board sends, at most PROGRESS_FRAMES frames that are
+# not the answer; then the request is sent again (every request is idempotent: ARM answers
+# ALREADY, taken as OK after a resend), at most CONTROL_TRIES times.
+CONTROL_TRIES = 4
+PROGRESS_FRAMES = 500
+# Only the board's own frames reach this socket (kernel filter): a busy bus costs nothing here.
+BOARD_TX_IDS = (0x180, 0x181, 0x182, 0x1C0, 0x1C1, 0x1F0, 0x1F1, 0x1F2, 0x1F3, 0x1F4)
 
 DBC_PATH = REPO_ROOT / "protocol" / "thruster_board.dbc"
 
@@ -101,7 +105,9 @@ class VcanLink(BoardLink):
     def open(self) -> None:
         try:
             self.bus = can.Bus(interface="socketcan", channel=self.channel,
-                               receive_own_messages=False)
+                               receive_own_messages=False,
+                               can_filters=[{"can_id": i, "can_mask": 0x7FF, "extended": False}
+                                            for i in BOARD_TX_IDS])
         except (OSError, can.CanError) as exc:
             raise LinkError(f"cannot open SocketCAN interface {self.channel}: {exc}") from exc
         if self.log_path is not None:
@@ -209,11 +215,14 @@ class VcanLink(BoardLink):
         return m.name, d
 
     def wait_for(self, names: set[str], timeout_s: float, keep_others: bool = False,
-                 match=None) -> tuple[str, dict] | None:
+                 match=None, progress: bool = False) -> tuple[str, dict] | None:
         """The next frame whose message is in `names` (and `match(d)`), or None. Frames of
-        other messages are dropped from the inbox (or kept, with keep_others)."""
+        other messages are dropped from the inbox (or kept, with keep_others). progress:
+        timeout_s is a time of silence, restarted by every frame received, for at most
+        PROGRESS_FRAMES frames."""
         deadline = time.monotonic() + timeout_s
         kept: list[can.Message] = []
+        frames = 0
         try:
             while True:
                 left = deadline - time.monotonic()
@@ -222,6 +231,9 @@ class VcanLink(BoardLink):
                 msg = self._recv(left)
                 if msg is None:
                     return None
+                frames += 1
+                if progress and frames <= PROGRESS_FRAMES:
+                    deadline = time.monotonic() + timeout_s
                 dec = self._decode(msg)
                 if dec is not None and dec[0] in names and (match is None or match(dec[1])):
                     return dec
@@ -245,12 +257,24 @@ class VcanLink(BoardLink):
             raise LinkError(f"unknown board parameter {name!r}")
         return self.param_index[name]
 
-    def _param_ack(self, index: int, op: int, timeout_s: float) -> ParamAck:
-        timeout_s *= CONTROL_PLANE_SLACK
-        got = self.wait_for({"PARAM_ACK"}, timeout_s,
-                            match=lambda d: d["index"] == index and d["op"] == op)
+    def _ask(self, send, names: set[str], timeout_s: float, match=None,
+             keep_others: bool = False) -> tuple[tuple[str, dict] | None, int]:
+        """send() the request, wait for its answer (progress-bounded, see CONTROL_TRIES);
+        returns (the answer or None, how many times it was sent)."""
+        for tries in range(1, CONTROL_TRIES + 1):
+            send()
+            got = self.wait_for(names, timeout_s, keep_others=keep_others, match=match,
+                                progress=True)
+            if got is not None:
+                return got, tries
+        return None, CONTROL_TRIES
+
+    def _param_ack(self, index: int, op: int, timeout_s: float, send) -> ParamAck:
+        got, _ = self._ask(send, {"PARAM_ACK"}, timeout_s,
+                           match=lambda d: d["index"] == index and d["op"] == op)
         if got is None:
-            raise LinkError(f"no PARAM_ACK for parameter index {index} within {timeout_s:g} s")
+            raise LinkError(f"no PARAM_ACK for parameter index {index}: {CONTROL_TRIES} requests, "
+                            f"each answered by {timeout_s:g} s of silence")
         d = got[1]
         status = PARAM_STATUS[d["status"]] if d["status"] < len(PARAM_STATUS) else f"?{d['status']}"
         return ParamAck(name=self.param_name.get(index, f"#{index}"), index=index,
@@ -260,15 +284,14 @@ class VcanLink(BoardLink):
         return self.param_read_index(self._index(name), timeout_s)
 
     def param_read_index(self, index: int, timeout_s: float = 1.0) -> ParamAck:
-        self.send("PARAM_READ", index=index)
-        return self._param_ack(index, 1, timeout_s)
+        return self._param_ack(index, 1, timeout_s, lambda: self.send("PARAM_READ", index=index))
 
     def param_write(self, name: str, value: int, timeout_s: float = 1.0) -> ParamAck:
         return self.param_write_index(self._index(name), value, timeout_s)
 
     def param_write_index(self, index: int, value: int, timeout_s: float = 1.0) -> ParamAck:
-        self.send("PARAM_WRITE", index=index, value=value)
-        ack = self._param_ack(index, 2, timeout_s)
+        ack = self._param_ack(index, 2, timeout_s,
+                              lambda: self.send("PARAM_WRITE", index=index, value=value))
         if ack.name == "BRD_TELEM_DIV":
             self.telem_div = max(1, ack.value)
         return ack
@@ -280,25 +303,27 @@ class VcanLink(BoardLink):
         return self.command_code(code, timeout_s)
 
     def command_code(self, code: int, timeout_s: float = 1.0, keep_others: bool = False) -> CommandAck:
-        self.send_raw(ID["BOARD_CMD"], bytes([code]))
-        timeout_s *= CONTROL_PLANE_SLACK
-        got = self.wait_for({"CMD_ACK"}, timeout_s, keep_others=keep_others,
-                            match=lambda d: d["cmd"] == code)
+        got, tries = self._ask(lambda: self.send_raw(ID["BOARD_CMD"], bytes([code])), {"CMD_ACK"},
+                               timeout_s, match=lambda d: d["cmd"] == code,
+                               keep_others=keep_others)
         if got is None:
-            raise LinkError(f"no CMD_ACK for command {code} within {timeout_s:g} s")
+            raise LinkError(f"no CMD_ACK for command {code}: {CONTROL_TRIES} requests, each "
+                            f"answered by {timeout_s:g} s of silence")
         d = got[1]
         res = CMD_RESULTS[d["result"]] if d["result"] < len(CMD_RESULTS) else f"?{d['result']}"
+        if tries > 1 and code == COMMANDS["ARM"] and res == "ALREADY":
+            res = "OK"  # the first ARM did it; its answer was lost
         return CommandAck(command=CMD_NAMES.get(code, f"#{code}"), result=res,
                           mode=_mode(d["mode"]), detail=int(d["detail"]))
 
     def report(self, timeout_s: float = 1.0) -> BoardReport:
+        want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "TIMING"}
+        ids = {ID[n] for n in want}
+        self._inbox = [m for m in self._inbox if m.arbitration_id not in ids]  # no stale parts
         self.command_code(COMMANDS["STATUS_REQUEST"], timeout_s, keep_others=True)
         parts: dict[str, dict] = {}
-        want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "TIMING"}
-        deadline = time.monotonic() + timeout_s * CONTROL_PLANE_SLACK
         while want - parts.keys():
-            got = self.wait_for(want - parts.keys(), max(deadline - time.monotonic(), 0.0),
-                                keep_others=True)
+            got = self.wait_for(want - parts.keys(), timeout_s, keep_others=True, progress=True)
             if got is None:
                 raise LinkError(f"incomplete status report (missing {sorted(want - parts.keys())})")
             parts[got[0]] = got[1]
