@@ -188,17 +188,24 @@ class BoardLink(ABC):
         """Lockstep: send one sample, return the reply that echoes its seq. Sent again after
         each RESEND_INTERVAL_S without that reply, at most resend_tries(timeout_s) times."""
         want = sample.seq % self.seq_modulus
-        tries = resend_tries(timeout_s)
+        # the resend interval never falls below 20 times the slowest answer seen so far: a
+        # link that is slow (the emulated VM on a loaded machine) is not resent into
+        interval = min(timeout_s / 2, max(RESEND_INTERVAL_S, 20 * self._slowest_reply_s))
+        tries = max(2, int(timeout_s / interval))
         for _ in range(tries):
+            t0 = time.monotonic()
             self.send_sample(sample)
-            deadline = time.monotonic() + timeout_s / tries
+            deadline = t0 + timeout_s / tries
             while (left := deadline - time.monotonic()) > 0:
                 reply = self.recv_reply(left)
                 if reply is None:
                     break
                 if reply.seq == want:
+                    self._slowest_reply_s = max(self._slowest_reply_s, time.monotonic() - t0)
                     return reply
         raise self.no_reply_error(sample, timeout_s, tries)
+
+    _slowest_reply_s = 0.0
 
     def no_reply_error(self, sample: Sample, timeout_s: float, tries: int) -> "LinkError":
         """The error for a sample never answered, naming the likeliest cause: the board's

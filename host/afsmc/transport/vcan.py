@@ -1,6 +1,8 @@
 """The SocketCAN link (vcan0 by default): frames encoded and decoded with cantools from
-protocol/thruster_board.dbc, sent and received with python-can, every frame in both
-directions logged to bus.log (python-can's Logger, candump format, `cantools decode` reads it).
+protocol/thruster_board.dbc, sent and received with python-can, every frame of the exchange in
+both directions logged to bus.log (python-can's Logger, candump format, `cantools decode` reads
+it). A kernel filter passes only the board's frames to this socket: other nodes' traffic on a
+shared bus is neither read nor logged here.
 
 Where the kernel has no SocketCAN, `afsmc sil --transport vcan` and the vcan tests run inside
 a small VM (afsmc.vm); this module itself always talks to a real SocketCAN interface."""
