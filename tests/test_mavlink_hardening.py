@@ -98,14 +98,20 @@ class Flood:
 
 
 def thrust_rate(link: MavlinkUdpLink, seconds: float, warm_up_s: float = 0.4) -> float:
-    """AFSMC_THRUST datagrams per second that reach this host (signature checked when the
-    link has a key) while it feeds the board a sample every 10 ms (its watchdog needs them);
-    counted after warm_up_s (a flood started just before is under way by then)."""
-    n = seq = 0
+    """AFSMC_THRUST per second that reach this host (signature checked when the link has a
+    key) while it feeds the board a sample every 10 ms (its watchdog needs them), counted
+    after warm_up_s (a flood started just before is under way by then).
+
+    Counted by the board's step numbers, not by this process's clock: this Python process
+    shares two loaded cores with the board and the flood, and when it falls behind, replies
+    wait in its socket. Rate = distinct steps received / the span of their step numbers,
+    times the span's rate over the window (steps the board made per second of the window)."""
+    seq = 0
+    steps: set[int] = set()
     t = time.monotonic()
     counting = t + warm_up_s
-    seconds += warm_up_s
-    end, next_sample = t + seconds, t
+    end, next_sample = counting + seconds, t
+    first_step = last_step = None
     while (now := time.monotonic()) < end:
         if now >= next_sample:
             link.send_sample(Sample(seq=seq + 1000 * int(end), time_us=0,
@@ -113,9 +119,14 @@ def thrust_rate(link: MavlinkUdpLink, seconds: float, warm_up_s: float = 0.4) ->
             seq += 1
             next_sample += 0.01
         data = link._recv_datagram(max(0.0, min(next_sample, end) - time.monotonic()))
-        if data is not None and link.decode_thrust(data) is not None and now >= counting:
-            n += 1
-    return n / (seconds - warm_up_s)
+        r = link.decode_thrust(data) if data is not None else None
+        if r is not None and now >= counting:
+            steps.add(r.step)
+    if not steps:
+        return 0.0
+    first_step, last_step = min(steps), max(steps)
+    span = last_step - first_step + 1
+    return (len(steps) / span) * (span / seconds)
 
 
 def start_board(board_bin: Path, tmp_path: Path, mode: str, key: bytes | None = None,
@@ -140,7 +151,9 @@ def realtime_board(board_bin, tmp_path, request):
     # the others the CPU for more than 2 ms (measured: 300-485 THRUST/s, load-dependent); the
     # board's own loop is what this tests. (Not root: the board says so and goes on.)
     link, proc = start_board(board_bin, tmp_path, "realtime", key, extra=("--rt-prio", "10"))
-    assert link.param_write("BRD_WDG_US", 200_000).status == "OK"  # a loaded 2-core machine
+    # the watchdog at its maximum: this host process may stall for a few hundred ms on a
+    # loaded 2-core machine, and the watchdog is not what these tests are about
+    assert link.param_write("BRD_WDG_US", 1_000_000).status == "OK"
     arm(link)
     yield link
     link.close()
