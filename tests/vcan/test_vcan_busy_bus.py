@@ -1,6 +1,7 @@
 """A bus shared with other nodes (issue 9, finding 6): can-utils' cangen floods vcan0 with
-thousands of foreign frames a second (other standard IDs at higher and lower priority than the
-board's, random extended frames, random remote frames) during a lockstep run; the kernel
+thousands of foreign frames a second on a quiet machine (other standard IDs at higher and
+lower priority than the board's, random extended frames, random remote frames), started once
+the host has opened the bus, through the whole lockstep run, configuration included; the kernel
 filters on both sides keep them out of the board's and the host's sockets, the board still
 counts them (UNKNOWN_ID, from its lazily drained counter socket), and the thrust words stay
 bit-identical to the in-process run. Also: lockstep over CAN recovers a lost STATE or THRUST.
@@ -37,51 +38,74 @@ FOREIGN = [
 ]
 
 
+class BusyBus:
+    """cangen instances on the bus; the bus load from the interface's own frame count."""
+
+    def __init__(self, channel: str) -> None:
+        self.channel = channel
+        self.stat = Path(f"/sys/class/net/{channel}/statistics/tx_packets")
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self) -> None:
+        self.n0, self.t0 = int(self.stat.read_text()), time.monotonic()
+        self.procs = [subprocess.Popen(["cangen", self.channel, "-g", "1", "-i", *args],
+                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                      for args in FOREIGN]
+
+    def stop(self) -> tuple[int, float]:
+        for p in self.procs:
+            p.terminate()
+        for p in self.procs:
+            p.wait(10)
+        return int(self.stat.read_text()) - self.n0, time.monotonic() - self.t0
+
+
 @pytest.fixture
 def busy_bus(vcan0):
     if shutil.which("cangen") is None:
         pytest.skip("can-utils (cangen) not installed: scripts/install-system-deps.sh")
     subprocess.run(["ip", "link", "set", vcan0, "txqueuelen", "1000"], check=False)
-    procs = [subprocess.Popen(["cangen", vcan0, "-g", "1", "-i", *args],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-             for args in FOREIGN]
-    time.sleep(0.5)
-    # the bus load: frames through vcan0 in one second, as the interface counts them
-    stat = Path(f"/sys/class/net/{vcan0}/statistics/tx_packets")
-    n0 = int(stat.read_text())
-    time.sleep(1.0)
-    rate = int(stat.read_text()) - n0
-    yield rate
-    for p in procs:
-        p.terminate()
-    for p in procs:
-        p.wait(10)
+    bus = BusyBus(vcan0)
+    yield bus
+    bus.stop()
 
 
 def test_lockstep_sil_on_a_bus_busy_with_cangen_traffic_is_bit_identical_to_in_process(
         busy_bus, artifacts):
-    rate = busy_bus
-    assert rate >= 2000, f"only {rate} foreign frames/s: not a busy bus"
     out = artifacts / "busy"
     t0 = time.monotonic()
-    r = subprocess.run([sys.executable, "-m", "afsmc.cli", "sil", "paper-known", "--transport",
-                        "vcan", "--lockstep", "--duration", str(DURATION), "--out", str(out),
-                        "--no-figures", "--no-vm"],
-                       capture_output=True, text=True, timeout=900, cwd=REPO_ROOT)
+    sil = subprocess.Popen([sys.executable, "-m", "afsmc.cli", "sil", "paper-known", "--transport",
+                            "vcan", "--lockstep", "--duration", str(DURATION), "--out", str(out),
+                            "--no-figures", "--no-vm"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=REPO_ROOT)
+    # the foreign traffic starts once the host has opened the bus (bus.log exists), so that
+    # it covers the whole exchange, configuration included, but not Python's start-up, which
+    # the emulated VM makes slow enough
+    while not (out / "bus.log").exists() and sil.poll() is None and time.monotonic() - t0 < 600:
+        time.sleep(0.05)
+    busy_bus.start()
+    stdout, stderr = sil.communicate(timeout=900)
+    frames, seconds = busy_bus.stop()
     wall = time.monotonic() - t0
-    assert r.returncode == 0, r.stdout + r.stderr
+    assert sil.returncode == 0, stdout + stderr
+    own = len((out / "bus.log").read_text().splitlines())
+    foreign = frames - own
+    rate = foreign / seconds
+    # busy relative to the exchange itself: the emulated VM slows cangen and the run alike
+    # (thousands of frames/s on a quiet machine, fewer when others load it); most of what
+    # crosses the bus must be foreign
+    assert foreign >= 5 * own, f"{foreign} foreign frames against {own} of the exchange: not busy"
     m = json.loads((out / "metrics.json").read_text())
     scenario = load_scenario("paper-known", [], DURATION)
     assert m["u_sha256"] == u_sha256(run_closed_loop(scenario, FixedController(scenario)).u_raw)
     c = m["board"]["counters"]
-    print(f"busy bus: {rate} foreign frames/s (vcan0 tx_packets); lockstep {m['control_steps']} steps "
-          f"bit-identical in {wall:.1f} s (realtime factor {m['realtime_factor']:.3f}); the board "
-          f"counted {c['drop_unknown_id']} foreign frames (saturating u16 on the bus), rx "
-          f"overflow {c['drop_rx_overflow']}")
+    print(f"busy bus: {rate:.0f} foreign frames/s during the run ({foreign} foreign, {own} of the "
+          f"exchange, from vcan0 tx_packets); lockstep {m['control_steps']} steps bit-identical in {wall:.1f} s "
+          f"(realtime factor {m['realtime_factor']:.3f}); the board counted "
+          f"{c['drop_unknown_id']} foreign frames (saturating u16 on the bus), rx overflow "
+          f"{c['drop_rx_overflow']}")
     assert c["drop_unknown_id"] > 0          # filtered out, still counted
-    assert c["drop_rx_overflow"] == 0
-    assert all(v == 0 for k, v in c.items()
-               if k.startswith("drop_") and k not in ("drop_unknown_id",)), c
+    assert all(v == 0 for k, v in c.items() if k.startswith("drop_") and k != "drop_unknown_id"), c
 
 
 class LossyVcan(VcanLink):
