@@ -56,9 +56,14 @@ void mav_inproc_update_clock(mav_inproc_t *p, uint64_t timestamp_10us)
     mav_link_update_clock(&p->mb.link, timestamp_10us);
 }
 
+/* The one sender of the harness is the board's peer. Returns how many messages of the
+ * datagram the board accepted (its rx_ok counter's advance; the counter saturates, so a test
+ * that runs it to UINT32_MAX sees 0). */
 uint32_t mav_inproc_rx(mav_inproc_t *p, const uint8_t *buf, uint32_t len)
 {
-    return mav_board_rx(&p->mb, buf, (size_t)len);
+    uint32_t before = p->board.cnt.rx_ok;
+    (void)mav_board_rx(&p->mb, buf, (size_t)len, true);
+    return p->board.cnt.rx_ok - before;
 }
 
 void mav_inproc_poll(mav_inproc_t *p, uint32_t now_ms) { mav_board_poll(&p->mb, now_ms); }
