@@ -1,0 +1,98 @@
+"""Progress of a long run (afsmc.sim.Progress), with a fake clock: exact text on a terminal
+and off it, one line at least every 10 % or every 10 s, silence when disabled."""
+
+from __future__ import annotations
+
+import io
+
+import pytest
+
+import afsmc.sim as sim
+from afsmc.sim import Progress
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.fixture
+def clock(monkeypatch) -> Clock:
+    c = Clock()
+    monkeypatch.setattr(sim.time, "perf_counter", c)
+    return c
+
+
+def test_on_a_terminal_one_redrawn_line_per_new_percentage_ended_at_100(clock):
+    out = io.StringIO()
+    p = Progress(4, "case", dt_s=0.5, stream=out, tty=True)
+    for done in (1, 1, 2, 3, 4):
+        clock.t += 1.0
+        p.update(done)
+    frames = out.getvalue().split("\r")[1:]
+    assert len(frames) == 4                       # 25, 50, 75, 100 %: the repeated 1 is not redrawn
+    # after 1 step: 0.5 s simulated in 1 s of wall time = 0.5x, 1.5 s left at that rate
+    assert frames[0] == ("[######                   ] case: t = 0.5/2.0 s ( 25 %), wall 1.0 s, "
+                         "0.50x real time, ~3 s left\x1b[K")
+    assert frames[3] == ("[#########################] case: t = 2.0/2.0 s (100 %), wall 5.0 s, "
+                         "0.40x real time\x1b[K\n")
+
+
+def test_off_a_terminal_a_plain_line_at_every_10_percent(clock):
+    out = io.StringIO()
+    p = Progress(100, "paper-known fixed", dt_s=0.002, stream=out, tty=False)
+    for done in range(1, 101):
+        clock.t += 0.001                          # fast: the 10 s rule never fires
+        p.update(done)
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 10 and "\r" not in out.getvalue()
+    assert lines[0] == ("afsmc: paper-known fixed: t = 0.0/0.2 s ( 10 %), wall 0.0 s, "
+                        "2.00x real time, ~0 s left")
+    assert [ln.split("(")[1].split("%")[0].strip() for ln in lines] == [str(10 * k) for k in range(1, 11)]
+    assert lines[-1].endswith("(100 %), wall 0.1 s, 2.00x real time")
+
+
+def test_off_a_terminal_a_line_at_least_every_10_s_of_wall_time(clock):
+    out = io.StringIO()
+    p = Progress(1000, "slow", dt_s=0.002, stream=out, tty=False)
+    for done in range(1, 31):                     # 3 % of the run, 4 s of wall time a step
+        clock.t += 4.0
+        p.update(done)
+    lines = out.getvalue().splitlines()
+    # 10 s have passed at updates 3, 6, 9, ... (12 s, 24 s, ...): ten lines, none from the 10 % rule
+    assert len(lines) == 10
+    assert lines[0].startswith("afsmc: slow: t = 0.0/2.0 s (  0 %), wall 12.0 s, 0.00x real time")
+
+
+def test_disabled_is_silent_and_an_empty_run_does_not_divide_by_zero(clock):
+    out = io.StringIO()
+    Progress(3, "x", stream=out, tty=False, enabled=False).update(3)
+    assert out.getvalue() == ""
+    Progress(0, "zero", dt_s=0.002, stream=out, tty=False).update(0)   # nothing done: no line
+    assert out.getvalue() == ""
+    Progress(0, "zero", dt_s=0.002, stream=out, tty=True).update(0)
+    assert out.getvalue().startswith("\r[                         ] zero: t = 0.0/0.0 s (  0 %)")
+
+
+def test_the_closed_loop_updates_every_50_steps_and_after_the_last(monkeypatch):
+    from afsmc.scenario import load_scenario
+
+    seen: list[int] = []
+    monkeypatch.setattr(sim.Progress, "update", lambda self, done: seen.append(done))
+
+    class Zero:
+        name = "zero"
+
+        def step(self, inp):
+            from afsmc.controller import ControlOutput
+            return ControlOutput(u_N=0.0, s_m_s=0.0, d_hat_N=0.0, K_N=0.0)
+
+        def close(self):
+            pass
+
+    sc = load_scenario("paper-known", [], 0.204)   # 102 control steps
+    sim.run_closed_loop(sc, Zero(), progress=True)
+    assert seen == [50, 100, 102]
