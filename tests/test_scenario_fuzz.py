@@ -14,6 +14,7 @@ import io
 import json
 import math
 import random
+import re
 import signal
 import subprocess
 import sys
@@ -206,6 +207,14 @@ def _alarm(signum, frame):
     raise _TooSlow()
 
 
+_PROGRESS = re.compile(r"^afsmc: .+: t = [0-9.]+/[0-9.]+ s \( *[0-9]+ %\), wall ")
+
+
+def without_progress(stderr: str) -> str:
+    """stderr without the run's progress lines (afsmc.sim.Progress), which are not errors."""
+    return "".join(ln for ln in stderr.splitlines(keepends=True) if not _PROGRESS.match(ln))
+
+
 def run_in_process(path: Path, out: Path, controller: str) -> tuple[int, str, list[str]]:
     err, outbuf = io.StringIO(), io.StringIO()
     old = signal.signal(signal.SIGALRM, _alarm)
@@ -219,7 +228,7 @@ def run_in_process(path: Path, out: Path, controller: str) -> tuple[int, str, li
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, old)
-    return rc, err.getvalue(), [str(w.message) for w in caught]
+    return rc, without_progress(err.getvalue()), [str(w.message) for w in caught]
 
 
 def test_generated_mutated_scenarios_end_in_sane_metrics_or_one_line_errors(tmp_path):
@@ -273,7 +282,7 @@ def test_the_probe_s_scenarios_give_one_line_errors_in_a_real_process(tmp_path, 
     r = subprocess.run([sys.executable, "-m", "afsmc.cli", "sim", "paper-known", "--duration",
                         "0.5", "--no-figures", "--out", str(tmp_path), "--set", override],
                        capture_output=True, text=True, timeout=60, cwd=ROOT)
-    lines = r.stderr.splitlines()
+    lines = without_progress(r.stderr).splitlines()
     assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("afsmc: error: "), r.stderr
     assert "Traceback" not in r.stderr and "Warning" not in r.stderr
 
