@@ -304,6 +304,9 @@ def test_remark1_region_on_z_tilde_and_the_velocity_error():
      "must be >= 0"),
     ("disturbance.components", [{"kind": "noise", "std_N": 1.0, "cutoff_hz": 0.0, "seed": 1}],
      "must be > 0"),
+    ("controller.lambda", 9.99e-7, "must be within 1e-06 .. 1e\\+06"),
+    ("controller.phi", 9.99e-10, "must be within 1e-09 .. 1e\\+06"),
+    ("sim.duration_s", 20000.002, "more than 2e\\+07"),
 ])
 def test_scenario_refuses_just_beyond_each_bound(key, value, needle):
     with pytest.raises(ScenarioError, match=needle) as exc:
@@ -314,7 +317,7 @@ def test_scenario_refuses_just_beyond_each_bound(key, value, needle):
 @pytest.mark.parametrize("key,value", [
     ("controller.centers", [-1e-9, 0.0]),
     ("controller.centers", [0.0, 5e-324]),
-    ("sim.duration_s", 100000.0),
+    ("sim.duration_s", 20000.0),                        # 2e7 plant steps: the longest run
     ("sim.duration_s", 0.002),                          # exactly one control period
     ("sim.control_rate_hz", 1000),
     ("sim.control_rate_hz", 250),
@@ -325,8 +328,8 @@ def test_scenario_refuses_just_beyond_each_bound(key, value, needle):
     ("controller.delta_N", 0.0),
     ("controller.eta", 0.0),
     ("controller.gamma", 0.0),
-    ("controller.lambda", 1e-300),
-    ("controller.phi", 1e-300),
+    ("controller.lambda", 1e-6),                        # the hardening bounds (issue 9)
+    ("controller.phi", 1e-9),
     ("controller.smoothing", "tanh"),
     ("controller.smoothing", None),                     # default: sat
     ("disturbance.components", [{"kind": "sine", "amplitude_N": 1.0, "frequency_hz": 0.0}]),
@@ -368,45 +371,6 @@ def test_late_window_metrics_of_a_trace_that_ends_before_it_are_zero():
     m = compute_metrics(tr, sc, "c", "t")
     assert m["max_error_late_m"] == 0.0 and m["rms_dhat_error_N"] == 0.0
     assert m["max_error_m"] == 0.5 and m["max_abs_u_N"] == 2.0
-
-
-# ---------------------------------------------------------------- the progress bar
-
-
-def test_progress_bar_prints_each_new_percentage_once_and_ends_the_line(capsys):
-    from afsmc.sim import Progress
-
-    bar = Progress(8, "run", enabled=True)
-    for done in (0, 1, 1, 2, 3, 4, 5, 6, 7, 8):
-        bar.update(done)
-    err = capsys.readouterr().err
-    want = ""
-    for pct in (0, 12, 25, 37, 50, 62, 75, 87, 100):      # 100 * done // 8, each once
-        want += f"\rrun [{'#' * (pct // 4):<25}] {pct:3d}%"
-    assert err == want + "\n"
-
-
-def test_progress_bar_is_silent_when_disabled_or_not_a_terminal(capsys):
-    from afsmc.sim import Progress
-
-    Progress(3, "x", enabled=False).update(3)
-    Progress(3, "x").update(3)                    # stderr is captured: not a terminal
-    Progress(0, "x", enabled=False).update(0)
-    assert capsys.readouterr().err == ""
-    p = Progress(0, "zero", enabled=True)          # no division by zero on an empty run
-    p.update(0)
-    assert capsys.readouterr().err == f"\rzero [{'':<25}]   0%\n"
-
-
-def test_closed_loop_reports_progress_every_500_steps_and_at_the_end(capsys):
-    sc = _free_fall_scenario(n_steps=1001)
-    run_closed_loop(sc, Scripted([0.0] * 1001), progress=True)
-    err = capsys.readouterr().err
-    want = "".join(f"\rpaper-known scripted [{'#' * (p // 4):<25}] {p:3d}%"
-                   for p in (0, 50, 100))            # after steps 1, 501 and 1001
-    assert err == want + "\n"
-    run_closed_loop(sc, Scripted([0.0] * 1001))      # default: no progress bar
-    assert capsys.readouterr().err == ""
 
 
 def test_rk4_step_on_a_state_dependent_ode_is_the_fourth_order_taylor_polynomial():
@@ -539,23 +503,6 @@ def test_raw_output_words_to_si():
     assert convert.d_hat_f16_N(-(1 << 31) * 10**6) == -0.5
     assert convert.thrust_N(-2_500_000) == -2.5 and convert.force_N(1) == 1e-6
     assert convert.s_m_s(16) == 1e-6
-
-
-def test_progress_bar_edge_counts(capsys):
-    from afsmc.sim import Progress
-
-    Progress(100, "a", enabled=True).update(1)       # the first percentage shown is 1 %
-    Progress(1, "b", enabled=True).update(1)         # one step: 100 %
-    assert capsys.readouterr().err == (f"\ra [{'':<25}]   1%" + f"\rb [{'#' * 25:<25}] 100%\n")
-
-
-def test_closed_loop_updates_the_progress_after_steps_1_501_and_the_last(monkeypatch):
-    import afsmc.sim as sim
-
-    seen = []
-    monkeypatch.setattr(sim.Progress, "update", lambda self, done: seen.append(done))
-    run_closed_loop(_free_fall_scenario(n_steps=1002), Scripted([0.0] * 1002))
-    assert seen == [1, 501, 1001, 1002]
 
 
 def test_a_trace_without_raw_words_or_wall_time_has_none():
