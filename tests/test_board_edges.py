@@ -162,8 +162,11 @@ def test_state_sequence_window_ahead_by_127_is_accepted_by_128_stale(armed, firs
     assert h.state((first + 128) % 256) is None            # half the range ahead: stale
     c = h.counters()
     assert (c["drop_stale_seq"], c["drop_repeated_seq"]) == (1, 0)
-    assert h.state((first + 127) % 256) is not None        # the last one ahead
-    assert h.state((first + 127) % 256) is None            # repeated
+    reply = h.state((first + 127) % 256)                   # the last one ahead
+    assert reply is not None
+    # repeated: not stepped again (counted below) but its THRUST sent again, the same frame:
+    # the lockstep resend of issue 9
+    assert h.state((first + 127) % 256) == reply
     assert h.state((first + 127 + 128) % 256) is None      # stale again, from the new last
     assert h.state((first + 127 + 127) % 256) is not None
     c = h.counters()

@@ -208,7 +208,9 @@ def test_sample_sequence_window_ahead_by_2_31_minus_1_accepted_by_2_31_stale(so,
     assert (c["stale_seq"], c["repeated_seq"], c["steps"]) == (1, 0, 1)
     last = (first + (1 << 31) - 1) & m
     assert b.rx(p.sample(last)) == 1                              # the farthest ahead
-    assert b.rx(p.sample(last)) == 0                              # repeated
+    # repeated: not stepped again (counted as repeated) but answered again from the last reply,
+    # the lockstep resend of issue 9
+    assert b.rx(p.sample(last)) == 1
     assert b.rx(p.sample((last + (1 << 31)) & m)) == 0            # stale from the new last
     assert b.rx(p.sample((last - 1) & m)) == 0                    # one behind: stale
     assert b.rx(p.sample((last + 1) & m)) == 1
