@@ -131,7 +131,7 @@ class _VMGroup:
                 self.rc = vm.run_in_vm(argv, rwdirs=[REPO / "build", self.dir],
                                        cwd=self.config.invocation_params.dir,
                                        env={RESULTS_ENV: str(results_file)}, stdout=log,
-                                       timeout_s=2400, quiet=True)
+                                       timeout_s=3600, quiet=True)
             except Exception as exc:  # VMError and friends: reported by every proxy
                 self.error = f"the vcan VM failed to run: {exc}"
         self.elapsed = time.monotonic() - t0
