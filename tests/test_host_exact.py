@@ -615,3 +615,34 @@ def test_raw_words_are_frozen():
     with pytest.raises(dc.FrozenInstanceError):
         r.depth_um = 0
     assert r.as_tuple() == (1, 2, 3, 4, 5)
+
+
+@pytest.mark.parametrize("kind,key", [("noise", "seed"), ("noise", "std_N"), ("noise", "cutoff_hz"),
+                                      ("sine", "amplitude_N"), ("sine", "frequency_hz"),
+                                      ("step", "time_s"), ("step", "amplitude_N"),
+                                      ("constant", "value_N")])
+def test_scenario_refuses_a_disturbance_component_without_a_required_key(kind, key):
+    full = {"noise": {"std_N": 1.0, "cutoff_hz": 1.0, "seed": 1},
+            "sine": {"amplitude_N": 1.0, "frequency_hz": 1.0},
+            "step": {"time_s": 1.0, "amplitude_N": 1.0}, "constant": {"value_N": 1.0}}[kind]
+    comp = {"kind": kind, **{k: v for k, v in full.items() if k != key}}
+    with pytest.raises(ScenarioError, match="missing required key") as exc:
+        scenario(**{"disturbance.components": [comp]})
+    assert f"disturbance.components[0].{key}" in str(exc.value)
+
+
+def test_a_scenario_file_is_read_by_path_whatever_its_name(tmp_path):
+    import tomllib as _t  # noqa: F401
+    from afsmc.errors import UserError
+    from afsmc.scenario import load_scenario
+
+    text = (resources.files("afsmc") / "scenarios" / "paper-known.toml").read_text()
+    p = tmp_path / "case.txt"                      # an existing file without .toml
+    p.write_text(text)
+    assert load_scenario(str(p)).controller.gamma == 150.0
+    with pytest.raises(UserError, match="cannot read scenario"):
+        load_scenario(str(tmp_path / "missing.toml"))
+    with pytest.raises(UserError, match="cannot read scenario"):
+        load_scenario(str(tmp_path / "dir" / "missing"))   # a "/" makes it a path
+    with pytest.raises(UserError, match="unknown scenario"):
+        load_scenario("no-such-bundled-name")
