@@ -50,9 +50,15 @@ def main(argv: list[str] | None = None) -> int:
     out.write_text(json.dumps({"seconds": total, "modules": report}, indent=1) + "\n")
     summary = {m: {k: r[k] for k in KEYS if k in r} for m, r in report.items()}
     summary["this_run_seconds"] = total
+    def survivors(r: dict) -> list:
+        if "modules" in r:   # the host: per Python module
+            return [s for sub in r["modules"].values() for s in sub["survivors"]]
+        return r["survivors"]
+
     summary["survivors"] = {m: [f"{s['mutant']}  [{s['line_text'][:60]}]"
-                                + (f"  accepted: {s['accepted']}" if s.get("accepted") else "")
-                                for s in r["survivors"]] for m, r in report.items()}
+                                + ("  (equivalent, see tools/mutate_accepted.json)"
+                                   if s.get("accepted") else "")
+                                for s in survivors(r)] for m, r in report.items()}
     print(json.dumps(summary, indent=1))
     return 0
 
