@@ -197,6 +197,47 @@ def vng_command(script: Path, rwdirs: list[Path], cpus: int = 2, memory: str = "
     return cmd + ["--exec", str(script)]
 
 
+def _run_piped(cmd: list[str], env: dict[str, str], sink, timeout_s: float | None) -> int:
+    """Runs vng with its output on a pipe and copies it to `sink` line by line.
+
+    Never hand QEMU our own stdout: vng gives the guest's stdout and stderr ports to QEMU as
+    `file` chardevs on /proc/self/fd/1 and /proc/self/fd/2, and QEMU opens them anew, each with
+    its own offset at 0. Where our stdout is a file (a log, a redirect) the two ports then wrote
+    over the host's earlier lines and over each other, cutting lines in two. A pipe has no
+    offset: through one, every line arrives whole and in order."""
+    import threading
+
+    with subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, start_new_session=True) as proc:
+        assert proc.stdout is not None
+        expired = threading.Event()
+
+        def _expire() -> None:  # a silent, hung guest still ends at the timeout
+            expired.set()
+            try:
+                os.killpg(proc.pid, 9)  # vng, virtme-run and QEMU: the whole group
+            except ProcessLookupError:
+                pass
+
+        timer = threading.Timer(timeout_s, _expire) if timeout_s is not None else None
+        if timer is not None:
+            timer.daemon = True
+            timer.start()
+        try:
+            binary = hasattr(sink, "buffer") or "b" in getattr(sink, "mode", "")
+            out = getattr(sink, "buffer", sink) if binary else sink
+            for line in proc.stdout:
+                out.write(line if binary else line.decode(errors="replace"))
+                out.flush()
+            rc = proc.wait()
+        finally:
+            if timer is not None:
+                timer.cancel()
+        if expired.is_set():
+            raise subprocess.TimeoutExpired(cmd, timeout_s or 0.0)
+        return rc
+
+
 def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: Path | None = None,
               env: dict[str, str] | None = None, channel: str = "vcan0",
               timeout_s: float | None = None, cpus: int = 2, memory: str = "2G",
@@ -227,10 +268,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
         print(f"afsmc: no SocketCAN in this kernel: running in a VM ({find_kernel().name}, "
               f"TCG, {cpus} CPUs)", file=sys.stderr, flush=True)
     try:
-        proc = subprocess.run(cmd, env=penv, stdin=subprocess.DEVNULL, stdout=stdout,
-                              stderr=subprocess.STDOUT if stdout is not None else None,
-                              timeout=timeout_s)
-        vng_rc = proc.returncode
+        vng_rc = _run_piped(cmd, penv, stdout if stdout is not None else sys.stdout, timeout_s)
     except subprocess.TimeoutExpired:
         return 124
     finally:

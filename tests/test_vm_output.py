@@ -1,0 +1,34 @@
+"""The VM's output reaches the host whole and in order (afsmc.vm._run_piped), also where the
+host's stdout is a file: handed to QEMU directly, the guest's two ports each reopened that
+file at offset 0 and wrote over earlier lines and over each other (issue 8)."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+
+import pytest
+
+from afsmc import vm
+
+ENV = {"PATH": "/usr/bin:/bin"}
+INTERLEAVED = "for i in 1 2 3 4 5; do echo out$i; echo err$i >&2; done; exit 3"
+
+
+def test_stdout_and_stderr_lines_reach_a_log_file_whole_in_order_after_its_own_lines(tmp_path):
+    log = tmp_path / "make-sil.log"
+    with open(log, "w") as f:
+        f.write("host line before the VM\n")
+        f.flush()
+        rc = vm._run_piped(["sh", "-c", INTERLEAVED], ENV, f, 10)
+    assert rc == 3
+    want = ["host line before the VM"] + [x for i in range(1, 6) for x in (f"out{i}", f"err{i}")]
+    assert log.read_text().splitlines() == want
+
+
+def test_a_silent_hung_guest_still_ends_at_the_timeout(tmp_path):
+    t0 = time.monotonic()
+    with open(tmp_path / "log", "w") as f, pytest.raises(subprocess.TimeoutExpired):
+        vm._run_piped(["sh", "-c", "echo up; sleep 60"], ENV, f, 1.0)
+    assert time.monotonic() - t0 < 10
+    assert (tmp_path / "log").read_text() == "up\n"
