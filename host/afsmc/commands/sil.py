@@ -150,6 +150,11 @@ def run(args: argparse.Namespace) -> int:
     return 1 if failed or mismatched else 0
 
 
+def _fmt(value, scale: float = 1.0) -> str:
+    """A table cell; metrics.json holds null for a value that was not finite."""
+    return "-" if not isinstance(value, (int, float)) else f"{value * scale:.3f}"
+
+
 def _summary(scenarios, outs: dict[str, Path], expected: dict[str, str], failed: dict[str, str],
              link_name: str) -> bool:
     """Prints the closing table; True if some lockstep digest differs from in process."""
@@ -170,8 +175,8 @@ def _summary(scenarios, outs: dict[str, Path], expected: dict[str, str], failed:
         else:
             same = "yes" if m.get("u_sha256") == want else "NO"
             mismatch |= same == "NO"
-        rows.append((sc.name, m.get("transport", link_name), f"{m['rms_error_m'] * 1e3:.3f}",
-                     f"{m['max_error_late_m'] * 1e3:.3f}", f"{m['realtime_factor']:.3f}", same,
+        rows.append((sc.name, m.get("transport", link_name), _fmt(m.get("rms_error_m"), 1e3),
+                     _fmt(m.get("max_error_late_m"), 1e3), _fmt(m.get("realtime_factor")), same,
                      "ok" if same != "NO" else "DIGEST DIFFERS"))
     head = ("case", "transport", "RMS error [mm]", "late max error [mm]", "real-time factor",
             "u_sha256 = in process", "status")
