@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Installs the system packages the project needs (compilers, QEMU, a kernel image for the
-# vcan VM, can-utils). Called by the Makefile when something is missing; safe to re-run.
+# Installs the system packages the project needs (compilers, User-mode Linux for the vcan VM,
+# QEMU and a kernel image for the VM where UML cannot run, can-utils). Called by the Makefile when something is missing; safe to re-run.
 # Only Debian packages: nothing is downloaded from anywhere else.
 set -euo pipefail
 
@@ -9,6 +9,7 @@ PACKAGES=(
   python3 python3-venv
   gcc-arm-none-eabi libnewlib-arm-none-eabi binutils-arm-none-eabi
   qemu-system-arm
+  user-mode-linux
   qemu-system-x86 linux-image-amd64 busybox-static
   qemu-user
   can-utils iproute2 kmod

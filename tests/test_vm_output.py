@@ -32,3 +32,15 @@ def test_a_silent_hung_guest_still_ends_at_the_timeout(tmp_path):
         vm._run_piped(["sh", "-c", "echo up; sleep 60"], ENV, f, 1.0)
     assert time.monotonic() - t0 < 10
     assert (tmp_path / "log").read_text() == "up\n"
+
+
+def test_a_console_on_its_own_fd_reaches_the_sink_and_the_vm_s_own_output_its_log(tmp_path):
+    # UML: the guest's console is fd 3 of linux.uml; the kernel's messages are on its stdout
+    sink = tmp_path / "sink"
+    log = tmp_path / "kernel.log"
+    with open(sink, "w") as f:
+        rc = vm._run_piped(["sh", "-c", "echo kernel noise; echo console line >&3; exit 5"],
+                           ENV, f, 10, console_fd=3, log_path=log)
+    assert rc == 5
+    assert sink.read_text() == "console line\n"
+    assert log.read_text() == "kernel noise\n"

@@ -27,6 +27,27 @@ def write_trace(path: Path, trace: Trace) -> None:
     np.savetxt(path, data, delimiter=",", header=",".join(TRACE_COLUMNS), comments="", fmt="%.9g")
 
 
+def read_trace(path: Path) -> Trace:
+    """A trace.csv written by write_trace, back as a Trace: what the figures draw (trace.csv
+    holds neither the raw thrust words nor the reference's derivatives: those stay empty)."""
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    if header != list(TRACE_COLUMNS):
+        raise ValueError(f"{path}: not a trace (columns {header[:4]}...)")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    empty = np.zeros(0)
+    return Trace(**{c: data[:, i] for i, c in enumerate(TRACE_COLUMNS)},
+                 z_d_dot=empty, z_d_ddot=empty)
+
+
+def draw_figures(out: Path, trace: Trace, metrics: dict[str, Any],
+                 phi_over_lambda: float | None) -> list[Path]:
+    from afsmc import figures  # matplotlib is slow to import: only when drawing
+
+    label = f"{metrics.get('controller', '?')}, {metrics.get('transport', '?')}"
+    return figures.run_figures(trace, out, label, phi_over_lambda)
+
+
 def write_run(out_dir: Path | str, trace: Trace, metrics: dict[str, Any],
               phi_over_lambda: float | None = None, with_figures: bool = True) -> Path:
     out = Path(out_dir)
@@ -34,8 +55,5 @@ def write_run(out_dir: Path | str, trace: Trace, metrics: dict[str, Any],
     write_metrics(out / "metrics.json", metrics)
     write_trace(out / "trace.csv", trace)
     if with_figures:
-        from afsmc import figures  # matplotlib is slow to import: only when drawing
-
-        label = f"{metrics.get('controller', '?')}, {metrics.get('transport', '?')}"
-        figures.run_figures(trace, out, label, phi_over_lambda)
+        draw_figures(out, trace, metrics, phi_over_lambda)
     return out

@@ -30,7 +30,8 @@ from afsmc.transport.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
 DURATION = 2.0   # 1000 lockstep steps: seconds in the emulated VM, with the bus busy
-# (arguments of one cangen each): 1 ms gaps, random lengths and data
+# (arguments of one cangen each): bursts of 8 frames after 1 ms gaps (a VM's sleeps are coarse:
+# in User-mode Linux a 1 ms gap lasts several), random lengths and data
 FOREIGN = [
     ["-I", "000"], ["-I", "0FF"], ["-I", "17F"], ["-I", "7FF"],   # standard, both sides of ours
     ["-e"],                                                        # extended, random 29-bit IDs
@@ -48,7 +49,7 @@ class BusyBus:
 
     def start(self) -> None:
         self.n0, self.t0 = int(self.stat.read_text()), time.monotonic()
-        self.procs = [subprocess.Popen(["cangen", self.channel, "-g", "1", "-i", *args],
+        self.procs = [subprocess.Popen(["cangen", self.channel, "-g", "1", "-c", "8", "-i", *args],
                                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
                       for args in FOREIGN]
 
@@ -91,9 +92,9 @@ def test_lockstep_sil_on_a_bus_busy_with_cangen_traffic_is_bit_identical_to_in_p
     own = len((out / "bus.log").read_text().splitlines())
     foreign = frames - own
     rate = foreign / seconds
-    # busy relative to the exchange itself: the emulated VM slows cangen and the run alike
-    # (thousands of frames/s on a quiet machine, fewer when others load it); most of what
-    # crosses the bus must be foreign
+    # busy relative to the exchange itself: the VM slows cangen and the run alike (thousands
+    # of frames/s on a quiet machine, fewer when others load it); most of what crosses the
+    # bus must be foreign
     assert foreign >= 5 * own, f"{foreign} foreign frames against {own} of the exchange: not busy"
     m = json.loads((out / "metrics.json").read_text())
     scenario = load_scenario("paper-known", [], DURATION)

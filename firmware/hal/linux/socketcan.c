@@ -42,6 +42,15 @@
 #define SO_MEMINFO 55
 #endif
 
+/* Frames are sent and received in batches, one system call each way per wake-up of the main
+ * loop (sendmmsg/recvmmsg): a lockstep step is three frames in and three out. Natively that
+ * saves little; in User-mode Linux, the VM of machines without SocketCAN (host/afsmc/uml.py),
+ * a system call costs some 50 us, and the batches halve the board's share of a step. A frame
+ * is queued by can_send and sent before the loop sleeps again (tx_flush at the end of every
+ * callback), in order; what cannot be sent is counted as tx_failed then. */
+#define HAL_CAN_TX_QUEUE 16
+#define HAL_CAN_RX_BATCH 16
+
 #define MONITOR_PERIOD_US 100000u /* drain the unknown-ID counter socket at most 10 times/s */
 #define MONITOR_BUDGET 64         /* frames read from it per drain */
 
@@ -61,21 +70,33 @@ typedef struct {
     int tx;                  /* where frames are sent from: mon, or sock without it */
     uint32_t mon_ovfl_seen;
     uint64_t mon_last_us;
+    struct can_frame txq[HAL_CAN_TX_QUEUE]; /* frames sent at the next tx_flush */
+    unsigned txn;
 } can_impl_t;
 
-static bool can_send(void *ctx, const board_can_frame_t *f)
+/* Sends the queued frames, in order, retrying a full interface queue (ENOBUFS) three times
+ * for at most 2 ms each; each frame that is still not sent counts as tx_failed. */
+static void tx_flush(can_impl_t *im)
 {
-    can_impl_t *im = (can_impl_t *)ctx;
-    struct can_frame cf;
-    int attempt;
-    memset(&cf, 0, sizeof(cf));
-    cf.can_id = f->id & CAN_SFF_MASK;
-    cf.can_dlc = f->len;
-    memcpy(cf.data, f->data, f->len);
-    for (attempt = 0; attempt < 3; attempt++) {
-        ssize_t n = write(im->tx, &cf, sizeof(cf));
-        if (n == (ssize_t)sizeof(cf)) {
-            return true;
+    struct mmsghdr m[HAL_CAN_TX_QUEUE];
+    struct iovec v[HAL_CAN_TX_QUEUE];
+    unsigned i, done = 0u;
+    int attempt = 0;
+    if (im->txn == 0u) {
+        return;
+    }
+    memset(m, 0, sizeof(m));
+    for (i = 0u; i < im->txn; i++) {
+        v[i].iov_base = &im->txq[i];
+        v[i].iov_len = sizeof(im->txq[i]);
+        m[i].msg_hdr.msg_iov = &v[i];
+        m[i].msg_hdr.msg_iovlen = 1;
+    }
+    while (done < im->txn && attempt < 3) {
+        int n = sendmmsg(im->tx, &m[done], im->txn - done, 0);
+        if (n > 0) {
+            done += (unsigned)n;
+            continue;
         }
         if (n < 0 && (errno == EAGAIN || errno == ENOBUFS || errno == EINTR)) {
             struct pollfd p;
@@ -83,74 +104,114 @@ static bool can_send(void *ctx, const board_can_frame_t *f)
             p.events = POLLOUT;
             p.revents = 0;
             (void)poll(&p, 1, 2);
+            attempt++;
             continue;
         }
-        return false;
+        break;
     }
-    return false;
+    for (; done < im->txn; done++) {
+        board_count_tx_failed(im->board);
+    }
+    im->txn = 0u;
+}
+
+/* Queues one frame (board_can's send callback): false never, a full queue is sent first. */
+static bool can_send(void *ctx, const board_can_frame_t *f)
+{
+    can_impl_t *im = (can_impl_t *)ctx;
+    struct can_frame *cf;
+    if (im->txn == HAL_CAN_TX_QUEUE) {
+        tx_flush(im);
+    }
+    cf = &im->txq[im->txn++];
+    memset(cf, 0, sizeof(*cf));
+    cf->can_id = f->id & CAN_SFF_MASK;
+    cf->can_dlc = f->len;
+    memcpy(cf->data, f->data, f->len);
+    return true;
 }
 
 /* Frames read per can_service_rx call (per wake-up of the main loop): see HAL_RX_BUDGET in
  * mavlink_udp.c. A lockstep step is three frames. */
 #define HAL_CAN_RX_BUDGET 64
 
+/* The kernel's drop count of the board's socket, from a received message's SO_RXQ_OVFL. */
+static void note_overflow(can_impl_t *im, struct msghdr *msg)
+{
+    struct cmsghdr *cm;
+    for (cm = CMSG_FIRSTHDR(msg); cm != NULL; cm = CMSG_NXTHDR(msg, cm)) {
+        if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SO_RXQ_OVFL) {
+            uint32_t total;
+            memcpy(&total, CMSG_DATA(cm), sizeof(total));
+            if (im->ovfl_valid && total != im->ovfl_seen) {
+                board_count_drops(im->board, BOARD_DROP_RX_OVERFLOW, total - im->ovfl_seen);
+            } else if (!im->ovfl_valid && total != 0u) {
+                board_count_drops(im->board, BOARD_DROP_RX_OVERFLOW, total);
+            }
+            im->ovfl_seen = total;
+            im->ovfl_valid = true;
+        }
+    }
+}
+
+static void take_frame(can_impl_t *im, const struct can_frame *cf, unsigned len)
+{
+    board_can_frame_t f;
+    if (len != (unsigned)sizeof(*cf)) {
+        board_count_drop(im->board, BOARD_DROP_BAD_LENGTH);
+        return;
+    }
+    memset(&f, 0, sizeof(f));
+    f.extended = (cf->can_id & CAN_EFF_FLAG) != 0u;
+    f.remote = (cf->can_id & CAN_RTR_FLAG) != 0u;
+    f.error = (cf->can_id & CAN_ERR_FLAG) != 0u;
+    f.id = cf->can_id & (f.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
+    f.len = cf->can_dlc > 8u ? (uint8_t)8u : cf->can_dlc;
+    memcpy(f.data, cf->data, f.len);
+    board_can_rx(&im->can, &f);
+}
+
 static int can_service_rx(hal_link_t *l)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
-    int budget;
-    for (budget = 0; budget < HAL_CAN_RX_BUDGET; budget++) {
-        struct can_frame cf;
-        struct iovec iov;
-        struct msghdr msg;
-        char ctrl[CMSG_SPACE(sizeof(uint32_t)) * 2];
-        struct cmsghdr *cm;
-        board_can_frame_t f;
-        ssize_t n;
-
-        iov.iov_base = &cf;
-        iov.iov_len = sizeof(cf);
-        memset(&msg, 0, sizeof(msg));
-        msg.msg_iov = &iov;
-        msg.msg_iovlen = 1;
-        msg.msg_control = ctrl;
-        msg.msg_controllen = sizeof(ctrl);
-        n = recvmsg(im->sock, &msg, MSG_DONTWAIT);
+    int total = 0;
+    while (total < HAL_CAN_RX_BUDGET) {
+        struct can_frame cf[HAL_CAN_RX_BATCH];
+        struct iovec iov[HAL_CAN_RX_BATCH];
+        struct mmsghdr mm[HAL_CAN_RX_BATCH];
+        char ctrl[HAL_CAN_RX_BATCH][CMSG_SPACE(sizeof(uint32_t)) * 2];
+        int i, n, want = HAL_CAN_RX_BUDGET - total;
+        if (want > HAL_CAN_RX_BATCH) {
+            want = HAL_CAN_RX_BATCH;
+        }
+        memset(mm, 0, sizeof(mm));
+        for (i = 0; i < want; i++) {
+            iov[i].iov_base = &cf[i];
+            iov[i].iov_len = sizeof(cf[i]);
+            mm[i].msg_hdr.msg_iov = &iov[i];
+            mm[i].msg_hdr.msg_iovlen = 1;
+            mm[i].msg_hdr.msg_control = ctrl[i];
+            mm[i].msg_hdr.msg_controllen = sizeof(ctrl[i]);
+        }
+        n = recvmmsg(im->sock, mm, (unsigned)want, MSG_DONTWAIT, NULL);
         if (n < 0) {
-            if (errno == EAGAIN || errno == EWOULDBLOCK) {
-                return 0;
+            if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) {
+                break;
             }
-            if (errno == EINTR) {
-                return 0;
-            }
+            tx_flush(im);
             return -1;
         }
-        for (cm = CMSG_FIRSTHDR(&msg); cm != NULL; cm = CMSG_NXTHDR(&msg, cm)) {
-            if (cm->cmsg_level == SOL_SOCKET && cm->cmsg_type == SO_RXQ_OVFL) {
-                uint32_t total;
-                memcpy(&total, CMSG_DATA(cm), sizeof(total));
-                if (im->ovfl_valid && total != im->ovfl_seen) {
-                    board_count_drops(im->board, BOARD_DROP_RX_OVERFLOW, total - im->ovfl_seen);
-                } else if (!im->ovfl_valid && total != 0u) {
-                    board_count_drops(im->board, BOARD_DROP_RX_OVERFLOW, total);
-                }
-                im->ovfl_seen = total;
-                im->ovfl_valid = true;
-            }
+        for (i = 0; i < n; i++) {
+            note_overflow(im, &mm[i].msg_hdr);
+            take_frame(im, &cf[i], mm[i].msg_len);
         }
-        if (n != (ssize_t)sizeof(cf)) {
-            board_count_drop(im->board, BOARD_DROP_BAD_LENGTH);
-            continue;
+        total += n;
+        if (n < want) {
+            break; /* the queue is empty: no call only to hear EAGAIN */
         }
-        memset(&f, 0, sizeof(f));
-        f.extended = (cf.can_id & CAN_EFF_FLAG) != 0u;
-        f.remote = (cf.can_id & CAN_RTR_FLAG) != 0u;
-        f.error = (cf.can_id & CAN_ERR_FLAG) != 0u;
-        f.id = cf.can_id & (f.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
-        f.len = cf.can_dlc > 8u ? (uint8_t)8u : cf.can_dlc;
-        memcpy(f.data, cf.data, f.len);
-        board_can_rx(&im->can, &f);
     }
-    return 0; /* budget spent: main's loop polls again (at once if more is queued) */
+    tx_flush(im);
+    return 0; /* budget spent or queue empty: main's loop polls again (at once if more is queued) */
 }
 
 /* Count the frames waiting on the unknown-ID socket, and those its full queue dropped, as
@@ -190,6 +251,7 @@ static void can_step(hal_link_t *l)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
     board_can_step(&im->can);
+    tx_flush(im);
 }
 
 static void can_idle(hal_link_t *l, uint64_t mono_us)
@@ -200,17 +262,20 @@ static void can_idle(hal_link_t *l, uint64_t mono_us)
         drain_monitor(im, MONITOR_BUDGET);
     }
     board_can_service(&im->can);
+    tx_flush(im);
 }
 
 static void can_publish_status(hal_link_t *l)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
     board_can_publish_report(&im->can);
+    tx_flush(im);
 }
 
 static void can_close(hal_link_t *l)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
+    tx_flush(im);
     if (im->sock >= 0) {
         close(im->sock);
     }

@@ -8,7 +8,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-from afsmc import figures
 from afsmc.commands.common import CONTROLLERS, make_controller
 from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
@@ -79,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     bound = known.phi / known.lambda_
     k_af, k_smc = traces["paper-known", "AFSMC"], traces["paper-known", "SMC"]
     u_af, u_smc = traces["paper-uncertain", "AFSMC"], traces["paper-uncertain", "SMC"]
+    from afsmc import figures  # matplotlib: imported by the commands that draw, when they draw
+
     figs = [
         figures.depth_tracking([("AFSMC", k_af)], out / "fig2_depth_tracking.png",
                                "Fig. 2: depth tracking, known parameters"),

@@ -59,6 +59,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="do not run the in-process fixed-point reference for the u_sha256 check")
     p.add_argument("--expect-sha", action="append", default=[], metavar="CASE=SHA256",
                    help=argparse.SUPPRESS)  # the in-process digests, handed into the VM
+    p.add_argument("--no-summary", action="store_true",
+                   help=argparse.SUPPRESS)  # in the VM: the host prints the table
     for cls in links.values():
         cls.add_arguments(p)
     p.set_defaults(func=run)
@@ -67,7 +69,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str],
              expected: dict[str, str]) -> list[str]:
     argv = [sys.executable, "-m", "afsmc.cli", "sil", *scenarios, "--transport",
-            args.transport, f"--{args.mode}", "--out", str(out), "--no-vm", "--no-reference"]
+            args.transport, f"--{args.mode}", "--out", str(out), "--no-vm", "--no-reference",
+            # the host draws the figures, natively, and prints the table after them: in the
+            # VM, importing matplotlib and drawing took longer than a case's bus traffic
+            "--no-figures", "--no-summary"]
     for o in args.overrides:
         argv += ["--set", o]
     for case, sha in expected.items():
@@ -76,8 +81,6 @@ def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str],
         argv += ["--duration", repr(args.duration)]
     if args.board:
         argv += ["--board", str(Path(args.board).resolve())]
-    if args.no_figures:
-        argv.append("--no-figures")
     if getattr(args, "channel", None):
         argv += ["--channel", args.channel]
     return argv
@@ -121,7 +124,12 @@ def run(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
         rc = vm.run_in_vm(_vm_argv(args, out, names, expected), rwdirs=[out],
                           channel=getattr(args, "channel", "vcan0"))
-        return rc
+        if not args.no_figures:
+            _figures_of(scenarios, outs)
+        mismatched = _summary(scenarios, outs, expected, {}, link_cls.name)
+        if many:
+            print(f"results in {out}/")
+        return rc if rc != 0 else (1 if mismatched else 0)
     failed: dict[str, str] = {}
     for sc in scenarios:
         case_out = outs[sc.name]
@@ -144,10 +152,37 @@ def run(args: argparse.Namespace) -> int:
                                                 "max_error_late_m", "realtime_factor", "u_sha256")}))
         print(f"wrote {case_out}/metrics.json, trace.csv, {link_cls.log_name}"
               f"{'' if args.no_figures else ' and figures'}")
+    if args.no_summary:
+        return 1 if failed or any(expected.get(sc.name) not in (None, _sha_of(outs[sc.name]))
+                                  for sc in scenarios if sc.name not in failed) else 0
     mismatched = _summary(scenarios, outs, expected, failed, link_cls.name)
     if many:
         print(f"results in {out}/")
     return 1 if failed or mismatched else 0
+
+
+def _sha_of(case_out: Path) -> str | None:
+    try:
+        m = json.loads((case_out / "metrics.json").read_text())
+    except (OSError, ValueError):
+        return None
+    return m.get("u_sha256") if m.get("sil_mode") == "lockstep" else None
+
+
+def _figures_of(scenarios, outs: dict[str, Path]) -> None:
+    """The figures of the cases the VM ran, drawn here from their trace.csv."""
+    from afsmc.output import draw_figures, read_trace
+
+    for sc in scenarios:
+        case_out = outs[sc.name]
+        try:
+            metrics = json.loads((case_out / "metrics.json").read_text())
+            trace = read_trace(case_out / "trace.csv")
+        except (OSError, ValueError):
+            continue  # the case failed in the VM: the table says so
+        c = sc.controller
+        draw_figures(case_out, trace, metrics, c.phi / c.lambda_)
+        print(f"wrote {case_out}/ figures (depth, control, error, disturbance)")
 
 
 def _fmt(value, scale: float = 1.0) -> str:

@@ -101,6 +101,7 @@ class BoardReport:
 # above a round trip (~0.02-0.5 ms native, a few ms in the emulated VM), so that a healthy
 # run never resends.
 RESEND_INTERVAL_S = 0.25
+REPLY_TIME_SAMPLING = 16  # exchanges per sampled reply time (see BoardLink.exchange)
 
 
 def resend_tries(timeout_s: float) -> int:
@@ -192,20 +193,32 @@ class BoardLink(ABC):
         # link that is slow (the emulated VM on a loaded machine) is not resent into
         interval = min(timeout_s / 2, max(RESEND_INTERVAL_S, 20 * self._slowest_reply_s))
         tries = max(2, int(timeout_s / interval))
+        per_try = timeout_s / tries
+        # A clock read is a system call where the link runs in User-mode Linux (about 50 us,
+        # no vDSO): the reply time is sampled one exchange in REPLY_TIME_SAMPLING, and the
+        # clock is read in a try only once a stale reply has come (its deadline is then
+        # counted from that reply: a try lasts at most twice per_try).
+        self._exchanges += 1
+        timed = self._exchanges % REPLY_TIME_SAMPLING == 1
         for _ in range(tries):
-            t0 = time.monotonic()
+            t0 = time.monotonic() if timed else None
             self.send_sample(sample)
-            deadline = t0 + timeout_s / tries
-            while (left := deadline - time.monotonic()) > 0:
+            left = per_try
+            while left > 0:
                 reply = self.recv_reply(left)
                 if reply is None:
                     break
                 if reply.seq == want:
-                    self._slowest_reply_s = max(self._slowest_reply_s, time.monotonic() - t0)
+                    if t0 is not None:
+                        self._slowest_reply_s = max(self._slowest_reply_s, time.monotonic() - t0)
                     return reply
+                if t0 is None:
+                    t0 = time.monotonic()
+                left = t0 + per_try - time.monotonic()
         raise self.no_reply_error(sample, timeout_s, tries)
 
     _slowest_reply_s = 0.0
+    _exchanges = 0
 
     def no_reply_error(self, sample: Sample, timeout_s: float, tries: int) -> "LinkError":
         """The error for a sample never answered, naming the likeliest cause: the board's

@@ -14,8 +14,13 @@ import struct
 import time
 from pathlib import Path
 
+import select
+import socket
+
 import can
 import cantools
+
+from afsmc.transport import can_batch
 
 from afsmc.transport.base import (REPO_ROOT, BoardLink, BoardReport, CommandAck, LinkError,
                                   MODES, ParamAck, Sample, StepReply)
@@ -45,7 +50,9 @@ ID = {"BOARD_CMD": 0x080, "STATE": 0x100, "SETPOINT_POS": 0x101, "SETPOINT_ACC":
 
 
 VOLATILE = {"THRUST", "TELEM_A", "TELEM_B"}
-_FRAME = struct.Struct("=IB3x8s")  # struct can_frame
+# A blocking read waits at most this long before the wait's own deadline is checked (the
+# socket's SO_RCVTIMEO): a wait that is answered in time never reads the clock.
+RECV_SLICE_S = 0.02
 
 
 def load_dbc() -> cantools.database.Database:
@@ -76,6 +83,7 @@ class VcanLink(BoardLink):
         self.frames_tx = 0
         self._pending_thrust: dict | None = None
         self._inbox: list[can.Message] = []
+        self._batch: can_batch.FrameBatch | None = None
         self._ranges: dict[str, dict[str, tuple[int, int]]] = {}
         self.telem_div = 1
 
@@ -112,18 +120,22 @@ class VcanLink(BoardLink):
                                             for i in BOARD_TX_IDS])
         except (OSError, can.CanError) as exc:
             raise LinkError(f"cannot open SocketCAN interface {self.channel}: {exc}") from exc
+        sock = getattr(self.bus, "socket", None)
+        if sock is not None and can_batch.available():
+            # frames in batches, one system call each way per step (afsmc.transport.can_batch)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
+                            struct.pack("ll", 0, int(RECV_SLICE_S * 1e6)))
+            self._batch = can_batch.FrameBatch(sock.fileno())
         if self.log_path is not None:
             self.logger = can.Logger(str(self.log_path))
 
     def close(self) -> None:
         if self.bus is not None:
             # frames already queued on the socket are still logged
-            while True:
-                m = self.bus.recv(0.0)
-                if m is None:
-                    break
-                m.is_rx = True
-                self._log(m)
+            self._inbox.clear()
+            while self._recv(0.0) is not None:
+                self._inbox.clear()
+            self._batch = None
             self.bus.shutdown()
             self.bus = None
         if self.logger is not None:
@@ -141,15 +153,16 @@ class VcanLink(BoardLink):
         msg = can.Message(arbitration_id=arbitration_id, data=data, is_extended_id=extended,
                           is_remote_frame=remote, dlc=dlc if dlc is not None else len(data),
                           channel=self.channel, timestamp=time.time(), is_rx=False)
-        sock = getattr(self.bus, "socket", None)
+        if extended or remote or self._batch is None:
+            self._send_bus(msg)
+        else:
+            self._send_frames([(arbitration_id, bytes(data))], [msg])
+
+    def _send_bus(self, msg: can.Message) -> None:
+        assert self.bus is not None
         for attempt in range(50):
             try:
-                if sock is not None and not extended and not remote:
-                    # python-can's own socket, one write per frame (its send() adds a
-                    # select() and debug logging per frame: a third of a step in the VM)
-                    sock.send(_FRAME.pack(arbitration_id, len(data), bytes(data).ljust(8, b"\0")))
-                else:
-                    self.bus.send(msg)
+                self.bus.send(msg)
                 break
             except (can.CanOperationError, OSError) as exc:  # ENOBUFS under a burst
                 if attempt == 49:
@@ -157,6 +170,24 @@ class VcanLink(BoardLink):
                 time.sleep(0.0005)
         self.frames_tx += 1
         self._log(msg)
+
+    def _send_frames(self, frames: list[tuple[int, bytes]], msgs: list[can.Message]) -> None:
+        """Classic frames, in order, in one system call (retried on ENOBUFS: a full queue
+        under a burst), each logged once it is sent."""
+        assert self._batch is not None
+        done = 0
+        for attempt in range(50):
+            try:
+                done += self._batch.send(frames[done:])
+                break
+            except OSError as exc:
+                done += getattr(exc, "frames_sent", 0)
+                if attempt == 49:
+                    raise LinkError(f"{self.channel}: send failed: {exc}") from exc
+                time.sleep(0.0005)
+        self.frames_tx += len(frames)
+        for m in msgs:
+            self._log(m)
 
     def drain(self, quiet_s: float = 0.2, max_s: float = 30.0) -> int:
         """Reads (and logs) frames until none arrives for quiet_s; returns how many."""
@@ -177,9 +208,9 @@ class VcanLink(BoardLink):
             self._ranges[m.name] = r
         return r
 
-    def send(self, name: str, **values: int) -> None:
-        """Encodes with cantools from the DBC; a value outside its DBC range is refused here
-        (the board would drop the frame as OUT_OF_RANGE)."""
+    def encode(self, name: str, **values: int) -> tuple[int, bytes]:
+        """(frame id, data), encoded with cantools from the DBC; a value outside its DBC range
+        is refused here (the board would drop the frame as OUT_OF_RANGE)."""
         m = self.msgs[name]
         for sig, (lo, hi) in self._raw_ranges(m).items():
             v = values.get(sig)
@@ -187,20 +218,74 @@ class VcanLink(BoardLink):
                 raise LinkError(f"{name}: signal {sig} missing")
             if not lo <= v <= hi:
                 raise LinkError(f"{name}.{sig} = {v} is outside the DBC range {lo}..{hi} (raw)")
-        data = m.encode(values, scaling=False, strict=False)
-        self.send_raw(m.frame_id, data)
+        return m.frame_id, m.encode(values, scaling=False, strict=False)
+
+    def send(self, name: str, **values: int) -> None:
+        self.send_raw(*self.encode(name, **values))
+
+    def send_many(self, frames: list[tuple[int, bytes]]) -> None:
+        """Classic frames, in order: one system call where the socket allows it."""
+        if self._batch is None:
+            for f in frames:
+                self.send_raw(*f)
+            return
+        now = time.time()
+        msgs = [can.Message(arbitration_id=i, data=d, is_extended_id=False, dlc=len(d),
+                            channel=self.channel, timestamp=now, is_rx=False) for i, d in frames]
+        self._send_frames(frames, msgs)
 
     def _recv(self, timeout_s: float) -> can.Message | None:
         if self._inbox:
             return self._inbox.pop(0)
+        if self._batch is not None:
+            self._fill(timeout_s)
+            return self._inbox.pop(0) if self._inbox else None
         assert self.bus is not None
         msg = self.bus.recv(timeout_s)
         if msg is not None:
-            # on vcan every frame is "created locally": mark the board's frames as received
-            msg.is_rx = True
-            self.frames_rx += 1
-            self._log(msg)
+            self._received(msg)
         return msg
+
+    def _received(self, msg: can.Message) -> None:
+        # on vcan every frame is "created locally": mark the board's frames as received
+        msg.is_rx = True
+        self.frames_rx += 1
+        self._log(msg)
+
+    def _fill(self, timeout_s: float) -> None:
+        """Reads what the socket holds into the inbox, waiting up to timeout_s for the first
+        frame. A wait answered within RECV_SLICE_S reads no clock."""
+        assert self._batch is not None
+        if 0 < timeout_s < RECV_SLICE_S:  # shorter than a blocking read's slice: poll
+            got = self._batch.recv(block=False)
+            if not got and select.select([self._batch.fd], [], [], timeout_s)[0]:
+                got = self._batch.recv(block=False)
+            self._queue(got)
+            return
+        deadline = None
+        while True:
+            got = self._batch.recv(block=timeout_s > 0)
+            if got:
+                break
+            if timeout_s <= 0:
+                return
+            now = time.monotonic()
+            if deadline is None:
+                deadline = now - RECV_SLICE_S + timeout_s
+            if now >= deadline:
+                return
+        self._queue(got)
+
+    def _queue(self, got: list[tuple[int, int, bytes, float | None]]) -> None:
+        for can_id, dlc, data, stamp in got:
+            ext = bool(can_id & 0x80000000)
+            msg = can.Message(arbitration_id=can_id & (0x1FFFFFFF if ext else 0x7FF),
+                              is_extended_id=ext, is_remote_frame=bool(can_id & 0x40000000),
+                              is_error_frame=bool(can_id & 0x20000000), dlc=dlc, data=data,
+                              channel=self.channel,
+                              timestamp=stamp if stamp is not None else time.time())
+            self._received(msg)
+            self._inbox.append(msg)
 
     def _decode(self, msg: can.Message) -> tuple[str, dict] | None:
         if msg.is_extended_id or msg.is_error_frame or msg.is_remote_frame:
@@ -222,23 +307,26 @@ class VcanLink(BoardLink):
         other messages are dropped from the inbox (or kept, with keep_others). progress:
         timeout_s is a time of silence, restarted by every frame received, for at most
         PROGRESS_FRAMES frames."""
-        deadline = time.monotonic() + timeout_s
+        # the clock is read only once a frame that is not the answer has come (a system call
+        # in User-mode Linux): the deadline then counts from that frame, so a wait lasts at
+        # most twice timeout_s (progress: timeout_s of silence, restarted by each frame)
+        deadline: float | None = None
         kept: list[can.Message] = []
         frames = 0
         try:
             while True:
-                left = deadline - time.monotonic()
+                left = timeout_s if deadline is None else deadline - time.monotonic()
                 if left < 0:
                     return None
                 msg = self._recv(left)
                 if msg is None:
                     return None
                 frames += 1
-                if progress and frames <= PROGRESS_FRAMES:
-                    deadline = time.monotonic() + timeout_s
                 dec = self._decode(msg)
                 if dec is not None and dec[0] in names and (match is None or match(dec[1])):
                     return dec
+                if deadline is None or (progress and frames <= PROGRESS_FRAMES):
+                    deadline = time.monotonic() + timeout_s
                 # step replies are only of use to recv_reply: never queue them up (a realtime
                 # board sends one every 2 ms, armed or not)
                 if keep_others and (dec is None or dec[0] not in VOLATILE):
@@ -345,10 +433,11 @@ class VcanLink(BoardLink):
     def send_sample(self, sample: Sample) -> None:
         r = sample.raw
         seq = sample.seq % 256
-        self.send("SETPOINT_POS", z_d=r.z_d_um, z_d_dot=r.z_d_dot_um_s, seq=seq)
-        self.send("SETPOINT_ACC", z_d_ddot=r.z_d_ddot_um_s2, seq=seq,
-                  time=sample.time_us % (1 << 32))
-        self.send("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq)
+        self.send_many([
+            self.encode("SETPOINT_POS", z_d=r.z_d_um, z_d_dot=r.z_d_dot_um_s, seq=seq),
+            self.encode("SETPOINT_ACC", z_d_ddot=r.z_d_ddot_um_s2, seq=seq,
+                        time=sample.time_us % (1 << 32)),
+            self.encode("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq)])
 
     def recv_reply(self, timeout_s: float) -> StepReply | None:
         """THRUST, then (if the board sends telemetry this step) TELEM_A and TELEM_B, which

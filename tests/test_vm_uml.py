@@ -1,0 +1,70 @@
+"""The User-mode Linux VM (afsmc.uml, afsmc.vm's default backend where it runs): one boot runs a
+command where vcan0 exists, returns its exit status, lets it write only into its rwdirs, hands
+its output to the host as plain lines through a pipe (so progress is printed as lines, not as a
+terminal bar), and keeps the UML kernel's own messages out of that output."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from afsmc import uml, vm
+
+pytestmark = pytest.mark.skipif(
+    uml.unavailable_reason() is not None,
+    reason=f"User-mode Linux cannot run here: {uml.unavailable_reason()}")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+GUEST = """
+ip -o link show vcan0 | grep -q 'vcan0:.*UP' && echo "vcan0 up" || echo "no vcan0"
+python3 -c 'import socket; s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW); s.bind(("vcan0",)); print("can socket ok")'
+test -t 1 && echo "stdout is a terminal" || echo "stdout is not a terminal"
+echo written > "$RW/inside.txt" && echo "rwdir writable"
+touch "$RO/outside.txt" 2>/dev/null && echo "outside writable" || echo "outside read-only"
+echo "env $AFSMC_IN_VM $AFSMC_VM_BACKEND"
+exit 7
+"""
+
+
+@pytest.fixture(scope="module")
+def booted(tmp_path_factory):
+    rw = tmp_path_factory.mktemp("rw")
+    ro = tmp_path_factory.mktemp("ro")
+    script = rw / "guest.sh"
+    # the guest gets the environment afsmc.vm gives it, not the caller's: paths go in the script
+    script.write_text(f"RW={rw}\nRO={ro}\n" + GUEST)
+    r = subprocess.run([sys.executable, "-m", "afsmc.vm", "--rwdir", str(rw), "--", "sh",
+                        str(script)], cwd=ROOT, capture_output=True, text=True, timeout=300,
+                       env={**os.environ, vm.BACKEND_ENV: "uml"})
+    return r, rw, ro
+
+
+def test_the_guest_runs_the_command_where_vcan0_is_up_and_returns_its_exit_status(booted):
+    r, _, _ = booted
+    assert r.returncode == 7, r.stdout + r.stderr
+    assert "vcan0 up" in r.stdout and "can socket ok" in r.stdout, r.stdout
+    assert "env 1 uml" in r.stdout, r.stdout
+    assert "running in a VM (User-mode Linux" in r.stderr
+
+
+def test_the_guest_writes_into_its_rwdirs_and_nowhere_else(booted):
+    r, rw, ro = booted
+    assert (rw / "inside.txt").read_text() == "written\n"
+    assert "outside read-only" in r.stdout and not (ro / "outside.txt").exists(), r.stdout
+
+
+def test_the_command_output_is_a_pipe_so_progress_prints_lines_not_a_bar(booted):
+    r, _, _ = booted
+    assert "stdout is not a terminal" in r.stdout, r.stdout
+    assert "\r" not in r.stdout  # the console's CR-LF translation is off
+
+
+def test_the_uml_kernel_messages_stay_out_of_the_command_output(booted):
+    r, _, _ = booted
+    for noise in ("SELinux", "ubd device", "reboot: System halted", "Kernel panic"):
+        assert noise not in r.stdout + r.stderr, noise
