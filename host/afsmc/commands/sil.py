@@ -13,7 +13,8 @@ vcan). Where the kernel has no SocketCAN the whole command re-runs itself inside
 With several scenarios, each case writes to --out/<case>/; a case that fails does not stop the
 others; the command ends with a table (case, transport, RMS error, late max error, real-time
 factor, whether u_sha256 equals the in-process fixed-point run's) and exits 1 if any case
-failed. The in-process digests are computed here, outside any VM, before the cases run."""
+failed. The in-process digests are computed here, outside any VM: before the cases, or beside
+the VM while it runs them; then the figures are drawn and the table printed here too.""" 
 
 from __future__ import annotations
 
@@ -57,8 +58,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="never re-run inside the vcan VM (fail if the link is not available here)")
     p.add_argument("--no-reference", action="store_true",
                    help="do not run the in-process fixed-point reference for the u_sha256 check")
-    p.add_argument("--expect-sha", action="append", default=[], metavar="CASE=SHA256",
-                   help=argparse.SUPPRESS)  # the in-process digests, handed into the VM
     p.add_argument("--no-summary", action="store_true",
                    help=argparse.SUPPRESS)  # in the VM: the host prints the table
     for cls in links.values():
@@ -66,8 +65,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str],
-             expected: dict[str, str]) -> list[str]:
+def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str]) -> list[str]:
     argv = [sys.executable, "-m", "afsmc.cli", "sil", *scenarios, "--transport",
             args.transport, f"--{args.mode}", "--out", str(out), "--no-vm", "--no-reference",
             # the host draws the figures, natively, and prints the table after them: in the
@@ -75,8 +73,6 @@ def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str],
             "--no-figures", "--no-summary"]
     for o in args.overrides:
         argv += ["--set", o]
-    for case, sha in expected.items():
-        argv += ["--expect-sha", f"{case}={sha}"]
     if args.duration is not None:
         argv += ["--duration", repr(args.duration)]
     if args.board:
@@ -86,7 +82,7 @@ def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str],
     return argv
 
 
-def _reference_sha(scenario) -> str | None:
+def _reference_sha(scenario, progress: bool = True) -> str | None:
     """u_sha256 of the in-process fixed-point run: what a transparent lockstep link gives."""
     from afsmc.firmware import FixedController
 
@@ -95,11 +91,46 @@ def _reference_sha(scenario) -> str | None:
     except UserError:
         return None  # e.g. smoothing = "tanh": the firmware refuses it, and so will the board
     try:
-        trace = run_closed_loop(scenario, ctrl, progress=True,
+        trace = run_closed_loop(scenario, ctrl, progress=progress,
                                 label=f"{scenario.name} fixed in process (reference digest)")
     finally:
         ctrl.close()
     return compute_metrics(trace, scenario, "fixed", "inprocess")["u_sha256"]
+
+
+class _References:
+    """The in-process digests of the cases, in a thread (quietly: the VM's lines are on the
+    terminal meanwhile); one line when they are done. A case whose reference fails has none
+    (its table cell says n/a), with the reason printed."""
+
+    def __init__(self, scenarios) -> None:
+        import threading
+
+        self.scenarios = scenarios
+        self.digests: dict[str, str] = {}
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def _run(self) -> None:
+        t0 = time.monotonic()
+        for sc in self.scenarios:
+            try:
+                sha = _reference_sha(sc, progress=False)
+            except Exception as exc:  # reported, and the case's digest check is n/a
+                print(f"afsmc: {sc.name}: in-process reference failed: {exc}", file=sys.stderr)
+                continue
+            if sha:
+                self.digests[sc.name] = sha
+        if self.scenarios:
+            print(f"afsmc: in-process reference digests of {len(self.digests)} case(s) computed "
+                  f"on the host in {time.monotonic() - t0:.1f} s, beside the VM",
+                  file=sys.stderr, flush=True)
+
+    def start(self) -> None:
+        self.thread.start()
+
+    def join(self) -> dict[str, str]:
+        self.thread.join()
+        return self.digests
 
 
 def run(args: argparse.Namespace) -> int:
@@ -114,22 +145,31 @@ def run(args: argparse.Namespace) -> int:
     outs = {sc.name: (out / sc.name if many else out) for sc in scenarios}
     if len(outs) != len(scenarios):
         raise UserError("the same scenario twice: each case needs its own output folder")
-    expected = dict(e.split("=", 1) for e in args.expect_sha)
-    if args.mode == "lockstep" and not args.no_reference:
-        for sc in scenarios:
-            sha = _reference_sha(sc)
-            if sha:
-                expected[sc.name] = sha
+    expected: dict[str, str] = {}
+    want_reference = args.mode == "lockstep" and not args.no_reference
     if not args.no_vm and link_cls.needs_vm(args):
         out.mkdir(parents=True, exist_ok=True)
-        rc = vm.run_in_vm(_vm_argv(args, out, names, expected), rwdirs=[out],
+        for case_out in outs.values():  # the table reads what the VM writes: nothing stale
+            for stale in ("metrics.json", "trace.csv"):
+                (case_out / stale).unlink(missing_ok=True)
+        # the in-process digests are computed here while the VM runs the cases: the VM keeps
+        # one CPU busy, the reference takes the other
+        refs = _References(scenarios if want_reference else [])
+        refs.start()
+        rc = vm.run_in_vm(_vm_argv(args, out, names), rwdirs=[out],
                           channel=getattr(args, "channel", "vcan0"))
+        expected.update(refs.join())
         if not args.no_figures:
             _figures_of(scenarios, outs)
         mismatched = _summary(scenarios, outs, expected, {}, link_cls.name)
         if many:
             print(f"results in {out}/")
         return rc if rc != 0 else (1 if mismatched else 0)
+    if want_reference:
+        for sc in scenarios:
+            sha = _reference_sha(sc)
+            if sha:
+                expected[sc.name] = sha
     failed: dict[str, str] = {}
     for sc in scenarios:
         case_out = outs[sc.name]
@@ -152,21 +192,12 @@ def run(args: argparse.Namespace) -> int:
                                                 "max_error_late_m", "realtime_factor", "u_sha256")}))
         print(f"wrote {case_out}/metrics.json, trace.csv, {link_cls.log_name}"
               f"{'' if args.no_figures else ' and figures'}")
-    if args.no_summary:
-        return 1 if failed or any(expected.get(sc.name) not in (None, _sha_of(outs[sc.name]))
-                                  for sc in scenarios if sc.name not in failed) else 0
+    if args.no_summary:  # in the VM: the host compares the digests and prints the table
+        return 1 if failed else 0
     mismatched = _summary(scenarios, outs, expected, failed, link_cls.name)
     if many:
         print(f"results in {out}/")
     return 1 if failed or mismatched else 0
-
-
-def _sha_of(case_out: Path) -> str | None:
-    try:
-        m = json.loads((case_out / "metrics.json").read_text())
-    except (OSError, ValueError):
-        return None
-    return m.get("u_sha256") if m.get("sil_mode") == "lockstep" else None
 
 
 def _figures_of(scenarios, outs: dict[str, Path]) -> None:
