@@ -68,3 +68,34 @@ def test_the_uml_kernel_messages_stay_out_of_the_command_output(booted):
     r, _, _ = booted
     for noise in ("SELinux", "ubd device", "reboot: System halted", "Kernel panic"):
         assert noise not in r.stdout + r.stderr, noise
+
+
+BUNDLED = ROOT / "host" / "afsmc" / "scenarios" / "paper-known.toml"
+
+
+def test_sil_over_vcan_runs_its_cases_in_one_boot_and_the_host_ends_with_figures_and_table(tmp_path):
+    # what `make sil` does where the kernel has no SocketCAN, on short cases: a case that fails
+    # inside the VM (the firmware refuses tanh smoothing) is FAILED in the table even though
+    # its folder holds the metrics of an earlier run, and the exit status says so
+    tanh = tmp_path / "tanh.toml"
+    tanh.write_text(BUNDLED.read_text().replace('smoothing = "sat"', 'smoothing = "tanh"')
+                    .replace('name = "paper-known"', 'name = "tanh-case"'))
+    out = tmp_path / "out"
+    (out / "tanh-case").mkdir(parents=True)
+    (out / "tanh-case" / "metrics.json").write_text('{"sil_mode": "lockstep", "u_sha256": "old"}')
+    r = subprocess.run([sys.executable, "-m", "afsmc.cli", "sil", "paper-known", str(tanh),
+                        "--transport", "vcan", "--duration", "0.5", "--out", str(out)],
+                       cwd=ROOT, capture_output=True, text=True, timeout=600,
+                       env={**os.environ, vm.BACKEND_ENV: "uml"})
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert r.stderr.count("running in a VM (User-mode Linux") == 1, r.stderr
+    rows = {line.split()[0]: line.split() for line in r.stdout.splitlines()
+            if line.startswith(("paper-known ", "tanh-case "))}
+    assert rows["paper-known"][1] == "vcan" and rows["paper-known"][-2:] == ["yes", "ok"], r.stdout
+    tanh_row = next(line for line in r.stdout.splitlines() if line.startswith("tanh-case "))
+    assert "FAILED: controller.smoothing" in tanh_row, r.stdout
+    # the figures were drawn on the host, after the VM, from the trace the guest wrote
+    for fig in ("depth.png", "control.png", "error.png", "disturbance.png"):
+        assert (out / "paper-known" / fig).stat().st_size > 10_000, fig
+    assert r.stdout.index("figures (depth") < r.stdout.index("case ")
+    assert (out / "paper-known" / "bus.log").read_text().count("vcan0") > 250 * 6

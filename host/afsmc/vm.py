@@ -332,7 +332,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     body = _guest_body(argv, cwd, genv, channel, rc_file)
     boot_log = scratch / "kernel.log"
     if which == "uml":
-        script.write_text(uml.guest_script(body, dirs, penv["PATH"]))
+        script.write_text(uml.guest_script(body, dirs, penv["PATH"], scratch / "tmp"))
         cmd = uml.command(script, memory, UML_CONSOLE_FD)
         penv.update(uml.tmpdir_env(scratch))
         what = f"User-mode Linux {uml.kernel_version()}, 1 CPU"

@@ -37,6 +37,10 @@ from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_b
 from afsmc.transport.params import board_params_from_raw
 
 
+# where a case that failed inside the VM leaves its reason, for the host's table
+ERROR_FILE = "error.txt"
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sil", help="run a scenario against the board firmware over a link (vcan, ...)")
     add_scenario_args(p, "results/sil")
@@ -150,7 +154,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_vm and link_cls.needs_vm(args):
         out.mkdir(parents=True, exist_ok=True)
         for case_out in outs.values():  # the table reads what the VM writes: nothing stale
-            for stale in ("metrics.json", "trace.csv"):
+            for stale in ("metrics.json", "trace.csv", ERROR_FILE):
                 (case_out / stale).unlink(missing_ok=True)
         # the in-process digests are computed here while the VM runs the cases: the VM keeps
         # one CPU busy, the reference takes the other
@@ -193,6 +197,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {case_out}/metrics.json, trace.csv, {link_cls.log_name}"
               f"{'' if args.no_figures else ' and figures'}")
     if args.no_summary:  # in the VM: the host compares the digests and prints the table
+        for name, why in failed.items():  # ... with the reason of each failed case
+            outs[name].mkdir(parents=True, exist_ok=True)
+            (outs[name] / ERROR_FILE).write_text(why + "\n")
         return 1 if failed else 0
     mismatched = _summary(scenarios, outs, expected, failed, link_cls.name)
     if many:
@@ -233,7 +240,11 @@ def _summary(scenarios, outs: dict[str, Path], expected: dict[str, str], failed:
         try:
             m = json.loads((outs[sc.name] / "metrics.json").read_text())
         except (OSError, ValueError):
-            rows.append((sc.name, link_name, "-", "-", "-", "-", "FAILED: no metrics.json"))
+            try:
+                why = (outs[sc.name] / ERROR_FILE).read_text().strip()
+            except OSError:
+                why = "no metrics.json"
+            rows.append((sc.name, link_name, "-", "-", "-", "-", "FAILED: " + why[:60]))
             continue
         want = expected.get(sc.name)
         if m.get("sil_mode") != "lockstep" or want is None:
