@@ -237,7 +237,8 @@ def vng_command(script: Path, rwdirs: list[Path], cpus: int = 2, memory: str = "
 
 
 def _run_piped(cmd: list[str], env: dict[str, str], sink, timeout_s: float | None,
-               console_fd: int | None = None, log_path: Path | None = None) -> int:
+               console_fd: int | None = None, log_path: Path | None = None,
+               cpu: int | None = None) -> int:
     """Runs the VM with the guest's output on a pipe and copies it to `sink` line by line.
 
     Never hand QEMU our own stdout: vng gives the guest's stdout and stderr ports to QEMU as
@@ -248,20 +249,25 @@ def _run_piped(cmd: list[str], env: dict[str, str], sink, timeout_s: float | Non
 
     console_fd: the guest's console is this fd in the child (UML: `con0=null,fd:N`); the pipe
     is passed there, and the VM's own stdout and stderr (the UML kernel's messages) go to
-    log_path instead. Without it, the VM's stdout and stderr are the pipe (vng)."""
+    log_path instead. Without it, the VM's stdout and stderr are the pipe (vng).
+
+    cpu: the VM's processes run on this CPU only (see uml_cpu)."""
     import threading
 
     log = open(log_path, "wb") if log_path is not None else subprocess.DEVNULL
     read_fd, write_fd = os.pipe()
     try:
-        if console_fd is not None:
-            def _console() -> None:  # in the child, before exec
+        def _child() -> None:  # in the child, before exec
+            if console_fd is not None:
                 os.dup2(write_fd, console_fd)
+            if cpu is not None:
+                os.sched_setaffinity(0, {cpu})
 
+        if console_fd is not None:
             kw = dict(stdout=log, stderr=subprocess.STDOUT, pass_fds=(console_fd,),
-                      preexec_fn=_console)
+                      preexec_fn=_child)
         else:
-            kw = dict(stdout=write_fd, stderr=subprocess.STDOUT)
+            kw = dict(stdout=write_fd, stderr=subprocess.STDOUT, preexec_fn=_child)
         proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, start_new_session=True,
                                 **kw)  # type: ignore[call-overload]
     finally:
@@ -302,6 +308,16 @@ def _run_piped(cmd: list[str], env: dict[str, str], sink, timeout_s: float | Non
 
 # the fd of the UML guest's console in linux.uml (any fd above 2 that is free in the child)
 UML_CONSOLE_FD = 3
+
+
+def uml_cpu() -> int | None:
+    """The CPU for the UML guest's processes, where there are several: the last one allowed.
+    UML's kernel and the process it runs hand over to each other at every system call and
+    every switch; on one CPU that needs no cross-CPU wake-up (lockstep over vcan: 1.44x against
+    1.26-1.34x real time on this 2-core machine, loaded). The host's own work (the reference
+    digests beside the VM) keeps the other CPUs."""
+    allowed = sorted(os.sched_getaffinity(0))
+    return allowed[-1] if len(allowed) > 1 else None
 
 
 def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: Path | None = None,
@@ -348,7 +364,8 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     try:
         vm_rc = _run_piped(cmd, penv, stdout if stdout is not None else sys.stdout, timeout_s,
                            console_fd=UML_CONSOLE_FD if which == "uml" else None,
-                           log_path=boot_log if which == "uml" else None)
+                           log_path=boot_log if which == "uml" else None,
+                           cpu=uml_cpu() if which == "uml" else None)
     except subprocess.TimeoutExpired:
         return 124
     finally:
