@@ -1,7 +1,8 @@
-"""The User-mode Linux VM (afsmc.uml, afsmc.vm's default backend where it runs): one boot runs a
-command where vcan0 exists, returns its exit status, lets it write only into its rwdirs, hands
-its output to the host as plain lines through a pipe (so progress is printed as lines, not as a
-terminal bar), and keeps the UML kernel's own messages out of that output."""
+"""Both VM backends (afsmc.vm): User-mode Linux (afsmc.uml, the default where it runs) and the
+QEMU guest (the fallback, AFSMC_VM=qemu). One boot runs a command where vcan0 exists, returns
+its exit status, lets it write only into its rwdirs, hands its output to the host as plain
+lines through a pipe (so progress is printed as lines, not as a terminal bar), and keeps the
+kernel's own messages out of that output. Then the whole `make sil` path under UML."""
 
 from __future__ import annotations
 
@@ -14,9 +15,13 @@ import pytest
 
 from afsmc import uml, vm
 
-pytestmark = pytest.mark.skipif(
+needs_uml = pytest.mark.skipif(
     uml.unavailable_reason() is not None,
     reason=f"User-mode Linux cannot run here: {uml.unavailable_reason()}")
+
+
+def _unavailable(backend: str) -> str | None:
+    return uml.unavailable_reason() if backend == "uml" else vm._qemu_unavailable_reason()
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,8 +36,12 @@ exit 7
 """
 
 
-@pytest.fixture(scope="module")
-def booted(tmp_path_factory):
+@pytest.fixture(scope="module", params=["uml", "qemu"])
+def booted(request, tmp_path_factory):
+    backend = request.param
+    reason = _unavailable(backend)
+    if reason:
+        pytest.skip(f"the {backend} VM cannot start here: {reason}")
     rw = tmp_path_factory.mktemp("rw")
     ro = tmp_path_factory.mktemp("ro")
     script = rw / "guest.sh"
@@ -40,32 +49,35 @@ def booted(tmp_path_factory):
     script.write_text(f"RW={rw}\nRO={ro}\n" + GUEST)
     r = subprocess.run([sys.executable, "-m", "afsmc.vm", "--rwdir", str(rw), "--", "sh",
                         str(script)], cwd=ROOT, capture_output=True, text=True, timeout=300,
-                       env={**os.environ, vm.BACKEND_ENV: "uml"})
-    return r, rw, ro
+                       env={**os.environ, vm.BACKEND_ENV: backend})
+    return r, rw, ro, backend
 
 
 def test_the_guest_runs_the_command_where_vcan0_is_up_and_returns_its_exit_status(booted):
-    r, _, _ = booted
+    r, _, _, backend = booted
     assert r.returncode == 7, r.stdout + r.stderr
     assert "vcan0 up" in r.stdout and "can socket ok" in r.stdout, r.stdout
-    assert "env 1 uml" in r.stdout, r.stdout
-    assert "running in a VM (User-mode Linux" in r.stderr
+    assert f"env 1 {backend}" in r.stdout, r.stdout
+    assert ("running in a VM (User-mode Linux" if backend == "uml"
+            else "running in a VM (QEMU") in r.stderr
 
 
 def test_the_guest_writes_into_its_rwdirs_and_nowhere_else(booted):
-    r, rw, ro = booted
+    r, rw, ro, backend = booted
     assert (rw / "inside.txt").read_text() == "written\n"
-    assert "outside read-only" in r.stdout and not (ro / "outside.txt").exists(), r.stdout
+    assert not (ro / "outside.txt").exists(), r.stdout
+    if backend == "uml":  # the host's /tmp itself, read-only (the QEMU guest has a tmpfs there)
+        assert "outside read-only" in r.stdout, r.stdout
 
 
 def test_the_command_output_is_a_pipe_so_progress_prints_lines_not_a_bar(booted):
-    r, _, _ = booted
+    r, _, _, _ = booted
     assert "stdout is not a terminal" in r.stdout, r.stdout
     assert "\r" not in r.stdout  # the console's CR-LF translation is off
 
 
-def test_the_uml_kernel_messages_stay_out_of_the_command_output(booted):
-    r, _, _ = booted
+def test_the_kernel_messages_stay_out_of_the_command_output(booted):
+    r, _, _, _ = booted
     for noise in ("SELinux", "ubd device", "reboot: System halted", "Kernel panic"):
         assert noise not in r.stdout + r.stderr, noise
 
@@ -73,6 +85,7 @@ def test_the_uml_kernel_messages_stay_out_of_the_command_output(booted):
 BUNDLED = ROOT / "host" / "afsmc" / "scenarios" / "paper-known.toml"
 
 
+@needs_uml
 def test_sil_over_vcan_runs_its_cases_in_one_boot_and_the_host_ends_with_figures_and_table(tmp_path):
     # what `make sil` does where the kernel has no SocketCAN, on short cases: a case that fails
     # inside the VM (the firmware refuses tanh smoothing) is FAILED in the table even though
