@@ -44,3 +44,11 @@ def test_a_console_on_its_own_fd_reaches_the_sink_and_the_vm_s_own_output_its_lo
     assert rc == 5
     assert sink.read_text() == "console line\n"
     assert log.read_text() == "kernel noise\n"
+
+
+def test_the_uml_memory_file_goes_to_dev_shm_only_where_all_of_it_fits(tmp_path):
+    from afsmc import uml
+
+    assert uml._bytes("1G") == 1 << 30 and uml._bytes("512M") == 512 << 20
+    # far more than any /dev/shm: the scratch folder, on disk
+    assert uml.tmpdir_env(tmp_path, "100000G") == {"TMPDIR": str(tmp_path)}

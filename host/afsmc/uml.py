@@ -117,8 +117,22 @@ def guest_env() -> dict[str, str]:
     return {"AFSMC_VM_BACKEND": "uml"}
 
 
-def tmpdir_env(scratch: Path) -> dict[str, str]:
-    """UML backs the guest's memory with a file in TMPDIR (sparse, removed at once): /dev/shm
-    when it exists, as a page-cache file elsewhere would be written back to disk."""
+def _bytes(memory: str) -> int:
+    units = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30}
+    m = memory.strip().upper()
+    return int(m[:-1]) * units[m[-1]] if m and m[-1] in units else int(m)
+
+
+def tmpdir_env(scratch: Path, memory: str) -> dict[str, str]:
+    """UML backs the guest's memory with a file in TMPDIR (sparse, unlinked at once): /dev/shm
+    where it has room for all of it (a file elsewhere would be written back to disk), else the
+    run's scratch folder (a container's /dev/shm is often 64 MB: the guest would die of SIGBUS
+    once its memory outgrew it)."""
     shm = Path("/dev/shm")
-    return {"TMPDIR": str(shm if shm.is_dir() and os.access(shm, os.W_OK) else scratch)}
+    try:
+        st = os.statvfs(shm)
+        room = st.f_bavail * st.f_frsize
+    except OSError:
+        room = 0
+    use_shm = room >= _bytes(memory) and os.access(shm, os.W_OK)
+    return {"TMPDIR": str(shm if use_shm else scratch)}

@@ -350,7 +350,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     if which == "uml":
         script.write_text(uml.guest_script(body, dirs, penv["PATH"], scratch / "tmp"))
         cmd = uml.command(script, memory, UML_CONSOLE_FD)
-        penv.update(uml.tmpdir_env(scratch))
+        penv.update(uml.tmpdir_env(scratch, memory))
         what = f"User-mode Linux {uml.kernel_version()}, 1 CPU"
     else:
         script.write_text(_qemu_guest_script(body))
