@@ -2,10 +2,15 @@
 
 On a normal Linux box vcan0 exists (or root can create it): everything runs natively. On
 these machines the kernel has no SocketCAN (socket(AF_CAN) fails with EAFNOSUPPORT), so the
-command runs inside a virtme-ng guest that boots the installed Debian kernel (TCG, no KVM)
-over the host's own root filesystem, loads vcan, brings up the interface, runs the command
-in the same working directory and exits with its status. The guest can write only into the
-folders named as rwdirs: results come back through them.
+command runs inside a VM over the host's own root filesystem, which loads vcan, brings up the
+interface, runs the command in the same working directory and exits with its status. The
+guest can write only into the folders named as rwdirs: results come back through them.
+
+Two backends (AFSMC_VM chooses; by default the first that can run):
+    uml   User-mode Linux (afsmc.uml): boots in 2-5 s, the guest's code runs natively, a
+          system call costs ~40-50 us. Lockstep SIL at 1.3-1.8x real time here.
+    qemu  virtme-ng booting the installed Debian kernel under QEMU's TCG (no KVM): 30 s of
+          boot, every instruction emulated. Lockstep SIL at 0.1-0.2x real time here.
 
     needs_vm(channel)            True if this kernel cannot give us `channel`
     ensure_native_vcan(channel)  create/bring up a native vcan interface (root), or raise
