@@ -366,14 +366,18 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     if not quiet:
         print(f"afsmc: no SocketCAN in this kernel: running in a VM ({what})",
               file=sys.stderr, flush=True)
+    cpu = uml_cpu() if which == "uml" else None
+    allowed = os.sched_getaffinity(0)
+    if cpu is not None:  # this process (the host's work beside the VM) keeps off the VM's CPU
+        os.sched_setaffinity(0, allowed - {cpu})
     try:
         vm_rc = _run_piped(cmd, penv, stdout if stdout is not None else sys.stdout, timeout_s,
                            console_fd=UML_CONSOLE_FD if which == "uml" else None,
-                           log_path=boot_log if which == "uml" else None,
-                           cpu=uml_cpu() if which == "uml" else None)
+                           log_path=boot_log if which == "uml" else None, cpu=cpu)
     except subprocess.TimeoutExpired:
         return 124
     finally:
+        os.sched_setaffinity(0, allowed)
         elapsed = time.monotonic() - t0
         if not quiet:
             print(f"afsmc: VM run took {elapsed:.1f} s", file=sys.stderr, flush=True)

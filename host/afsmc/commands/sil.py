@@ -102,21 +102,42 @@ def _reference_sha(scenario, progress: bool = True) -> str | None:
     return compute_metrics(trace, scenario, "fixed", "inprocess")["u_sha256"]
 
 
-class _References:
-    """The in-process digests of the cases, in a thread (quietly: the VM's lines are on the
-    terminal meanwhile); one line when they are done. A case whose reference fails has none
-    (its table cell says n/a), with the reason printed."""
+class _HostWork:
+    """What the host does while the VM runs the cases, in one thread: the in-process digests
+    of the cases (quietly: the VM's lines are on the terminal meanwhile; one line when done),
+    then the figures of each case whose results the guest has written (it says "wrote
+    <folder>/metrics.json, trace.csv ..." once both are on disk). A reference that fails
+    leaves its case without a digest (the table says n/a), with the reason printed."""
 
-    def __init__(self, scenarios) -> None:
+    def __init__(self, references, figures: dict[str, object]) -> None:
+        import queue
         import threading
 
-        self.scenarios = scenarios
+        self.references = references
+        self.figures = figures  # case folder -> scenario
         self.digests: dict[str, str] = {}
+        self.cases: "queue.Queue[str | None]" = queue.Queue()
         self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def watcher(self):
+        host = self
+
+        class _Watch:  # the VM's output, passed on; a case's "wrote ..." line queues its figures
+            def write(self, text: str) -> None:
+                sys.stdout.write(text)
+                if text.startswith("wrote ") and "/metrics.json" in text:
+                    folder = text[len("wrote "):].split("/metrics.json", 1)[0]
+                    if folder in host.figures:
+                        host.cases.put(folder)
+
+            def flush(self) -> None:
+                sys.stdout.flush()
+
+        return _Watch()
 
     def _run(self) -> None:
         t0 = time.monotonic()
-        for sc in self.scenarios:
+        for sc in self.references:
             try:
                 sha = _reference_sha(sc, progress=False)
             except Exception as exc:  # reported, and the case's digest check is n/a
@@ -124,17 +145,22 @@ class _References:
                 continue
             if sha:
                 self.digests[sc.name] = sha
-        if self.scenarios:
+        if self.references:
             print(f"afsmc: in-process reference digests of {len(self.digests)} case(s) computed "
                   f"on the host in {time.monotonic() - t0:.1f} s, beside the VM",
                   file=sys.stderr, flush=True)
+        while (folder := self.cases.get()) is not None:
+            try:
+                _figures_of([self.figures[folder]], {self.figures[folder].name: Path(folder)})
+            except Exception as exc:
+                print(f"afsmc: figures of {folder} failed: {exc}", file=sys.stderr)
 
     def start(self) -> None:
         self.thread.start()
 
-    def join(self) -> dict[str, str]:
+    def finish(self) -> None:
+        self.cases.put(None)
         self.thread.join()
-        return self.digests
 
 
 def run(args: argparse.Namespace) -> int:
@@ -156,15 +182,18 @@ def run(args: argparse.Namespace) -> int:
         for case_out in outs.values():  # the table reads what the VM writes: nothing stale
             for stale in ("metrics.json", "trace.csv", ERROR_FILE):
                 (case_out / stale).unlink(missing_ok=True)
-        # the in-process digests are computed here while the VM runs the cases: the VM keeps
-        # one CPU busy, the reference takes the other
-        refs = _References(scenarios if want_reference else [])
-        refs.start()
-        rc = vm.run_in_vm(_vm_argv(args, out, names), rwdirs=[out],
-                          channel=getattr(args, "channel", "vcan0"))
-        expected.update(refs.join())
-        if not args.no_figures:
-            _figures_of(scenarios, outs)
+        # the in-process digests are computed here while the VM runs the cases, and each
+        # case's figures drawn as soon as the guest has written its trace: the VM keeps one
+        # CPU busy, this work takes another
+        host = _HostWork(scenarios if want_reference else [],
+                         {str(outs[sc.name]): sc for sc in scenarios} if not args.no_figures else {})
+        host.start()
+        try:
+            rc = vm.run_in_vm(_vm_argv(args, out, names), rwdirs=[out],
+                              channel=getattr(args, "channel", "vcan0"), stdout=host.watcher())
+        finally:
+            host.finish()
+        expected.update(host.digests)
         mismatched = _summary(scenarios, outs, expected, {}, link_cls.name)
         if many:
             print(f"results in {out}/")
