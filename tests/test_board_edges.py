@@ -363,6 +363,23 @@ def test_c_unpack_of_thrust_reads_every_field_cantools_encodes(lib):
     assert boardlib.unpack(lib, "THRUST", bytes(7))[0] == "BAD_LENGTH"
 
 
+@pytest.mark.parametrize("mode", [0, 1, 2])
+def test_c_unpack_of_thrust_reads_no_flag_from_the_mode_bits(lib, mode):
+    """Byte 5 holds the mode in bits 0-3 and the four flags in bits 4-7 (the DBC: mode at
+    bits 40-43, limited 44, core_sat 45, setpoint_stale 46, forced_zero 47): each mode with no
+    flag, and each flag alone beside it, reads back as exactly that. By hand: byte 5 =
+    mode | flag bit, e.g. ARMED alone is 0x01 and must not read as any flag."""
+    flags = {"limited": 0x10, "core_sat": 0x20, "setpoint_stale": 0x40, "forced_zero": 0x80}
+    for only in (None, *flags):
+        byte5 = mode | (flags[only] if only else 0)
+        data = bytes([0x15, 0xCD, 0x5B, 0x07, 7, byte5, 0x34, 0x12])   # 123456789 uN, seq 7
+        status, got = boardlib.unpack(lib, "THRUST", data)
+        assert status == "OK"
+        assert (int(got["thrust_uN"]), int(got["seq"]), int(got["mode"]), int(got["step"])) == (
+            123456789, 7, mode, 0x1234)
+        assert {f: int(got[f]) for f in flags} == {f: int(f == only) for f in flags}, (mode, only)
+
+
 def test_c_pack_clamps_a_mode_beyond_failsafe_to_failsafe(lib):
     for name in ("CMD_ACK", "STATUS"):
         st = boardlib.MESSAGES[name][0]

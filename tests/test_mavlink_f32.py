@@ -194,3 +194,29 @@ def test_board_conversion_of_float32_agrees_with_the_projects_si_to_raw_quantisa
             assert st == "ok"
         elif abs(x * scale) > 2**31 + 1:
             assert st == "saturated"
+
+
+def test_is_finite_is_false_exactly_for_nan_and_the_infinities(lib):
+    """afsmc_f32_is_finite (f32_fixed.h): exponent field all ones (0x7F8 / 0xFF8 prefixes)
+    is not finite; everything else, the largest finite float and the subnormals included,
+    is."""
+    lib.afsmc_f32_is_finite.argtypes = [ctypes.c_uint32]
+    lib.afsmc_f32_is_finite.restype = ctypes.c_int
+    for bits in NON_FINITE:
+        assert lib.afsmc_f32_is_finite(bits) == 0, hex(bits)
+    for bits in (0x00000000, 0x80000000, 0x00000001, 0x007FFFFF, 0x00800000, 0x3F800000,
+                 0x7F7FFFFF, 0xFF7FFFFF, 0x7F000000):
+        assert lib.afsmc_f32_is_finite(bits) == 1, hex(bits)
+
+
+def test_ties_round_away_from_zero_through_a_divided_scale(lib):
+    """N s^2/m^2 -> uN s^2/um^2 Q36 is x * 2^36 / 10^6. x = 8 500 000 * 2^-36 (a float32:
+    the mantissa is below 2^24) gives exactly 8.5 LSB -> 9, and -x -> -9; x = 8 750 000 *
+    2^-35 gives 17.5 -> 18. One mantissa unit either side is not a tie."""
+    sc = FxScale(1, 1000000, 36)
+    for mant, e, want in ((8_500_000, -36, 9), (8_750_000, -35, 18),
+                          (8_499_999, -36, 8), (8_500_001, -36, 9)):
+        x = math.ldexp(mant, e)
+        assert struct.unpack("<f", struct.pack("<f", x))[0] == x        # exactly a float32
+        assert _c_to_fixed(lib, f32_bits(x), sc) == ("ok", want), (mant, e)
+        assert _c_to_fixed(lib, f32_bits(-x), sc) == ("ok", -want), (mant, e)

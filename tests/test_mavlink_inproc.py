@@ -216,3 +216,42 @@ def test_sample_sequence_window_ahead_by_2_31_minus_1_accepted_by_2_31_stale(so,
     assert b.rx(p.sample((last + 1) & m)) == 1
     c = b.board()
     assert (c["stale_seq"], c["repeated_seq"], c["steps"]) == (3, 1, 3)
+
+
+# ---------------------------------------------------------------- the key and the link's init
+
+
+def test_every_byte_of_the_key_counts_the_first_included(so):
+    """A key whose first byte is not 0: the peer holding it is accepted; one whose key
+    differs in that first byte alone is a bad signature."""
+    key = bytes([0x5A]) + KEY[1:]
+    b = Board(so, key, T0)
+    assert b.rx(Peer(sysid=30, key=key, timestamp=T0 + 1).param_set()) == 1
+    before = b.link()
+    assert b.rx(Peer(sysid=31, key=KEY, timestamp=T0 + 2).param_set()) == 0
+    assert delta(before, b.link()) == {"rx_bad_signature": 1, "rx_datagrams": 1}
+
+
+class _Link(ctypes.Structure):
+    """mav_link_t (firmware/mavlink/mav_link.h): 96 words of opaque storage, 13 counters,
+    sysid, compid, tx_seq, signing."""
+    _fields_ = [("impl", ctypes.c_uint64 * 96), ("counters", ctypes.c_uint32 * 13),
+                ("sysid", ctypes.c_uint8), ("compid", ctypes.c_uint8), ("tx_seq", ctypes.c_uint8),
+                ("signing", ctypes.c_bool)]
+
+
+def test_link_init_gives_the_same_unsigned_link_whatever_the_memory_held(so):
+    """mav_link_init on memory full of 0xA5 and on zeroed memory: the same bytes, every
+    counter 0, tx_seq 0 and signing off, and not one byte written beyond the struct."""
+    so.mav_link_init.argtypes = [ctypes.c_void_p, ctypes.c_uint8, ctypes.c_uint8]
+    n = ctypes.sizeof(_Link)
+    images = []
+    for fill in (0x00, 0xA5):
+        buf = ctypes.create_string_buffer(bytes([fill]) * (n + 64), n + 64)
+        so.mav_link_init(buf, 1, 1)
+        assert buf.raw[n:] == bytes([fill]) * 64
+        link = _Link.from_buffer_copy(buf.raw[:n])
+        assert (list(link.counters), link.sysid, link.compid, link.tx_seq, link.signing) == (
+            [0] * 13, 1, 1, 0, False), hex(fill)
+        images.append(buf.raw[:n])
+    assert images[0] == images[1]

@@ -354,3 +354,134 @@ def test_sys_status_sums_every_kind_of_drop(bench):
         1, 1, 1, 1, 1, 1, 1, 1, 1)
     assert (sys_.errors_comm, sys_.errors_count1, sys_.errors_count2) == (8, 2, 3)
     assert sys_.drop_rate_comm == 8 * 10000 // 9
+
+
+# ---------------------------------------------------------------- fields set by no branch
+
+
+def test_sys_status_fields_the_board_has_no_value_for_are_zero(bench):
+    """SYS_STATUS's sensor bitmasks and load are not the board's to report: 0, on the first
+    message and on one sent after a busy stack (a full parameter list)."""
+    for msgs in (bench.boot, [*bench.send(bench.d.MAVLink_param_request_list_message(1, 1)),
+                              *bench.cmd(REQUEST_MESSAGE, 1.0)]):
+        sys_ = [m for m in msgs if m.get_type() == "SYS_STATUS"][0]
+        assert (sys_.onboard_control_sensors_present, sys_.onboard_control_sensors_enabled,
+                sys_.onboard_control_sensors_health, sys_.load) == (0, 0, 0, 0)
+        assert (sys_.onboard_control_sensors_present_extended,
+                sys_.onboard_control_sensors_enabled_extended,
+                sys_.onboard_control_sensors_health_extended) == (0, 0, 0)
+
+
+def test_command_ack_progress_is_zero(bench):
+    """COMMAND_ACK.progress (0..100 for a command in progress) is 0: every answer is final."""
+    bench.send(bench.d.MAVLink_param_request_list_message(1, 1))   # dirty the stack first
+    for p1, command in ((1.0, ARM_DISARM), (2.0, ARM_DISARM), (0.0, 12345), (1.0, REQUEST_MESSAGE)):
+        ack = bench.cmd(command, p1)[0]
+        assert (ack.command, ack.progress) == (command, 0), (command, p1)
+
+
+def test_sys_status_counts_saturate_at_65535(bench):
+    """70 000 bytes of garbage in one datagram: rx_garbage = 70 000 (AFSMC_LINK_STATUS is
+    32-bit), SYS_STATUS's u16 counts stop at 65535 (not 65534, not 70 000 mod 2^16 = 4464)."""
+    bench.raw(bytes(70_000))
+    msgs = {m.get_type(): m for m in bench.poll(1000)}
+    assert msgs["AFSMC_LINK_STATUS"].rx_garbage == 70_000
+    assert (msgs["SYS_STATUS"].errors_comm, msgs["SYS_STATUS"].errors_count1) == (65535, 65535)
+    assert msgs["SYS_STATUS"].drop_rate_comm == 10000
+
+
+# ---------------------------------------------------------------- THRUST flags alone
+
+
+def test_thrust_flag_core_sat_alone(bench):
+    """20 m below z_d: s = lambda z~ = 0.6/s * 20 m = 12 m/s, beyond the core's s range (2^23
+    um/s = 8.39 m/s): s is clamped (a core saturation event) and sat(s/phi) = 1, u = -K =
+    -10 N, within the board limits. flags = 0x02 (core_sat) and nothing else."""
+    bench.cmd(ARM_DISARM, 1.0)
+    t = bench.sample(0, depth_um=20_000_000)[0]
+    assert (t.thrust_uN, t.flags, t.s_q4, t.mode) == (-10_000_000, 0x02, 1 << 27, 1)
+
+
+# ---------------------------------------------------------------- ARM param1 exactly
+
+
+@pytest.mark.parametrize("bits", [0x00000001, 0x80000001, 0x007FFFFF, 0x3F800001, 0x3F7FFFFF])
+def test_arm_param1_next_to_0_or_1_is_denied(bench, bits):
+    """param1 must be exactly 1.0 or +-0.0 (MAVLINK.md): the smallest subnormals (+-1.4e-45,
+    which round to 0), the largest subnormal, and the floats next to 1.0 are DENIED, and the
+    board stays as it was (armed here, so a wrongly read 0 would disarm it)."""
+    assert bench.cmd(ARM_DISARM, 1.0)[0].result == ACCEPTED
+    p1 = struct.unpack("<f", struct.pack("<I", bits))[0]
+    m = bench.cmd(ARM_DISARM, p1)
+    assert (m[0].result, text(m)) == (DENIED, ["ARM_DISARM refused: param1 must be 1 or 0"])
+    assert bench.status().mode == 1
+    assert bench.cmd(ARM_DISARM, -0.0)[0].result == ACCEPTED and bench.status().mode == 0
+
+
+# ---------------------------------------------------------------- the peer, while armed
+
+
+def rx_from(bench, msg, from_peer: bool, mav=None) -> int:
+    """1 when the board tells the HAL to make the sender its peer."""
+    data = msg.pack(mav or bench.gcs)
+    so = bench.so
+    so.mav_inproc_rx_from.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint32,
+                                      ctypes.c_int]
+    return so.mav_inproc_rx_from(bench.p, data, len(data), int(from_peer))
+
+
+def test_a_second_arm_from_another_sender_while_armed_does_not_take_the_peer(bench):
+    """While DISARMED an accepted message from anyone claims the peer; an accepted ARM fixes
+    it. A stranger's ARM while ARMED is acknowledged (already armed) but the peer stays, and
+    the refusal is counted in rx_peer_refused."""
+    d = bench.d
+    stranger = d.MAVLink(None, srcSystem=77, srcComponent=190)
+    arm = d.MAVLink_command_long_message(1, 1, ARM_DISARM, 0, 1.0, 0, 0, 0, 0, 0, 0)
+    assert rx_from(bench, d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3), False, stranger) == 1
+    assert rx_from(bench, arm, True) == 1                       # the ARM: the peer
+    bench.sent()
+    assert rx_from(bench, arm, False, stranger) == 0            # armed: the peer is fixed
+    acks = [m for m in bench.sent() if m.get_type() == "COMMAND_ACK"]
+    assert [(a.result, a.target_system) for a in acks] == [(ACCEPTED, 77)]
+    link = {m.get_type(): m for m in bench.cmd(REQUEST_MESSAGE, 54102.0)}["AFSMC_LINK_STATUS"]
+    assert link.rx_peer_refused == 1
+    assert bench.status().mode == 1
+
+
+# ---------------------------------------------------------------- unsigned reads from boot
+
+
+def test_unsigned_reads_under_signing_are_answered_from_boot_100_then_limited(so):
+    """With a key, a fresh board (HAL time 0, no housekeeping yet) answers 100 unsigned
+    PARAM_REQUEST_READs at once (its bucket starts full: 100 a second) and refuses the 101st,
+    counted in rx_rate_limited."""
+    b = Bench(so)
+    so.mav_inproc_set_key.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint64]
+    so.mav_inproc_set_key(b.p, bytes(range(32)), 30_000_000_000_000)
+    req = b.d.MAVLink_param_request_read_message(1, 1, b"CTL_GAMMA", -1)
+    for i in range(100):
+        values = [x.param_id for x in b.send(req) if x.get_type() == "PARAM_VALUE"]
+        assert values == ["CTL_GAMMA"], i          # (the first comes with the boot's mode)
+    assert b.send(req) == []
+    link = {m.get_type(): m for m in b.poll(0)}["AFSMC_LINK_STATUS"]
+    assert link.rx_rate_limited == 1
+
+
+# ---------------------------------------------------------------- the HAL's poll timeout
+
+
+def test_ms_to_next_housekeeping_counts_down_to_each_message(so, bench):
+    """Before its first housekeeping call everything is due (0 ms). After the one at 0 ms the
+    next messages are due at 100 ms (telemetry, 10 Hz) and 1000 ms (1 Hz): the HAL's poll
+    timeout is 100 ms, then 1 ms at 99 ms, 100 ms again after the 10 Hz slot at 100 ms, and
+    50 ms at 950 ms (the 1 Hz slot at 1000 ms comes before the next 10 Hz one at 1050 ms)."""
+    so.mav_inproc_ms_to_next.argtypes = [ctypes.c_void_p]
+    so.mav_inproc_ms_to_next.restype = ctypes.c_uint32
+    assert so.mav_inproc_ms_to_next(Bench(so).p) == 0
+    assert so.mav_inproc_ms_to_next(bench.p) == 100
+    bench.poll(99)
+    assert so.mav_inproc_ms_to_next(bench.p) == 1
+    bench.poll(100)
+    assert so.mav_inproc_ms_to_next(bench.p) == 100
+    bench.poll(950)
+    assert so.mav_inproc_ms_to_next(bench.p) == 50

@@ -66,7 +66,16 @@ uint32_t mav_inproc_rx(mav_inproc_t *p, const uint8_t *buf, uint32_t len)
     return p->board.cnt.rx_ok - before;
 }
 
+/* As mav_inproc_rx, from a sender that is (from_peer) or is not the board's peer; returns
+ * mav_board_rx's answer: 1 when the HAL must make the sender its peer. */
+int mav_inproc_rx_from(mav_inproc_t *p, const uint8_t *buf, uint32_t len, int from_peer)
+{
+    return mav_board_rx(&p->mb, buf, (size_t)len, from_peer != 0) ? 1 : 0;
+}
+
 void mav_inproc_poll(mav_inproc_t *p, uint32_t now_ms) { mav_board_poll(&p->mb, now_ms); }
+
+uint32_t mav_inproc_ms_to_next(const mav_inproc_t *p) { return mav_board_ms_to_next(&p->mb); }
 
 /* The link's counters, in the order of mav_counters_t (11 words). */
 void mav_inproc_link_counters(const mav_inproc_t *p, uint32_t out[11])
