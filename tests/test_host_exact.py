@@ -593,3 +593,63 @@ def test_a_scenario_file_is_read_by_path_whatever_its_name(tmp_path):
         load_scenario(str(tmp_path / "dir" / "missing"))   # a "/" makes it a path
     with pytest.raises(UserError, match="unknown scenario"):
         load_scenario("no-such-bundled-name")
+
+
+# ---------------------------------------------------------------- the hardening bounds (issue 9)
+
+
+@pytest.mark.parametrize("changes", [
+    {"sim.control_rate_hz": 10_000, "sim.plant_rate_hz": 10_000},    # a 100 us period
+    {"sim.control_rate_hz": 1, "sim.plant_rate_hz": 100_000},
+    {"initial.depth_m": 1.0e5},
+    {"reference": {"kind": "constant", "depth_m": 1.0e5}, "initial.depth_m": 0.0},
+    {"controller.mu": 1.0e3},
+    {"controller.eta": 1.0e6},
+    {"controller.mass_hat_kg": 1.0e7},
+    {"controller.gamma": 1.0e12},
+])
+def test_scenario_accepts_each_hardening_bound_itself(changes):
+    sc = scenario(**{"sim.duration_s": 1.0, **changes})
+    assert sc.sim.duration_s == 1.0
+
+
+@pytest.mark.parametrize("changes,key,needle", [
+    ({"sim.control_rate_hz": 10_001, "sim.plant_rate_hz": 20_002}, "sim.control_rate_hz",
+     "must be <= 10000 Hz"),
+    ({"sim.control_rate_hz": 1, "sim.plant_rate_hz": 100_001}, "sim.plant_rate_hz",
+     "must be <= 100000 Hz, got 100001"),
+    ({"initial.depth_m": 100_000.5}, "initial.depth_m", "100000"),
+    ({"reference": {"kind": "constant", "depth_m": 100_000.5}, "initial.depth_m": 0.0},
+     "reference.depth_m", "100000"),
+    ({"controller.mu": 1000.5}, "controller.mu", r"must be within 1 \.\. 1000, got 1000.5"),
+    ({"controller.eta": 1_000_000.5}, "controller.eta", r"must be within 0 \.\. 1e\+06"),
+    ({"controller.mass_hat_kg": 10_000_001.0}, "controller.mass_hat_kg", r"within 1e-09 \.\. 1e\+07"),
+    ({"controller.gamma": 1.000001e12}, "controller.gamma", r"within 0 \.\. 1e\+12"),
+])
+def test_scenario_refuses_just_beyond_each_hardening_bound(changes, key, needle):
+    with pytest.raises(ScenarioError, match=needle) as exc:
+        scenario(**{"sim.duration_s": 1.0, **changes})
+    assert key in str(exc.value)
+
+
+def test_a_long_value_is_cut_to_60_characters_in_the_error():
+    """repr([1.0] * 30) is 150 characters: the message shows its first 57 and '...'."""
+    with pytest.raises(ScenarioError) as exc:
+        scenario(**{"controller.gamma": [1.0] * 30})
+    want = "expected a number, got list [" + "1.0, " * 11 + "1..."
+    assert str(exc.value).endswith(want), str(exc.value)
+
+
+def test_a_toml_integer_too_long_to_read_names_pythons_reason(tmp_path):
+    """tomllib raises ValueError for an integer of more than 4300 digits: one line, with
+    Python's own reason (not just the exception's name)."""
+    from afsmc.errors import UserError
+    from afsmc.scenario import load_scenario
+
+    f = tmp_path / "huge.toml"
+    f.write_text("name = 'x'\n[sim]\nduration_s = " + "9" * 5000 + "\n")
+    with pytest.raises(UserError) as exc:
+        load_scenario(str(f))
+    msg = str(exc.value)
+    assert "\n" not in msg and "not valid TOML: " in msg
+    assert "Exceeds the limit (4300 digits) for integer string conversion" in msg, msg

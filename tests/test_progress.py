@@ -96,3 +96,27 @@ def test_the_closed_loop_updates_every_50_steps_and_after_the_last(monkeypatch):
     sc = load_scenario("paper-known", [], 0.204)   # 102 control steps
     sim.run_closed_loop(sc, Zero(), progress=True)
     assert seen == [50, 100, 102]
+
+
+def test_the_closed_loop_reports_progress_only_when_asked(capsys):
+    """progress=False: not a byte on stderr. progress=True off a terminal: the 10 % rule
+    gives a line after step 50 (49 %), step 100 (98 %) and the last, 102 (100 %), each naming
+    the scenario and the controller."""
+    from afsmc.controller import ControlOutput
+    from afsmc.scenario import load_scenario
+
+    class Zero:
+        name = "zero"
+
+        def step(self, inp):
+            return ControlOutput(u_N=0.0, s_m_s=0.0, d_hat_N=0.0, K_N=0.0)
+
+    sc = load_scenario("paper-known", [], 0.204)   # 102 control steps
+    sim.run_closed_loop(sc, Zero(), progress=False)
+    assert capsys.readouterr().err == ""
+    sim.run_closed_loop(sc, Zero(), progress=True)
+    lines = capsys.readouterr().err.splitlines()
+    assert [ln.split(", wall")[0] for ln in lines] == [
+        "afsmc: paper-known zero: t = 0.1/0.2 s ( 49 %)",
+        "afsmc: paper-known zero: t = 0.2/0.2 s ( 98 %)",
+        "afsmc: paper-known zero: t = 0.2/0.2 s (100 %)"]

@@ -311,6 +311,13 @@ def run_module(module: str, n: int, log, keys: set[str] | None = None) -> dict:
     if status != "survived":
         raise SystemExit(f"{module}: the unmutated copy fails its tests ({what})")
     accepted = json.loads(ACCEPTED.read_text()) if ACCEPTED.exists() else {}
+    # an accepted key that names no candidate any more (its line moved or changed) must be
+    # reviewed again under its new key, not silently dropped
+    keys_now = {c.key for c in cands}
+    stale = sorted(k for k in accepted if any(k.startswith(f + ":") for f in spec["sources"])
+                   and k not in keys_now)
+    for k in stale:
+        log(f"[{module}] accepted but no longer a candidate (review it again): {k}")
     results = []
     t0 = time.monotonic()
     for i, m in enumerate(muts, 1):
@@ -339,6 +346,7 @@ def run_module(module: str, n: int, log, keys: set[str] | None = None) -> dict:
         "score": round(killed / max(1, killed + len(survived)), 4),
         "score_excl_equivalent": round(killed / max(1, killed + len(survived) - len(equivalent)), 4),
         "seconds": round(time.monotonic() - t0, 1),
+        "accepted_stale": stale,
         "survivors": [{"mutant": r["key"] if "key" in r else Mutant(**{k: r[k] for k in
                        ("file", "line", "col", "op", "orig", "repl", "text")}).key,
                        "line_text": r["text"], "accepted": r["accepted"]} for r in survived],

@@ -40,7 +40,7 @@ PYTEST = "python -m pytest -x -q -p no:cacheprovider --no-header"
 
 MODULES = {
     "metrics": ("host/afsmc/metrics.py", "tests/test_host_exact.py"),
-    "sim": ("host/afsmc/sim.py", "tests/test_host_exact.py"),
+    "sim": ("host/afsmc/sim.py", "tests/test_host_exact.py tests/test_progress.py"),
     "plant": ("host/afsmc/plant.py", "tests/test_host_exact.py tests/test_bench_plant.py"),
     "disturbance": ("host/afsmc/disturbance.py",
                     "tests/test_host_exact.py tests/test_bench_plant.py"),
