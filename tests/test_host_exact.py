@@ -607,6 +607,9 @@ def test_a_scenario_file_is_read_by_path_whatever_its_name(tmp_path):
     {"controller.eta": 1.0e6},
     {"controller.mass_hat_kg": 1.0e7},
     {"controller.gamma": 1.0e12},
+    {"controller.phi": 1.0e6},
+    {"disturbance.components": [{"kind": "noise", "std_N": 1.0, "cutoff_hz": 1.0,
+                                 "seed": 2**64 - 1}]},
 ])
 def test_scenario_accepts_each_hardening_bound_itself(changes):
     sc = scenario(**{"sim.duration_s": 1.0, **changes})
@@ -625,6 +628,9 @@ def test_scenario_accepts_each_hardening_bound_itself(changes):
     ({"controller.eta": 1_000_000.5}, "controller.eta", r"must be within 0 \.\. 1e\+06"),
     ({"controller.mass_hat_kg": 10_000_001.0}, "controller.mass_hat_kg", r"within 1e-09 \.\. 1e\+07"),
     ({"controller.gamma": 1.000001e12}, "controller.gamma", r"within 0 \.\. 1e\+12"),
+    ({"controller.phi": 1_000_000.5}, "controller.phi", r"within 1e-09 \.\. 1e\+06"),
+    ({"disturbance.components": [{"kind": "noise", "std_N": 1.0, "cutoff_hz": 1.0,
+                                  "seed": 2**64}]}, "seed", "seed"),
 ])
 def test_scenario_refuses_just_beyond_each_hardening_bound(changes, key, needle):
     with pytest.raises(ScenarioError, match=needle) as exc:
@@ -653,3 +659,17 @@ def test_a_toml_integer_too_long_to_read_names_pythons_reason(tmp_path):
     msg = str(exc.value)
     assert "\n" not in msg and "not valid TOML: " in msg
     assert "Exceeds the limit (4300 digits) for integer string conversion" in msg, msg
+
+
+def test_a_number_given_as_an_integer_is_read_as_a_float():
+    sc = scenario(**{"sim.duration_s": 2, "controller.gamma": 150})
+    assert type(sc.sim.duration_s) is float and sc.sim.duration_s == 2.0
+    assert type(sc.controller.gamma) is float and sc.controller.gamma == 150.0
+
+
+def test_an_integer_too_large_for_a_float64_is_refused_in_one_line():
+    """10^400 (401 digits) has no float64: a ScenarioError naming the key and its length."""
+    with pytest.raises(ScenarioError, match="number too large for a float64, got an integer "
+                                            "of 401 digits") as exc:
+        scenario(**{"controller.gamma": 10**400})
+    assert "controller.gamma" in str(exc.value)

@@ -120,3 +120,65 @@ def test_the_closed_loop_reports_progress_only_when_asked(capsys):
         "afsmc: paper-known zero: t = 0.1/0.2 s ( 49 %)",
         "afsmc: paper-known zero: t = 0.2/0.2 s ( 98 %)",
         "afsmc: paper-known zero: t = 0.2/0.2 s (100 %)"]
+
+
+def test_a_stream_that_cannot_say_if_it_is_a_terminal_gets_plain_lines(clock):
+    """A stream with write and flush but no isatty (a custom log object) is not a terminal:
+    plain lines, no redrawn bar."""
+    class Log:
+        def __init__(self) -> None:
+            self.text = ""
+
+        def write(self, s: str) -> None:
+            self.text += s
+
+        def flush(self) -> None:
+            pass
+
+    log = Log()
+    p = Progress(2, "log", dt_s=0.5, stream=log)
+    clock.t += 1.0
+    p.update(2)
+    assert log.text == "afsmc: log: t = 1.0/1.0 s (100 %), wall 1.0 s, 1.00x real time\n"
+
+
+def test_on_a_terminal_the_first_update_at_0_percent_is_drawn(clock):
+    out = io.StringIO()
+    p = Progress(1000, "long", dt_s=0.002, stream=out, tty=True)
+    clock.t += 1.0
+    p.update(1)                                   # 0 %: drawn once, not taken for a redraw
+    p.update(2)
+    # 0.002 s simulated in 1 s: 0.002x (shown 0.00x); (2.0 - 0.002) / 0.002 = 999 s left
+    assert out.getvalue() == ("\r[                         ] long: t = 0.0/2.0 s (  0 %), wall "
+                              "1.0 s, 0.00x real time, ~999 s left\x1b[K")
+
+
+def test_no_wall_time_yet_gives_0x_real_time_and_no_time_left(clock):
+    """With the clock not moved, the real-time factor is 0 (not a division by zero, not 1)."""
+    out = io.StringIO()
+    Progress(4, "instant", dt_s=0.5, stream=out, tty=False).update(4)
+    assert out.getvalue() == "afsmc: instant: t = 2.0/2.0 s (100 %), wall 0.0 s, 0.00x real time\n"
+
+
+def test_steps_are_2_ms_unless_told(clock):
+    """The default step is the paper's 500 Hz control period, 2 ms: 500 steps are 1 s."""
+    out = io.StringIO()
+    p = Progress(500, "default", stream=out, tty=False)
+    clock.t += 2.0
+    p.update(500)
+    assert out.getvalue() == "afsmc: default: t = 1.0/1.0 s (100 %), wall 2.0 s, 0.50x real time\n"
+
+
+def test_the_plant_at_exactly_the_speed_and_length_bounds_is_still_bounded():
+    """_check_bounded: |z'| = 1500 m/s and |error| = 1e5 m are allowed (<=); just beyond
+    either, the run stops with one line."""
+    from afsmc.errors import UserError
+    from afsmc.scenario import MAX_LENGTH_M, MAX_SPEED_M_S, load_scenario
+
+    assert (MAX_SPEED_M_S, MAX_LENGTH_M) == (1500.0, 1.0e5)
+    sc = load_scenario("paper-known", [], 0.01)
+    for v, e in ((1500.0, 0.0), (-1500.0, 0.0), (0.0, 1.0e5), (0.0, -1.0e5)):
+        sim._check_bounded(sc, 0.0, e, v, 0.0)
+    for v, e in ((1500.0000001, 0.0), (-1500.0000001, 0.0), (0.0, 100000.00001)):
+        with pytest.raises(UserError, match="the plant diverged"):
+            sim._check_bounded(sc, 0.0, e, v, 0.0)

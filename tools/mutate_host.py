@@ -97,6 +97,10 @@ def init(name: str, n: int) -> tuple[Path, int, int]:
     with use_db(str(db), WorkDB.Mode.open) as wdb:
         items = list(wdb.pending_work_items)
         kept = [i for i in items if all(KEEP.match(m.operator_name) for m in i.mutations)]
+        # the order the database gives is not the same from one init to the next: sort, so
+        # that the sample (seeded by the module's name) is the same mutants every run
+        kept.sort(key=lambda i: [(str(m.module_path), tuple(m.start_pos), m.operator_name,
+                                  m.occurrence) for m in i.mutations])
         rng = random.Random(name)
         run = set(i.job_id for i in (rng.sample(kept, n) if len(kept) > n else kept))
         for i in items:
