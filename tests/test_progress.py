@@ -182,3 +182,25 @@ def test_the_plant_at_exactly_the_speed_and_length_bounds_is_still_bounded():
     for v, e in ((1500.0000001, 0.0), (-1500.0000001, 0.0), (0.0, 100000.00001)):
         with pytest.raises(UserError, match="the plant diverged"):
             sim._check_bounded(sc, 0.0, e, v, 0.0)
+
+
+def test_on_a_terminal_a_first_update_at_1_percent_is_drawn(clock):
+    out = io.StringIO()
+    p = Progress(100, "short", dt_s=0.01, stream=out, tty=True)
+    clock.t += 1.0
+    p.update(1)
+    # 0.01 s simulated in 1 s: 0.01x; (1.0 - 0.01) / 0.01 = 99 s left
+    assert out.getvalue() == ("\r[                         ] short: t = 0.0/1.0 s (  1 %), wall "
+                              "1.0 s, 0.01x real time, ~99 s left\x1b[K")
+
+
+def test_off_a_terminal_the_time_rule_fires_at_exactly_10_s(clock):
+    """Updates 5 s apart, far below 10 % each: a line when 10 s have passed since the last
+    one (at 10 s, 20 s, 30 s of wall time), not later."""
+    out = io.StringIO()
+    p = Progress(10_000, "slow", dt_s=0.002, stream=out, tty=False)
+    for done in range(1, 7):
+        clock.t += 5.0
+        p.update(done)
+    walls = [ln.split("wall ")[1].split(" s")[0] for ln in out.getvalue().splitlines()]
+    assert walls == ["10.0", "20.0", "30.0"]
