@@ -673,3 +673,30 @@ def test_an_integer_too_large_for_a_float64_is_refused_in_one_line():
                                             "of 401 digits") as exc:
         scenario(**{"controller.gamma": 10**400})
     assert "controller.gamma" in str(exc.value)
+
+
+def test_an_unknown_key_is_named_as_is_up_to_60_characters_then_quoted_and_cut():
+    k60, k61 = "k" * 60, "k" * 61
+    with pytest.raises(ScenarioError) as exc:
+        scenario(**{f"sim.{k60}": 1})
+    assert f"sim.{k60}: unknown key" in str(exc.value)
+    with pytest.raises(ScenarioError) as exc:
+        scenario(**{f"sim.{k61}": 1})
+    assert f"sim.'{k60}': unknown key" in str(exc.value)
+
+
+def test_reference_omega_is_at_most_1e4_rad_s():
+    ref = {"kind": "cosine", "amplitude_m": 0.1}
+    sc = scenario(**{"reference": {**ref, "omega_rad_s": 1.0e4}})
+    assert sc.reference.omega_rad_s == 1.0e4
+    with pytest.raises(ScenarioError, match="reference.omega_rad_s"):
+        scenario(**{"reference": {**ref, "omega_rad_s": 10_000.5}})
+
+
+def test_an_override_value_may_itself_hold_an_equals_sign():
+    """--set KEY=VALUE splits at the first '=': 'a=b' is not a TOML literal, so it is taken
+    as the bare string 'a=b'."""
+    from afsmc.scenario import parse_override
+
+    assert parse_override("name=a=b") == (["name"], "a=b")
+    assert parse_override("controller.gamma = 2") == (["controller", "gamma"], 2)
