@@ -5,7 +5,8 @@
 #   host/afsmc                                       tools/mutate_host.py (cosmic-ray)
 # Everything runs in a copy of the repository (build/mutate/tree); the report with every
 # survivor is build/mutate/report.json. Survivors reviewed as equivalent or accepted are
-# listed with the reason in tools/mutate_accepted.json. About half an hour on 2 cores.
+# listed with the reason in tools/mutate_accepted.json. About 35 min on 2 cores (measured
+# 35 min 15 s whole, 2026-12-16, shared machine at load 2-3).
 # MUTATE_ARGS is passed to tools/mutate.py (e.g. MUTATE_ARGS="--only core").
 
 MUTATE_STAMP := $(VENV)/.mutate-installed
