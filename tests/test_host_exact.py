@@ -593,3 +593,110 @@ def test_a_scenario_file_is_read_by_path_whatever_its_name(tmp_path):
         load_scenario(str(tmp_path / "dir" / "missing"))   # a "/" makes it a path
     with pytest.raises(UserError, match="unknown scenario"):
         load_scenario("no-such-bundled-name")
+
+
+# ---------------------------------------------------------------- the hardening bounds (issue 9)
+
+
+@pytest.mark.parametrize("changes", [
+    {"sim.control_rate_hz": 10_000, "sim.plant_rate_hz": 10_000},    # a 100 us period
+    {"sim.control_rate_hz": 1, "sim.plant_rate_hz": 100_000},
+    {"initial.depth_m": 1.0e5},
+    {"reference": {"kind": "constant", "depth_m": 1.0e5}, "initial.depth_m": 0.0},
+    {"controller.mu": 1.0e3},
+    {"controller.eta": 1.0e6},
+    {"controller.mass_hat_kg": 1.0e7},
+    {"controller.gamma": 1.0e12},
+    {"controller.phi": 1.0e6},
+    {"disturbance.components": [{"kind": "noise", "std_N": 1.0, "cutoff_hz": 1.0,
+                                 "seed": 2**64 - 1}]},
+])
+def test_scenario_accepts_each_hardening_bound_itself(changes):
+    sc = scenario(**{"sim.duration_s": 1.0, **changes})
+    assert sc.sim.duration_s == 1.0
+
+
+@pytest.mark.parametrize("changes,key,needle", [
+    ({"sim.control_rate_hz": 10_001, "sim.plant_rate_hz": 20_002}, "sim.control_rate_hz",
+     "must be <= 10000 Hz"),
+    ({"sim.control_rate_hz": 1, "sim.plant_rate_hz": 100_001}, "sim.plant_rate_hz",
+     "must be <= 100000 Hz, got 100001"),
+    ({"initial.depth_m": 100_000.5}, "initial.depth_m", "100000"),
+    ({"reference": {"kind": "constant", "depth_m": 100_000.5}, "initial.depth_m": 0.0},
+     "reference.depth_m", "100000"),
+    ({"controller.mu": 1000.5}, "controller.mu", r"must be within 1 \.\. 1000, got 1000.5"),
+    ({"controller.eta": 1_000_000.5}, "controller.eta", r"must be within 0 \.\. 1e\+06"),
+    ({"controller.mass_hat_kg": 10_000_001.0}, "controller.mass_hat_kg", r"within 1e-09 \.\. 1e\+07"),
+    ({"controller.gamma": 1.000001e12}, "controller.gamma", r"within 0 \.\. 1e\+12"),
+    ({"controller.phi": 1_000_000.5}, "controller.phi", r"within 1e-09 \.\. 1e\+06"),
+    ({"disturbance.components": [{"kind": "noise", "std_N": 1.0, "cutoff_hz": 1.0,
+                                  "seed": 2**64}]}, "seed", "seed"),
+])
+def test_scenario_refuses_just_beyond_each_hardening_bound(changes, key, needle):
+    with pytest.raises(ScenarioError, match=needle) as exc:
+        scenario(**{"sim.duration_s": 1.0, **changes})
+    assert key in str(exc.value)
+
+
+def test_a_long_value_is_cut_to_60_characters_in_the_error():
+    """repr([1.0] * 30) is 150 characters: the message shows its first 57 and '...'."""
+    with pytest.raises(ScenarioError) as exc:
+        scenario(**{"controller.gamma": [1.0] * 30})
+    want = "expected a number, got list [" + "1.0, " * 11 + "1..."
+    assert str(exc.value).endswith(want), str(exc.value)
+
+
+def test_a_toml_integer_too_long_to_read_names_pythons_reason(tmp_path):
+    """tomllib raises ValueError for an integer of more than 4300 digits: one line, with
+    Python's own reason (not just the exception's name)."""
+    from afsmc.errors import UserError
+    from afsmc.scenario import load_scenario
+
+    f = tmp_path / "huge.toml"
+    f.write_text("name = 'x'\n[sim]\nduration_s = " + "9" * 5000 + "\n")
+    with pytest.raises(UserError) as exc:
+        load_scenario(str(f))
+    msg = str(exc.value)
+    assert "\n" not in msg and "not valid TOML: " in msg
+    assert "Exceeds the limit (4300 digits) for integer string conversion" in msg, msg
+
+
+def test_a_number_given_as_an_integer_is_read_as_a_float():
+    sc = scenario(**{"sim.duration_s": 2, "controller.gamma": 150})
+    assert type(sc.sim.duration_s) is float and sc.sim.duration_s == 2.0
+    assert type(sc.controller.gamma) is float and sc.controller.gamma == 150.0
+
+
+def test_an_integer_too_large_for_a_float64_is_refused_in_one_line():
+    """10^400 (401 digits) has no float64: a ScenarioError naming the key and its length."""
+    with pytest.raises(ScenarioError, match="number too large for a float64, got an integer "
+                                            "of 401 digits") as exc:
+        scenario(**{"controller.gamma": 10**400})
+    assert "controller.gamma" in str(exc.value)
+
+
+def test_an_unknown_key_is_named_as_is_up_to_60_characters_then_quoted_and_cut():
+    k60, k61 = "k" * 60, "k" * 61
+    with pytest.raises(ScenarioError) as exc:
+        scenario(**{f"sim.{k60}": 1})
+    assert f"sim.{k60}: unknown key" in str(exc.value)
+    with pytest.raises(ScenarioError) as exc:
+        scenario(**{f"sim.{k61}": 1})
+    assert f"sim.'{k60}': unknown key" in str(exc.value)
+
+
+def test_reference_omega_is_at_most_1e4_rad_s():
+    ref = {"kind": "cosine", "amplitude_m": 0.1}
+    sc = scenario(**{"reference": {**ref, "omega_rad_s": 1.0e4}})
+    assert sc.reference.omega_rad_s == 1.0e4
+    with pytest.raises(ScenarioError, match="reference.omega_rad_s"):
+        scenario(**{"reference": {**ref, "omega_rad_s": 10_000.5}})
+
+
+def test_an_override_value_may_itself_hold_an_equals_sign():
+    """--set KEY=VALUE splits at the first '=': 'a=b' is not a TOML literal, so it is taken
+    as the bare string 'a=b'."""
+    from afsmc.scenario import parse_override
+
+    assert parse_override("name=a=b") == (["name"], "a=b")
+    assert parse_override("controller.gamma = 2") == (["controller", "gamma"], 2)
