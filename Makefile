@@ -16,6 +16,7 @@ BENCH_TARGETS :=
 .PHONY: all firmware test sil paper sysdeps venv clean distclean bench
 all: firmware
 
+include protocol/protocol.mk
 -include firmware/*.mk
 
 SYSDEPS_STAMP := $(BUILD)/.sysdeps

@@ -15,13 +15,14 @@ BOARD_CC       ?= gcc
 BOARD_FW_SRC   := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c
 BOARD_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
 BOARD_HAL_SRC  := firmware/hal/linux/main.c firmware/hal/linux/socketcan.c
-BOARD_HDR      := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h)
+BOARD_HDR      := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
+                  $(GEN_C_HDR)
 
 BOARD_WARN   := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wundef -Werror
 # Board layer and core: freestanding C99, as on the MCU.
-BOARD_CFLAGS := -std=c99 -ffreestanding $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board
+BOARD_CFLAGS := -std=c99 -ffreestanding $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board $(GEN_INC)
 # Linux HAL: hosted C99 with the POSIX/Linux interfaces (timerfd, SocketCAN).
-BOARD_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board \
+BOARD_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board $(GEN_INC) \
                     -Ifirmware/hal/linux
 
 BOARD_FW_OBJ   := $(patsubst firmware/board/%.c,$(BOARD_HOST_DIR)/%.o,$(BOARD_FW_SRC))
@@ -66,7 +67,7 @@ $(BOARD_SO): $(BOARD_PIC_OBJ)
 # Cortex-M4 (thumb, -Os): size of the board layer alone and with the core.
 BOARD_M4_DIR   := $(BUILD)/cortex-m4/board
 BOARD_M4_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=soft -Os -ffunction-sections -fdata-sections \
-                  -std=c99 -ffreestanding $(BOARD_WARN) -Ifirmware/include -Ifirmware/board
+                  -std=c99 -ffreestanding $(BOARD_WARN) -Ifirmware/include -Ifirmware/board $(GEN_INC)
 BOARD_M4_OBJ   := $(patsubst firmware/board/%.c,$(BOARD_M4_DIR)/%.o,$(BOARD_FW_SRC))
 BOARD_M4_CORE  := $(patsubst firmware/core/%.c,$(BOARD_M4_DIR)/core_%.o,$(BOARD_CORE_SRC))
 

@@ -25,6 +25,8 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# the tests know the repository's layout (the package does not): the build is REPO/build
+os.environ.setdefault("AFSMC_BUILD", str(REPO / "build"))
 RESULTS_ENV = "AFSMC_VM_RESULTS"
 VCAN_DIR = Path(__file__).resolve().parent / "vcan"
 

@@ -17,7 +17,9 @@ import pytest
 
 from afsmc.transport import boardlib
 from afsmc.transport.base import REPO_ROOT
-from afsmc.transport.vcan import ID, load_dbc
+from afsmc.transport.vcan import frame_ids, load_dbc
+
+ID = frame_ids()  # message name -> CAN identifier, from the DBC
 
 DB = load_dbc()
 M = {m.name: m for m in DB.messages}

@@ -15,8 +15,10 @@ from afsmc.sim import run_closed_loop
 from afsmc.controller import ControlOutput
 from afsmc.transport import boardlib
 from afsmc.transport.base import REPO_ROOT
-from afsmc.transport.params import board_params_from_raw
-from afsmc.transport.vcan import ID, load_dbc
+from afsmc.params import board_params_from_raw
+from afsmc.transport.vcan import frame_ids, load_dbc
+
+ID = frame_ids()  # message name -> CAN identifier, from the DBC
 
 DB = load_dbc()
 M = {m.name: m for m in DB.messages}

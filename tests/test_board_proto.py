@@ -4,7 +4,9 @@ agree: on shared vectors (random and at the range edges), both directions."""
 from __future__ import annotations
 
 import ctypes
+import json
 import random
+import re
 import subprocess
 
 import cantools
@@ -12,8 +14,10 @@ import pytest
 
 from afsmc.transport import boardlib
 from afsmc.transport.base import DEFAULT_BOARD_BIN, REPO_ROOT
-from afsmc.transport.params import load_param_table
-from afsmc.transport.vcan import ID, load_dbc
+from afsmc import params
+from afsmc.transport.vcan import frame_ids, load_dbc
+
+ID = frame_ids()  # message name -> CAN identifier, from the DBC
 
 
 @pytest.fixture(scope="module")
@@ -136,12 +140,25 @@ def test_counters_frame_is_four_little_endian_u16(lib, db):
                                 "drop_out_of_range": 65535, "drop_stale_seq": 7}
 
 
-def test_dbc_ids_match_the_hosts_table(db):
-    assert {m.name: m.frame_id for m in db.messages} == ID
+def test_dbc_ids_and_lengths_match_the_firmwares_header(db):
+    # tb_proto.h is the firmware's copy of the DBC's identifiers and lengths: checked here
+    text = (REPO_ROOT / "firmware" / "board" / "tb_proto.h").read_text()
+    ids = {m: int(v, 16) for m, v in re.findall(r"#define TB_ID_(\w+)\s+0x([0-9A-F]+)u", text)}
+    lens = dict(re.findall(r"#define TB_LEN_(\w+)\s+([0-9]+)u", text))
+    assert ids == ID
+    for m in db.messages:
+        assert int(lens.get(m.name, lens.get(m.name.rsplit("_", 1)[0], -1))) == m.length, m.name
 
 
-def test_dbc_parameter_names_are_the_firmwares_table_in_order(db):
-    table = load_param_table(DEFAULT_BOARD_BIN)
+def test_the_firmwares_own_table_is_the_generated_one():
+    out = subprocess.run([str(DEFAULT_BOARD_BIN), "--list-params"], check=True,
+                         capture_output=True, text=True).stdout
+    keys = ("index", "name", "unit", "min", "max", "default", "scale_mult", "scale_div", "exp2")
+    assert json.loads(out) == [{k: getattr(p, k) for k in keys} for p in params.table()]
+
+
+def test_dbc_parameter_names_are_the_tables_in_order(db):
+    table = params.table()
     for msg_name in ("PARAM_READ", "PARAM_WRITE", "PARAM_ACK"):
         choices = db.get_message_by_name(msg_name).get_signal_by_name("index").choices
         assert {int(k): str(v) for k, v in choices.items()} == {p.index: p.name for p in table}

@@ -20,7 +20,7 @@ from afsmc.scenario import load_scenario
 from afsmc.transport import mavlink_dialect as md
 from afsmc.transport.base import BoardProcess, LinkError, Sample, arm, configure_board
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, crc_mcrf4xx
-from afsmc.transport.params import board_params_from_raw
+from afsmc.params import board_params_from_raw
 
 ROOT = Path(__file__).resolve().parents[1]
 

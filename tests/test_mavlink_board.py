@@ -15,7 +15,7 @@ from afsmc.firmware.convert import RawInput
 from afsmc.transport import mavlink_dialect as md
 from afsmc.transport.base import BoardProcess, Sample, arm
 from afsmc.transport.mavlink_udp import MavlinkUdpLink
-from afsmc.transport.params import load_param_table
+from afsmc import params
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -114,7 +114,7 @@ def test_sys_status_and_link_status_are_sent_periodically(client):
 
 def test_param_list_is_the_boards_own_table_with_defaults(board, board_bin, client):
     d = client.d
-    table = load_param_table(str(board_bin))
+    table = params.table()
     client.send(d.MAVLink_param_request_list_message(1, 1))
     vals = [m for m in client.recv_all(1.0) if m.get_type() == "PARAM_VALUE"]
     assert len(vals) == len(table)

@@ -18,7 +18,7 @@ import pytest
 
 from afsmc.transport.base import BoardProcess, find_board_binary
 from afsmc.transport.mavlink_udp import free_udp_port
-from afsmc.transport.params import load_param_table
+from afsmc import params
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +39,7 @@ def test_pymavlink_ground_station_tools_list_set_read_back_and_arm(running_board
     from pymavlink import mavparm, mavutil
 
     port, binary = running_board
-    table = load_param_table(str(binary))
+    table = params.table()
     m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
                                    source_component=190, dialect="common")
     try:

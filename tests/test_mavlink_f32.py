@@ -180,11 +180,14 @@ def test_host_reference_agrees_with_numpy_float32_where_no_double_rounding_is_po
 def test_board_conversion_of_float32_agrees_with_the_projects_si_to_raw_quantisation(lib):
     # afsmc.firmware.convert.quantise is the ONE SI->raw rule (half away from zero,
     # saturating); on float32 inputs and these scales its double product is exact
+    from afsmc import params
     from afsmc.firmware import convert
 
+    table = params.by_name()
     rng = random.Random(11)
     cases = [(convert.UM, FxScale(1000000, 1, 0)), (convert.Q4_UM, FxScale(1000000, 1, 4)),
-             (convert.MASS_Q16, FxScale(1, 1, 16)), (convert.LAMBDA_Q24, FxScale(1, 1, 24))]
+             (table["CTL_MASS_HAT"].scale, FxScale(1, 1, 16)),
+             (table["CTL_LAMBDA"].scale, FxScale(1, 1, 24))]
     for _ in range(5000):
         scale, sc = rng.choice(cases)
         x = bits_f32(f32_bits(rng.uniform(-1.0, 1.0) * 10.0 ** rng.randint(-6, 4)))

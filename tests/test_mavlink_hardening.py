@@ -25,7 +25,7 @@ from afsmc.scenario import load_scenario
 from afsmc.transport import mavlink_dialect as md
 from afsmc.transport.base import BoardProcess, LinkError, Sample, arm, configure_board
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, signing_now_10us
-from afsmc.transport.params import board_params_from_raw
+from afsmc.params import board_params_from_raw
 
 ROOT = Path(__file__).resolve().parents[1]
 FLOOD = ROOT / "tests" / "tools" / "udp_flood.py"

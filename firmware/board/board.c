@@ -3,39 +3,9 @@
 
 #include <stddef.h>
 
-#define S32_MAX ((int32_t)2147483647)
-#define S32_MIN (-S32_MAX - 1)
-
-/* Defaults: the paper's case 1 (Bessa, Dutra & Kreuzer 2008) at 500 Hz, in the core's raw
- * formats (afsmc.h). Ranges: what the board accepts on a write; afsmc_configure then checks
- * the combination when the board is armed. */
-static const board_param_info_t PARAMS[BOARD_NPARAMS] = {
-    /* name            unit           min          max           default      mult     div   exp2 */
-    {"CTL_MASS_HAT",  "kg",           655,         1966080000,   3276800,     1u,      1u,       16},
-    {"CTL_DRAG_HAT",  "N s^2/m^2",    0,           S32_MAX,      17179869,    1u,      1000000u, 36},
-    {"CTL_MU",        "",             65536,       655360,       65536,       1u,      1u,       16},
-    {"CTL_DRAG_BND",  "N s^2/m^2",    0,           S32_MAX,      0,           1u,      1000000u, 36},
-    {"CTL_DELTA",     "N",            0,           1000000000,   5000000,     1000000u, 1u,      0},
-    {"CTL_LAMBDA",    "1/s",          1678,        1677721600,   10066330,    1u,      1u,       24},
-    {"CTL_ETA",       "m/s^2",        0,           160000000,    1600000,     1000000u, 1u,      4},
-    {"CTL_PHI",       "m/s",          16,          160000000,    160000,      1000000u, 1u,      4},
-    {"CTL_GAMMA",     "N/(m/s)/s",    0,           655360000,    9830400,     1u,      1u,       16},
-    {"CTL_PERIOD",    "s",            100,         1000000,      2000,        1000000u, 1u,      0},
-    {"CTL_CENTRE_0",  "m/s",          -160000000,  160000000,    -80000,      1000000u, 1u,      4},
-    {"CTL_CENTRE_1",  "m/s",          -160000000,  160000000,    -16000,      1000000u, 1u,      4},
-    {"CTL_CENTRE_2",  "m/s",          -160000000,  160000000,    -8000,       1000000u, 1u,      4},
-    {"CTL_CENTRE_3",  "m/s",          -160000000,  160000000,    0,           1000000u, 1u,      4},
-    {"CTL_CENTRE_4",  "m/s",          -160000000,  160000000,    8000,        1000000u, 1u,      4},
-    {"CTL_CENTRE_5",  "m/s",          -160000000,  160000000,    16000,       1000000u, 1u,      4},
-    {"CTL_CENTRE_6",  "m/s",          -160000000,  160000000,    80000,       1000000u, 1u,      4},
-    {"CTL_THR_LIM",   "N",            1,           S32_MAX,      500000000,   1000000u, 1u,      0},
-    {"CTL_SMOOTHING", "",             0,           0,            0,           1u,      1u,       0},
-    {"BRD_WDG_US",    "s",            1000,        1000000,      20000,       1000000u, 1u,      0},
-    {"BRD_THR_MAX",   "N",            S32_MIN,     S32_MAX,      S32_MAX,     1000000u, 1u,      0},
-    {"BRD_THR_MIN",   "N",            S32_MIN,     S32_MAX,      S32_MIN,     1000000u, 1u,      0},
-    {"BRD_TELEM_DIV", "",             1,           255,          1,           1u,      1u,       0},
-    {"BRD_HB_MS",     "s",            10,          10000,        100,         1000u,   1u,       0},
-};
+/* The table (PARAMS) and params_to_core(), generated from protocol/parameters.toml. Ranges:
+ * what the board accepts on a write; afsmc_configure then checks the combination at ARM. */
+#include "board_params_table.h"
 
 /* ARM refusal detail when the board's own limits are inconsistent (not an afsmc_status_t). */
 #define BOARD_DETAIL_THR_MIN_MAX 100u
@@ -166,7 +136,6 @@ board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
 {
     afsmc_params_t p;
     afsmc_status_t rc;
-    unsigned i;
     *detail = 0u;
     if (b->mode == BOARD_ARMED) {
         return BOARD_CMD_ALREADY;
@@ -178,21 +147,7 @@ board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
         inc(&b->cnt.cmd_rejected);
         return BOARD_CMD_REFUSED_CONFIG;
     }
-    p.mass_hat_q16 = b->param[BOARD_P_MASS_HAT];
-    p.drag_hat_q36 = b->param[BOARD_P_DRAG_HAT];
-    p.mu_q16 = b->param[BOARD_P_MU];
-    p.drag_bound_q36 = b->param[BOARD_P_DRAG_BND];
-    p.delta_uN = b->param[BOARD_P_DELTA];
-    p.lambda_q24 = b->param[BOARD_P_LAMBDA];
-    p.eta_q4 = b->param[BOARD_P_ETA];
-    p.phi_q4 = b->param[BOARD_P_PHI];
-    p.gamma_q16 = b->param[BOARD_P_GAMMA];
-    p.period_us = (uint32_t)b->param[BOARD_P_PERIOD]; /* range 100..1e6: positive */
-    for (i = 0u; i < (unsigned)AFSMC_NSETS; i++) {
-        p.centres_q4[i] = b->param[BOARD_P_CENTRE_0 + (int)i];
-    }
-    p.thrust_limit_uN = b->param[BOARD_P_THR_LIM];
-    p.smoothing = (uint32_t)b->param[BOARD_P_SMOOTHING];
+    params_to_core(b->param, &p);
     rc = afsmc_configure(&b->cfg, &p);
     if (rc != AFSMC_OK) {
         *detail = (uint8_t)rc;

@@ -24,6 +24,7 @@
 #include <stdint.h>
 
 #include "afsmc/afsmc.h"
+#include "board_params.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -68,18 +69,10 @@ typedef struct {
     uint32_t overruns;           /* periods missed (timer expired more than once) */
 } board_timing_t;
 
-/* Parameter table. Values are raw int32 words (the core's raw formats, see afsmc.h);
- * SI value = raw * scale_div / (scale_mult * 2^exp2). */
-enum {
-    BOARD_P_MASS_HAT = 0, BOARD_P_DRAG_HAT, BOARD_P_MU, BOARD_P_DRAG_BND, BOARD_P_DELTA,
-    BOARD_P_LAMBDA, BOARD_P_ETA, BOARD_P_PHI, BOARD_P_GAMMA, BOARD_P_PERIOD,
-    BOARD_P_CENTRE_0, BOARD_P_CENTRE_1, BOARD_P_CENTRE_2, BOARD_P_CENTRE_3,
-    BOARD_P_CENTRE_4, BOARD_P_CENTRE_5, BOARD_P_CENTRE_6,
-    BOARD_P_THR_LIM, BOARD_P_SMOOTHING,
-    BOARD_P_WDG_US, BOARD_P_THR_MAX, BOARD_P_THR_MIN, BOARD_P_TELEM_DIV, BOARD_P_HB_MS,
-    BOARD_NPARAMS
-};
-
+/* Parameter table: protocol/parameters.toml is its one source. The build generates the enum
+ * (BOARD_P_* indices, BOARD_NPARAMS) into build/generated/board_params.h and the table into
+ * board_params_table.h (board.c). Values are raw int32 words (the core's raw formats, see
+ * afsmc.h); SI value = raw * scale_div / (scale_mult * 2^exp2). */
 typedef struct {
     const char *name;            /* <= 16 characters (MAVLink param_id) */
     const char *unit;            /* SI unit of the scaled value */

@@ -11,8 +11,10 @@ import pytest
 from afsmc.firmware import FixedController, convert
 from afsmc.scenario import load_scenario
 from afsmc.transport.base import Sample, arm, configure_board
-from afsmc.transport.params import board_params_from_raw
-from afsmc.transport.vcan import ID
+from afsmc.params import board_params_from_raw
+from afsmc.transport.vcan import frame_ids
+
+ID = frame_ids()  # message name -> CAN identifier, from the DBC
 
 
 @pytest.fixture

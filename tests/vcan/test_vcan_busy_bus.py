@@ -26,7 +26,7 @@ from afsmc.metrics import u_sha256
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import REPO_ROOT, Sample, arm, configure_board
-from afsmc.transport.params import board_params_from_raw
+from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
 DURATION = 2.0   # 1000 lockstep steps: seconds in the emulated VM, with the bus busy

@@ -17,7 +17,9 @@ from afsmc.metrics import u_sha256
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import REPO_ROOT, arm
-from afsmc.transport.vcan import ID, load_dbc
+from afsmc.transport.vcan import frame_ids, load_dbc
+
+ID = frame_ids()  # message name -> CAN identifier, from the DBC
 
 DURATION = 4.0  # 2000 lockstep steps: seq wraps several times; a few seconds in the VM
 

@@ -33,7 +33,7 @@ from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_board,
                                   find_board_binary, one_cpu_for_lockstep)
-from afsmc.transport.params import board_params_from_raw
+from afsmc.params import board_params_from_raw
 
 
 def register(sub: argparse._SubParsersAction) -> None:

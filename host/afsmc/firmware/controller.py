@@ -25,7 +25,7 @@ class FixedController:
 
     name = "fixed"
 
-    def __init__(self, scenario, thrust_limit_N: float = convert.DEFAULT_THRUST_LIMIT_N) -> None:
+    def __init__(self, scenario, thrust_limit_N: float | None = None) -> None:
         raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz,
                                     thrust_limit_N)
         self._init_raw(raw)

@@ -1,12 +1,15 @@
 """The ONE conversion from SI to the firmware's raw words, both ways.
 
 - `to_raw_params(controller_params, control_rate_hz)`: scenario ControllerParams -> raw
-  fixed-point parameters (formats in firmware/include/afsmc/afsmc.h and firmware/RANGES.md).
+  fixed-point parameters, with the names, scales and SI fields of the board's parameter table
+  (afsmc.params, generated from protocol/parameters.toml; formats in afsmc.h and RANGES.md).
 - `quantise_input(inp)`: a ControlInput (SI) -> the five int32 boundary words (um, um/s,
-  um/s^2), round half away from zero, saturated to int32. Every transport uses this.
+  um/s^2), saturated to int32. Every transport uses this.
 - `thrust_N(raw)` etc.: raw output words -> SI.
 
-Rounding rule for both: nearest, ties away from zero (the firmware's rule too)."""
+Rounding here, for both: nearest, ties away from zero, as the firmware's configure-time
+arithmetic (fixed.c) and its float32 parameter conversion (f32_fixed.c). The control step
+itself rounds ties towards +inf (firmware/RANGES.md); that is the firmware's business."""
 
 from __future__ import annotations
 
@@ -15,21 +18,15 @@ from dataclasses import dataclass
 
 from afsmc.controller import ControlInput
 from afsmc.errors import UserError
+from afsmc import params
 from afsmc.firmware.lib import NSETS, SMOOTHING_SAT
 
 INT32_MIN = -(1 << 31)
 INT32_MAX = (1 << 31) - 1
 
-# Scale factors: raw = round(SI * scale)
+# Scales of the boundary words (not parameters: those are in the parameter table).
 UM = 1e6                      # m -> um (also m/s -> um/s, m/s^2 -> um/s^2, N -> uN)
-Q4_UM = 16e6                  # m/s -> um/s Q4
-MASS_Q16 = 65536.0            # kg -> kg Q16
-DRAG_Q36 = 2.0**36 * 1e-6     # N s^2/m^2 -> uN s^2/um^2 Q36
-MU_Q16 = 65536.0
-LAMBDA_Q24 = 2.0**24          # 1/s -> 1/s Q24
-GAMMA_Q16 = 65536.0           # N/(m/s)/s = uN/(um/s)/s -> Q16
-
-DEFAULT_THRUST_LIMIT_N = 500.0   # the thruster's range; the paper's runs stay far below it
+Q4_UM = 16e6                  # m/s -> um/s Q4 (the telemetry's s)
 
 
 class ConversionError(UserError):
@@ -119,32 +116,58 @@ def control_period_us(control_rate_hz: float) -> int:
     return us
 
 
-def to_raw_params(p, control_rate_hz: float, thrust_limit_N: float = DEFAULT_THRUST_LIMIT_N) -> RawParams:
-    """Scenario ControllerParams (SI) -> the firmware's raw parameters. The firmware validates
-    them again (afsmc_configure) and refuses bad values with its own status codes; this
-    function only refuses what has no raw word at all, and tanh smoothing, which the
-    firmware does not implement."""
+def default_thrust_limit_N() -> float:
+    """The core's |u| clamp by default (the parameter table's default: the thruster's range;
+    the paper's runs stay far below it)."""
+    info = params.by_core_field()["thrust_limit_uN"]
+    return info.to_si(info.default)
+
+
+def _si_value(p, field: str) -> float:
+    name, i = params.split_field(field)
+    v = getattr(p, name)
+    return v if i is None else v[i]
+
+
+def to_raw_params(p, control_rate_hz: float, thrust_limit_N: float | None = None) -> RawParams:
+    """Scenario ControllerParams (SI) -> the firmware's raw parameters: every parameter of the
+    table with a core field, from its SI field and scale. Three have no scenario field: the
+    period (from control_rate_hz), the thrust limit (the argument, else the table's default)
+    and smoothing (sat). The firmware validates the words again (afsmc_configure) and refuses
+    bad values with its own status codes; this function only refuses what has no raw word at
+    all, and tanh smoothing, which the firmware does not implement."""
     if p.smoothing != "sat":
         raise ConversionError(f"controller.smoothing: {p.smoothing!r} is not supported by the "
                               "fixed-point firmware, which implements only 'sat' (tanh is "
                               "float-reference only)")
     if len(p.centers) != NSETS:
         raise ConversionError(f"controller.centers: the firmware has {NSETS} sets, got {len(p.centers)}")
-    return RawParams(
-        mass_hat_q16=_param("mass_hat_kg", p.mass_hat_kg, MASS_Q16),
-        drag_hat_q36=_param("drag_hat", p.drag_hat, DRAG_Q36),
-        mu_q16=_param("mu", p.mu, MU_Q16),
-        drag_bound_q36=_param("drag_bound", p.drag_bound, DRAG_Q36),
-        delta_uN=_param("delta_N", p.delta_N, UM),
-        lambda_q24=_param("lambda", p.lambda_, LAMBDA_Q24),
-        eta_q4=_param("eta", p.eta, Q4_UM),
-        phi_q4=_param("phi", p.phi, Q4_UM),
-        gamma_q16=_param("gamma", p.gamma, GAMMA_Q16),
-        period_us=control_period_us(control_rate_hz),
-        centres_q4=tuple(_param(f"centers[{i}]", c, Q4_UM) for i, c in enumerate(p.centers)),
-        thrust_limit_uN=_param("thrust_limit_N", thrust_limit_N, UM),
-        smoothing=SMOOTHING_SAT,
-    )
+    if thrust_limit_N is None:
+        thrust_limit_N = default_thrust_limit_N()
+    words: dict[str, int] = {}
+    arrays: dict[str, dict[int, int]] = {}
+    for info in params.table():
+        if info.core is None:
+            continue
+        field, i = params.split_field(info.core)
+        if info.si is not None:
+            raw = _param(info.si, _si_value(p, info.si), info.scale)
+        elif field == "period_us":
+            raw = control_period_us(control_rate_hz)
+        elif field == "thrust_limit_uN":
+            raw = _param("thrust_limit_N", thrust_limit_N, info.scale)
+        elif field == "smoothing":
+            raw = SMOOTHING_SAT
+        else:
+            raise ConversionError(f"{info.name}: the parameter table gives no SI field for "
+                                  f"core field {info.core}")
+        if i is None:
+            words[field] = raw
+        else:
+            arrays.setdefault(field, {})[i] = raw
+    for field, items in arrays.items():
+        words[field] = tuple(items[k] for k in range(len(items)))  # type: ignore[assignment]
+    return RawParams(**words)  # type: ignore[arg-type]
 
 
 def thrust_N(raw_uN: int) -> float:

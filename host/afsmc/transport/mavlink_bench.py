@@ -31,7 +31,7 @@ from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (BoardProcess, LinkController, LinkError, Sample, StepReply,
                                   arm, configure_board, find_board_binary, one_cpu_for_lockstep)
 from afsmc.transport.mavlink_udp import _TLOG_TS, MavlinkUdpLink, parse_key
-from afsmc.transport.params import board_params_from_raw
+from afsmc.params import board_params_from_raw
 
 
 class TimedController:

@@ -329,9 +329,9 @@ class MavlinkUdpLink(BoardLink):
     # ---- BoardLink: configuration ----
     def table(self):
         if self._table is None:
-            from afsmc.transport.params import by_name, load_param_table
+            from afsmc import params
 
-            self._table = by_name(load_param_table(str(find_board_binary(self.board_bin))))
+            self._table = params.by_name()
         return self._table
 
     def _info(self, name: str):

@@ -1,5 +1,7 @@
 """The SocketCAN link (vcan0 by default): frames encoded and decoded with cantools from
-protocol/thruster_board.dbc, sent and received with python-can, every frame of the exchange in
+the DBC (build/generated/thruster_board.dbc, made from protocol/thruster_board.dbc.in and the
+parameter table: frame IDs, lengths, ranges and every value table come from it, nothing is
+copied here), sent and received with python-can, every frame of the exchange in
 both directions logged to bus.log (python-can's Logger, candump format, `cantools decode` reads
 it). A kernel filter passes only the board's frames to this socket: other nodes' traffic on a
 shared bus is neither read nor logged here.
@@ -16,9 +18,11 @@ from pathlib import Path
 
 import can
 import cantools
+from cantools.database.namedsignalvalue import NamedSignalValue
 
-from afsmc.transport.base import (REPO_ROOT, BoardLink, BoardReport, CommandAck, LinkError,
-                                  MODES, ParamAck, Sample, StepReply)
+from afsmc import paths
+from afsmc.transport.base import (BoardLink, BoardReport, CommandAck, LinkError, ParamAck,
+                                  Sample, StepReply)
 
 # Control-plane timeouts are bounded by progress, not by a guess of how slow a machine is
 # (the emulated VM is 100x slower than a native bus): a request's timeout is a time of
@@ -27,33 +31,43 @@ from afsmc.transport.base import (REPO_ROOT, BoardLink, BoardReport, CommandAck,
 # ALREADY, taken as OK after a resend), at most CONTROL_TRIES times.
 CONTROL_TRIES = 4
 PROGRESS_FRAMES = 500
-# Only the board's own frames reach this socket (kernel filter): a busy bus costs nothing here.
-BOARD_TX_IDS = (0x180, 0x181, 0x182, 0x1C0, 0x1C1, 0x1F0, 0x1F1, 0x1F2, 0x1F3, 0x1F4)
-
-DBC_PATH = REPO_ROOT / "protocol" / "thruster_board.dbc"
-
-COMMANDS = {"ARM": 1, "DISARM": 2, "STATUS_REQUEST": 3, "CLEAR_COUNTERS": 4}
-CMD_NAMES = {v: k for k, v in COMMANDS.items()}
-CMD_RESULTS = ("OK", "REFUSED_CONFIG", "UNKNOWN_CMD", "ALREADY")
-PARAM_STATUS = ("OK", "UNKNOWN_INDEX", "OUT_OF_RANGE", "ARMED")
-PARAM_OPS = {1: "READ", 2: "WRITE"}
-
-ID = {"BOARD_CMD": 0x080, "STATE": 0x100, "SETPOINT_POS": 0x101, "SETPOINT_ACC": 0x102,
-      "PARAM_READ": 0x140, "PARAM_WRITE": 0x141, "THRUST": 0x180, "TELEM_A": 0x181,
-      "TELEM_B": 0x182, "PARAM_ACK": 0x1C0, "CMD_ACK": 0x1C1, "STATUS": 0x1F0,
-      "COUNTERS_A": 0x1F1, "COUNTERS_B": 0x1F2, "COUNTERS_C": 0x1F3, "TIMING": 0x1F4}
-
-
 VOLATILE = {"THRUST", "TELEM_A", "TELEM_B"}
 _FRAME = struct.Struct("=IB3x8s")  # struct can_frame
 
 
+def dbc_path() -> Path:
+    return paths.require(paths.DBC, "generated")
+
+
 def load_dbc() -> cantools.database.Database:
-    return cantools.database.load_file(str(DBC_PATH))
+    return cantools.database.load_file(str(dbc_path()))
 
 
-def _mode(v: int) -> str:
-    return MODES[v] if 0 <= v < len(MODES) else f"?{v}"
+def frame_ids(db: cantools.database.Database | None = None) -> dict[str, int]:
+    """Message name -> CAN identifier, from the DBC."""
+    return {m.name: m.frame_id for m in (db or load_dbc()).messages}
+
+
+def board_tx_ids(db: cantools.database.Database) -> tuple[int, ...]:
+    """The frames the board sends (its node in the DBC): the only ones this socket takes
+    (a kernel filter: a busy bus costs nothing here)."""
+    return tuple(m.frame_id for m in db.messages if "BOARD" in m.senders)
+
+
+def choices(db: cantools.database.Database, message: str, signal: str) -> dict[str, int]:
+    """A signal's value table from the DBC, name -> code."""
+    sig = db.get_message_by_name(message).get_signal_by_name(signal)
+    return {str(name): int(code) for code, name in (sig.choices or {}).items()}
+
+
+def code(v: object) -> int:
+    """The raw code of a decoded signal (a choice or a plain integer)."""
+    return v.value if isinstance(v, NamedSignalValue) else int(v)  # type: ignore[call-overload]
+
+
+def label(v: object) -> str:
+    """The name of a decoded choice; '?<code>' for a code the DBC does not name."""
+    return str(v.name) if isinstance(v, NamedSignalValue) else f"?{v}"
 
 
 class VcanLink(BoardLink):
@@ -66,9 +80,8 @@ class VcanLink(BoardLink):
         self.log_path = log_path
         self.db = load_dbc()
         self.msgs = {m.name: m for m in self.db.messages}
-        self.param_index = {str(name): int(idx) for idx, name in
-                            self.msgs["PARAM_WRITE"].get_signal_by_name("index").choices.items()}
-        self.param_name = {v: k for k, v in self.param_index.items()}
+        self.param_index = choices(self.db, "PARAM_WRITE", "index")
+        self.commands = choices(self.db, "BOARD_CMD", "cmd")
         self.bus: can.BusABC | None = None
         self.logger: can.Listener | None = None
         self.last_status: dict | None = None
@@ -109,7 +122,7 @@ class VcanLink(BoardLink):
             self.bus = can.Bus(interface="socketcan", channel=self.channel,
                                receive_own_messages=False,
                                can_filters=[{"can_id": i, "can_mask": 0x7FF, "extended": False}
-                                            for i in BOARD_TX_IDS])
+                                            for i in board_tx_ids(self.db)])
         except (OSError, can.CanError) as exc:
             raise LinkError(f"cannot open SocketCAN interface {self.channel}: {exc}") from exc
         if self.log_path is not None:
@@ -211,7 +224,7 @@ class VcanLink(BoardLink):
             return None
         if len(msg.data) != m.length:
             return None
-        d = m.decode(bytes(msg.data), scaling=False, decode_choices=False)
+        d = m.decode(bytes(msg.data), scaling=False, decode_choices=True)
         if m.name == "STATUS":
             self.last_status = d
         return m.name, d
@@ -271,58 +284,58 @@ class VcanLink(BoardLink):
                 return got, tries
         return None, CONTROL_TRIES
 
-    def _param_ack(self, index: int, op: int, timeout_s: float, send) -> ParamAck:
+    def _param_ack(self, index: int, op: str, timeout_s: float, send) -> ParamAck:
         got, _ = self._ask(send, {"PARAM_ACK"}, timeout_s,
-                           match=lambda d: d["index"] == index and d["op"] == op)
+                           match=lambda d: code(d["index"]) == index and d["op"] == op)
         if got is None:
             raise LinkError(f"no PARAM_ACK for parameter index {index}: {CONTROL_TRIES} requests, "
                             f"each answered by {timeout_s:g} s of silence")
         d = got[1]
-        status = PARAM_STATUS[d["status"]] if d["status"] < len(PARAM_STATUS) else f"?{d['status']}"
-        return ParamAck(name=self.param_name.get(index, f"#{index}"), index=index,
-                        op=PARAM_OPS.get(d["op"], "?"), status=status, value=int(d["value"]))
+        name = d["index"].name if isinstance(d["index"], NamedSignalValue) else f"#{index}"
+        return ParamAck(name=str(name), index=index, op=str(d["op"]), status=label(d["status"]),
+                        value=int(d["value"]))
 
     def param_read(self, name: str, timeout_s: float = 1.0) -> ParamAck:
         return self.param_read_index(self._index(name), timeout_s)
 
     def param_read_index(self, index: int, timeout_s: float = 1.0) -> ParamAck:
-        return self._param_ack(index, 1, timeout_s, lambda: self.send("PARAM_READ", index=index))
+        return self._param_ack(index, "READ", timeout_s, lambda: self.send("PARAM_READ", index=index))
 
     def param_write(self, name: str, value: int, timeout_s: float = 1.0) -> ParamAck:
         return self.param_write_index(self._index(name), value, timeout_s)
 
     def param_write_index(self, index: int, value: int, timeout_s: float = 1.0) -> ParamAck:
-        ack = self._param_ack(index, 2, timeout_s,
+        ack = self._param_ack(index, "WRITE", timeout_s,
                               lambda: self.send("PARAM_WRITE", index=index, value=value))
         if ack.name == "BRD_TELEM_DIV":
             self.telem_div = max(1, ack.value)
         return ack
 
     def command(self, command: str, timeout_s: float = 1.0) -> CommandAck:
-        code = COMMANDS.get(command)
-        if code is None:
-            raise LinkError(f"unknown command {command!r} (known: {', '.join(COMMANDS)})")
-        return self.command_code(code, timeout_s)
+        cmd = self.commands.get(command)
+        if cmd is None:
+            raise LinkError(f"unknown command {command!r} (known: {', '.join(self.commands)})")
+        return self.command_code(cmd, timeout_s)
 
-    def command_code(self, code: int, timeout_s: float = 1.0, keep_others: bool = False) -> CommandAck:
-        got, tries = self._ask(lambda: self.send_raw(ID["BOARD_CMD"], bytes([code])), {"CMD_ACK"},
-                               timeout_s, match=lambda d: d["cmd"] == code,
+    def command_code(self, cmd: int, timeout_s: float = 1.0, keep_others: bool = False) -> CommandAck:
+        got, tries = self._ask(lambda: self.send_raw(self.msgs["BOARD_CMD"].frame_id, bytes([cmd])),
+                               {"CMD_ACK"}, timeout_s, match=lambda d: code(d["cmd"]) == cmd,
                                keep_others=keep_others)
         if got is None:
-            raise LinkError(f"no CMD_ACK for command {code}: {CONTROL_TRIES} requests, each "
+            raise LinkError(f"no CMD_ACK for command {cmd}: {CONTROL_TRIES} requests, each "
                             f"answered by {timeout_s:g} s of silence")
         d = got[1]
-        res = CMD_RESULTS[d["result"]] if d["result"] < len(CMD_RESULTS) else f"?{d['result']}"
-        if tries > 1 and code == COMMANDS["ARM"] and res == "ALREADY":
+        res = label(d["result"])
+        if tries > 1 and d["cmd"] == "ARM" and res == "ALREADY":
             res = "OK"  # the first ARM did it; its answer was lost
-        return CommandAck(command=CMD_NAMES.get(code, f"#{code}"), result=res,
-                          mode=_mode(d["mode"]), detail=int(d["detail"]))
+        name = str(d["cmd"]) if isinstance(d["cmd"], NamedSignalValue) else f"#{cmd}"
+        return CommandAck(command=name, result=res, mode=label(d["mode"]), detail=int(d["detail"]))
 
     def report(self, timeout_s: float = 1.0) -> BoardReport:
         want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "TIMING"}
-        ids = {ID[n] for n in want}
+        ids = {self.msgs[n].frame_id for n in want}
         self._inbox = [m for m in self._inbox if m.arbitration_id not in ids]  # no stale parts
-        self.command_code(COMMANDS["STATUS_REQUEST"], timeout_s, keep_others=True)
+        self.command_code(self.commands["STATUS_REQUEST"], timeout_s, keep_others=True)
         parts: dict[str, dict] = {}
         while want - parts.keys():
             got = self.wait_for(want - parts.keys(), timeout_s, keep_others=True, progress=True)
@@ -335,7 +348,7 @@ class VcanLink(BoardLink):
             counters.update({k: int(v) for k, v in parts[n].items()})
         t = parts["TIMING"]
         faults = {k[len("fault_"):]: bool(v) for k, v in st.items() if k.startswith("fault_")}
-        return BoardReport(mode=_mode(st["mode"]), faults=faults, counters=counters,
+        return BoardReport(mode=label(st["mode"]), faults=faults, counters=counters,
                            timing={"jitter_max_s": t["jitter_max"] * 1e-6,
                                    "jitter_mean_s": t["jitter_mean"] * 1e-6,
                                    "exec_max_s": t["exec_max"] * 1e-6,
@@ -371,7 +384,7 @@ class VcanLink(BoardLink):
                     self._requeue(b)
             elif a is not None:
                 self._requeue(a)
-        return StepReply(seq=int(th["seq"]), thrust_uN=int(th["thrust"]), mode=_mode(th["mode"]),
+        return StepReply(seq=int(th["seq"]), thrust_uN=int(th["thrust"]), mode=label(th["mode"]),
                          limited=bool(th["limited"]), core_sat=bool(th["core_sat"]),
                          setpoint_stale=bool(th["setpoint_stale"]),
                          forced_zero=bool(th["forced_zero"]), step=int(th["step"]),

@@ -22,7 +22,7 @@ from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_board,
                                   find_board_binary)
-from afsmc.transport.params import board_params_from_raw
+from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
 
