@@ -50,7 +50,7 @@ def test_lockstep_sil_over_vcan_is_bit_identical_to_the_in_process_fixed_run_and
     # `cantools decode` (its CLI) reads the log with the DBC: configuration and the first steps
     head = "\n".join(lines[:400]) + "\n"
     dec = subprocess.run([sys.executable, "-m", "cantools", "decode",
-                          str(REPO_ROOT / "protocol" / "thruster_board.dbc")],
+                          str(REPO_ROOT / "build" / "generated" / "thruster_board.dbc")],
                          input=head, capture_output=True, text=True, timeout=600)
     assert dec.returncode == 0, dec.stderr
     for name in ("PARAM_WRITE(", "PARAM_ACK(", "CMD_ACK(", "STATE(", "THRUST(", "TELEM_B("):
