@@ -66,8 +66,9 @@ $(BUILD)/host/thruster-board: $(MAV_HOST_OBJ)
 # `mavproxy.py --dialect afsmc_board`. The host package itself loads it from build/.
 MAV_PY_STAMP := $(MAV_DIR)/.python-dialect
 $(MAV_PY_STAMP): $(MAV_XML) firmware/mavlink.mk host/afsmc/transport/mavlink_dialect.py $(VENV)/.installed
-	@$(PY) -c 'import shutil, os, pymavlink; from afsmc.transport import mavlink_dialect as m; \
-	  p = m.generate(); d = os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20"); \
+	@$(PY) -c 'import shutil, os, pymavlink; from pathlib import Path; \
+	  from afsmc.transport import mavlink_dialect as m; \
+	  p = m.generate(Path("$(MAV_XML)"), Path("$(MAV_DIR)/python")); d = os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20"); \
 	  shutil.copy(p, os.path.join(d, "afsmc_board.py")); print("dialect module:", p, "->", d)'
 	@touch $@
 

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from afsmc import vm
-from afsmc.transport.base import DEFAULT_BOARD_BIN, REPO_ROOT
+from support import DEFAULT_BOARD_BIN, REPO_ROOT
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ import subprocess
 import pytest
 
 from afsmc.transport import boardlib
-from afsmc.transport.base import REPO_ROOT
+from support import REPO_ROOT
 from afsmc.transport.vcan import frame_ids, load_dbc
 
 ID = frame_ids()  # message name -> CAN identifier, from the DBC

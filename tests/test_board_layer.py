@@ -14,7 +14,7 @@ from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.controller import ControlOutput
 from afsmc.transport import boardlib
-from afsmc.transport.base import REPO_ROOT
+from support import REPO_ROOT
 from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import frame_ids, load_dbc
 

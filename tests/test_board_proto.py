@@ -13,7 +13,7 @@ import cantools
 import pytest
 
 from afsmc.transport import boardlib
-from afsmc.transport.base import DEFAULT_BOARD_BIN, REPO_ROOT
+from support import DEFAULT_BOARD_BIN, REPO_ROOT
 from afsmc import params
 from afsmc.transport.vcan import frame_ids, load_dbc
 

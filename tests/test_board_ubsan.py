@@ -8,7 +8,7 @@ import os
 import subprocess
 import sys
 
-from afsmc.transport.base import REPO_ROOT
+from support import REPO_ROOT
 
 UBSAN_LIB = REPO_ROOT / "build" / "host" / "libthruster_board-ubsan.so"
 

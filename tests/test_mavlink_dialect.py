@@ -10,6 +10,7 @@ from pathlib import Path
 from afsmc.transport import mavlink_dialect as md
 
 ROOT = Path(__file__).resolve().parents[1]
+DIALECT_XML = ROOT / "protocol" / "afsmc_board.xml"
 
 
 def _ids(xml: Path) -> set[int]:
@@ -17,7 +18,7 @@ def _ids(xml: Path) -> set[int]:
 
 
 def test_dialect_ids_collide_with_no_xml_that_pymavlink_ships():
-    own = _ids(md.DIALECT_XML)
+    own = _ids(DIALECT_XML)
     assert own == set(md.DIALECT_MESSAGE_IDS)
     shipped = sorted(md.shipped_xml_dir().glob("*.xml"))
     names = {p.name for p in shipped}
@@ -27,7 +28,7 @@ def test_dialect_ids_collide_with_no_xml_that_pymavlink_ships():
 
 
 def test_dialect_includes_common_and_the_host_module_knows_common_and_own_messages():
-    assert "<include>common.xml</include>" in md.DIALECT_XML.read_text()
+    assert "<include>common.xml</include>" in DIALECT_XML.read_text()
     mod = md.load()
     assert mod.MAVLINK_MSG_ID_HEARTBEAT == 0
     assert mod.MAVLINK_MSG_ID_PARAM_SET == 23
@@ -57,7 +58,7 @@ def test_dialect_command_id_collides_with_no_mav_cmd_that_pymavlink_ships():
             out |= {int(v) for v in re.findall(r'<entry value="(\d+)"', m.group(1))}
         return out
 
-    own = cmds(md.DIALECT_XML.read_text())
+    own = cmds(DIALECT_XML.read_text())
     assert own == {54100}
     for xml in md.shipped_xml_dir().glob("*.xml"):
         assert not own & cmds(xml.read_text()), xml.name

@@ -15,7 +15,7 @@ import subprocess
 import pytest
 
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import REPO_ROOT
+from support import REPO_ROOT
 
 LIB = REPO_ROOT / "build" / "host" / "libafsmc_mav_inproc.so"
 KEY = bytes(range(32))

@@ -16,7 +16,7 @@ from fractions import Fraction
 import pytest
 
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import REPO_ROOT
+from support import REPO_ROOT
 
 from test_board_edges import PARAMS as DOC_PARAMS   # the documented table (PROTOCOL.md)
 

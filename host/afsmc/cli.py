@@ -9,6 +9,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
+from afsmc import paths
 from afsmc.errors import UserError
 
 COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil")
@@ -16,6 +17,8 @@ COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil")
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="afsmc", description=__doc__)
+    parser.add_argument("--build", metavar="DIR", default=None,
+                        help=f"the build directory (default: ${paths.ENV_VAR}, else ./build)")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(f"afsmc.commands.{name}").register(sub)
@@ -29,6 +32,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             stream.reconfigure(line_buffering=True)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.build is not None:
+        paths.set_build_dir(args.build)
     try:
         with warnings.catch_warnings():
             # a numerical warning (overflow, invalid value) is a result nobody should trust:

@@ -44,6 +44,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from afsmc import paths
 from afsmc.metrics import u_sha256
 
 IN_MAGIC = 0x56474641   # 'AFGV'
@@ -59,7 +60,6 @@ FORMAT_KEY = "golden-v1"
 PAPER_SCENARIOS = ("paper-known", "paper-uncertain")
 BENCH_SECONDS = 10.0
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 # The inputs depend on these files (closed-loop float runs and the boundary conversion):
 # regenerate when any of them changes.
 _INPUT_SOURCES = ("golden.py", "sim.py", "reference.py", "plant.py", "scenario.py",
@@ -372,8 +372,8 @@ def generate(out_dir: Path, host_runner: Path, force: bool = False, log=print) -
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m afsmc.golden", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=REPO_ROOT / "build" / "golden")
-    ap.add_argument("--host-runner", type=Path, default=REPO_ROOT / "build" / "host" / "golden_runner")
+    ap.add_argument("--out", type=Path, default=paths.build_path("golden"))
+    ap.add_argument("--host-runner", type=Path, default=paths.build_path("host/golden_runner"))
     ap.add_argument("--force", action="store_true", help="regenerate the input vectors")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)

@@ -28,9 +28,12 @@ class BuildMissing(UserError):
 
 
 def set_build_dir(path: str | Path | None) -> None:
-    """Overrides the environment and the default (None: back to them)."""
+    """Overrides the environment and the default (None: back to them). Also sets AFSMC_BUILD,
+    so that processes this one starts (the VM's guest, a board) find the same build."""
     global _override
     _override = Path(path).resolve() if path is not None else None
+    if _override is not None:
+        os.environ[ENV_VAR] = str(_override)
 
 
 def build_dir() -> Path:

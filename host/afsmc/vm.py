@@ -26,6 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from afsmc import paths
 from afsmc.errors import UserError
 
 IN_VM_ENV = "AFSMC_IN_VM"          # set to 1 inside the guest
@@ -39,7 +40,6 @@ IN_VM_ENV = "AFSMC_IN_VM"          # set to 1 inside the guest
 # loads. tests/test_vm_guest_cpu.py shows the fault and that this model avoids it.
 GUEST_CPU = "max,avx=off,avx2=off,fma=off"
 KERNEL_ENV = "AFSMC_VM_KERNEL"     # override the kernel image
-REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 class VMError(UserError):
@@ -139,7 +139,7 @@ def vm_unavailable_reason() -> str | None:
     return None
 
 
-MPL_DIR = REPO_ROOT / "build" / "vm" / "mplconfig"
+MPL_DIR = paths.build_path("vm/mplconfig")
 
 
 def _prepare_font_cache(mpl_dir: Path = MPL_DIR) -> None:
@@ -248,7 +248,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     if reason:
         raise VMError(f"cannot start the vcan VM: {reason}")
     cwd = Path(cwd or os.getcwd()).resolve()
-    scratch_root = REPO_ROOT / "build" / "vm"
+    scratch_root = paths.build_path("vm")
     scratch_root.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(prefix="run-", dir=scratch_root))
     rc_file = scratch / "rc"

@@ -25,7 +25,8 @@ from afsmc.firmware.convert import RawInput
 from afsmc.metrics import u_sha256
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import REPO_ROOT, Sample, arm, configure_board
+from afsmc.transport.base import Sample, arm, configure_board
+from support import REPO_ROOT
 from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 

@@ -16,7 +16,8 @@ from afsmc.firmware import FixedController
 from afsmc.metrics import u_sha256
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import REPO_ROOT, arm
+from afsmc.transport.base import arm
+from support import REPO_ROOT
 from afsmc.transport.vcan import frame_ids, load_dbc
 
 ID = frame_ids()  # message name -> CAN identifier, from the DBC

@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import ctypes
 import os
-import subprocess
 from pathlib import Path
 
+from afsmc import paths
 from afsmc.errors import UserError
 
 NSETS = 7
@@ -17,10 +17,7 @@ ONE_Q30 = 1 << 30
 SMOOTHING_SAT = 0
 SMOOTHING_TANH = 1
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
 LIB_TARGET = "build/host/libafsmc.so"
-LIB_PATH = REPO_ROOT / LIB_TARGET
-_SOURCES = ("firmware/core", "firmware/include/afsmc")
 
 SAT_NAMES = ("ztilde", "ztilde_dot", "s", "a_r", "drag", "K", "dhat_adapt", "thrust")
 
@@ -86,42 +83,17 @@ class FirmwareLibError(UserError):
     """The host build of the firmware library is missing or does not match the binding."""
 
 
-def _stale(lib: Path) -> bool:
-    if not lib.exists():
-        return True
-    t = lib.stat().st_mtime
-    for d in _SOURCES:
-        for f in (REPO_ROOT / d).glob("*.[ch]"):
-            if f.stat().st_mtime > t:
-                return True
-    return False
-
-
-def _build() -> None:
-    try:
-        proc = subprocess.run(["make", "-C", str(REPO_ROOT), LIB_TARGET], capture_output=True,
-                              text=True, check=False)
-    except FileNotFoundError as exc:
-        raise FirmwareLibError(f"{LIB_PATH} is missing and `make` is not available: "
-                               f"run `make {LIB_TARGET}` in {REPO_ROOT}") from exc
-    if proc.returncode != 0:
-        raise FirmwareLibError(f"`make {LIB_TARGET}` failed in {REPO_ROOT}:\n"
-                               f"{proc.stdout[-2000:]}{proc.stderr[-2000:]}")
-
-
 _LIB: ctypes.CDLL | None = None
 
 
 def load() -> ctypes.CDLL:
-    """The loaded library (built with `make build/host/libafsmc.so` first when missing or
-    older than the firmware sources). AFSMC_LIB overrides the path (no build then)."""
+    """The loaded library: the build's (afsmc.paths), or AFSMC_LIB. The package never builds
+    it: a missing library is an error naming `make build/host/libafsmc.so`."""
     global _LIB
     if _LIB is not None:
         return _LIB
     override = os.environ.get("AFSMC_LIB")
-    path = Path(override) if override else LIB_PATH
-    if override is None and (REPO_ROOT / "firmware/core.mk").exists() and _stale(path):
-        _build()
+    path = Path(override) if override else paths.require(paths.CORE_LIB, LIB_TARGET)
     if not path.exists():
         raise FirmwareLibError(f"firmware library {path} not found: build it with `make {LIB_TARGET}`")
     lib = ctypes.CDLL(str(path))

@@ -28,14 +28,13 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from afsmc import paths
 from afsmc.controller import ControlInput, ControlOutput
 from afsmc.errors import UserError
 from afsmc.firmware import convert
 from afsmc.firmware.convert import RawInput, RawParams
 
 MODES = ("DISARMED", "ARMED", "FAILSAFE")
-REPO_ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_BOARD_BIN = REPO_ROOT / "build" / "host" / "thruster-board"
 
 
 class LinkError(UserError):
@@ -225,7 +224,9 @@ class BoardLink(ABC):
 
 
 def find_board_binary(explicit: str | Path | None = None) -> Path:
-    path = Path(explicit or os.environ.get("AFSMC_BOARD_BIN") or DEFAULT_BOARD_BIN)
+    """The board's Linux binary: explicit (--board), AFSMC_BOARD_BIN, else the build's."""
+    chosen = explicit or os.environ.get("AFSMC_BOARD_BIN")
+    path = Path(chosen) if chosen else paths.require(paths.BOARD_BIN, "board")
     if not path.is_file() or not os.access(path, os.X_OK):
         raise UserError(f"board firmware not found at {path}: build it with `make board`")
     return path

@@ -13,10 +13,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from afsmc import paths
 from afsmc.errors import UserError
-from afsmc.transport.base import REPO_ROOT
-
-LIB_PATH = REPO_ROOT / "build" / "host" / "libthruster_board.so"
 
 u8, u16, u32, i32, cbool = (ctypes.c_uint8, ctypes.c_uint16, ctypes.c_uint32, ctypes.c_int32,
                             ctypes.c_bool)
@@ -97,7 +95,8 @@ C_NAMES = {"STATE": "state", "SETPOINT_POS": "setpoint_pos", "SETPOINT_ACC": "se
 
 
 def load(path: Path | None = None) -> ctypes.CDLL:
-    p = Path(path or os.environ.get("AFSMC_BOARD_LIB") or LIB_PATH)
+    chosen = path or os.environ.get("AFSMC_BOARD_LIB")
+    p = Path(chosen) if chosen else paths.require(paths.BOARD_LIB, "board")
     if not p.exists():
         raise UserError(f"{p} not built: run `make board`")
     lib = ctypes.CDLL(str(p))

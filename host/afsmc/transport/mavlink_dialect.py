@@ -2,8 +2,10 @@
 reference conversions between float32 wire fields and the board's fixed-point integers.
 
 The dialect module is generated with pymavlink's mavgen from the same XML the firmware build
-uses (plus the common.xml that the installed pymavlink ships), into build/mavlink/python/,
-regenerated when the XML or the pymavlink version changes. Nothing generated is committed."""
+uses (plus the common.xml that the installed pymavlink ships), into build/mavlink/python/, by
+the build (firmware/mavlink.mk calls generate(); regenerated when the XML or the pymavlink
+version changes). The host only loads it from the build (afsmc.paths). Nothing generated is
+committed."""
 
 from __future__ import annotations
 
@@ -21,8 +23,8 @@ from fractions import Fraction
 from pathlib import Path
 from types import ModuleType
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-DIALECT_XML = REPO_ROOT / "protocol" / "afsmc_board.xml"
+from afsmc import paths
+
 DIALECT_NAME = "afsmc_board"
 #: The dialect's own message IDs (documented in protocol/MAVLINK.md).
 DIALECT_MESSAGE_IDS = (54100, 54101, 54102, 54103)
@@ -41,28 +43,23 @@ def shipped_xml_dir() -> Path:
     return _pymavlink_dir() / "dialects" / "v20"
 
 
-def _build_dir() -> Path:
-    return Path(os.environ.get("AFSMC_BUILD", REPO_ROOT / "build")) / "mavlink" / "python"
-
-
-def _fingerprint() -> str:
+def _fingerprint(xml: Path) -> str:
     import pymavlink.generator.mavgen as mg
 
-    h = hashlib.sha256(DIALECT_XML.read_bytes())
+    h = hashlib.sha256(xml.read_bytes())
     h.update(str(getattr(mg, "__file__", "")).encode())
     for name in ("common.xml", "standard.xml", "minimal.xml"):
         h.update((shipped_xml_dir() / name).read_bytes())
     return h.hexdigest()[:16]
 
 
-def generate(out_dir: Path | None = None) -> Path:
-    """Generate the Python module of the dialect (if stale) and return its path."""
+def generate(xml: Path, out_dir: Path) -> Path:
+    """Generate the Python module of the dialect `xml` into out_dir (if stale); its path."""
     from pymavlink.generator import mavgen
 
-    out_dir = out_dir or _build_dir()
     target = out_dir / f"{DIALECT_NAME}.py"
     stamp = out_dir / f"{DIALECT_NAME}.fingerprint"
-    fp = _fingerprint()
+    fp = _fingerprint(xml)
     if target.exists() and stamp.exists() and stamp.read_text().strip() == fp:
         return target
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -70,12 +67,12 @@ def generate(out_dir: Path | None = None) -> Path:
         tmpd = Path(tmp)
         for name in ("common.xml", "standard.xml", "minimal.xml"):
             shutil.copy(shipped_xml_dir() / name, tmpd / name)
-        shutil.copy(DIALECT_XML, tmpd / DIALECT_XML.name)
+        shutil.copy(xml, tmpd / xml.name)
         opts = mavgen.Opts(str(tmpd / "out"), wire_protocol="2.0", language="Python", validate=False)
         with contextlib.redirect_stdout(io.StringIO()):  # mavgen narrates every step
-            ok = mavgen.mavgen(opts, [str(tmpd / DIALECT_XML.name)])
+            ok = mavgen.mavgen(opts, [str(tmpd / xml.name)])
         if not ok:
-            raise RuntimeError(f"mavgen failed on {DIALECT_XML}")
+            raise RuntimeError(f"mavgen failed on {xml}")
         produced = tmpd / "out.py"
         # atomic replace: concurrent generators never see a half-written module
         tmp_target = out_dir / f".{DIALECT_NAME}.{os.getpid()}.py"
@@ -91,7 +88,7 @@ def load() -> ModuleType:
     """The generated pymavlink module of the dialect (MAVLink class, message classes)."""
     global _loaded
     if _loaded is None:
-        path = generate()
+        path = paths.require(f"{paths.MAVLINK_PYTHON}/{DIALECT_NAME}.py", "mavlink-python")
         spec = importlib.util.spec_from_file_location(f"afsmc_mavlink_{DIALECT_NAME}", path)
         assert spec is not None and spec.loader is not None
         mod = importlib.util.module_from_spec(spec)
