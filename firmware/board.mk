@@ -4,7 +4,7 @@
 #
 # Another link joins the Linux target by adding its objects as extra prerequisites of the
 # binary (the link rule uses $^), e.g. in mavlink.mk:
-#     $(BOARD_BIN): $(BUILD)/host/board/mavlink_link.o
+#     $(BOARD_BIN): $(BUILD)/host/mavlink/hal_mavlink_udp.o
 # and defining hal_mavlink_open() (firmware/hal/linux/link.h).
 
 BOARD_HOST_DIR := $(BUILD)/host/board
@@ -14,7 +14,7 @@ BOARD_CC       ?= gcc
 
 BOARD_FW_SRC   := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c
 BOARD_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
-BOARD_HAL_SRC  := firmware/hal/linux/main.c firmware/hal/linux/socketcan.c
+BOARD_HAL_SRC  := firmware/hal/linux/main.c firmware/hal/linux/clock.c firmware/hal/linux/socketcan.c
 BOARD_HDR      := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
                   $(GEN_C_HDR)
 

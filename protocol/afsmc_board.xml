@@ -24,6 +24,42 @@
       <entry value="1" name="AFSMC_BOARD_MODE_ARMED"><description>Each state sample runs one control step.</description></entry>
       <entry value="2" name="AFSMC_BOARD_MODE_FAILSAFE"><description>Watchdog expired: thrust zero until a new arm.</description></entry>
     </enum>
+    <enum name="AFSMC_THRUST_FLAGS" bitmask="true">
+      <description>AFSMC_THRUST.flags: what happened in the step (the CAN THRUST frame's flag bits).</description>
+      <entry value="1" name="AFSMC_THRUST_FLAG_LIMITED"><description>The board's thrust limits (BRD_THR_MIN/MAX) clamped u.</description></entry>
+      <entry value="2" name="AFSMC_THRUST_FLAG_CORE_SAT"><description>A core saturation counter moved this step.</description></entry>
+      <entry value="4" name="AFSMC_THRUST_FLAG_SETPOINT_STALE"><description>The setpoint's seq differs from the state's.</description></entry>
+      <entry value="8" name="AFSMC_THRUST_FLAG_FORCED_ZERO"><description>Thrust forced to zero: not armed, failsafe, or no sample/setpoint since arm.</description></entry>
+    </enum>
+    <enum name="AFSMC_BOARD_FAULT" bitmask="true">
+      <description>AFSMC_BOARD_STATUS.faults (the CAN STATUS frame's fault bits).</description>
+      <entry value="1" name="AFSMC_BOARD_FAULT_WATCHDOG"><description>The watchdog tripped (FAILSAFE); cleared by ARM and DISARM.</description></entry>
+      <entry value="2" name="AFSMC_BOARD_FAULT_CONFIG"><description>The last ARM was refused for the configuration (last_config_status says why).</description></entry>
+      <entry value="4" name="AFSMC_BOARD_FAULT_TX"><description>A message could not be sent.</description></entry>
+      <entry value="8" name="AFSMC_BOARD_FAULT_RX_OVERFLOW"><description>The receive queue overflowed.</description></entry>
+    </enum>
+    <enum name="AFSMC_DROP_REASON">
+      <description>Why the board dropped an input (board_drop_t; one counter each in AFSMC_BOARD_STATUS, drop_*).</description>
+      <entry value="0" name="AFSMC_DROP_REASON_UNKNOWN_ID"><description>A message the board does not take.</description></entry>
+      <entry value="1" name="AFSMC_DROP_REASON_BAD_LENGTH"><description>Payload length differs from the protocol's.</description></entry>
+      <entry value="2" name="AFSMC_DROP_REASON_OUT_OF_RANGE"><description>A value outside its documented range.</description></entry>
+      <entry value="3" name="AFSMC_DROP_REASON_STALE_SEQ"><description>Sequence counter behind the last accepted one.</description></entry>
+      <entry value="4" name="AFSMC_DROP_REASON_REPEATED_SEQ"><description>Sequence counter equal to the last accepted one.</description></entry>
+      <entry value="5" name="AFSMC_DROP_REASON_UNPAIRED"><description>Half of a split message without its other half (CAN only).</description></entry>
+      <entry value="6" name="AFSMC_DROP_REASON_RX_OVERFLOW"><description>Lost before the board saw it (receive queue full).</description></entry>
+    </enum>
+    <enum name="AFSMC_PARAM_REFUSAL">
+      <description>AFSMC_PARAM_REFUSED.reason: why a PARAM_SET (or PARAM_REQUEST_READ) was refused (the CAN PARAM_ACK status codes, and NOT_FINITE).</description>
+      <entry value="1" name="AFSMC_PARAM_REFUSAL_UNKNOWN"><description>No parameter of that name or index.</description></entry>
+      <entry value="2" name="AFSMC_PARAM_REFUSAL_OUT_OF_RANGE"><description>The value is outside the parameter's range (or its raw word does not fit int32).</description></entry>
+      <entry value="3" name="AFSMC_PARAM_REFUSAL_ARMED"><description>Parameter writes are refused while armed.</description></entry>
+      <entry value="4" name="AFSMC_PARAM_REFUSAL_NOT_FINITE"><description>The float32 is NaN or infinite.</description></entry>
+    </enum>
+    <enum name="AFSMC_CMD_DETAIL">
+      <description>COMMAND_ACK.result_param2 of MAV_CMD_COMPONENT_ARM_DISARM when the result is ACCEPTED (when DENIED for the configuration, result_param2 is the afsmc_status_t, as CAN's CMD_ACK.detail).</description>
+      <entry value="0" name="AFSMC_CMD_DETAIL_DONE"><description>The command changed the mode.</description></entry>
+      <entry value="255" name="AFSMC_CMD_DETAIL_ALREADY"><description>ARM while armed: nothing changed (CAN's CMD_ACK result ALREADY).</description></entry>
+    </enum>
   </enums>
   <messages>
     <message id="54100" name="AFSMC_STATE_SAMPLE">
@@ -47,7 +83,7 @@
       <field type="int32_t" name="d_hat_uN" units="uN">Disturbance estimate d^.</field>
       <field type="int32_t" name="k_uN" units="uN">Switching gain K.</field>
       <field type="uint8_t" name="mode" enum="AFSMC_BOARD_MODE">Board mode after the step.</field>
-      <field type="uint8_t" name="flags" display="bitmask">bit0: thrust limited by the board, bit1: a core saturation counter moved, bit2: setpoint seq differs from the state seq, bit3: thrust forced to zero (not armed, failsafe).</field>
+      <field type="uint8_t" name="flags" enum="AFSMC_THRUST_FLAGS" display="bitmask">What happened in the step.</field>
       <field type="uint32_t" name="step">Control steps since arm.</field>
     </message>
     <message id="54102" name="AFSMC_LINK_STATUS">
@@ -92,9 +128,15 @@
       <field type="uint32_t" name="exec_max_us" units="us">Realtime: max control-step execution time.</field>
       <field type="uint32_t" name="overruns">Realtime: periods missed.</field>
       <field type="uint8_t" name="mode" enum="AFSMC_BOARD_MODE">Board mode.</field>
-      <field type="uint8_t" name="faults" display="bitmask">bit0 watchdog, bit1 config refused, bit2 tx failed, bit3 rx overflow.</field>
+      <field type="uint8_t" name="faults" enum="AFSMC_BOARD_FAULT" display="bitmask">Faults set.</field>
       <field type="uint8_t" name="last_config_status">afsmc_status_t of the last refused ARM (0: none).</field>
       <field type="uint8_t" name="clock_sim">1: lockstep (sample time is the clock), 0: realtime.</field>
+    </message>
+    <message id="54104" name="AFSMC_PARAM_REFUSED">
+      <description>Sent after the PARAM_VALUE (which holds the value kept) when the board refuses a PARAM_SET, and instead of one for an unknown parameter: the refusal as a code (a STATUSTEXT says it in words for people).</description>
+      <field type="uint16_t" name="param_index">Index of the parameter (65535: unknown name).</field>
+      <field type="char[16]" name="param_id">Name of the parameter, as in the request.</field>
+      <field type="uint8_t" name="reason" enum="AFSMC_PARAM_REFUSAL">Why it was refused.</field>
     </message>
   </messages>
 </mavlink>

@@ -40,35 +40,17 @@ def _num(text: str) -> int:
 
 
 def documented_params() -> list[tuple[str, int, int, int]]:
-    """(name, min, max, default) of every row of PROTOCOL.md's parameter table."""
-    text = (REPO_ROOT / "protocol" / "PROTOCOL.md").read_text()
-    section = text.split("## Parameter table", 1)[1].split("\n## ", 1)[0]
+    """(name, min, max, default) of every row of the generated parameter table for people
+    (build/generated/PARAMETERS.md, linked from PROTOCOL.md): what a reader is told must be
+    what the board does, edge by edge."""
+    text = (REPO_ROOT / "build" / "generated" / "PARAMETERS.md").read_text()
     rows = []
-    for line in section.splitlines():
+    for line in text.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) < 6 or not re.match(r"^\d+(-\d+)?$", cells[0]):
+        if len(cells) < 8 or not re.match(r"^\d+$", cells[0]):
             continue
-        # the range is the one cell of the form "A .. B", "int32" or "+-N" (a cell before
-        # it may itself contain a "|": CTL_THR_LIM's "|u| clamp"); the default follows it
-        k = next(i for i, c in enumerate(cells)
-                 if re.match(r"^(\S+ \.\. \S+|int32|\+-\d+)$", c))
-        rng, default = cells[k], cells[k + 1]
-        if rng == "int32":
-            lo, hi = I32_MIN, I32_MAX
-        elif rng.startswith("+-"):
-            hi = _num(rng[2:])
-            lo = -hi
-        else:
-            lo, hi = (_num(x) for x in rng.split(".."))
-        names = ([f"CTL_CENTRE_{k}" for k in range(7)] if cells[1].startswith("CTL_CENTRE")
-                 else [cells[1]])
-        d = re.match(r"^(-?[0-9^+-]+)", default.replace(" ", ""))
-        for n in names:
-            if n.startswith("CTL_CENTRE_"):  # the paper's centres, +-5, +-1, +-0.5, 0 mm/s, Q4
-                dflt = PAPER_CENTRES_Q4[int(n[-1])]
-            else:
-                dflt = _num(d.group(1))
-            rows.append((n, lo, hi, dflt))
+        lo, hi = (_num(x) for x in cells[5].split(".."))
+        rows.append((cells[1], lo, hi, _num(cells[6].split("=")[0])))
     return rows
 
 

@@ -161,6 +161,19 @@ def test_param_set_while_armed_is_refused(board):
     assert ack.status == "ARMED" and ack.value == 150 * 65536
 
 
+def test_the_host_tells_a_refusal_by_its_code_not_by_the_text(board):
+    # a text nobody matches (another language, a shorter one) changes nothing on the host
+    ack = board.param_write("CTL_MU", 0)
+    assert ack.status == "OUT_OF_RANGE" and ack.value == 65536
+    assert not [m for m in board._inbox if m.get_type() == "AFSMC_PARAM_REFUSED"]
+
+
+def test_arm_while_armed_answers_already_on_this_link_as_on_can(board):
+    assert board.command("ARM").result == "OK"
+    again = board.command("ARM")
+    assert (again.result, again.mode) == ("ALREADY", "ARMED")
+
+
 def test_param_set_of_an_unknown_name_changes_nothing(board, client):
     d = client.d
     client.send(d.MAVLink_param_set_message(1, 1, b"NO_SUCH_PARAM", 1.0, d.MAV_PARAM_TYPE_REAL32))

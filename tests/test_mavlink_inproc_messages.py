@@ -255,6 +255,36 @@ def test_param_set_refusals_answer_the_old_value_and_say_why(bench):
     assert bench.param_set("CTL_MU", 2.0, target=(9, 1)) == []       # other target: no answer
 
 
+def refusals(msgs):
+    return [(m.param_id, m.param_index, m.reason) for m in msgs
+            if m.get_type() == "AFSMC_PARAM_REFUSED"]
+
+
+def test_param_set_refusals_carry_their_reason_as_a_code_after_the_value_kept(bench):
+    d = bench.d
+    msgs = bench.param_set("CTL_MU", 0.5)
+    assert types(msgs)[:2] == ["PARAM_VALUE", "AFSMC_PARAM_REFUSED"]
+    assert refusals(msgs) == [("CTL_MU", 2, d.AFSMC_PARAM_REFUSAL_OUT_OF_RANGE)]
+    assert refusals(bench.param_set("CTL_MU", math.nan)) == [
+        ("CTL_MU", 2, d.AFSMC_PARAM_REFUSAL_NOT_FINITE)]
+    assert refusals(bench.param_set("CTL_MU", 1e30)) == [
+        ("CTL_MU", 2, d.AFSMC_PARAM_REFUSAL_OUT_OF_RANGE)]
+    assert refusals(bench.param_set("NO_SUCH_PARAM", 1.0)) == [
+        ("NO_SUCH_PARAM", 0xFFFF, d.AFSMC_PARAM_REFUSAL_UNKNOWN)]
+    assert refusals(bench.param_set("CTL_MU", 2.0)) == []                  # accepted
+    bench.cmd(ARM_DISARM, 1.0)
+    assert refusals(bench.param_set("CTL_MU", 1.5)) == [("CTL_MU", 2, d.AFSMC_PARAM_REFUSAL_ARMED)]
+
+
+def test_arm_while_armed_is_accepted_and_says_already_as_the_can_link_does(bench):
+    d = bench.d
+    first = bench.cmd(ARM_DISARM, 1.0)[0]
+    assert (first.result, first.result_param2) == (ACCEPTED, d.AFSMC_CMD_DETAIL_DONE)
+    again = bench.cmd(ARM_DISARM, 1.0)[0]
+    assert (again.result, again.result_param2) == (ACCEPTED, d.AFSMC_CMD_DETAIL_ALREADY)
+    assert bench.status().mode == d.AFSMC_BOARD_MODE_ARMED
+
+
 def test_param_read_by_name_by_index_and_unknown(bench):
     m = bench.send(bench.d.MAVLink_param_request_read_message(1, 1, b"CTL_GAMMA", -1))
     assert (m[0].param_id, m[0].param_value, m[0].param_index) == ("CTL_GAMMA", 150.0, 8)

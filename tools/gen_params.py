@@ -131,8 +131,8 @@ def check(p: Param, groups: dict[str, dict], where: str) -> None:
         raise TableError(f"{where}: core must be a field name, optionally with [index]")
     if p.si is not None and not re.fullmatch(r"[a-z][a-z0-9_]*(\[[0-9]+\])?", p.si, re.I):
         raise TableError(f"{where}: si must be a field name, optionally with [index]")
-    if '"' in p.description + p.unit + p.format or "\\" in p.description + p.unit + p.format:
-        raise TableError(f"{where}: no quotes or backslashes in texts")
+    if any(c in p.description + p.unit + p.format for c in '"\\|'):
+        raise TableError(f"{where}: no quotes, backslashes or '|' in texts (C, DBC, Markdown)")
 
 
 def check_table(params: list[Param], path: Path) -> None:

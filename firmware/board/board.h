@@ -90,6 +90,15 @@ typedef enum {
     BOARD_CMD_OK = 0, BOARD_CMD_REFUSED_CONFIG = 1, BOARD_CMD_UNKNOWN = 2, BOARD_CMD_ALREADY = 3
 } board_cmd_status_t;
 
+/* Value ranges of the inputs (raw words): what every link accepts; outside them an input is
+ * dropped (BOARD_DROP_OUT_OF_RANGE), never clamped into use. */
+#define BOARD_DEPTH_MIN_UM     (-10000000L)      /* -10 m (above the surface) */
+#define BOARD_DEPTH_MAX_UM     (2000000000L)     /* 2000 m */
+#define BOARD_VEL_MIN_UM_S     (-5000000L)       /* -5 m/s */
+#define BOARD_VEL_MAX_UM_S     (5000000L)        /*  5 m/s */
+#define BOARD_ACC_MIN_UM_S2    (-5000000L)       /* -5 m/s^2 */
+#define BOARD_ACC_MAX_UM_S2    (5000000L)        /*  5 m/s^2 */
+
 /* Inputs from the link. */
 typedef struct { uint32_t seq; int32_t depth_um; int32_t velocity_um_s; } board_sample_t;
 typedef struct {

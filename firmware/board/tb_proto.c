@@ -90,8 +90,8 @@ tb_unpack_t tb_unpack_state(const uint8_t *data, uint8_t len, tb_state_t *out)
     }
     depth = s32_from_u32(get_u32(&data[0]));
     vel = s24_from_u24(get_u24(&data[4]));
-    if (!in_range(depth, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
-        !in_range(vel, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S)) {
+    if (!in_range(depth, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
+        !in_range(vel, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S)) {
         return TB_UNPACK_OUT_OF_RANGE;
     }
     out->depth_um = depth;
@@ -108,8 +108,8 @@ tb_unpack_t tb_unpack_setpoint_pos(const uint8_t *data, uint8_t len, tb_setpoint
     }
     z = s32_from_u32(get_u32(&data[0]));
     zd = s24_from_u24(get_u24(&data[4]));
-    if (!in_range(z, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
-        !in_range(zd, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S)) {
+    if (!in_range(z, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
+        !in_range(zd, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S)) {
         return TB_UNPACK_OUT_OF_RANGE;
     }
     out->z_d_um = z;
@@ -125,7 +125,7 @@ tb_unpack_t tb_unpack_setpoint_acc(const uint8_t *data, uint8_t len, tb_setpoint
         return TB_UNPACK_BAD_LENGTH;
     }
     a = s24_from_u24(get_u24(&data[0]));
-    if (!in_range(a, TB_ACC_MIN_UM_S2, TB_ACC_MAX_UM_S2)) {
+    if (!in_range(a, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2)) {
         return TB_UNPACK_OUT_OF_RANGE;
     }
     out->z_d_ddot_um_s2 = a;
@@ -162,23 +162,23 @@ uint8_t tb_pack_board_cmd(const tb_board_cmd_t *m, uint8_t *data)
 
 uint8_t tb_pack_state(const tb_state_t *m, uint8_t *data)
 {
-    put_u32(&data[0], (uint32_t)clamp_s32(m->depth_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM));
-    put_u24(&data[4], (uint32_t)clamp_s32(m->velocity_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S));
+    put_u32(&data[0], (uint32_t)clamp_s32(m->depth_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM));
+    put_u24(&data[4], (uint32_t)clamp_s32(m->velocity_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S));
     data[7] = m->seq;
     return TB_LEN_STATE;
 }
 
 uint8_t tb_pack_setpoint_pos(const tb_setpoint_pos_t *m, uint8_t *data)
 {
-    put_u32(&data[0], (uint32_t)clamp_s32(m->z_d_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM));
-    put_u24(&data[4], (uint32_t)clamp_s32(m->z_d_dot_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S));
+    put_u32(&data[0], (uint32_t)clamp_s32(m->z_d_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM));
+    put_u24(&data[4], (uint32_t)clamp_s32(m->z_d_dot_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S));
     data[7] = m->seq;
     return TB_LEN_SETPOINT_POS;
 }
 
 uint8_t tb_pack_setpoint_acc(const tb_setpoint_acc_t *m, uint8_t *data)
 {
-    put_u24(&data[0], (uint32_t)clamp_s32(m->z_d_ddot_um_s2, TB_ACC_MIN_UM_S2, TB_ACC_MAX_UM_S2));
+    put_u24(&data[0], (uint32_t)clamp_s32(m->z_d_ddot_um_s2, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2));
     data[3] = m->seq;
     put_u32(&data[4], m->time_us);
     return TB_LEN_SETPOINT_ACC;

@@ -19,6 +19,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "board.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -60,13 +62,8 @@ extern "C" {
 #define TB_LEN_COUNTERS     8u
 #define TB_LEN_TIMING       8u
 
-/* Value ranges of the host's signals (raw words; the DBC gives them in SI). */
-#define TB_DEPTH_MIN_UM     (-10000000L)      /* -10 m (above the surface) */
-#define TB_DEPTH_MAX_UM     (2000000000L)     /* 2000 m */
-#define TB_VEL_MIN_UM_S     (-5000000L)       /* -5 m/s */
-#define TB_VEL_MAX_UM_S     (5000000L)        /*  5 m/s */
-#define TB_ACC_MIN_UM_S2    (-5000000L)       /* -5 m/s^2 */
-#define TB_ACC_MAX_UM_S2    (5000000L)        /*  5 m/s^2 */
+/* Value ranges of the host's signals: the board layer's (board.h, BOARD_*_MIN/MAX); the DBC
+ * states the same in SI (tests/test_board_proto.py checks pack/unpack at the edges). */
 
 /* Commands (BOARD_CMD.cmd) and their results (CMD_ACK.result). */
 #define TB_CMD_ARM            1u

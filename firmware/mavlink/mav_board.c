@@ -7,9 +7,19 @@
 
 #include "f32_fixed.h"
 #include "mavlink_cfg.h"
-#include "tb_proto.h"
 
 #define OFF(type, field) offsetof(type, field)
+
+/* The dialect's drop reasons are the board's (C99: a negative array size fails the build). */
+typedef char mav_drop_reasons_are_the_boards[
+    (AFSMC_DROP_REASON_UNKNOWN_ID == (int)BOARD_DROP_UNKNOWN_ID &&
+     AFSMC_DROP_REASON_BAD_LENGTH == (int)BOARD_DROP_BAD_LENGTH &&
+     AFSMC_DROP_REASON_OUT_OF_RANGE == (int)BOARD_DROP_OUT_OF_RANGE &&
+     AFSMC_DROP_REASON_STALE_SEQ == (int)BOARD_DROP_STALE_SEQ &&
+     AFSMC_DROP_REASON_REPEATED_SEQ == (int)BOARD_DROP_REPEATED_SEQ &&
+     AFSMC_DROP_REASON_UNPAIRED == (int)BOARD_DROP_UNPAIRED &&
+     AFSMC_DROP_REASON_RX_OVERFLOW == (int)BOARD_DROP_RX_OVERFLOW &&
+     AFSMC_DROP_REASON_ENUM_END == (int)BOARD_DROP_COUNT) ? 1 : -1];
 #define SAT_U16(x) ((x) > 0xffffu ? (uint16_t)0xffffu : (uint16_t)(x))
 
 static const afsmc_fx_scale_t SCALE_UNIT = {1u, 1u, 0};
@@ -181,16 +191,16 @@ static void send_board_status(mav_board_t *mb)
     const board_counters_t *c = &b->cnt;
     uint8_t faults = 0u;
     if (b->fault_watchdog) {
-        faults |= 0x01u;
+        faults |= AFSMC_BOARD_FAULT_WATCHDOG;
     }
     if (b->fault_config) {
-        faults |= 0x02u;
+        faults |= AFSMC_BOARD_FAULT_CONFIG;
     }
     if (b->fault_tx) {
-        faults |= 0x04u;
+        faults |= AFSMC_BOARD_FAULT_TX;
     }
     if (b->fault_rx_overflow) {
-        faults |= 0x08u;
+        faults |= AFSMC_BOARD_FAULT_RX_OVERFLOW;
     }
     zero(p, sizeof p);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, board_time_us), b->now_us);
@@ -268,16 +278,16 @@ static void send_thrust(mav_board_t *mb, const board_output_t *o)
     uint8_t p[MAVLINK_MSG_ID_AFSMC_THRUST_LEN];
     uint8_t flags = 0u;
     if (o->limited) {
-        flags |= 0x01u;
+        flags |= AFSMC_THRUST_FLAG_LIMITED;
     }
     if (o->core_sat) {
-        flags |= 0x02u;
+        flags |= AFSMC_THRUST_FLAG_CORE_SAT;
     }
     if (o->setpoint_stale) {
-        flags |= 0x04u;
+        flags |= AFSMC_THRUST_FLAG_SETPOINT_STALE;
     }
     if (o->forced_zero) {
-        flags |= 0x08u;
+        flags |= AFSMC_THRUST_FLAG_FORCED_ZERO;
     }
     zero(p, sizeof p);
     mav_put_u64(p, OFF(mavlink_afsmc_thrust_t, time_us), mb->last_sample_time_us);
@@ -343,6 +353,20 @@ static mav_rx_result_t on_param_request_list(mav_board_t *mb, const mav_rx_msg_t
     return MAV_RX_ACCEPTED;
 }
 
+/* A refusal as a code (AFSMC_PARAM_REFUSAL): the host tells refusals apart by it. */
+static void send_param_refused(mav_board_t *mb, uint16_t index, const uint8_t *id16, uint8_t reason)
+{
+    uint8_t p[MAVLINK_MSG_ID_AFSMC_PARAM_REFUSED_LEN];
+    size_t i;
+    zero(p, sizeof p);
+    mav_put_u16(p, OFF(mavlink_afsmc_param_refused_t, param_index), index);
+    for (i = 0u; i < 16u; i++) {
+        p[OFF(mavlink_afsmc_param_refused_t, param_id) + i] = id16[i];
+    }
+    p[OFF(mavlink_afsmc_param_refused_t, reason)] = reason;
+    send_msg(mb, MAVLINK_MSG_ID_AFSMC_PARAM_REFUSED, p, (uint8_t)sizeof p);
+}
+
 static int32_t find_param(const uint8_t *id16)
 {
     char name[17];
@@ -371,6 +395,8 @@ static mav_rx_result_t on_param_request_read(mav_board_t *mb, const mav_rx_msg_t
         index = raw_index < board_param_count() ? (int32_t)raw_index : -1;
     }
     if (index < 0) {
+        send_param_refused(mb, raw_index, &m->payload[OFF(mavlink_param_request_read_t, param_id)],
+                           AFSMC_PARAM_REFUSAL_UNKNOWN);
         send_text(mb, MAV_SEVERITY_WARNING, "PARAM_REQUEST_READ: unknown parameter", NULL, NULL);
         return MAV_RX_BAD_VALUE;
     }
@@ -381,8 +407,10 @@ static mav_rx_result_t on_param_request_read(mav_board_t *mb, const mav_rx_msg_t
 static mav_rx_result_t on_param_set(mav_board_t *mb, const mav_rx_msg_t *m)
 {
     const uint32_t bits = mav_get_u32(m->payload, OFF(mavlink_param_set_t, param_value));
+    const uint8_t *id16 = &m->payload[OFF(mavlink_param_set_t, param_id)];
     const board_param_info_t *info;
     const char *why = NULL;
+    uint8_t reason = 0u;
     int32_t index;
     int32_t raw = 0;
     afsmc_fx_scale_t sc;
@@ -390,9 +418,10 @@ static mav_rx_result_t on_param_set(mav_board_t *mb, const mav_rx_msg_t *m)
                 m->payload[OFF(mavlink_param_set_t, target_component)])) {
         return MAV_RX_OTHER_TARGET;
     }
-    index = find_param(&m->payload[OFF(mavlink_param_set_t, param_id)]);
+    index = find_param(id16);
     info = index < 0 ? NULL : board_param_info((uint32_t)index);
     if (info == NULL) {
+        send_param_refused(mb, 0xffffu, id16, AFSMC_PARAM_REFUSAL_UNKNOWN);
         send_text(mb, MAV_SEVERITY_WARNING, "PARAM_SET: unknown parameter", NULL, NULL);
         return MAV_RX_BAD_VALUE;
     }
@@ -404,26 +433,31 @@ static mav_rx_result_t on_param_set(mav_board_t *mb, const mav_rx_msg_t *m)
             break;
         case BOARD_PARAM_ARMED:
             why = " refused: armed";
+            reason = AFSMC_PARAM_REFUSAL_ARMED;
             break;
         case BOARD_PARAM_RANGE:
         case BOARD_PARAM_UNKNOWN:
         default:
             why = " refused: out of range";
+            reason = AFSMC_PARAM_REFUSAL_OUT_OF_RANGE;
             break;
         }
         break;
     case AFSMC_F32_NOT_FINITE:
         why = " refused: not finite";
+        reason = AFSMC_PARAM_REFUSAL_NOT_FINITE;
         break;
     case AFSMC_F32_SATURATED:
     case AFSMC_F32_BAD_SCALE:
     default:
         why = " refused: out of range";
+        reason = AFSMC_PARAM_REFUSAL_OUT_OF_RANGE;
         break;
     }
     /* the answer is always the value now in the table: the new one, or the old one */
     send_param(mb, (uint32_t)index);
     if (why != NULL) {
+        send_param_refused(mb, (uint16_t)index, id16, reason);
         send_text(mb, MAV_SEVERITY_WARNING, "PARAM_SET ", info->name, why);
         return MAV_RX_BAD_VALUE;
     }
@@ -488,7 +522,10 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
             mb->rx_armed = true; /* the sender of an accepted ARM becomes the peer */
         }
         if (r == BOARD_CMD_OK || r == BOARD_CMD_ALREADY) {
-            send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
+            /* ACCEPTED for ground stations either way; ARM while armed says ALREADY in
+             * result_param2, as CAN's CMD_ACK does in its result */
+            send_ack(mb, cmd, MAV_RESULT_ACCEPTED,
+                     r == BOARD_CMD_ALREADY ? (int32_t)AFSMC_CMD_DETAIL_ALREADY : (int32_t)AFSMC_CMD_DETAIL_DONE, m);
             return MAV_RX_ACCEPTED;
         }
         send_ack(mb, cmd, MAV_RESULT_DENIED, (int32_t)detail, m);
@@ -601,11 +638,11 @@ static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     sp.z_d_dot_um_s = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_dot_um_s));
     sp.z_d_ddot_um_s2 = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_ddot_um_s2));
     sp.time_us = (uint32_t)t_us; /* the board's clock wraps at 2^32 us */
-    if (!in_range(smp.depth_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
-        !in_range(smp.velocity_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S) ||
-        !in_range(sp.z_d_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
-        !in_range(sp.z_d_dot_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S) ||
-        !in_range(sp.z_d_ddot_um_s2, TB_ACC_MIN_UM_S2, TB_ACC_MAX_UM_S2)) {
+    if (!in_range(smp.depth_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
+        !in_range(smp.velocity_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
+        !in_range(sp.z_d_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
+        !in_range(sp.z_d_dot_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
+        !in_range(sp.z_d_ddot_um_s2, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2)) {
         board_count_drop(mb->board, BOARD_DROP_OUT_OF_RANGE);
         return MAV_RX_BAD_VALUE;
     }

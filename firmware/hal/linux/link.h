@@ -4,7 +4,7 @@
  *
  * Adding a link: implement an open function with the signature of hal_can_open, returning a
  * hal_link_t whose callbacks are set, and define it in its own file. main.c refers to
- * hal_mavlink_open as a weak symbol: linking mavlink_link.c into the binary enables
+ * hal_mavlink_open as a weak symbol: linking mavlink_udp.c into the binary enables
  * `--mavlink SPEC`; without it the option reports that the link is not built in.
  */
 #ifndef TB_HAL_LINUX_LINK_H
@@ -35,7 +35,7 @@ struct hal_link {
     void (*close)(hal_link_t *l);
 };
 
-/* Monotonic clock in microseconds. */
+/* Monotonic clock in microseconds (clock.c: main and every link use it, none owns it). */
 uint64_t hal_mono_us(void);
 
 /* SocketCAN: iface e.g. "vcan0". On failure returns NULL with a message in err. */

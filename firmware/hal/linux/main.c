@@ -30,13 +30,6 @@ static volatile sig_atomic_t g_stop = 0;
 static volatile uint64_t g_signal_us = 0; /* when the first stop signal came (Linux x86-64 and
                                              arm64 store a uint64_t in one instruction) */
 
-uint64_t hal_mono_us(void)
-{
-    struct timespec ts;
-    clock_gettime(CLOCK_MONOTONIC, &ts); /* async-signal-safe (POSIX) */
-    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
-}
-
 static void on_signal(int sig)
 {
     (void)sig;

@@ -27,7 +27,7 @@ from afsmc import paths
 
 DIALECT_NAME = "afsmc_board"
 #: The dialect's own message IDs (documented in protocol/MAVLINK.md).
-DIALECT_MESSAGE_IDS = (54100, 54101, 54102, 54103)
+DIALECT_MESSAGE_IDS = (54100, 54101, 54102, 54103, 54104)
 
 _loaded: ModuleType | None = None
 
@@ -96,6 +96,19 @@ def load() -> ModuleType:
         spec.loader.exec_module(mod)
         _loaded = mod
     return _loaded
+
+
+def enum_names(d: ModuleType, enum: str) -> dict[int, str]:
+    """A dialect enum's entries, value -> name without the enum's prefix
+    (AFSMC_BOARD_MODE_ARMED -> ARMED; the generated *_ENUM_END is left out)."""
+    prefix = enum + "_"
+    out: dict[int, str] = {}
+    for value, entry in d.enums[enum].items():
+        if entry.name.endswith("_ENUM_END"):
+            continue
+        name = entry.name[len(prefix):] if entry.name.startswith(prefix) else entry.name
+        out[int(value)] = name
+    return out
 
 
 # ---------------------------------------------------------------------------------------

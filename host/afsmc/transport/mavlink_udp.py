@@ -185,6 +185,15 @@ class MavlinkUdpLink(BoardLink):
         self._thrust_len = self._thrust_fmt.size
         self._msgid_thrust_bytes = bytes((self._id_thrust & 0xFF, (self._id_thrust >> 8) & 0xFF,
                                           self._id_thrust >> 16))
+        # the dialect's enums (protocol/afsmc_board.xml), not copies of them
+        self._modes = md.enum_names(d, "AFSMC_BOARD_MODE")
+        self._faults = {v: n.lower() for v, n in md.enum_names(d, "AFSMC_BOARD_FAULT").items()}
+        self._refusals = md.enum_names(d, "AFSMC_PARAM_REFUSAL")
+        self._flag_limited = d.AFSMC_THRUST_FLAG_LIMITED
+        self._flag_core_sat = d.AFSMC_THRUST_FLAG_CORE_SAT
+        self._flag_stale = d.AFSMC_THRUST_FLAG_SETPOINT_STALE
+        self._flag_zero = d.AFSMC_THRUST_FLAG_FORCED_ZERO
+        self.last_tries = 0
 
     # ---- command line ----
     @classmethod
@@ -349,7 +358,8 @@ class MavlinkUdpLink(BoardLink):
         at most CONTROL_TRIES times in all, each waiting timeout_s. Every request the board
         takes is idempotent (a parameter write, a read, a status request; ARM answers ACCEPTED
         when already armed), so a resend after a lost answer changes nothing."""
-        for _ in range(CONTROL_TRIES):
+        for tries in range(1, CONTROL_TRIES + 1):
+            self.last_tries = tries
             self.send_msg(msg)
             m = self.wait_for(types, timeout_s, keep_others=True, match=match)
             if m is not None:
@@ -386,17 +396,16 @@ class MavlinkUdpLink(BoardLink):
         if bits is None:
             raise LinkError(f"{name} = {value} (raw) has no float32 that the board converts back "
                             f"to exactly that word; it cannot be set over MAVLink PARAM_SET")
-        self._inbox = [m for m in self._inbox if m.get_type() != "STATUSTEXT"]
+        self._inbox = [m for m in self._inbox if m.get_type() != "AFSMC_PARAM_REFUSED"]
         m = self._param_value(name, timeout_s, self.d.MAVLink_param_set_message(
             BOARD_SYSID, BOARD_COMPID, name.encode(), md.bits_f32(bits), MAV_PARAM_TYPE_REAL32))
         held = self._raw_of(info, m.param_value)
         status = "OK"
         if held != int(value):
-            status = "OUT_OF_RANGE"
-            t = self.wait_for({"STATUSTEXT"}, 0.3, keep_others=True,
-                              match=lambda t: name in t.text and "refused" in t.text)
-            if t is not None and "armed" in t.text:
-                status = "ARMED"
+            # the refusal's code follows the PARAM_VALUE (AFSMC_PARAM_REFUSAL)
+            r = self.wait_for({"AFSMC_PARAM_REFUSED"}, timeout_s, keep_others=True,
+                              match=lambda r: r.param_id == name)
+            status = "OUT_OF_RANGE" if r is None else self._refusals.get(r.reason, f"?{r.reason}")
         return ParamAck(name=name, index=int(m.param_index), op="WRITE", status=status, value=held)
 
     def command_long(self, command: int, *params: float, timeout_s: float = 1.0):
@@ -413,6 +422,9 @@ class MavlinkUdpLink(BoardLink):
             ack = self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if command == "ARM" else 0.0,
                                     timeout_s=timeout_s)
             result = {0: "OK", 2: "REFUSED_CONFIG"}.get(ack.result, MAV_RESULT.get(ack.result, "?"))
+            if result == "OK" and ack.result_param2 == self.d.AFSMC_CMD_DETAIL_ALREADY:
+                # ARM while armed; after a resend, the first ARM did it and its answer was lost
+                result = "OK" if self.last_tries > 1 else "ALREADY"
             mode = self.report(timeout_s).mode
             return CommandAck(command=command, result=result, mode=mode,
                               detail=int(ack.result_param2))
@@ -451,9 +463,8 @@ class MavlinkUdpLink(BoardLink):
         link = self.link_status(timeout_s)
         counters.update({f"link_{k}": v for k, v in link.items()})
         f = int(d["faults"])
-        faults = {"watchdog": bool(f & 1), "config": bool(f & 2), "tx": bool(f & 4),
-                  "rx_overflow": bool(f & 8)}
-        mode = MODES[d["mode"]] if d["mode"] < len(MODES) else f"?{d['mode']}"
+        faults = {name: bool(f & bit) for bit, name in self._faults.items()}
+        mode = self._modes.get(d["mode"], f"?{d['mode']}")
         return BoardReport(mode=mode, faults=faults, counters=counters,
                            timing={"jitter_max_s": d["jitter_max_us"] * 1e-6,
                                    "jitter_mean_s": d["jitter_mean_us"] * 1e-6,
@@ -488,8 +499,10 @@ class MavlinkUdpLink(BoardLink):
         if len(payload) < self._thrust_len:
             payload = payload + bytes(self._thrust_len - len(payload))
         (_t, seq, thrust, s_q4, d_hat, k, step, mode, flags) = self._thrust_fmt.unpack_from(payload)
-        return StepReply(seq, thrust, MODES[mode] if mode < 3 else f"?{mode}", bool(flags & 1),
-                         bool(flags & 2), bool(flags & 4), bool(flags & 8), step, s_q4, d_hat, k)
+        return StepReply(seq, thrust, self._modes.get(mode) or f"?{mode}",
+                         bool(flags & self._flag_limited), bool(flags & self._flag_core_sat),
+                         bool(flags & self._flag_stale), bool(flags & self._flag_zero), step,
+                         s_q4, d_hat, k)
 
     def _send_sample_frame(self, sample: Sample) -> None:
         frame = self.encode_sample(sample)  # packed anew: a resend needs a newer signature
