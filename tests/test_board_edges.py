@@ -1,6 +1,6 @@
 """Edges of the board layer (firmware/board/) through its CAN adapter, in process: every
-parameter at min, max, min-1 and max+1 against the documented table (protocol/PROTOCOL.md,
-the specification, not the firmware's own table), the sequence window's edges on the state
+parameter at min, max, min-1 and max+1 against the table people read (the generated
+PARAMETERS.md, parsed as text, not the firmware's own table), the sequence window's edges on the state
 and the setpoint streams, and asymmetric board thrust limits with a command of either sign.
 
 Expected thrust words are worked out by hand: on the first step after ARM with the paper's
@@ -15,15 +15,8 @@ import subprocess
 
 import pytest
 
-from afsmc.transport import boardlib
-from support import REPO_ROOT
-from afsmc.transport.vcan import frame_ids, load_dbc
-
-ID = frame_ids()  # message name -> CAN identifier, from the DBC
-
-DB = load_dbc()
-M = {m.name: m for m in DB.messages}
-PIDX = {str(n): int(i) for i, n in M["PARAM_WRITE"].get_signal_by_name("index").choices.items()}
+from support import REPO_ROOT, boardlib
+from support.can_host import ID, M, PIDX, CanHost
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 K_PAPER_UN = 10_000_000
 STATUS_OK, STATUS_RANGE = 0, 2
@@ -63,34 +56,13 @@ def lib():
     return boardlib.load()
 
 
-class Host:
-    def __init__(self, lib, lockstep: bool = True) -> None:
-        self.b = boardlib.InProcessBoard(lockstep=lockstep, lib=lib)
-
-    def send(self, name, **v):
-        return self.b.rx(ID[name], M[name].encode(v, scaling=False, strict=True))
-
-    @staticmethod
-    def decode(frames, name):
-        return [M[name].decode(f.data, scaling=False, decode_choices=False)
-                for f in frames if f.id == ID[name]]
-
-    def write(self, pname, value):
-        return self.decode(self.send("PARAM_WRITE", index=PIDX[pname], value=value), "PARAM_ACK")[0]
-
+class Host(CanHost):
     def read(self, pname):
-        return self.decode(self.send("PARAM_READ", index=PIDX[pname]), "PARAM_ACK")[0]["value"]
+        return self.read_ack(pname)["value"]
 
     def arm(self):
         ack = self.decode(self.b.rx(ID["BOARD_CMD"], bytes([1])), "CMD_ACK")[0]
         assert ack["result"] == 0, ack
-
-    def counters(self):
-        fr = self.b.rx(ID["BOARD_CMD"], bytes([3]))
-        out = {}
-        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
-            out.update(self.decode(fr, n)[0])
-        return out
 
     def setpoint(self, seq, z_d=0, t_us=0):
         fr = self.send("SETPOINT_POS", z_d=z_d, z_d_dot=0, seq=seq)

@@ -13,16 +13,9 @@ from afsmc.firmware import FixedController, convert
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.controller import ControlOutput
-from afsmc.transport import boardlib
-from support import REPO_ROOT
+from support import REPO_ROOT, boardlib
 from afsmc.params import board_params_from_raw
-from afsmc.transport.vcan import frame_ids, load_dbc
-
-ID = frame_ids()  # message name -> CAN identifier, from the DBC
-
-DB = load_dbc()
-M = {m.name: m for m in DB.messages}
-PIDX = {str(n): int(i) for i, n in M["PARAM_WRITE"].get_signal_by_name("index").choices.items()}
+from support.can_host import ID, M, PIDX, CanHost
 AFSMC_ERR_CENTRES = 12
 
 
@@ -32,36 +25,11 @@ def lib():
     return boardlib.load()
 
 
-class Host:
+class Host(CanHost):
     """Speaks the DBC to an in-process board."""
 
-    def __init__(self, lib, lockstep=True):
-        self.b = boardlib.InProcessBoard(lockstep=lockstep, lib=lib)
-
-    def send(self, name, **v):
-        return self.b.rx(ID[name], M[name].encode(v, scaling=False, strict=True))
-
-    @staticmethod
-    def decode(frames, name):
-        return [M[name].decode(f.data, scaling=False, decode_choices=False)
-                for f in frames if f.id == ID[name]]
-
-    def write(self, pname, value):
-        return self.decode(self.send("PARAM_WRITE", index=PIDX[pname], value=value), "PARAM_ACK")[0]
-
     def read(self, pname):
-        return self.decode(self.send("PARAM_READ", index=PIDX[pname]), "PARAM_ACK")[0]
-
-    def cmd(self, code):
-        return self.decode(self.b.rx(ID["BOARD_CMD"], bytes([code])), "CMD_ACK")[0]
-
-    def counters(self):
-        fr = self.b.rx(ID["BOARD_CMD"], bytes([3]))
-        out = {}
-        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
-            out.update(self.decode(fr, n)[0])
-        out["mode"] = self.decode(fr, "STATUS")[0]["mode"]
-        return out
+        return self.read_ack(pname)
 
     def configure(self, scenario):
         raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
@@ -151,6 +119,12 @@ def test_parameter_writes_are_refused_while_armed(armed):
     assert ack["status"] == 3 and ack["value"] == round(150 * 65536)
     assert armed.cmd(2)["mode"] == 0  # disarm
     assert armed.write("CTL_GAMMA", 0)["status"] == 0
+
+
+def test_arm_while_armed_answers_already_and_changes_nothing(armed):
+    result = {str(n): int(i) for i, n in M["CMD_ACK"].get_signal_by_name("result").choices.items()}
+    ack = armed.cmd(1)
+    assert (ack["result"], ack["mode"]) == (result["ALREADY"], 1)
 
 
 def test_arm_is_refused_when_the_core_refuses_the_configuration(lib):

@@ -12,7 +12,7 @@ import subprocess
 import cantools
 import pytest
 
-from afsmc.transport import boardlib
+from support import boardlib
 from support import DEFAULT_BOARD_BIN, REPO_ROOT
 from afsmc import params
 from afsmc.transport.vcan import frame_ids, load_dbc
