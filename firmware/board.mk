@@ -110,6 +110,6 @@ $(BOARD_UBSAN_SO): $(BOARD_FW_SRC) $(BOARD_CORE_SRC) $(BOARD_HDR) firmware/board
 .PHONY: bench-vcan
 bench-vcan: $(VENV)/.installed $(BOARD_BIN)
 	@mkdir -p $(BUILD)/bench-vcan
-	@$(PY) -m afsmc.vm --rwdir $(BUILD)/bench-vcan -- $(abspath $(PY)) -m afsmc.transport.vcan_bench \
+	@$(PY) -m afsmc.vm --rwdir $(BUILD)/bench-vcan -- $(abspath $(PY)) -m afsmc.bench.vcan_bench \
 	  --out $(abspath $(BUILD))/bench-vcan
 BENCH_TARGETS += bench-vcan

@@ -85,7 +85,7 @@ sil-mavlink: $(VENV)/.installed firmware
 # Lockstep real-time factor of the paper scenario over MAVLink/UDP and where the time goes.
 .PHONY: bench-sil
 bench-sil: $(VENV)/.installed $(BUILD)/host/thruster-board $(MAV_PY_STAMP)
-	@$(PY) -m afsmc.transport.mavlink_bench --out $(BUILD)/bench-sil --json $(BUILD)/bench-sil.json
+	@$(PY) -m afsmc.bench.mavlink_bench --out $(BUILD)/bench-sil --json $(BUILD)/bench-sil.json
 BENCH_TARGETS += bench-sil
 
 # ---- Cortex-M4 and M0+ images of the MAVLink board ------------------------------------

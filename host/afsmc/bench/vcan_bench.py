@@ -1,6 +1,6 @@
 """`make bench-vcan`: the SIL real-time factor over SocketCAN and where the time goes.
 
-    python -m afsmc.transport.vcan_bench [--duration S] [--realtime-duration S] [--out DIR]
+    python -m afsmc.bench.vcan_bench [--duration S] [--realtime-duration S] [--out DIR]
 
 Runs where vcan0 exists (make bench-vcan puts it in the VM on kernels without SocketCAN):
 lockstep paper-known for --duration simulated seconds, timing each step's parts on the host
@@ -78,7 +78,7 @@ def run(mode: str, duration: float, out: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m afsmc.transport.vcan_bench", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m afsmc.bench.vcan_bench", description=__doc__)
     p.add_argument("--duration", type=float, default=20.0)
     p.add_argument("--realtime-duration", type=float, default=10.0)
     p.add_argument("--out", type=Path, default=Path("build/bench-vcan"))

@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import sys
 import time
 from pathlib import Path
@@ -28,9 +27,9 @@ from afsmc.firmware import convert
 from afsmc.firmware.controller import FixedController
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (BoardProcess, LinkController, LinkError, Sample, StepReply,
+from afsmc.transport.base import (BoardProcess, LinkController, Sample, StepReply,
                                   arm, configure_board, find_board_binary, one_cpu_for_lockstep)
-from afsmc.transport.mavlink_udp import _TLOG_TS, MavlinkUdpLink, parse_key
+from afsmc.transport.mavlink_udp import MavlinkUdpLink, parse_key
 from afsmc.params import board_params_from_raw
 
 
@@ -55,37 +54,28 @@ class TimedController:
 
 
 class TimedLink(MavlinkUdpLink):
-    """The link's lockstep exchange with timers around its parts (bench only)."""
+    """The link's own lockstep exchange, with timers around its encode and decode steps
+    (bench only); the round trip is the rest of the exchange."""
 
-    t_exchange = t_encode = t_rtt = t_decode = 0.0
+    t_exchange = t_encode = t_decode = 0.0
+
+    def encode_sample(self, sample: Sample) -> bytes:
+        t = time.perf_counter()
+        frame = super().encode_sample(sample)
+        TimedLink.t_encode += time.perf_counter() - t
+        return frame
+
+    def decode_thrust(self, data: bytes) -> StepReply | None:
+        t = time.perf_counter()
+        reply = super().decode_thrust(data)
+        TimedLink.t_decode += time.perf_counter() - t
+        return reply
 
     def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
-        t0 = time.perf_counter()
-        frame = self.encode_sample(sample)
-        t1 = time.perf_counter()
-        sock = self.sock
-        sock.send(frame)
-        if self._log is not None:
-            self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
-        self._settimeout(timeout_s)
-        want = sample.seq & 0xFFFFFFFF
-        while True:
-            try:
-                data = sock.recv(4096)
-            except (socket.timeout, BlockingIOError):
-                raise LinkError("bench: no thrust reply") from None
-            t2 = time.perf_counter()
-            if self._log is not None:
-                self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
-            if data[7:10] == self._msgid_thrust_bytes:
-                reply = self.decode_thrust(data)
-                if reply is not None and reply.seq == want:
-                    t3 = time.perf_counter()
-                    TimedLink.t_encode += t1 - t0
-                    TimedLink.t_rtt += t2 - t1
-                    TimedLink.t_decode += t3 - t2
-                    TimedLink.t_exchange += t3 - t0
-                    return reply
+        t = time.perf_counter()
+        reply = super().exchange(sample, timeout_s)
+        TimedLink.t_exchange += time.perf_counter() - t
+        return reply
 
 
 def _cpu_s(pid: int) -> float:
@@ -94,7 +84,7 @@ def _cpu_s(pid: int) -> float:
 
 
 def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
-    for k in ("t_exchange", "t_encode", "t_rtt", "t_decode"):
+    for k in ("t_exchange", "t_encode", "t_decode"):
         setattr(TimedLink, k, 0.0)
     link = TimedLink(signing_key=key, log_path=out / "link.tlog", board_bin=binary)
     proc = BoardProcess(binary, [*link.firmware_args(), "--lockstep"], stderr_path=out / "board.stderr")
@@ -126,7 +116,7 @@ def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
             "plant+loop": (wall - ctrl.t_step) * us,
             "controller": (ctrl.t_step - TimedLink.t_exchange) * us,
             "encode": TimedLink.t_encode * us,
-            "round trip": TimedLink.t_rtt * us,
+            "round trip": (TimedLink.t_exchange - TimedLink.t_encode - TimedLink.t_decode) * us,
             "decode": TimedLink.t_decode * us,
             "board CPU (in round trip)": cpu * us,
         },
@@ -145,7 +135,7 @@ def run_inprocess(scenario) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="afsmc.transport.mavlink_bench", description=__doc__,
+    ap = argparse.ArgumentParser(prog="afsmc.bench.mavlink_bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="paper-uncertain")
     ap.add_argument("--duration", type=float, default=None)
