@@ -10,13 +10,6 @@ import sys
 import pytest
 
 from afsmc import vm
-from support import DEFAULT_BOARD_BIN, REPO_ROOT
-
-
-@pytest.fixture(scope="module")
-def board_bin():
-    subprocess.run(["make", "-s", "-C", str(REPO_ROOT), "board"], check=True, stdout=subprocess.DEVNULL)
-    return DEFAULT_BOARD_BIN
 
 
 def run(*argv, timeout=60):

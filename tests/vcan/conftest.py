@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from afsmc import vm
-from afsmc.transport.base import BoardProcess, find_board_binary
+from afsmc.transport.base import find_board_binary, start_board
 from afsmc.transport.vcan import VcanLink
 
 CHANNEL = "vcan0"
@@ -24,6 +24,8 @@ def vcan0() -> str:
 
 @pytest.fixture(scope="session")
 def board_bin():
+    """Overrides tests/conftest.py's: inside the guest the host's build is used as it is
+    (no make in the VM)."""
     return find_board_binary()
 
 
@@ -31,11 +33,8 @@ class Board:
     """The board process plus a host link to it."""
 
     def __init__(self, bin_path, channel, tmp_path, mode="lockstep"):
-        self.proc = BoardProcess(bin_path, ["--can", channel, f"--{mode}"],
-                                 stderr_path=tmp_path / "board.stderr")
         self.link = VcanLink(channel, log_path=tmp_path / "bus.log")
-        self.link.open()
-        self.link.wait_ready(10.0)
+        self.proc = start_board(self.link, bin_path, mode, tmp_path / "board.stderr", 10.0)
 
     def stop(self) -> int:
         self.link.close()

@@ -27,8 +27,8 @@ from afsmc.firmware import convert
 from afsmc.firmware.controller import FixedController
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (BoardProcess, LinkController, Sample, StepReply,
-                                  arm, configure_board, find_board_binary, one_cpu_for_lockstep)
+from afsmc.transport.base import (LinkController, Sample, StepReply, configure_and_arm,
+                                  find_board_binary, one_cpu_for_lockstep, start_board)
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, parse_key
 from afsmc.params import board_params_from_raw
 
@@ -87,13 +87,10 @@ def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
     for k in ("t_exchange", "t_encode", "t_decode"):
         setattr(TimedLink, k, 0.0)
     link = TimedLink(signing_key=key, log_path=out / "link.tlog", board_bin=binary)
-    proc = BoardProcess(binary, [*link.firmware_args(), "--lockstep"], stderr_path=out / "board.stderr")
+    proc = start_board(link, binary, "lockstep", out / "board.stderr", 10.0)
     try:
-        link.open()
-        link.wait_ready(10.0)
         raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
-        configure_board(link, board_params_from_raw(raw))
-        arm(link)
+        configure_and_arm(link, board_params_from_raw(raw))
         ctrl = TimedController(LinkController(link, "lockstep",
                                               control_dt_s=scenario.sim.control_dt_s))
         cpu0 = _cpu_s(proc.proc.pid)

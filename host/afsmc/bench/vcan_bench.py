@@ -20,8 +20,8 @@ from afsmc import vm
 from afsmc.firmware import convert
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_board,
-                                  find_board_binary)
+from afsmc.transport.base import (LinkController, configure_and_arm, find_board_binary,
+                                  start_board)
 from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
@@ -52,12 +52,9 @@ def run(mode: str, duration: float, out: Path) -> dict:
         values["BRD_TELEM_DIV"] = 5
     out.mkdir(parents=True, exist_ok=True)
     link = TimedLink("vcan0", log_path=out / f"bus-{mode}.log")
-    proc = BoardProcess(find_board_binary(), ["--can", "vcan0", f"--{mode}"])
+    proc = start_board(link, find_board_binary(), mode)
     try:
-        link.open()
-        link.wait_ready(15)
-        configure_board(link, values)
-        arm(link)
+        configure_and_arm(link, values)
         ctrl = LinkController(link, mode, control_dt_s=scenario.sim.control_dt_s)
         t0 = time.perf_counter()
         trace = run_closed_loop(scenario, ctrl)

@@ -31,8 +31,8 @@ from afsmc.firmware import convert
 from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_board,
-                                  find_board_binary, one_cpu_for_lockstep)
+from afsmc.transport.base import (LinkController, configure_and_arm, find_board_binary,
+                                  one_cpu_for_lockstep, start_board)
 from afsmc.params import board_params_from_raw
 
 
@@ -202,20 +202,14 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
 
 def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argparse.Namespace,
                out: Path) -> dict:
-    proc = BoardProcess(binary, [*link.firmware_args(), f"--{args.mode}"],
-                        stderr_path=out / "board.stderr")
+    proc = start_board(link, binary, args.mode, out / "board.stderr", 15.0)
     report_end = None
     try:
-        link.open()
-        link.wait_ready(15.0)
-        link.command("DISARM")
-        link.command("CLEAR_COUNTERS")
         if args.mode == "realtime":
             # 500 Hz of THRUST + telemetry is more than an emulated host keeps up with:
             # telemetry every 5th period (s, d_hat, K held in between); thrust every period
             values = {**values, "BRD_TELEM_DIV": 5}
-        configure_board(link, values)
-        arm(link)
+        configure_and_arm(link, values)
         ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
         t0 = time.perf_counter()
         trace = run_closed_loop(scenario, ctrl, progress=True,

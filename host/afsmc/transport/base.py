@@ -292,6 +292,39 @@ class BoardProcess:
         self.stop()
 
 
+# ---- the one start-up sequence (afsmc sil, the benchmarks, the test fixtures) -----------
+
+def start_board(link: BoardLink, binary: Path, mode: str = "lockstep",
+                stderr_path: Path | None = None, ready_timeout_s: float = 15.0) -> BoardProcess:
+    """1. The board process for this link in `mode` (lockstep | realtime), the link opened,
+    the board answering. On a failure both are stopped; a board that died says so with the
+    end of its stderr."""
+    proc = BoardProcess(binary, [*link.firmware_args(), f"--{mode}"], stderr_path=stderr_path)
+    try:
+        link.open()
+        link.wait_ready(ready_timeout_s)
+    except BaseException:
+        link.close()
+        dead = not proc.alive()
+        proc.stop()
+        if dead:
+            raise UserError(f"the board process exited ({proc.proc.returncode}): "
+                            f"{proc.stderr_text().strip()[-500:]}") from None
+        raise
+    return proc
+
+
+def configure_and_arm(link: BoardLink, values: dict[str, int], timeout_s: float = 1.0,
+                      fresh: bool = True) -> CommandAck:
+    """2. fresh: DISARM and CLEAR_COUNTERS first (a board that ran before starts clean);
+    every parameter written and read back; ARM."""
+    if fresh:
+        link.command("DISARM", timeout_s)
+        link.command("CLEAR_COUNTERS", timeout_s)
+    configure_board(link, values, timeout_s)
+    return arm(link, timeout_s)
+
+
 def configure_board(link: BoardLink, values: dict[str, int], timeout_s: float = 1.0) -> None:
     """Writes each parameter and checks the board holds exactly that word."""
     for name, value in values.items():
