@@ -414,6 +414,54 @@ uint32_t board_take_events(board_t *b)
     return e;
 }
 
+board_mode_t board_mode(const board_t *b)
+{
+    return b->mode;
+}
+
+void board_get_status(const board_t *b, board_status_t *st)
+{
+    st->mode = b->mode;
+    st->fault_watchdog = b->fault_watchdog;
+    st->fault_config = b->fault_config;
+    st->fault_tx = b->fault_tx;
+    st->fault_rx_overflow = b->fault_rx_overflow;
+    st->clock_sim = b->clock == BOARD_CLOCK_SIM;
+    st->last_config_status = b->last_config_status;
+    st->last_seq = b->sample.seq;
+    st->now_us = b->now_us;
+}
+
+const board_counters_t *board_counters(const board_t *b)
+{
+    return &b->cnt;
+}
+
+const board_timing_t *board_timing(const board_t *b)
+{
+    return &b->timing;
+}
+
+uint32_t board_jitter_mean_us(const board_t *b)
+{
+    return b->timing.jitter_n == 0u ? 0u : (uint32_t)(b->timing.jitter_sum_us / b->timing.jitter_n);
+}
+
+uint32_t board_period_us(const board_t *b)
+{
+    return (uint32_t)b->param[BOARD_P_PERIOD]; /* range 100..1e6 (parameters.toml) */
+}
+
+void board_count_cmd_rejected(board_t *b)
+{
+    inc(&b->cnt.cmd_rejected);
+}
+
+void board_count_param_rejected(board_t *b)
+{
+    inc(&b->cnt.param_rejected);
+}
+
 uint32_t board_sizeof(void)
 {
     return (uint32_t)sizeof(board_t);

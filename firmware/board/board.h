@@ -183,6 +183,27 @@ void board_count_rx_ok(board_t *b);
 void board_count_tx_failed(board_t *b);
 void board_record_timing(board_t *b, uint32_t lateness_us, uint32_t exec_us, uint32_t missed);
 
+/* Read access for the link adapters and the HALs: they never touch board_t's fields. */
+typedef struct {
+    board_mode_t mode;
+    bool fault_watchdog, fault_config, fault_tx, fault_rx_overflow;
+    bool clock_sim;              /* lockstep: the board's clock is the samples' time */
+    uint8_t last_config_status;  /* afsmc_status_t of the last refused ARM (0: none) */
+    uint32_t last_seq;           /* seq of the last accepted state sample */
+    uint32_t now_us;             /* board time */
+} board_status_t;
+
+board_mode_t board_mode(const board_t *b);
+void board_get_status(const board_t *b, board_status_t *st);
+const board_counters_t *board_counters(const board_t *b);
+const board_timing_t *board_timing(const board_t *b);
+uint32_t board_jitter_mean_us(const board_t *b);  /* 0 before any measurement */
+uint32_t board_period_us(const board_t *b);       /* CTL_PERIOD */
+
+/* Refusals a link decides itself (a request the board layer never sees), counted here. */
+void board_count_cmd_rejected(board_t *b);
+void board_count_param_rejected(board_t *b);
+
 /* sizeof(board_t), for host bindings that allocate one. */
 uint32_t board_sizeof(void);
 

@@ -20,27 +20,28 @@ static void send_frame(board_can_t *c, uint32_t id, const uint8_t *data, uint8_t
 
 static void publish_status(board_can_t *c)
 {
-    const board_t *b = c->board;
+    board_status_t b;
     tb_status_t s;
     uint8_t d[8];
     uint8_t n;
-    s.mode = (uint8_t)b->mode;
-    s.fault_watchdog = b->fault_watchdog;
-    s.fault_config = b->fault_config;
-    s.fault_tx = b->fault_tx;
-    s.fault_rx_overflow = b->fault_rx_overflow;
-    s.clock_sim = b->clock == BOARD_CLOCK_SIM;
+    board_get_status(c->board, &b);
+    s.mode = (uint8_t)b.mode;
+    s.fault_watchdog = b.fault_watchdog;
+    s.fault_config = b.fault_config;
+    s.fault_tx = b.fault_tx;
+    s.fault_rx_overflow = b.fault_rx_overflow;
+    s.clock_sim = b.clock_sim;
     s.proto_version = (uint8_t)TB_PROTO_VERSION;
-    s.last_seq = (uint8_t)(b->sample.seq & 0xFFu);
-    s.board_time_us = b->now_us;
+    s.last_seq = (uint8_t)(b.last_seq & 0xFFu);
+    s.board_time_us = b.now_us;
     n = tb_pack_status(&s, d);
     send_frame(c, TB_ID_STATUS, d, n);
 }
 
 void board_can_publish_report(board_can_t *c)
 {
-    const board_counters_t *k = &c->board->cnt;
-    const board_timing_t *t = &c->board->timing;
+    const board_counters_t *k = board_counters(c->board);
+    const board_timing_t *t = board_timing(c->board);
     tb_counters_t a, bb, cc;
     tb_timing_t tm;
     uint8_t d[8];
@@ -65,7 +66,7 @@ void board_can_publish_report(board_can_t *c)
     n = tb_pack_counters(&cc, d);
     send_frame(c, TB_ID_COUNTERS_C, d, n);
     tm.jitter_max_us = tb_sat_u16(t->jitter_max_us);
-    tm.jitter_mean_us = tb_sat_u16(t->jitter_n != 0u ? (uint32_t)(t->jitter_sum_us / t->jitter_n) : 0u);
+    tm.jitter_mean_us = tb_sat_u16(board_jitter_mean_us(c->board));
     tm.exec_max_us = tb_sat_u16(t->exec_max_us);
     tm.overruns = tb_sat_u16(t->overruns);
     n = tb_pack_timing(&tm, d);
@@ -103,8 +104,8 @@ static void publish_output(board_can_t *c, const board_output_t *o)
         n = tb_pack_telem_a(&a, d);
         send_frame(c, TB_ID_TELEM_A, d, n);
         bb.k_uN = o->k_uN;
-        bb.sat_events = tb_sat_u16(c->board->cnt.sat_events);
-        bb.limit_events = tb_sat_u16(c->board->cnt.limit_events);
+        bb.sat_events = tb_sat_u16(board_counters(c->board)->sat_events);
+        bb.limit_events = tb_sat_u16(board_counters(c->board)->limit_events);
         n = tb_pack_telem_b(&bb, d);
         send_frame(c, TB_ID_TELEM_B, d, n);
     }
@@ -266,14 +267,14 @@ static void on_cmd(board_can_t *c, const board_can_frame_t *f)
         break;
     default:
         rc = BOARD_CMD_UNKNOWN;
-        c->board->cnt.cmd_rejected += c->board->cnt.cmd_rejected != 0xFFFFFFFFu ? 1u : 0u;
+        board_count_cmd_rejected(c->board);
         break;
     }
     if (m.cmd == TB_CMD_CLEAR_COUNTERS) {
         board_clear_counters(c->board);
     }
     ack.result = (uint8_t)rc;
-    ack.mode = (uint8_t)c->board->mode;
+    ack.mode = (uint8_t)board_mode(c->board);
     n = tb_pack_cmd_ack(&ack, d);
     send_frame(c, TB_ID_CMD_ACK, d, n);
     if (m.cmd == TB_CMD_STATUS_REQUEST) {
@@ -308,7 +309,7 @@ static void on_param_read(board_can_t *c, const board_can_frame_t *f)
     board_count_rx_ok(c->board);
     st = board_param_get(c->board, m.index, &v);
     if (st != BOARD_PARAM_OK) {
-        c->board->cnt.param_rejected += c->board->cnt.param_rejected != 0xFFFFFFFFu ? 1u : 0u;
+        board_count_param_rejected(c->board);
     }
     param_ack(c, m.index, (uint8_t)TB_PARAM_OP_READ, (uint8_t)st, v);
 }

@@ -115,7 +115,7 @@ static bool read_allowed(mav_board_t *mb, const mav_rx_msg_t *m, uint32_t cost)
 static void send_heartbeat(mav_board_t *mb)
 {
     uint8_t p[MAVLINK_MSG_ID_HEARTBEAT_LEN];
-    const board_mode_t mode = mb->board->mode;
+    const board_mode_t mode = board_mode(mb->board);
     uint8_t base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
     uint8_t state = MAV_STATE_STANDBY;
     if (mode == BOARD_ARMED) {
@@ -138,7 +138,7 @@ static void send_sys_status(mav_board_t *mb)
 {
     uint8_t p[MAVLINK_MSG_ID_SYS_STATUS_LEN];
     const mav_counters_t *c = &mb->link.counters;
-    const board_counters_t *bc = &mb->board->cnt;
+    const board_counters_t *bc = board_counters(mb->board);
     const uint32_t drops = total_drops(c);
     const uint32_t seen = drops + c->rx_ok;
     uint32_t board_drops = 0u;
@@ -178,7 +178,7 @@ static void send_link_status(mav_board_t *mb)
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_datagrams), c->rx_datagrams);
     /* + 1: this message itself */
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, tx_datagrams), c->tx_datagrams + 1u);
-    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, steps), mb->board->cnt.steps);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, steps), board_counters(mb->board)->steps);
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_rate_limited), c->rx_rate_limited);
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_peer_refused), c->rx_peer_refused);
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_LINK_STATUS, p, (uint8_t)sizeof p);
@@ -187,23 +187,25 @@ static void send_link_status(mav_board_t *mb)
 static void send_board_status(mav_board_t *mb)
 {
     uint8_t p[MAVLINK_MSG_ID_AFSMC_BOARD_STATUS_LEN];
-    const board_t *b = mb->board;
-    const board_counters_t *c = &b->cnt;
+    const board_counters_t *c = board_counters(mb->board);
+    const board_timing_t *t = board_timing(mb->board);
+    board_status_t b;
     uint8_t faults = 0u;
-    if (b->fault_watchdog) {
+    board_get_status(mb->board, &b);
+    if (b.fault_watchdog) {
         faults |= AFSMC_BOARD_FAULT_WATCHDOG;
     }
-    if (b->fault_config) {
+    if (b.fault_config) {
         faults |= AFSMC_BOARD_FAULT_CONFIG;
     }
-    if (b->fault_tx) {
+    if (b.fault_tx) {
         faults |= AFSMC_BOARD_FAULT_TX;
     }
-    if (b->fault_rx_overflow) {
+    if (b.fault_rx_overflow) {
         faults |= AFSMC_BOARD_FAULT_RX_OVERFLOW;
     }
     zero(p, sizeof p);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, board_time_us), b->now_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, board_time_us), b.now_us);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_unknown_id), c->drop[BOARD_DROP_UNKNOWN_ID]);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_bad_length), c->drop[BOARD_DROP_BAD_LENGTH]);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_out_of_range), c->drop[BOARD_DROP_OUT_OF_RANGE]);
@@ -220,15 +222,14 @@ static void send_board_status(mav_board_t *mb)
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, steps), c->steps);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, limit_events), c->limit_events);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, sat_events), c->sat_events);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_max_us), b->timing.jitter_max_us);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_mean_us),
-                b->timing.jitter_n == 0u ? 0u : (uint32_t)(b->timing.jitter_sum_us / b->timing.jitter_n));
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, exec_max_us), b->timing.exec_max_us);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, overruns), b->timing.overruns);
-    p[OFF(mavlink_afsmc_board_status_t, mode)] = (uint8_t)b->mode;
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_max_us), t->jitter_max_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_mean_us), board_jitter_mean_us(mb->board));
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, exec_max_us), t->exec_max_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, overruns), t->overruns);
+    p[OFF(mavlink_afsmc_board_status_t, mode)] = (uint8_t)b.mode;
     p[OFF(mavlink_afsmc_board_status_t, faults)] = faults;
-    p[OFF(mavlink_afsmc_board_status_t, last_config_status)] = b->last_config_status;
-    p[OFF(mavlink_afsmc_board_status_t, clock_sim)] = b->clock == BOARD_CLOCK_SIM ? 1u : 0u;
+    p[OFF(mavlink_afsmc_board_status_t, last_config_status)] = b.last_config_status;
+    p[OFF(mavlink_afsmc_board_status_t, clock_sim)] = b.clock_sim ? 1u : 0u;
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_BOARD_STATUS, p, (uint8_t)sizeof p);
 }
 
@@ -563,9 +564,7 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
         send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
         return MAV_RX_ACCEPTED;
     }
-    if (mb->board->cnt.cmd_rejected != UINT32_MAX) {
-        mb->board->cnt.cmd_rejected++;
-    }
+    board_count_cmd_rejected(mb->board);
     send_ack(mb, cmd, MAV_RESULT_UNSUPPORTED, 0, m);
     return MAV_RX_ACCEPTED;
 }
@@ -669,7 +668,7 @@ static void publish_events(mav_board_t *mb)
 {
     const uint32_t ev = board_take_events(mb->board);
     if ((ev & BOARD_EV_MODE_CHANGED) != 0u) {
-        switch (mb->board->mode) {
+        switch (board_mode(mb->board)) {
         case BOARD_ARMED:
             send_text(mb, MAV_SEVERITY_NOTICE, "AFSMC board: ARMED", NULL, NULL);
             break;
@@ -748,7 +747,7 @@ bool mav_board_rx(mav_board_t *mb, const uint8_t *buf, size_t len, bool from_pee
     if (!mb->rx_claim) {
         return false;
     }
-    if (from_peer || mb->rx_armed || mb->board->mode == BOARD_DISARMED) {
+    if (from_peer || mb->rx_armed || board_mode(mb->board) == BOARD_DISARMED) {
         return true;
     }
     if (mb->link.counters.rx_peer_refused != 0xffffffffu) {

@@ -166,7 +166,7 @@ int main(void)
     p[offsetof(mavlink_command_long_t, target_system)] = 1u;
     p[offsetof(mavlink_command_long_t, target_component)] = 1u;
     gcs_send(MAVLINK_MSG_ID_COMMAND_LONG, p, MAVLINK_MSG_ID_COMMAND_LONG_LEN);
-    if (!(n_ack_ok == 1u && afsmc_mav_board.mode == BOARD_ARMED)) {
+    if (!(n_ack_ok == 1u && board_mode(&afsmc_mav_board) == BOARD_ARMED)) {
         failed |= 1u << 2u;
     }
 
@@ -181,7 +181,7 @@ int main(void)
         p[offsetof(mavlink_afsmc_state_sample_t, target_component)] = 1u;
         gcs_send(MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE, p, MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE_LEN);
     }
-    if (!(n_thrust == 1000u && g_last_seq == 999u && afsmc_mav_board.cnt.steps == 1000u)) {
+    if (!(n_thrust == 1000u && g_last_seq == 999u && board_counters(&afsmc_mav_board)->steps == 1000u)) {
         failed |= 1u << 3u;
     }
 

@@ -61,9 +61,9 @@ void mav_inproc_update_clock(mav_inproc_t *p, uint64_t timestamp_10us)
  * that runs it to UINT32_MAX sees 0). */
 uint32_t mav_inproc_rx(mav_inproc_t *p, const uint8_t *buf, uint32_t len)
 {
-    uint32_t before = p->board.cnt.rx_ok;
+    uint32_t before = board_counters(&p->board)->rx_ok;
     (void)mav_board_rx(&p->mb, buf, (size_t)len, true);
-    return p->board.cnt.rx_ok - before;
+    return board_counters(&p->board)->rx_ok - before;
 }
 
 void mav_inproc_poll(mav_inproc_t *p, uint32_t now_ms) { mav_board_poll(&p->mb, now_ms); }
@@ -90,10 +90,10 @@ void mav_inproc_board_counters(const mav_inproc_t *p, uint32_t out[BOARD_DROP_CO
 {
     unsigned i;
     for (i = 0u; i < (unsigned)BOARD_DROP_COUNT; i++) {
-        out[i] = p->board.cnt.drop[i];
+        out[i] = board_counters(&p->board)->drop[i];
     }
-    out[BOARD_DROP_COUNT] = p->board.cnt.steps;
-    out[BOARD_DROP_COUNT + 1] = (uint32_t)p->board.mode;
+    out[BOARD_DROP_COUNT] = board_counters(&p->board)->steps;
+    out[BOARD_DROP_COUNT + 1] = (uint32_t)board_mode(&p->board);
 }
 
 /* Moves the oldest datagram the board sent to buf (>= MAV_LINK_MAX_FRAME bytes); returns its

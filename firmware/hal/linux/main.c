@@ -6,8 +6,8 @@
  *   thruster-board --list-params                           (the parameter table as JSON)
  *
  * Lockstep (default): the board's clock is the samples' simulation time; each state sample
- * runs exactly one control step and one thrust frame. Realtime: an absolute 500 Hz timer
- * (timerfd, CLOCK_MONOTONIC, period CTL_PERIOD) runs the step on the latest sample; the
+ * runs exactly one control step and one thrust frame. Realtime: an absolute timer
+ * (timerfd, CLOCK_MONOTONIC, period CTL_PERIOD: 500 Hz by default) runs the step on the latest sample; the
  * wake-up lateness and the step's execution time go into the board's TIMING telemetry.
  * SIGINT/SIGTERM: disarm (thrust zero), publish the final status, close, exit 0.
  */
@@ -103,7 +103,6 @@ int main(int argc, char **argv)
     int tfd = -1;
     uint32_t period_us = 0;
     uint64_t deadline_us = 0;
-    uint64_t steps_rt = 0;
 
     for (i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--can") == 0 && i + 1 < argc) {
@@ -175,12 +174,17 @@ int main(int argc, char **argv)
             link->close(link);
             return 1;
         }
-        period_us = (uint32_t)board.param[BOARD_P_PERIOD];
+        period_us = board_period_us(&board);
         deadline_us = hal_mono_us() + period_us;
         set_timer(tfd, deadline_us, period_us);
     }
-    fprintf(stderr, "thruster-board: %s link up (%s), %s\n", link->name,
-            can_iface != NULL ? can_iface : mav_spec, lockstep ? "lockstep" : "realtime 500 Hz");
+    if (lockstep) {
+        fprintf(stderr, "thruster-board: %s link up (%s), lockstep\n", link->name,
+                can_iface != NULL ? can_iface : mav_spec);
+    } else {
+        fprintf(stderr, "thruster-board: %s link up (%s), realtime, period %u us\n",
+                link->name, can_iface != NULL ? can_iface : mav_spec, (unsigned)period_us);
+    }
     link->idle(link, hal_mono_us()); /* boot heartbeat */
 
     while (!g_stop) {
@@ -224,18 +228,17 @@ int main(int argc, char **argv)
                 deadline_us += (expirations - 1u) * period_us; /* the deadline that just passed */
                 late = woke > deadline_us ? (uint32_t)(woke - deadline_us) : 0u;
                 board_tick(&board, (uint32_t)woke);
-                if (board.mode == BOARD_ARMED) {
+                if (board_mode(&board) == BOARD_ARMED) {
                     link->step(link); /* thrust stream while armed; disarmed, the board is quiet */
                 }
                 t1 = hal_mono_us();
-                if (board.mode == BOARD_ARMED) {
+                if (board_mode(&board) == BOARD_ARMED) {
                     board_record_timing(&board, late, (uint32_t)(t1 - woke),
                                         (uint32_t)(expirations - 1u));
                 }
-                steps_rt++;
                 deadline_us += period_us;
-                if ((uint32_t)board.param[BOARD_P_PERIOD] != period_us) {
-                    period_us = (uint32_t)board.param[BOARD_P_PERIOD];
+                if (board_period_us(&board) != period_us) {
+                    period_us = board_period_us(&board);
                     deadline_us = hal_mono_us() + period_us;
                     set_timer(tfd, deadline_us, period_us);
                 }
@@ -247,15 +250,17 @@ int main(int argc, char **argv)
     (void)board_disarm(&board);
     (void)board_take_events(&board);
     link->publish_status(link);
-    fprintf(stderr,
-            "thruster-board: stopped; rx_ok %u, steps %u, drops: unknown_id %u bad_length %u "
-            "out_of_range %u stale %u repeated %u unpaired %u rx_overflow %u; tx_failed %u\n",
-            (unsigned)board.cnt.rx_ok, (unsigned)board.cnt.steps,
-            (unsigned)board.cnt.drop[BOARD_DROP_UNKNOWN_ID], (unsigned)board.cnt.drop[BOARD_DROP_BAD_LENGTH],
-            (unsigned)board.cnt.drop[BOARD_DROP_OUT_OF_RANGE], (unsigned)board.cnt.drop[BOARD_DROP_STALE_SEQ],
-            (unsigned)board.cnt.drop[BOARD_DROP_REPEATED_SEQ], (unsigned)board.cnt.drop[BOARD_DROP_UNPAIRED],
-            (unsigned)board.cnt.drop[BOARD_DROP_RX_OVERFLOW], (unsigned)board.cnt.tx_failed);
-    (void)steps_rt;
+    {
+        const board_counters_t *k = board_counters(&board);
+        fprintf(stderr,
+                "thruster-board: stopped; rx_ok %u, steps %u, drops: unknown_id %u bad_length %u "
+                "out_of_range %u stale %u repeated %u unpaired %u rx_overflow %u; tx_failed %u\n",
+                (unsigned)k->rx_ok, (unsigned)k->steps,
+                (unsigned)k->drop[BOARD_DROP_UNKNOWN_ID], (unsigned)k->drop[BOARD_DROP_BAD_LENGTH],
+                (unsigned)k->drop[BOARD_DROP_OUT_OF_RANGE], (unsigned)k->drop[BOARD_DROP_STALE_SEQ],
+                (unsigned)k->drop[BOARD_DROP_REPEATED_SEQ], (unsigned)k->drop[BOARD_DROP_UNPAIRED],
+                (unsigned)k->drop[BOARD_DROP_RX_OVERFLOW], (unsigned)k->tx_failed);
+    }
     if (tfd >= 0) {
         close(tfd);
     }
