@@ -26,7 +26,7 @@
     </enum>
     <enum name="AFSMC_THRUST_FLAGS" bitmask="true">
       <description>AFSMC_THRUST.flags: what happened in the step (the CAN THRUST frame's flag bits).</description>
-      <entry value="1" name="AFSMC_THRUST_FLAG_LIMITED"><description>The board's thrust limits (BRD_THR_MIN/MAX) clamped u.</description></entry>
+      <entry value="1" name="AFSMC_THRUST_FLAG_LIMITED"><description>The board's own thrust limits (board group parameters) clamped u.</description></entry>
       <entry value="2" name="AFSMC_THRUST_FLAG_CORE_SAT"><description>A core saturation counter moved this step.</description></entry>
       <entry value="4" name="AFSMC_THRUST_FLAG_SETPOINT_STALE"><description>The setpoint's seq differs from the state's.</description></entry>
       <entry value="8" name="AFSMC_THRUST_FLAG_FORCED_ZERO"><description>Thrust forced to zero: not armed, failsafe, or no sample/setpoint since arm.</description></entry>

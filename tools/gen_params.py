@@ -53,7 +53,7 @@ class Param:
 
     @property
     def c_id(self) -> str:
-        """BOARD_P_ + the name without its group prefix (CTL_GAMMA -> BOARD_P_GAMMA)."""
+        """BOARD_P_ + the name without its group prefix (CTL_X -> BOARD_P_X)."""
         return "BOARD_P_" + self.name.split("_", 1)[1]
 
     @property

@@ -8,7 +8,8 @@
  * Modes:  DISARMED --arm--> ARMED --watchdog--> FAILSAFE --arm--> ARMED;  any --disarm--> DISARMED.
  *   ARM configures the core from the parameter table (afsmc_configure) and resets it (D^ = 0),
  *   so every armed run starts from the same state. Thrust is zero unless ARMED.
- * Watchdog: ARMED and no accepted state sample for BRD_WDG_US of board time -> thrust zero,
+ * Watchdog: ARMED and no accepted state sample for the watchdog parameter's time
+ * (BOARD_P_WDG_US) of board time -> thrust zero,
  *   FAILSAFE, fault flag set; only a new ARM leaves it.
  * Clock: BOARD_CLOCK_SIM (lockstep): board time = the time of the latest accepted setpoint,
  *   so the watchdog and all else are deterministic; BOARD_CLOCK_LOCAL (realtime): the link's
@@ -113,7 +114,7 @@ typedef struct {
     bool limited, core_sat, setpoint_stale, forced_zero;
     uint32_t step;               /* steps since arm */
     int32_t s_q4, d_hat_uN, k_uN;
-    bool publish_telemetry;      /* every BRD_TELEM_DIV steps */
+    bool publish_telemetry;      /* every BOARD_P_TELEM_DIV steps */
 } board_output_t;
 
 /* Events a call may raise for the link to publish. */
@@ -198,7 +199,7 @@ void board_get_status(const board_t *b, board_status_t *st);
 const board_counters_t *board_counters(const board_t *b);
 const board_timing_t *board_timing(const board_t *b);
 uint32_t board_jitter_mean_us(const board_t *b);  /* 0 before any measurement */
-uint32_t board_period_us(const board_t *b);       /* CTL_PERIOD */
+uint32_t board_period_us(const board_t *b);       /* BOARD_P_PERIOD */
 
 /* Refusals a link decides itself (a request the board layer never sees), counted here. */
 void board_count_cmd_rejected(board_t *b);

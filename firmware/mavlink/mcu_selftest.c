@@ -42,7 +42,7 @@ static mav_rx_result_t gcs_handler(void *ctx, const mav_rx_msg_t *m)
     switch (m->msgid) {
     case MAVLINK_MSG_ID_PARAM_VALUE:
         n_param_value++;
-        if (m->payload[offsetof(mavlink_param_value_t, param_id) + 4u] == 'G') { /* CTL_GAMMA */
+        if (mav_get_u16(m->payload, offsetof(mavlink_param_value_t, param_index)) == (uint16_t)BOARD_P_GAMMA) {
             g_last_gamma_bits = mav_get_u32(m->payload, offsetof(mavlink_param_value_t, param_value));
         }
         break;
@@ -142,13 +142,14 @@ int main(void)
         failed |= 1u << 0u;
     }
 
-    /* set CTL_GAMMA = 120 (the float's bits made without float arithmetic) */
+    /* set gamma (BOARD_P_GAMMA, by its name in the table) = 120, the float's bits made
+     * without float arithmetic */
     zero(p, sizeof p);
     mav_put_u32(p, offsetof(mavlink_param_set_t, param_value), afsmc_i32_to_f32(120 << 16, &q16));
     p[offsetof(mavlink_param_set_t, target_system)] = 1u;
     p[offsetof(mavlink_param_set_t, target_component)] = 1u;
     {
-        static const char name[] = "CTL_GAMMA";
+        const char *name = board_param_info((uint32_t)BOARD_P_GAMMA)->name;
         for (i = 0u; name[i] != '\0'; i++) {
             p[offsetof(mavlink_param_set_t, param_id) + i] = (uint8_t)name[i];
         }

@@ -178,7 +178,7 @@ _DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
 _TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial"}
 SMOOTHINGS = ("sat", "tanh")
 MAX_DURATION_S = 1.0e5  # about 28 h of simulated time: the trace is kept in memory
-# Rates: the firmware's shortest control period is 100 us (CTL_PERIOD); the plant integrates
+# Rates: the firmware's shortest control period is 100 us (its period parameter's minimum); the plant integrates
 # at most 100 kHz. The work of one run is bounded too (plant steps, trace rows in memory).
 MAX_CONTROL_RATE_HZ = 10_000
 MAX_PLANT_RATE_HZ = 100_000

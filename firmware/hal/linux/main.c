@@ -7,7 +7,7 @@
  *
  * Lockstep (default): the board's clock is the samples' simulation time; each state sample
  * runs exactly one control step and one thrust frame. Realtime: an absolute timer
- * (timerfd, CLOCK_MONOTONIC, period CTL_PERIOD: 500 Hz by default) runs the step on the latest sample; the
+ * (timerfd, CLOCK_MONOTONIC, the period parameter: 500 Hz by default) runs the step on the latest sample; the
  * wake-up lateness and the step's execution time go into the board's TIMING telemetry.
  * SIGINT/SIGTERM: disarm (thrust zero), publish the final status, close, exit 0.
  */

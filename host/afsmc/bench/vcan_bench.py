@@ -20,8 +20,8 @@ from afsmc import vm
 from afsmc.firmware import convert
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (LinkController, configure_and_arm, find_board_binary,
-                                  start_board)
+from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, TELEMETRY_DIVIDER, LinkController,
+                                  configure_and_arm, find_board_binary, start_board)
 from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
@@ -49,7 +49,7 @@ def run(mode: str, duration: float, out: Path) -> dict:
     values = board_params_from_raw(convert.to_raw_params(scenario.controller,
                                                          scenario.sim.control_rate_hz))
     if mode == "realtime":
-        values["BRD_TELEM_DIV"] = 5
+        values[TELEMETRY_DIVIDER] = REALTIME_TELEMETRY_EVERY
     out.mkdir(parents=True, exist_ok=True)
     link = TimedLink("vcan0", log_path=out / f"bus-{mode}.log")
     proc = start_board(link, find_board_binary(), mode)

@@ -31,8 +31,9 @@ from afsmc.firmware import convert
 from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (LinkController, configure_and_arm, find_board_binary,
-                                  one_cpu_for_lockstep, start_board)
+from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, TELEMETRY_DIVIDER, LinkController,
+                                  configure_and_arm, find_board_binary, one_cpu_for_lockstep,
+                                  start_board)
 from afsmc.params import board_params_from_raw
 
 
@@ -208,7 +209,7 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         if args.mode == "realtime":
             # 500 Hz of THRUST + telemetry is more than an emulated host keeps up with:
             # telemetry every 5th period (s, d_hat, K held in between); thrust every period
-            values = {**values, "BRD_TELEM_DIV": 5}
+            values = {**values, TELEMETRY_DIVIDER: REALTIME_TELEMETRY_EVERY}
         configure_and_arm(link, values)
         ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
         t0 = time.perf_counter()

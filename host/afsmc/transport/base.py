@@ -35,6 +35,10 @@ from afsmc.firmware import convert
 from afsmc.firmware.convert import RawInput, RawParams
 
 MODES = ("DISARMED", "ARMED", "FAILSAFE")
+# The board parameter that sets how often telemetry follows a thrust reply (the one the host
+# itself needs by name: a link tracks it, a realtime run lowers the telemetry rate with it).
+TELEMETRY_DIVIDER = "BRD_TELEM_DIV"
+REALTIME_TELEMETRY_EVERY = 5
 
 
 class LinkError(UserError):

@@ -21,8 +21,8 @@ import cantools
 from cantools.database.namedsignalvalue import NamedSignalValue
 
 from afsmc import paths
-from afsmc.transport.base import (BoardLink, BoardReport, CommandAck, LinkError, ParamAck,
-                                  Sample, StepReply)
+from afsmc.transport.base import (TELEMETRY_DIVIDER, BoardLink, BoardReport, CommandAck,
+                                  LinkError, ParamAck, Sample, StepReply)
 
 # Control-plane timeouts are bounded by progress, not by a guess of how slow a machine is
 # (the emulated VM is 100x slower than a native bus): a request's timeout is a time of
@@ -307,7 +307,7 @@ class VcanLink(BoardLink):
     def param_write_index(self, index: int, value: int, timeout_s: float = 1.0) -> ParamAck:
         ack = self._param_ack(index, "WRITE", timeout_s,
                               lambda: self.send("PARAM_WRITE", index=index, value=value))
-        if ack.name == "BRD_TELEM_DIV":
+        if ack.name == TELEMETRY_DIVIDER:
             self.telem_div = max(1, ack.value)
         return ack
 
@@ -371,7 +371,7 @@ class VcanLink(BoardLink):
             return None
         th = got[1]
         tel_a = tel_b = None
-        # telemetry follows THRUST every BRD_TELEM_DIV steps (steps since arm; the frame's
+        # telemetry follows THRUST every TELEMETRY_DIVIDER steps (steps since arm; the frame's
         # 16-bit step count decides it exactly for divisors of 2^16, else up to the wrap)
         if not th["forced_zero"] and th["step"] % self.telem_div == 0:
             a = self.wait_for({"TELEM_A", "THRUST"}, 0.05, keep_others=True)
