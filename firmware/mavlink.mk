@@ -151,10 +151,7 @@ mavlink-size: $(MAV_MCU_JSON)
 	@python3 firmware/mavlink/size_report.py $(foreach t,$(MAV_MCU_TARGETS),$(BUILD)/$(t)/mavlink_board.map)
 
 mavlink-mcu: $(MAV_MCU_JSON)
-	@for t in $(MAV_MCU_TARGETS); do \
-	  m=$$(case $$t in cortex-m4) echo mps2-an386;; *) echo microbit;; esac); \
-	  echo "== $$t ($$m)"; \
-	  timeout 60 qemu-system-arm -M $$m -nographic -monitor none -serial none \
-	    -semihosting-config enable=on,target=native -kernel $(BUILD)/$$t/mavlink_board.elf || exit 1; \
-	done
+	@$(foreach t,$(MAV_MCU_TARGETS),echo "== $(t) ($(MAV_MCU_QEMU_$(t)))" && \
+	  timeout 60 qemu-system-arm -M $(MAV_MCU_QEMU_$(t)) -nographic -monitor none -serial none \
+	    -semihosting-config enable=on,target=native -kernel $(BUILD)/$(t)/mavlink_board.elf && ) true
 	@$(MAKE) --no-print-directory mavlink-size

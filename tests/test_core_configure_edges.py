@@ -177,7 +177,7 @@ def test_reset_clears_the_estimate_the_counters_and_the_step_count():
     fx = FixedController.from_raw(dataclasses.replace(PAPER, thrust_limit_uN=1))
     for _ in range(3):
         fx.step_raw(RawInput(100000, 0, 0, 0, 0))
-    assert fx.steps == 3 and fx.sat_events()["thrust"] == 3 and any(fx._state.d_hat_f16)
+    assert fx.steps == 3 and fx.sat_events()["thrust"] == 3 and any(fx._state.d_hat_q32)
     fx.reset()
     assert fx.steps == 0 and sum(fx.sat_events().values()) == 0
-    assert list(fx._state.d_hat_f16) == [0] * 7
+    assert list(fx._state.d_hat_q32) == [0] * 7

@@ -298,14 +298,14 @@ def test_dhat_adaptation_clamped_alone():
     s_q8 = zt * 256
     o1 = step(fx, depth=zt, zdd=zdd)
     assert o1["thrust_uN"] == zdd - K_UN and o1["d_hat_uN"] == 0
-    assert fx._state.d_hat_f16[6] == -g * s_q8
+    assert fx._state.d_hat_q32[6] == -g * s_q8
     only(fx)
     o2 = step(fx, depth=zt, zdd=zdd)
     d_hat = half_up(Fraction(-g * s_q8, 1 << 32))   # the D^ of before the update
     assert o2["d_hat_uN"] == d_hat == -1073741568
     assert o2["k_uN"] == K_UN - d_hat
     assert o2["thrust_uN"] == zdd + d_hat - (K_UN - d_hat) == -999489
-    assert fx._state.d_hat_f16[6] == -(1 << 62)
+    assert fx._state.d_hat_q32[6] == -(1 << 62)
     only(fx, dhat_adapt=1)
 
 

@@ -499,8 +499,8 @@ def test_control_period_is_the_rounded_period_within_1_us_to_1_s(rate, us):
 def test_raw_output_words_to_si():
     from afsmc.firmware import convert
 
-    assert convert.d_hat_f16_N((1 << 32) * 10**6) == 1.0
-    assert convert.d_hat_f16_N(-(1 << 31) * 10**6) == -0.5
+    assert convert.d_hat_q32_N((1 << 32) * 10**6) == 1.0
+    assert convert.d_hat_q32_N(-(1 << 31) * 10**6) == -0.5
     assert convert.thrust_N(-2_500_000) == -2.5 and convert.force_N(1) == 1e-6
     assert convert.s_m_s(16) == 1e-6
 

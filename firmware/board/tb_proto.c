@@ -154,12 +154,6 @@ tb_unpack_t tb_unpack_param_write(const uint8_t *data, uint8_t len, tb_param_wri
 }
 
 /* ---- packers ---- */
-uint8_t tb_pack_board_cmd(const tb_board_cmd_t *m, uint8_t *data)
-{
-    data[0] = m->cmd;
-    return TB_LEN_BOARD_CMD;
-}
-
 uint8_t tb_pack_state(const tb_state_t *m, uint8_t *data)
 {
     put_u32(&data[0], (uint32_t)clamp_s32(m->depth_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM));
@@ -182,12 +176,6 @@ uint8_t tb_pack_setpoint_acc(const tb_setpoint_acc_t *m, uint8_t *data)
     data[3] = m->seq;
     put_u32(&data[4], m->time_us);
     return TB_LEN_SETPOINT_ACC;
-}
-
-uint8_t tb_pack_param_read(const tb_param_read_t *m, uint8_t *data)
-{
-    data[0] = m->index;
-    return TB_LEN_PARAM_READ;
 }
 
 uint8_t tb_pack_param_write(const tb_param_write_t *m, uint8_t *data)

@@ -132,12 +132,11 @@ tb_unpack_t tb_unpack_param_read(const uint8_t *data, uint8_t len, tb_param_read
 tb_unpack_t tb_unpack_param_write(const uint8_t *data, uint8_t len, tb_param_write_t *out);
 
 /* Pack. Each returns the frame length and fills data[0..len-1] (data has room for 8). The
- * host -> board packers exist for tests and for a C host; they clamp like the others. */
-uint8_t tb_pack_board_cmd(const tb_board_cmd_t *m, uint8_t *data);
+ * host -> board packers of the frames with ranges exist for the tests (pack/unpack against
+ * cantools at the edges) and for a C host; they clamp like the others. */
 uint8_t tb_pack_state(const tb_state_t *m, uint8_t *data);
 uint8_t tb_pack_setpoint_pos(const tb_setpoint_pos_t *m, uint8_t *data);
 uint8_t tb_pack_setpoint_acc(const tb_setpoint_acc_t *m, uint8_t *data);
-uint8_t tb_pack_param_read(const tb_param_read_t *m, uint8_t *data);
 uint8_t tb_pack_param_write(const tb_param_write_t *m, uint8_t *data);
 uint8_t tb_pack_thrust(const tb_thrust_t *m, uint8_t *data);
 uint8_t tb_pack_telem_a(const tb_telem_a_t *m, uint8_t *data);

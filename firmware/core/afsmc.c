@@ -158,7 +158,7 @@ void afsmc_reset(afsmc_state_t *st)
 {
     int r;
     for (r = 0; r < AFSMC_NSETS; ++r) {
-        st->d_hat_f16[r] = 0;
+        st->d_hat_q32[r] = 0;
     }
     for (r = 0; r < (int)AFSMC_SAT_COUNT; ++r) {
         st->sat_events[r] = 0u;
@@ -339,7 +339,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
 
     /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
     partition(cfg, s, e, &idx, &w);
-    dp = &st->d_hat_f16[idx];
+    dp = &st->d_hat_q32[idx];
     d_lo = dp[0];
     d_hi = dp[1];
     rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */

@@ -790,11 +790,3 @@ void mav_board_publish_status(mav_board_t *mb)
     send_link_status(mb);
     send_board_status(mb);
 }
-
-uint32_t mav_board_ms_to_next(const mav_board_t *mb)
-{
-    const int32_t a = (int32_t)(mb->next_1hz_ms - mb->now_ms);
-    const int32_t b = (int32_t)(mb->next_10hz_ms - mb->now_ms);
-    const int32_t m = a < b ? a : b;
-    return m <= 0 ? 0u : (uint32_t)m;
-}

@@ -80,7 +80,4 @@ void mav_board_step(mav_board_t *mb);
 /* Heartbeat and status now (e.g. at shutdown, after the HAL disarmed the board). */
 void mav_board_publish_status(mav_board_t *mb);
 
-/* Milliseconds until the next housekeeping message is due (for the HAL's poll timeout). */
-uint32_t mav_board_ms_to_next(const mav_board_t *mb);
-
 #endif

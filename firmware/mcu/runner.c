@@ -9,7 +9,7 @@
  *     'AFGO' magic 0x4f474641, version 1, afsmc_configure status, n_steps run (0 if the
  *     parameters were refused), words per step (7), AFSMC_SAT_COUNT, AFSMC_NSETS,
  *     n_steps x {thrust_uN, s_q4, d_hat_uN, k_uN, sat_q30, psi_index, psi_w_q30},
- *     the final state: steps, sat_events[AFSMC_SAT_COUNT], d_hat_f16[AFSMC_NSETS] (low word
+ *     the final state: steps, sat_events[AFSMC_SAT_COUNT], d_hat_q32[AFSMC_NSETS] (low word
  *     then high word each),
  *     FNV-1a 32 of every word before it.
  * The console gets one line: "afsmc-golden status=S steps=N fnv1a=H" (hexadecimal; H is the
@@ -222,7 +222,7 @@ int runner_main(int argc, char **argv)
         put_word(afsmc_golden_state.sat_events[i]);
     }
     for (unsigned i = 0u; i < (unsigned)AFSMC_NSETS; i++) {
-        uint64_t d = (uint64_t)afsmc_golden_state.d_hat_f16[i];
+        uint64_t d = (uint64_t)afsmc_golden_state.d_hat_q32[i];
         put_word((uint32_t)(d & 0xffffffffu));
         put_word((uint32_t)(d >> 32));
     }

@@ -249,11 +249,11 @@ CASE(step_matches_hand_computed_terms)
           out.psi_w_q30);
     /* D^ <- D^ - 0.3 uN/(um/s) * 600 um/s * Psi: D4 -= 144 uN, D5 -= 36 uN */
     /* D^ is uN Q32: the same tolerance as before (66 LSB of uN Q16 = 1e-3 uN) */
-    CHECK(iabs(st.d_hat_f16[4] + 144LL * 4294967296LL) <= 66LL * 65536, "D4 %lld",
-          (long long)st.d_hat_f16[4]);
-    CHECK(iabs(st.d_hat_f16[5] + 36LL * 4294967296LL) <= 66LL * 65536, "D5 %lld",
-          (long long)st.d_hat_f16[5]);
-    CHECK(st.d_hat_f16[3] == 0 && st.d_hat_f16[6] == 0, "other sets untouched");
+    CHECK(iabs(st.d_hat_q32[4] + 144LL * 4294967296LL) <= 66LL * 65536, "D4 %lld",
+          (long long)st.d_hat_q32[4]);
+    CHECK(iabs(st.d_hat_q32[5] + 36LL * 4294967296LL) <= 66LL * 65536, "D5 %lld",
+          (long long)st.d_hat_q32[5]);
+    CHECK(st.d_hat_q32[3] == 0 && st.d_hat_q32[6] == 0, "other sets untouched");
     /* drag: z' = z_d' = 0.1 m/s: u = c^ z'|z'| = 2.5 N */
     afsmc_reset(&st);
     in = input(0, 100000, 0, 100000, 0);
@@ -312,7 +312,7 @@ CASE(gamma_zero_is_classical_smc_and_never_adapts)
         CHECK(out.d_hat_uN == 0, "d^ %d", out.d_hat_uN);
     }
     for (r = 0; r < AFSMC_NSETS; ++r) {
-        CHECK(st.d_hat_f16[r] == 0, "D%d = %lld", r, (long long)st.d_hat_f16[r]);
+        CHECK(st.d_hat_q32[r] == 0, "D%d = %lld", r, (long long)st.d_hat_q32[r]);
     }
 }
 
@@ -326,11 +326,11 @@ CASE(adaptation_sign_is_the_force_form_minus_gamma_s_psi)
     CHECK(afsmc_configure(&cfg, &p) == AFSMC_OK, "configure");
     afsmc_reset(&st);
     afsmc_step(&cfg, &st, &pos, &out); /* s = +1.2 mm/s, in set 5..6 */
-    CHECK(st.d_hat_f16[5] < 0 && st.d_hat_f16[6] < 0, "s > 0 lowers D^: %lld %lld",
-          (long long)st.d_hat_f16[5], (long long)st.d_hat_f16[6]);
+    CHECK(st.d_hat_q32[5] < 0 && st.d_hat_q32[6] < 0, "s > 0 lowers D^: %lld %lld",
+          (long long)st.d_hat_q32[5], (long long)st.d_hat_q32[6]);
     afsmc_reset(&st);
     afsmc_step(&cfg, &st, &neg, &out);
-    CHECK(st.d_hat_f16[0] > 0 && st.d_hat_f16[1] > 0, "s < 0 raises D^");
+    CHECK(st.d_hat_q32[0] > 0 && st.d_hat_q32[1] > 0, "s < 0 raises D^");
 }
 
 CASE(small_adaptation_increments_are_not_lost)
@@ -347,11 +347,11 @@ CASE(small_adaptation_increments_are_not_lost)
     CHECK(afsmc_configure(&cfg, &p) == AFSMC_OK, "configure");
     afsmc_reset(&st);
     for (k = 0; k < 10000; ++k) {
-        long long before = st.d_hat_f16[3] + st.d_hat_f16[4];
+        long long before = st.d_hat_q32[3] + st.d_hat_q32[4];
         afsmc_step(&cfg, &st, &in, &out);
-        CHECK(st.d_hat_f16[3] + st.d_hat_f16[4] < before, "step %d changed nothing", k);
+        CHECK(st.d_hat_q32[3] + st.d_hat_q32[4] < before, "step %d changed nothing", k);
     }
-    total = st.d_hat_f16[3] + st.d_hat_f16[4];
+    total = st.d_hat_q32[3] + st.d_hat_q32[4];
     /* exact: 10000 * lambda_q24 * gdt_q24 / 2^16 LSB of uN Q32 (s kept exact to Q24 for the
      * adaptation); the same bound as in uN Q16: 5000 LSB of Q16 */
     CHECK(iabs(total + (long long)(((i128)10000 * 10066330 * 5033165) >> 16)) <= 5000LL * 65536,

@@ -81,7 +81,7 @@ class RunnerOutput:
     rows: list[tuple[int, ...]]       # per step: OUT_FIELDS
     final_steps: int
     sat_events: tuple[int, ...]
-    d_hat_f16: tuple[int, ...]
+    d_hat_q32: tuple[int, ...]
     fnv1a: int
 
     @property
@@ -166,8 +166,8 @@ def first_difference(a: RunnerOutput, b: RunnerOutput) -> str | None:
             return f"step {k}: {diffs}"
     if a.sat_events != b.sat_events:
         return f"saturation counters {a.sat_events} != {b.sat_events}"
-    if a.d_hat_f16 != b.d_hat_f16:
-        return f"final D^ {a.d_hat_f16} != {b.d_hat_f16}"
+    if a.d_hat_q32 != b.d_hat_q32:
+        return f"final D^ {a.d_hat_q32} != {b.d_hat_q32}"
     if a.final_steps != b.final_steps:
         return f"state step counter {a.final_steps} != {b.final_steps}"
     return None
@@ -297,6 +297,7 @@ def inputs_key() -> str:
     for rel in _INPUT_SOURCES:
         h.update(rel.encode())
         h.update((pkg / rel).read_bytes())
+    h.update(paths.require(paths.PARAM_TABLE, "generated").read_bytes())  # convert's scales
     for toml in sorted((pkg / "scenarios").glob("paper-*.toml")):
         h.update(toml.read_bytes())
     return h.hexdigest()

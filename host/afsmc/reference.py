@@ -8,8 +8,9 @@ Per control step, in this order (the firmware follows the same order):
   a_r = z_d'' - lambda z~'
   K   = m^ mu eta + varsigma z'^2 + delta + |d^| + m^ (mu - 1) |a_r|         (Eq. 18)
   u   = c^ z'|z'| + d^ + m^ a_r - K sat(s / phi)                            (Eq. 17, 13)
-  D^ <- D^ - gamma s Psi dt     (Eq. 10, explicit Euler; the sign is the force form's, see
-                                 shared/notes/paper-notes.md: the other sign runs away)
+  D^ <- D^ - gamma s Psi dt     (Eq. 10, explicit Euler, in the force form's sign: Eq. 10 is
+                                 written for a controller that subtracts d^, Eq. 17 adds it,
+                                 so the sign flips; with the other sign the estimate runs away)
 gamma = 0 leaves D^ at zero: the classical sliding mode controller.
 """
 

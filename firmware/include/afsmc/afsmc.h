@@ -138,9 +138,9 @@ typedef enum {
 
 /* Controller state: 56 + 32 + 4 = 92 bytes (96 where int64 is 8-byte aligned). */
 typedef struct {
-    /* D^ per set, int64 uN Q32 (the name is historical: the format is Q32, not Q16),
+    /* D^ per set, int64 uN Q32,
      * in [-2^62, 2^62), i.e. +-1073.7 N; the high word is floor(D^) in uN. */
-    int64_t d_hat_f16[AFSMC_NSETS];
+    int64_t d_hat_q32[AFSMC_NSETS];
     uint32_t sat_events[AFSMC_SAT_COUNT];
     uint32_t steps;                     /* steps since reset (wraps) */
 } afsmc_state_t;

@@ -79,7 +79,7 @@ class FixedController:
         return {n: int(self._state.sat_events[k]) for k, n in enumerate(lib.SAT_NAMES)}
 
     def d_hat_vector_N(self) -> list[float]:
-        return [convert.d_hat_f16_N(self._state.d_hat_f16[r]) for r in range(lib.NSETS)]
+        return [convert.d_hat_q32_N(self._state.d_hat_q32[r]) for r in range(lib.NSETS)]
 
     def partition(self, s_q4: int) -> tuple[int, int]:
         idx, w = lib.i32(), lib.i32()

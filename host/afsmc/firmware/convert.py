@@ -182,6 +182,6 @@ def force_N(raw_uN: int) -> float:
     return raw_uN / UM
 
 
-def d_hat_f16_N(raw: int) -> float:
-    """A D^ accumulator (afsmc_state_t.d_hat_f16: int64 uN Q32 despite the name) in N."""
+def d_hat_q32_N(raw: int) -> float:
+    """A D^ accumulator (afsmc_state_t.d_hat_q32: int64 uN Q32) in N."""
     return raw / 4294967296.0 / UM

@@ -65,7 +65,7 @@ class Config(ctypes.Structure):
 
 
 class State(ctypes.Structure):
-    _fields_ = [("d_hat_f16", i64 * NSETS), ("sat_events", u32 * len(SAT_NAMES)),
+    _fields_ = [("d_hat_q32", i64 * NSETS), ("sat_events", u32 * len(SAT_NAMES)),
                 ("steps", u32)]
 
 

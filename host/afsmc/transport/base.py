@@ -26,6 +26,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
 from afsmc import paths
@@ -34,7 +35,37 @@ from afsmc.errors import UserError
 from afsmc.firmware import convert
 from afsmc.firmware.convert import RawInput, RawParams
 
-MODES = ("DISARMED", "ARMED", "FAILSAFE")
+class BoardMode(StrEnum):
+    """The board's modes (board.h board_mode_t; the DBC's and the dialect's value tables)."""
+    DISARMED = "DISARMED"
+    ARMED = "ARMED"
+    FAILSAFE = "FAILSAFE"
+
+
+class ParamStatus(StrEnum):
+    """The answer to a parameter request (CAN PARAM_ACK.status; MAVLink AFSMC_PARAM_REFUSED)."""
+    OK = "OK"
+    UNKNOWN_INDEX = "UNKNOWN_INDEX"
+    UNKNOWN = "UNKNOWN"                # MAVLink: no parameter of that name
+    OUT_OF_RANGE = "OUT_OF_RANGE"
+    ARMED = "ARMED"
+    NOT_FINITE = "NOT_FINITE"          # MAVLink: a NaN or infinite float32
+
+
+class CommandResult(StrEnum):
+    """The answer to a command (CAN CMD_ACK.result; MAVLink COMMAND_ACK and its detail)."""
+    OK = "OK"
+    REFUSED_CONFIG = "REFUSED_CONFIG"
+    UNKNOWN_CMD = "UNKNOWN_CMD"
+    ALREADY = "ALREADY"
+
+
+def as_enum(cls, name: str):
+    """The member of a StrEnum of that name, else the name itself (a code the host does not
+    know, e.g. '?7', is shown as it came)."""
+    return cls(name) if name in cls._value2member_map_ else name
+
+
 # The board parameter that sets how often telemetry follows a thrust reply (the one the host
 # itself needs by name: a link tracks it, a realtime run lowers the telemetry rate with it).
 TELEMETRY_DIVIDER = "BRD_TELEM_DIV"
@@ -58,7 +89,7 @@ class Sample:
 class StepReply:
     seq: int            # echoed seq (modulo the link's width)
     thrust_uN: int
-    mode: str
+    mode: BoardMode | str
     limited: bool = False
     core_sat: bool = False
     setpoint_stale: bool = False
@@ -74,15 +105,15 @@ class ParamAck:
     name: str
     index: int
     op: str             # "READ" | "WRITE"
-    status: str         # "OK" | "UNKNOWN_INDEX" | "OUT_OF_RANGE" | "ARMED"
+    status: ParamStatus | str
     value: int          # the value the board holds after the request
 
 
 @dataclass(frozen=True, slots=True)
 class CommandAck:
     command: str        # "ARM" | "DISARM" | "STATUS_REQUEST" | "CLEAR_COUNTERS" | other
-    result: str         # "OK" | "REFUSED_CONFIG" | "UNKNOWN_CMD" | "ALREADY"
-    mode: str
+    result: CommandResult | str
+    mode: BoardMode | str
     detail: int = 0
 
 
@@ -90,7 +121,7 @@ class CommandAck:
 class BoardReport:
     """Status and counters as the board reported them."""
 
-    mode: str
+    mode: BoardMode | str
     faults: dict[str, bool] = field(default_factory=dict)
     counters: dict[str, int] = field(default_factory=dict)
     timing: dict[str, float] = field(default_factory=dict)   # seconds / counts
@@ -333,13 +364,13 @@ def configure_board(link: BoardLink, values: dict[str, int], timeout_s: float = 
     """Writes each parameter and checks the board holds exactly that word."""
     for name, value in values.items():
         ack = link.param_write(name, int(value), timeout_s)
-        if ack.status != "OK" or ack.value != int(value):
+        if ack.status != ParamStatus.OK or ack.value != int(value):
             raise LinkError(f"board refused {name} = {value}: {ack.status} (holds {ack.value})")
 
 
 def arm(link: BoardLink, timeout_s: float = 1.0) -> CommandAck:
     ack = link.command("ARM", timeout_s)
-    if ack.result != "OK":
+    if ack.result != CommandResult.OK:
         raise LinkError(f"board refused ARM: {ack.result} (detail {ack.detail})")
     return ack
 

@@ -31,7 +31,8 @@ from pathlib import Path
 
 from afsmc.transport import mavlink_dialect as md
 from afsmc.transport.base import (RESEND_INTERVAL_S, BoardLink, BoardReport, CommandAck,
-                                  LinkError, MODES, ParamAck, Sample, StepReply,
+                                  BoardMode, CommandResult, LinkError, ParamAck, ParamStatus,
+                                  Sample, StepReply, as_enum,
                                   find_board_binary, resend_tries)
 
 try:  # pymavlink uses the same package for its CRC when it is installed
@@ -186,9 +187,10 @@ class MavlinkUdpLink(BoardLink):
         self._msgid_thrust_bytes = bytes((self._id_thrust & 0xFF, (self._id_thrust >> 8) & 0xFF,
                                           self._id_thrust >> 16))
         # the dialect's enums (protocol/afsmc_board.xml), not copies of them
-        self._modes = md.enum_names(d, "AFSMC_BOARD_MODE")
+        self._modes = {v: as_enum(BoardMode, n) for v, n in md.enum_names(d, "AFSMC_BOARD_MODE").items()}
         self._faults = {v: n.lower() for v, n in md.enum_names(d, "AFSMC_BOARD_FAULT").items()}
-        self._refusals = md.enum_names(d, "AFSMC_PARAM_REFUSAL")
+        self._refusals = {v: as_enum(ParamStatus, n)
+                          for v, n in md.enum_names(d, "AFSMC_PARAM_REFUSAL").items()}
         self._flag_limited = d.AFSMC_THRUST_FLAG_LIMITED
         self._flag_core_sat = d.AFSMC_THRUST_FLAG_CORE_SAT
         self._flag_stale = d.AFSMC_THRUST_FLAG_SETPOINT_STALE
@@ -387,7 +389,7 @@ class MavlinkUdpLink(BoardLink):
         info = self._info(name)
         m = self._param_value(name, timeout_s, self.d.MAVLink_param_request_read_message(
             BOARD_SYSID, BOARD_COMPID, name.encode(), -1))
-        return ParamAck(name=name, index=int(m.param_index), op="READ", status="OK",
+        return ParamAck(name=name, index=int(m.param_index), op="READ", status=ParamStatus.OK,
                         value=self._raw_of(info, m.param_value))
 
     def param_write(self, name: str, value: int, timeout_s: float = 1.0) -> ParamAck:
@@ -400,12 +402,13 @@ class MavlinkUdpLink(BoardLink):
         m = self._param_value(name, timeout_s, self.d.MAVLink_param_set_message(
             BOARD_SYSID, BOARD_COMPID, name.encode(), md.bits_f32(bits), MAV_PARAM_TYPE_REAL32))
         held = self._raw_of(info, m.param_value)
-        status = "OK"
+        status: ParamStatus | str = ParamStatus.OK
         if held != int(value):
             # the refusal's code follows the PARAM_VALUE (AFSMC_PARAM_REFUSAL)
             r = self.wait_for({"AFSMC_PARAM_REFUSED"}, timeout_s, keep_others=True,
                               match=lambda r: r.param_id == name)
-            status = "OUT_OF_RANGE" if r is None else self._refusals.get(r.reason, f"?{r.reason}")
+            status = (ParamStatus.OUT_OF_RANGE if r is None
+                      else self._refusals.get(r.reason, f"?{r.reason}"))
         return ParamAck(name=name, index=int(m.param_index), op="WRITE", status=status, value=held)
 
     def command_long(self, command: int, *params: float, timeout_s: float = 1.0):
@@ -421,21 +424,22 @@ class MavlinkUdpLink(BoardLink):
         if command in ("ARM", "DISARM"):
             ack = self.command_long(MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if command == "ARM" else 0.0,
                                     timeout_s=timeout_s)
-            result = {0: "OK", 2: "REFUSED_CONFIG"}.get(ack.result, MAV_RESULT.get(ack.result, "?"))
-            if result == "OK" and ack.result_param2 == self.d.AFSMC_CMD_DETAIL_ALREADY:
+            result = {0: CommandResult.OK, 2: CommandResult.REFUSED_CONFIG}.get(
+                ack.result, MAV_RESULT.get(ack.result, "?"))
+            if result == CommandResult.OK and ack.result_param2 == self.d.AFSMC_CMD_DETAIL_ALREADY:
                 # ARM while armed; after a resend, the first ARM did it and its answer was lost
-                result = "OK" if self.last_tries > 1 else "ALREADY"
+                result = CommandResult.OK if self.last_tries > 1 else CommandResult.ALREADY
             mode = self.report(timeout_s).mode
             return CommandAck(command=command, result=result, mode=mode,
                               detail=int(ack.result_param2))
         if command == "CLEAR_COUNTERS":
             ack = self.command_long(self.d.MAV_CMD_AFSMC_CLEAR_COUNTERS, timeout_s=timeout_s)
-            return CommandAck(command=command, result="OK" if ack.result == 0 else "UNKNOWN_CMD",
+            return CommandAck(command=command, result=CommandResult.OK if ack.result == 0 else CommandResult.UNKNOWN_CMD,
                               mode="?")
         if command == "STATUS_REQUEST":
             r = self.report(timeout_s)
-            return CommandAck(command=command, result="OK", mode=r.mode)
-        return CommandAck(command=command, result="UNKNOWN_CMD", mode="?")
+            return CommandAck(command=command, result=CommandResult.OK, mode=r.mode)
+        return CommandAck(command=command, result=CommandResult.UNKNOWN_CMD, mode="?")
 
     def request_message(self, msg_id: int, type_name: str, timeout_s: float = 1.0):
         self.command_long(MAV_CMD_REQUEST_MESSAGE, float(msg_id), timeout_s=timeout_s)

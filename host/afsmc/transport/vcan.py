@@ -21,8 +21,9 @@ import cantools
 from cantools.database.namedsignalvalue import NamedSignalValue
 
 from afsmc import paths
-from afsmc.transport.base import (TELEMETRY_DIVIDER, BoardLink, BoardReport, CommandAck,
-                                  LinkError, ParamAck, Sample, StepReply)
+from afsmc.transport.base import (TELEMETRY_DIVIDER, BoardLink, BoardMode, BoardReport,
+                                  CommandAck, CommandResult, LinkError, ParamAck, ParamStatus,
+                                  Sample, StepReply, as_enum)
 
 # Control-plane timeouts are bounded by progress, not by a guess of how slow a machine is
 # (the emulated VM is 100x slower than a native bus): a request's timeout is a time of
@@ -292,8 +293,8 @@ class VcanLink(BoardLink):
                             f"each answered by {timeout_s:g} s of silence")
         d = got[1]
         name = d["index"].name if isinstance(d["index"], NamedSignalValue) else f"#{index}"
-        return ParamAck(name=str(name), index=index, op=str(d["op"]), status=label(d["status"]),
-                        value=int(d["value"]))
+        return ParamAck(name=str(name), index=index, op=str(d["op"]),
+                        status=as_enum(ParamStatus, label(d["status"])), value=int(d["value"]))
 
     def param_read(self, name: str, timeout_s: float = 1.0) -> ParamAck:
         return self.param_read_index(self._index(name), timeout_s)
@@ -325,11 +326,12 @@ class VcanLink(BoardLink):
             raise LinkError(f"no CMD_ACK for command {cmd}: {CONTROL_TRIES} requests, each "
                             f"answered by {timeout_s:g} s of silence")
         d = got[1]
-        res = label(d["result"])
-        if tries > 1 and d["cmd"] == "ARM" and res == "ALREADY":
-            res = "OK"  # the first ARM did it; its answer was lost
+        res = as_enum(CommandResult, label(d["result"]))
+        if tries > 1 and d["cmd"] == "ARM" and res == CommandResult.ALREADY:
+            res = CommandResult.OK  # the first ARM did it; its answer was lost
         name = str(d["cmd"]) if isinstance(d["cmd"], NamedSignalValue) else f"#{cmd}"
-        return CommandAck(command=name, result=res, mode=label(d["mode"]), detail=int(d["detail"]))
+        return CommandAck(command=name, result=res, mode=as_enum(BoardMode, label(d["mode"])),
+                          detail=int(d["detail"]))
 
     def report(self, timeout_s: float = 1.0) -> BoardReport:
         want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "TIMING"}
@@ -348,7 +350,7 @@ class VcanLink(BoardLink):
             counters.update({k: int(v) for k, v in parts[n].items()})
         t = parts["TIMING"]
         faults = {k[len("fault_"):]: bool(v) for k, v in st.items() if k.startswith("fault_")}
-        return BoardReport(mode=label(st["mode"]), faults=faults, counters=counters,
+        return BoardReport(mode=as_enum(BoardMode, label(st["mode"])), faults=faults, counters=counters,
                            timing={"jitter_max_s": t["jitter_max"] * 1e-6,
                                    "jitter_mean_s": t["jitter_mean"] * 1e-6,
                                    "exec_max_s": t["exec_max"] * 1e-6,
@@ -384,7 +386,8 @@ class VcanLink(BoardLink):
                     self._requeue(b)
             elif a is not None:
                 self._requeue(a)
-        return StepReply(seq=int(th["seq"]), thrust_uN=int(th["thrust"]), mode=label(th["mode"]),
+        return StepReply(seq=int(th["seq"]), thrust_uN=int(th["thrust"]),
+                         mode=as_enum(BoardMode, label(th["mode"])),
                          limited=bool(th["limited"]), core_sat=bool(th["core_sat"]),
                          setpoint_stale=bool(th["setpoint_stale"]),
                          forced_zero=bool(th["forced_zero"]), step=int(th["step"]),
