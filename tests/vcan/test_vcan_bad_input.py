@@ -81,10 +81,10 @@ def test_cansend_parameter_write_out_of_range_is_refused_and_the_old_value_repor
     idx = link.param_index["BRD_WDG_US"]
     cansend(f"141#{idx:02X}01000000")          # 1 us < 1000 us minimum
     ack = link.wait_for({"PARAM_ACK"}, 2.0)
-    assert ack is not None and ack[1]["status"] == 2 and ack[1]["value"] == 20000
+    assert ack is not None and ack[1]["status"] == "OUT_OF_RANGE" and ack[1]["value"] == 20000
     cansend(f"141#{idx:02X}30750000")          # 30000 us: accepted
     ack = link.wait_for({"PARAM_ACK"}, 2.0)
-    assert ack is not None and ack[1]["status"] == 0 and ack[1]["value"] == 30000
+    assert ack is not None and ack[1]["status"] == "OK" and ack[1]["value"] == 30000
     assert link.report().counters["param_rejected"] == 1
 
 
@@ -111,7 +111,7 @@ def test_cansend_bad_frames_are_dropped_by_reason_and_control_goes_on(armed):
     idx = link.param_index["BRD_WDG_US"]
     cansend(f"141#{idx:02X}30750000")          # 30000 us: in range, but the board is armed
     ack = link.wait_for({"PARAM_ACK"}, 2.0)
-    assert ack is not None and ack[1]["status"] == 3 and ack[1]["value"] == 20000
+    assert ack is not None and ack[1]["status"] == "ARMED" and ack[1]["value"] == 20000
     got += [good_step(b, 1), good_step(b, 2)]
     after = counters(b)
     d = {k: after[k] - before[k] for k in after}

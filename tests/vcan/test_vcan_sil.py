@@ -103,7 +103,7 @@ def test_signal_disarms_publishes_a_final_status_and_exits_zero(board, sig):
         assert link.param_write(name, value).status == "OK"
     arm(link)
     board.proc.proc.send_signal(sig)
-    got = link.wait_for({"STATUS"}, 5.0, match=lambda d: d["mode"] == 0)
+    got = link.wait_for({"STATUS"}, 5.0, match=lambda d: d["mode"] == "DISARMED")
     assert got is not None, "no final STATUS with mode DISARMED"
     assert board.proc.proc.wait(5) == 0
     assert "stopped" in board.proc.stderr_text()

@@ -2,7 +2,7 @@
 module per link. A link registers here by name; the registry imports it only when used, so a
 link whose module is not present in this checkout simply does not appear.
 
-    vcan         afsmc.transport.vcan:VcanLink              (SocketCAN, protocol/thruster_board.dbc)
+    vcan         afsmc.transport.vcan:VcanLink              (SocketCAN, the generated DBC)
     mavlink-udp  afsmc.transport.mavlink_udp:MavlinkUdpLink (MAVLink v2 over UDP, issue 5)
 """
 

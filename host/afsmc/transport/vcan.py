@@ -85,7 +85,6 @@ class VcanLink(BoardLink):
         self.commands = choices(self.db, "BOARD_CMD", "cmd")
         self.bus: can.BusABC | None = None
         self.logger: can.Listener | None = None
-        self.last_status: dict | None = None
         self.frames_rx = 0
         self.frames_tx = 0
         self._pending_thrust: dict | None = None
@@ -225,10 +224,7 @@ class VcanLink(BoardLink):
             return None
         if len(msg.data) != m.length:
             return None
-        d = m.decode(bytes(msg.data), scaling=False, decode_choices=True)
-        if m.name == "STATUS":
-            self.last_status = d
-        return m.name, d
+        return m.name, m.decode(bytes(msg.data), scaling=False, decode_choices=True)
 
     def wait_for(self, names: set[str], timeout_s: float, keep_others: bool = False,
                  match=None, progress: bool = False) -> tuple[str, dict] | None:
