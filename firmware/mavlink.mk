@@ -42,9 +42,10 @@ $(MAV_F32_SO): firmware/mavlink/f32_fixed.c firmware/mavlink/f32_fixed.h firmwar
 # links $^), enabling `--mavlink` through the weak hal_mavlink_open of firmware/hal/linux/link.h.
 MAV_HOST_DIR := $(BUILD)/host/mavlink
 MAV_SRC      := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c
-MAV_HDR      := $(wildcard firmware/mavlink/*.h firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h)
+MAV_HDR      := $(wildcard firmware/mavlink/*.h firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
+                $(GEN_C_HDR)
 MAV_HOST_OBJ := $(patsubst firmware/mavlink/%.c,$(MAV_HOST_DIR)/%.o,$(MAV_SRC)) $(MAV_HOST_DIR)/hal_mavlink_udp.o
-MAV_INCS     := -Ifirmware/mavlink -Ifirmware/board -Ifirmware/include
+MAV_INCS     := -Ifirmware/mavlink -Ifirmware/board -Ifirmware/include $(GEN_INC)
 MAV_BOARD_CFLAGS := -std=gnu99 -ffreestanding $(MAV_WARN) -O2 -g $(MAV_INCS) \
                     -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 MAV_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE -Wpedantic $(MAV_WARN) -O2 -g $(MAV_INCS) -Ifirmware/hal/linux
@@ -65,8 +66,9 @@ $(BUILD)/host/thruster-board: $(MAV_HOST_OBJ)
 # `mavproxy.py --dialect afsmc_board`. The host package itself loads it from build/.
 MAV_PY_STAMP := $(MAV_DIR)/.python-dialect
 $(MAV_PY_STAMP): $(MAV_XML) firmware/mavlink.mk host/afsmc/transport/mavlink_dialect.py $(VENV)/.installed
-	@$(PY) -c 'import shutil, os, pymavlink; from afsmc.transport import mavlink_dialect as m; \
-	  p = m.generate(); d = os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20"); \
+	@$(PY) -c 'import shutil, os, pymavlink; from pathlib import Path; \
+	  from afsmc.transport import mavlink_dialect as m; \
+	  p = m.generate(Path("$(MAV_XML)"), Path("$(MAV_DIR)/python")); d = os.path.join(os.path.dirname(pymavlink.__file__), "dialects", "v20"); \
 	  shutil.copy(p, os.path.join(d, "afsmc_board.py")); print("dialect module:", p, "->", d)'
 	@touch $@
 
@@ -83,7 +85,7 @@ sil-mavlink: $(VENV)/.installed firmware
 # Lockstep real-time factor of the paper scenario over MAVLink/UDP and where the time goes.
 .PHONY: bench-sil
 bench-sil: $(VENV)/.installed $(BUILD)/host/thruster-board $(MAV_PY_STAMP)
-	@$(PY) -m afsmc.transport.mavlink_bench --out $(BUILD)/bench-sil --json $(BUILD)/bench-sil.json
+	@$(PY) -m afsmc.bench.mavlink_bench --out $(BUILD)/bench-sil --json $(BUILD)/bench-sil.json
 BENCH_TARGETS += bench-sil
 
 # ---- Cortex-M4 and M0+ images of the MAVLink board ------------------------------------
@@ -100,7 +102,7 @@ MAV_MCU_QEMU_cortex-m4 := mps2-an386
 MAV_MCU_QEMU_cortex-m0plus := microbit
 MAV_MCU_COMMON := -ffreestanding -fno-builtin -Os -g -ffunction-sections -fdata-sections -fstack-usage \
                   -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Wdouble-promotion -Werror
-MAV_MCU_C99   := -std=c99 -Wpedantic $(MAV_MCU_COMMON) -Ifirmware/include -Ifirmware/board -Ifirmware/mcu
+MAV_MCU_C99   := -std=c99 -Wpedantic $(MAV_MCU_COMMON) -Ifirmware/include -Ifirmware/board $(GEN_INC) -Ifirmware/mcu
 MAV_MCU_GNU99 := -std=gnu99 $(MAV_MCU_COMMON) $(MAV_INCS) -Ifirmware/mcu \
                  -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 MAV_MCU_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c
@@ -149,10 +151,7 @@ mavlink-size: $(MAV_MCU_JSON)
 	@python3 firmware/mavlink/size_report.py $(foreach t,$(MAV_MCU_TARGETS),$(BUILD)/$(t)/mavlink_board.map)
 
 mavlink-mcu: $(MAV_MCU_JSON)
-	@for t in $(MAV_MCU_TARGETS); do \
-	  m=$$(case $$t in cortex-m4) echo mps2-an386;; *) echo microbit;; esac); \
-	  echo "== $$t ($$m)"; \
-	  timeout 60 qemu-system-arm -M $$m -nographic -monitor none -serial none \
-	    -semihosting-config enable=on,target=native -kernel $(BUILD)/$$t/mavlink_board.elf || exit 1; \
-	done
+	@$(foreach t,$(MAV_MCU_TARGETS),echo "== $(t) ($(MAV_MCU_QEMU_$(t)))" && \
+	  timeout 60 qemu-system-arm -M $(MAV_MCU_QEMU_$(t)) -nographic -monitor none -serial none \
+	    -semihosting-config enable=on,target=native -kernel $(BUILD)/$(t)/mavlink_board.elf && ) true
 	@$(MAKE) --no-print-directory mavlink-size

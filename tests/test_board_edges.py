@@ -1,6 +1,6 @@
 """Edges of the board layer (firmware/board/) through its CAN adapter, in process: every
-parameter at min, max, min-1 and max+1 against the documented table (protocol/PROTOCOL.md,
-the specification, not the firmware's own table), the sequence window's edges on the state
+parameter at min, max, min-1 and max+1 against the table people read (the generated
+PARAMETERS.md, parsed as text, not the firmware's own table), the sequence window's edges on the state
 and the setpoint streams, and asymmetric board thrust limits with a command of either sign.
 
 Expected thrust words are worked out by hand: on the first step after ARM with the paper's
@@ -15,13 +15,8 @@ import subprocess
 
 import pytest
 
-from afsmc.transport import boardlib
-from afsmc.transport.base import REPO_ROOT
-from afsmc.transport.vcan import ID, load_dbc
-
-DB = load_dbc()
-M = {m.name: m for m in DB.messages}
-PIDX = {str(n): int(i) for i, n in M["PARAM_WRITE"].get_signal_by_name("index").choices.items()}
+from support import REPO_ROOT, boardlib
+from support.can_host import ID, M, PIDX, CanHost
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 K_PAPER_UN = 10_000_000
 STATUS_OK, STATUS_RANGE = 0, 2
@@ -38,35 +33,17 @@ def _num(text: str) -> int:
 
 
 def documented_params() -> list[tuple[str, int, int, int]]:
-    """(name, min, max, default) of every row of PROTOCOL.md's parameter table."""
-    text = (REPO_ROOT / "protocol" / "PROTOCOL.md").read_text()
-    section = text.split("## Parameter table", 1)[1].split("\n## ", 1)[0]
+    """(name, min, max, default) of every row of the generated parameter table for people
+    (build/generated/PARAMETERS.md, linked from PROTOCOL.md): what a reader is told must be
+    what the board does, edge by edge."""
+    text = (REPO_ROOT / "build" / "generated" / "PARAMETERS.md").read_text()
     rows = []
-    for line in section.splitlines():
+    for line in text.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) < 6 or not re.match(r"^\d+(-\d+)?$", cells[0]):
+        if len(cells) < 8 or not re.match(r"^\d+$", cells[0]):
             continue
-        # the range is the one cell of the form "A .. B", "int32" or "+-N" (a cell before
-        # it may itself contain a "|": CTL_THR_LIM's "|u| clamp"); the default follows it
-        k = next(i for i, c in enumerate(cells)
-                 if re.match(r"^(\S+ \.\. \S+|int32|\+-\d+)$", c))
-        rng, default = cells[k], cells[k + 1]
-        if rng == "int32":
-            lo, hi = I32_MIN, I32_MAX
-        elif rng.startswith("+-"):
-            hi = _num(rng[2:])
-            lo = -hi
-        else:
-            lo, hi = (_num(x) for x in rng.split(".."))
-        names = ([f"CTL_CENTRE_{k}" for k in range(7)] if cells[1].startswith("CTL_CENTRE")
-                 else [cells[1]])
-        d = re.match(r"^(-?[0-9^+-]+)", default.replace(" ", ""))
-        for n in names:
-            if n.startswith("CTL_CENTRE_"):  # the paper's centres, +-5, +-1, +-0.5, 0 mm/s, Q4
-                dflt = PAPER_CENTRES_Q4[int(n[-1])]
-            else:
-                dflt = _num(d.group(1))
-            rows.append((n, lo, hi, dflt))
+        lo, hi = (_num(x) for x in cells[5].split(".."))
+        rows.append((cells[1], lo, hi, _num(cells[6].split("=")[0])))
     return rows
 
 
@@ -79,34 +56,13 @@ def lib():
     return boardlib.load()
 
 
-class Host:
-    def __init__(self, lib, lockstep: bool = True) -> None:
-        self.b = boardlib.InProcessBoard(lockstep=lockstep, lib=lib)
-
-    def send(self, name, **v):
-        return self.b.rx(ID[name], M[name].encode(v, scaling=False, strict=True))
-
-    @staticmethod
-    def decode(frames, name):
-        return [M[name].decode(f.data, scaling=False, decode_choices=False)
-                for f in frames if f.id == ID[name]]
-
-    def write(self, pname, value):
-        return self.decode(self.send("PARAM_WRITE", index=PIDX[pname], value=value), "PARAM_ACK")[0]
-
+class Host(CanHost):
     def read(self, pname):
-        return self.decode(self.send("PARAM_READ", index=PIDX[pname]), "PARAM_ACK")[0]["value"]
+        return self.read_ack(pname)["value"]
 
     def arm(self):
         ack = self.decode(self.b.rx(ID["BOARD_CMD"], bytes([1])), "CMD_ACK")[0]
         assert ack["result"] == 0, ack
-
-    def counters(self):
-        fr = self.b.rx(ID["BOARD_CMD"], bytes([3]))
-        out = {}
-        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
-            out.update(self.decode(fr, n)[0])
-        return out
 
     def setpoint(self, seq, z_d=0, t_us=0):
         fr = self.send("SETPOINT_POS", z_d=z_d, z_d_dot=0, seq=seq)

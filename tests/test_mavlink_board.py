@@ -15,7 +15,7 @@ from afsmc.firmware.convert import RawInput
 from afsmc.transport import mavlink_dialect as md
 from afsmc.transport.base import BoardProcess, Sample, arm
 from afsmc.transport.mavlink_udp import MavlinkUdpLink
-from afsmc.transport.params import load_param_table
+from afsmc import params
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -114,7 +114,7 @@ def test_sys_status_and_link_status_are_sent_periodically(client):
 
 def test_param_list_is_the_boards_own_table_with_defaults(board, board_bin, client):
     d = client.d
-    table = load_param_table(str(board_bin))
+    table = params.table()
     client.send(d.MAVLink_param_request_list_message(1, 1))
     vals = [m for m in client.recv_all(1.0) if m.get_type() == "PARAM_VALUE"]
     assert len(vals) == len(table)
@@ -159,6 +159,19 @@ def test_param_set_while_armed_is_refused(board):
     arm(board)
     ack = board.param_write("CTL_GAMMA", 100 * 65536)
     assert ack.status == "ARMED" and ack.value == 150 * 65536
+
+
+def test_the_host_tells_a_refusal_by_its_code_not_by_the_text(board):
+    # a text nobody matches (another language, a shorter one) changes nothing on the host
+    ack = board.param_write("CTL_MU", 0)
+    assert ack.status == "OUT_OF_RANGE" and ack.value == 65536
+    assert not [m for m in board._inbox if m.get_type() == "AFSMC_PARAM_REFUSED"]
+
+
+def test_arm_while_armed_answers_already_on_this_link_as_on_can(board):
+    assert board.command("ARM").result == "OK"
+    again = board.command("ARM")
+    assert (again.result, again.mode) == ("ALREADY", "ARMED")
 
 
 def test_param_set_of_an_unknown_name_changes_nothing(board, client):

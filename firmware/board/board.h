@@ -8,7 +8,8 @@
  * Modes:  DISARMED --arm--> ARMED --watchdog--> FAILSAFE --arm--> ARMED;  any --disarm--> DISARMED.
  *   ARM configures the core from the parameter table (afsmc_configure) and resets it (D^ = 0),
  *   so every armed run starts from the same state. Thrust is zero unless ARMED.
- * Watchdog: ARMED and no accepted state sample for BRD_WDG_US of board time -> thrust zero,
+ * Watchdog: ARMED and no accepted state sample for the watchdog parameter's time
+ * (BOARD_P_WDG_US) of board time -> thrust zero,
  *   FAILSAFE, fault flag set; only a new ARM leaves it.
  * Clock: BOARD_CLOCK_SIM (lockstep): board time = the time of the latest accepted setpoint,
  *   so the watchdog and all else are deterministic; BOARD_CLOCK_LOCAL (realtime): the link's
@@ -24,6 +25,7 @@
 #include <stdint.h>
 
 #include "afsmc/afsmc.h"
+#include "board_params.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -68,18 +70,10 @@ typedef struct {
     uint32_t overruns;           /* periods missed (timer expired more than once) */
 } board_timing_t;
 
-/* Parameter table. Values are raw int32 words (the core's raw formats, see afsmc.h);
- * SI value = raw * scale_div / (scale_mult * 2^exp2). */
-enum {
-    BOARD_P_MASS_HAT = 0, BOARD_P_DRAG_HAT, BOARD_P_MU, BOARD_P_DRAG_BND, BOARD_P_DELTA,
-    BOARD_P_LAMBDA, BOARD_P_ETA, BOARD_P_PHI, BOARD_P_GAMMA, BOARD_P_PERIOD,
-    BOARD_P_CENTRE_0, BOARD_P_CENTRE_1, BOARD_P_CENTRE_2, BOARD_P_CENTRE_3,
-    BOARD_P_CENTRE_4, BOARD_P_CENTRE_5, BOARD_P_CENTRE_6,
-    BOARD_P_THR_LIM, BOARD_P_SMOOTHING,
-    BOARD_P_WDG_US, BOARD_P_THR_MAX, BOARD_P_THR_MIN, BOARD_P_TELEM_DIV, BOARD_P_HB_MS,
-    BOARD_NPARAMS
-};
-
+/* Parameter table: protocol/parameters.toml is its one source. The build generates the enum
+ * (BOARD_P_* indices, BOARD_NPARAMS) into build/generated/board_params.h and the table into
+ * board_params_table.h (board.c). Values are raw int32 words (the core's raw formats, see
+ * afsmc.h); SI value = raw * scale_div / (scale_mult * 2^exp2). */
 typedef struct {
     const char *name;            /* <= 16 characters (MAVLink param_id) */
     const char *unit;            /* SI unit of the scaled value */
@@ -97,6 +91,15 @@ typedef enum {
     BOARD_CMD_OK = 0, BOARD_CMD_REFUSED_CONFIG = 1, BOARD_CMD_UNKNOWN = 2, BOARD_CMD_ALREADY = 3
 } board_cmd_status_t;
 
+/* Value ranges of the inputs (raw words): what every link accepts; outside them an input is
+ * dropped (BOARD_DROP_OUT_OF_RANGE), never clamped into use. */
+#define BOARD_DEPTH_MIN_UM     (-10000000L)      /* -10 m (above the surface) */
+#define BOARD_DEPTH_MAX_UM     (2000000000L)     /* 2000 m */
+#define BOARD_VEL_MIN_UM_S     (-5000000L)       /* -5 m/s */
+#define BOARD_VEL_MAX_UM_S     (5000000L)        /*  5 m/s */
+#define BOARD_ACC_MIN_UM_S2    (-5000000L)       /* -5 m/s^2 */
+#define BOARD_ACC_MAX_UM_S2    (5000000L)        /*  5 m/s^2 */
+
 /* Inputs from the link. */
 typedef struct { uint32_t seq; int32_t depth_um; int32_t velocity_um_s; } board_sample_t;
 typedef struct {
@@ -111,7 +114,7 @@ typedef struct {
     bool limited, core_sat, setpoint_stale, forced_zero;
     uint32_t step;               /* steps since arm */
     int32_t s_q4, d_hat_uN, k_uN;
-    bool publish_telemetry;      /* every BRD_TELEM_DIV steps */
+    bool publish_telemetry;      /* every BOARD_P_TELEM_DIV steps */
 } board_output_t;
 
 /* Events a call may raise for the link to publish. */
@@ -180,6 +183,27 @@ void board_count_drops(board_t *b, board_drop_t reason, uint32_t n);
 void board_count_rx_ok(board_t *b);
 void board_count_tx_failed(board_t *b);
 void board_record_timing(board_t *b, uint32_t lateness_us, uint32_t exec_us, uint32_t missed);
+
+/* Read access for the link adapters and the HALs: they never touch board_t's fields. */
+typedef struct {
+    board_mode_t mode;
+    bool fault_watchdog, fault_config, fault_tx, fault_rx_overflow;
+    bool clock_sim;              /* lockstep: the board's clock is the samples' time */
+    uint8_t last_config_status;  /* afsmc_status_t of the last refused ARM (0: none) */
+    uint32_t last_seq;           /* seq of the last accepted state sample */
+    uint32_t now_us;             /* board time */
+} board_status_t;
+
+board_mode_t board_mode(const board_t *b);
+void board_get_status(const board_t *b, board_status_t *st);
+const board_counters_t *board_counters(const board_t *b);
+const board_timing_t *board_timing(const board_t *b);
+uint32_t board_jitter_mean_us(const board_t *b);  /* 0 before any measurement */
+uint32_t board_period_us(const board_t *b);       /* BOARD_P_PERIOD */
+
+/* Refusals a link decides itself (a request the board layer never sees), counted here. */
+void board_count_cmd_rejected(board_t *b);
+void board_count_param_rejected(board_t *b);
 
 /* sizeof(board_t), for host bindings that allocate one. */
 uint32_t board_sizeof(void);

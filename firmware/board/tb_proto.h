@@ -19,6 +19,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "board.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -60,13 +62,8 @@ extern "C" {
 #define TB_LEN_COUNTERS     8u
 #define TB_LEN_TIMING       8u
 
-/* Value ranges of the host's signals (raw words; the DBC gives them in SI). */
-#define TB_DEPTH_MIN_UM     (-10000000L)      /* -10 m (above the surface) */
-#define TB_DEPTH_MAX_UM     (2000000000L)     /* 2000 m */
-#define TB_VEL_MIN_UM_S     (-5000000L)       /* -5 m/s */
-#define TB_VEL_MAX_UM_S     (5000000L)        /*  5 m/s */
-#define TB_ACC_MIN_UM_S2    (-5000000L)       /* -5 m/s^2 */
-#define TB_ACC_MAX_UM_S2    (5000000L)        /*  5 m/s^2 */
+/* Value ranges of the host's signals: the board layer's (board.h, BOARD_*_MIN/MAX); the DBC
+ * states the same in SI (tests/test_board_proto.py checks pack/unpack at the edges). */
 
 /* Commands (BOARD_CMD.cmd) and their results (CMD_ACK.result). */
 #define TB_CMD_ARM            1u
@@ -135,12 +132,11 @@ tb_unpack_t tb_unpack_param_read(const uint8_t *data, uint8_t len, tb_param_read
 tb_unpack_t tb_unpack_param_write(const uint8_t *data, uint8_t len, tb_param_write_t *out);
 
 /* Pack. Each returns the frame length and fills data[0..len-1] (data has room for 8). The
- * host -> board packers exist for tests and for a C host; they clamp like the others. */
-uint8_t tb_pack_board_cmd(const tb_board_cmd_t *m, uint8_t *data);
+ * host -> board packers of the frames with ranges exist for the tests (pack/unpack against
+ * cantools at the edges) and for a C host; they clamp like the others. */
 uint8_t tb_pack_state(const tb_state_t *m, uint8_t *data);
 uint8_t tb_pack_setpoint_pos(const tb_setpoint_pos_t *m, uint8_t *data);
 uint8_t tb_pack_setpoint_acc(const tb_setpoint_acc_t *m, uint8_t *data);
-uint8_t tb_pack_param_read(const tb_param_read_t *m, uint8_t *data);
 uint8_t tb_pack_param_write(const tb_param_write_t *m, uint8_t *data);
 uint8_t tb_pack_thrust(const tb_thrust_t *m, uint8_t *data);
 uint8_t tb_pack_telem_a(const tb_telem_a_t *m, uint8_t *data);

@@ -7,9 +7,19 @@
 
 #include "f32_fixed.h"
 #include "mavlink_cfg.h"
-#include "tb_proto.h"
 
 #define OFF(type, field) offsetof(type, field)
+
+/* The dialect's drop reasons are the board's (C99: a negative array size fails the build). */
+typedef char mav_drop_reasons_are_the_boards[
+    (AFSMC_DROP_REASON_UNKNOWN_ID == (int)BOARD_DROP_UNKNOWN_ID &&
+     AFSMC_DROP_REASON_BAD_LENGTH == (int)BOARD_DROP_BAD_LENGTH &&
+     AFSMC_DROP_REASON_OUT_OF_RANGE == (int)BOARD_DROP_OUT_OF_RANGE &&
+     AFSMC_DROP_REASON_STALE_SEQ == (int)BOARD_DROP_STALE_SEQ &&
+     AFSMC_DROP_REASON_REPEATED_SEQ == (int)BOARD_DROP_REPEATED_SEQ &&
+     AFSMC_DROP_REASON_UNPAIRED == (int)BOARD_DROP_UNPAIRED &&
+     AFSMC_DROP_REASON_RX_OVERFLOW == (int)BOARD_DROP_RX_OVERFLOW &&
+     AFSMC_DROP_REASON_ENUM_END == (int)BOARD_DROP_COUNT) ? 1 : -1];
 #define SAT_U16(x) ((x) > 0xffffu ? (uint16_t)0xffffu : (uint16_t)(x))
 
 static const afsmc_fx_scale_t SCALE_UNIT = {1u, 1u, 0};
@@ -105,7 +115,7 @@ static bool read_allowed(mav_board_t *mb, const mav_rx_msg_t *m, uint32_t cost)
 static void send_heartbeat(mav_board_t *mb)
 {
     uint8_t p[MAVLINK_MSG_ID_HEARTBEAT_LEN];
-    const board_mode_t mode = mb->board->mode;
+    const board_mode_t mode = board_mode(mb->board);
     uint8_t base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
     uint8_t state = MAV_STATE_STANDBY;
     if (mode == BOARD_ARMED) {
@@ -128,7 +138,7 @@ static void send_sys_status(mav_board_t *mb)
 {
     uint8_t p[MAVLINK_MSG_ID_SYS_STATUS_LEN];
     const mav_counters_t *c = &mb->link.counters;
-    const board_counters_t *bc = &mb->board->cnt;
+    const board_counters_t *bc = board_counters(mb->board);
     const uint32_t drops = total_drops(c);
     const uint32_t seen = drops + c->rx_ok;
     uint32_t board_drops = 0u;
@@ -168,7 +178,7 @@ static void send_link_status(mav_board_t *mb)
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_datagrams), c->rx_datagrams);
     /* + 1: this message itself */
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, tx_datagrams), c->tx_datagrams + 1u);
-    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, steps), mb->board->cnt.steps);
+    mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, steps), board_counters(mb->board)->steps);
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_rate_limited), c->rx_rate_limited);
     mav_put_u32(p, OFF(mavlink_afsmc_link_status_t, rx_peer_refused), c->rx_peer_refused);
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_LINK_STATUS, p, (uint8_t)sizeof p);
@@ -177,23 +187,25 @@ static void send_link_status(mav_board_t *mb)
 static void send_board_status(mav_board_t *mb)
 {
     uint8_t p[MAVLINK_MSG_ID_AFSMC_BOARD_STATUS_LEN];
-    const board_t *b = mb->board;
-    const board_counters_t *c = &b->cnt;
+    const board_counters_t *c = board_counters(mb->board);
+    const board_timing_t *t = board_timing(mb->board);
+    board_status_t b;
     uint8_t faults = 0u;
-    if (b->fault_watchdog) {
-        faults |= 0x01u;
+    board_get_status(mb->board, &b);
+    if (b.fault_watchdog) {
+        faults |= AFSMC_BOARD_FAULT_WATCHDOG;
     }
-    if (b->fault_config) {
-        faults |= 0x02u;
+    if (b.fault_config) {
+        faults |= AFSMC_BOARD_FAULT_CONFIG;
     }
-    if (b->fault_tx) {
-        faults |= 0x04u;
+    if (b.fault_tx) {
+        faults |= AFSMC_BOARD_FAULT_TX;
     }
-    if (b->fault_rx_overflow) {
-        faults |= 0x08u;
+    if (b.fault_rx_overflow) {
+        faults |= AFSMC_BOARD_FAULT_RX_OVERFLOW;
     }
     zero(p, sizeof p);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, board_time_us), b->now_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, board_time_us), b.now_us);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_unknown_id), c->drop[BOARD_DROP_UNKNOWN_ID]);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_bad_length), c->drop[BOARD_DROP_BAD_LENGTH]);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_out_of_range), c->drop[BOARD_DROP_OUT_OF_RANGE]);
@@ -210,15 +222,14 @@ static void send_board_status(mav_board_t *mb)
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, steps), c->steps);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, limit_events), c->limit_events);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, sat_events), c->sat_events);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_max_us), b->timing.jitter_max_us);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_mean_us),
-                b->timing.jitter_n == 0u ? 0u : (uint32_t)(b->timing.jitter_sum_us / b->timing.jitter_n));
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, exec_max_us), b->timing.exec_max_us);
-    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, overruns), b->timing.overruns);
-    p[OFF(mavlink_afsmc_board_status_t, mode)] = (uint8_t)b->mode;
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_max_us), t->jitter_max_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, jitter_mean_us), board_jitter_mean_us(mb->board));
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, exec_max_us), t->exec_max_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, overruns), t->overruns);
+    p[OFF(mavlink_afsmc_board_status_t, mode)] = (uint8_t)b.mode;
     p[OFF(mavlink_afsmc_board_status_t, faults)] = faults;
-    p[OFF(mavlink_afsmc_board_status_t, last_config_status)] = b->last_config_status;
-    p[OFF(mavlink_afsmc_board_status_t, clock_sim)] = b->clock == BOARD_CLOCK_SIM ? 1u : 0u;
+    p[OFF(mavlink_afsmc_board_status_t, last_config_status)] = b.last_config_status;
+    p[OFF(mavlink_afsmc_board_status_t, clock_sim)] = b.clock_sim ? 1u : 0u;
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_BOARD_STATUS, p, (uint8_t)sizeof p);
 }
 
@@ -268,16 +279,16 @@ static void send_thrust(mav_board_t *mb, const board_output_t *o)
     uint8_t p[MAVLINK_MSG_ID_AFSMC_THRUST_LEN];
     uint8_t flags = 0u;
     if (o->limited) {
-        flags |= 0x01u;
+        flags |= AFSMC_THRUST_FLAG_LIMITED;
     }
     if (o->core_sat) {
-        flags |= 0x02u;
+        flags |= AFSMC_THRUST_FLAG_CORE_SAT;
     }
     if (o->setpoint_stale) {
-        flags |= 0x04u;
+        flags |= AFSMC_THRUST_FLAG_SETPOINT_STALE;
     }
     if (o->forced_zero) {
-        flags |= 0x08u;
+        flags |= AFSMC_THRUST_FLAG_FORCED_ZERO;
     }
     zero(p, sizeof p);
     mav_put_u64(p, OFF(mavlink_afsmc_thrust_t, time_us), mb->last_sample_time_us);
@@ -343,6 +354,20 @@ static mav_rx_result_t on_param_request_list(mav_board_t *mb, const mav_rx_msg_t
     return MAV_RX_ACCEPTED;
 }
 
+/* A refusal as a code (AFSMC_PARAM_REFUSAL): the host tells refusals apart by it. */
+static void send_param_refused(mav_board_t *mb, uint16_t index, const uint8_t *id16, uint8_t reason)
+{
+    uint8_t p[MAVLINK_MSG_ID_AFSMC_PARAM_REFUSED_LEN];
+    size_t i;
+    zero(p, sizeof p);
+    mav_put_u16(p, OFF(mavlink_afsmc_param_refused_t, param_index), index);
+    for (i = 0u; i < 16u; i++) {
+        p[OFF(mavlink_afsmc_param_refused_t, param_id) + i] = id16[i];
+    }
+    p[OFF(mavlink_afsmc_param_refused_t, reason)] = reason;
+    send_msg(mb, MAVLINK_MSG_ID_AFSMC_PARAM_REFUSED, p, (uint8_t)sizeof p);
+}
+
 static int32_t find_param(const uint8_t *id16)
 {
     char name[17];
@@ -371,6 +396,8 @@ static mav_rx_result_t on_param_request_read(mav_board_t *mb, const mav_rx_msg_t
         index = raw_index < board_param_count() ? (int32_t)raw_index : -1;
     }
     if (index < 0) {
+        send_param_refused(mb, raw_index, &m->payload[OFF(mavlink_param_request_read_t, param_id)],
+                           AFSMC_PARAM_REFUSAL_UNKNOWN);
         send_text(mb, MAV_SEVERITY_WARNING, "PARAM_REQUEST_READ: unknown parameter", NULL, NULL);
         return MAV_RX_BAD_VALUE;
     }
@@ -381,8 +408,10 @@ static mav_rx_result_t on_param_request_read(mav_board_t *mb, const mav_rx_msg_t
 static mav_rx_result_t on_param_set(mav_board_t *mb, const mav_rx_msg_t *m)
 {
     const uint32_t bits = mav_get_u32(m->payload, OFF(mavlink_param_set_t, param_value));
+    const uint8_t *id16 = &m->payload[OFF(mavlink_param_set_t, param_id)];
     const board_param_info_t *info;
     const char *why = NULL;
+    uint8_t reason = 0u;
     int32_t index;
     int32_t raw = 0;
     afsmc_fx_scale_t sc;
@@ -390,9 +419,10 @@ static mav_rx_result_t on_param_set(mav_board_t *mb, const mav_rx_msg_t *m)
                 m->payload[OFF(mavlink_param_set_t, target_component)])) {
         return MAV_RX_OTHER_TARGET;
     }
-    index = find_param(&m->payload[OFF(mavlink_param_set_t, param_id)]);
+    index = find_param(id16);
     info = index < 0 ? NULL : board_param_info((uint32_t)index);
     if (info == NULL) {
+        send_param_refused(mb, 0xffffu, id16, AFSMC_PARAM_REFUSAL_UNKNOWN);
         send_text(mb, MAV_SEVERITY_WARNING, "PARAM_SET: unknown parameter", NULL, NULL);
         return MAV_RX_BAD_VALUE;
     }
@@ -404,26 +434,31 @@ static mav_rx_result_t on_param_set(mav_board_t *mb, const mav_rx_msg_t *m)
             break;
         case BOARD_PARAM_ARMED:
             why = " refused: armed";
+            reason = AFSMC_PARAM_REFUSAL_ARMED;
             break;
         case BOARD_PARAM_RANGE:
         case BOARD_PARAM_UNKNOWN:
         default:
             why = " refused: out of range";
+            reason = AFSMC_PARAM_REFUSAL_OUT_OF_RANGE;
             break;
         }
         break;
     case AFSMC_F32_NOT_FINITE:
         why = " refused: not finite";
+        reason = AFSMC_PARAM_REFUSAL_NOT_FINITE;
         break;
     case AFSMC_F32_SATURATED:
     case AFSMC_F32_BAD_SCALE:
     default:
         why = " refused: out of range";
+        reason = AFSMC_PARAM_REFUSAL_OUT_OF_RANGE;
         break;
     }
     /* the answer is always the value now in the table: the new one, or the old one */
     send_param(mb, (uint32_t)index);
     if (why != NULL) {
+        send_param_refused(mb, (uint16_t)index, id16, reason);
         send_text(mb, MAV_SEVERITY_WARNING, "PARAM_SET ", info->name, why);
         return MAV_RX_BAD_VALUE;
     }
@@ -488,7 +523,10 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
             mb->rx_armed = true; /* the sender of an accepted ARM becomes the peer */
         }
         if (r == BOARD_CMD_OK || r == BOARD_CMD_ALREADY) {
-            send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
+            /* ACCEPTED for ground stations either way; ARM while armed says ALREADY in
+             * result_param2, as CAN's CMD_ACK does in its result */
+            send_ack(mb, cmd, MAV_RESULT_ACCEPTED,
+                     r == BOARD_CMD_ALREADY ? (int32_t)AFSMC_CMD_DETAIL_ALREADY : (int32_t)AFSMC_CMD_DETAIL_DONE, m);
             return MAV_RX_ACCEPTED;
         }
         send_ack(mb, cmd, MAV_RESULT_DENIED, (int32_t)detail, m);
@@ -526,9 +564,7 @@ static mav_rx_result_t on_command_long(mav_board_t *mb, const mav_rx_msg_t *m)
         send_ack(mb, cmd, MAV_RESULT_ACCEPTED, 0, m);
         return MAV_RX_ACCEPTED;
     }
-    if (mb->board->cnt.cmd_rejected != UINT32_MAX) {
-        mb->board->cnt.cmd_rejected++;
-    }
+    board_count_cmd_rejected(mb->board);
     send_ack(mb, cmd, MAV_RESULT_UNSUPPORTED, 0, m);
     return MAV_RX_ACCEPTED;
 }
@@ -601,11 +637,11 @@ static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     sp.z_d_dot_um_s = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_dot_um_s));
     sp.z_d_ddot_um_s2 = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_ddot_um_s2));
     sp.time_us = (uint32_t)t_us; /* the board's clock wraps at 2^32 us */
-    if (!in_range(smp.depth_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
-        !in_range(smp.velocity_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S) ||
-        !in_range(sp.z_d_um, TB_DEPTH_MIN_UM, TB_DEPTH_MAX_UM) ||
-        !in_range(sp.z_d_dot_um_s, TB_VEL_MIN_UM_S, TB_VEL_MAX_UM_S) ||
-        !in_range(sp.z_d_ddot_um_s2, TB_ACC_MIN_UM_S2, TB_ACC_MAX_UM_S2)) {
+    if (!in_range(smp.depth_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
+        !in_range(smp.velocity_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
+        !in_range(sp.z_d_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
+        !in_range(sp.z_d_dot_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
+        !in_range(sp.z_d_ddot_um_s2, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2)) {
         board_count_drop(mb->board, BOARD_DROP_OUT_OF_RANGE);
         return MAV_RX_BAD_VALUE;
     }
@@ -632,7 +668,7 @@ static void publish_events(mav_board_t *mb)
 {
     const uint32_t ev = board_take_events(mb->board);
     if ((ev & BOARD_EV_MODE_CHANGED) != 0u) {
-        switch (mb->board->mode) {
+        switch (board_mode(mb->board)) {
         case BOARD_ARMED:
             send_text(mb, MAV_SEVERITY_NOTICE, "AFSMC board: ARMED", NULL, NULL);
             break;
@@ -711,7 +747,7 @@ bool mav_board_rx(mav_board_t *mb, const uint8_t *buf, size_t len, bool from_pee
     if (!mb->rx_claim) {
         return false;
     }
-    if (from_peer || mb->rx_armed || mb->board->mode == BOARD_DISARMED) {
+    if (from_peer || mb->rx_armed || board_mode(mb->board) == BOARD_DISARMED) {
         return true;
     }
     if (mb->link.counters.rx_peer_refused != 0xffffffffu) {
@@ -753,12 +789,4 @@ void mav_board_publish_status(mav_board_t *mb)
     send_heartbeat(mb);
     send_link_status(mb);
     send_board_status(mb);
-}
-
-uint32_t mav_board_ms_to_next(const mav_board_t *mb)
-{
-    const int32_t a = (int32_t)(mb->next_1hz_ms - mb->now_ms);
-    const int32_t b = (int32_t)(mb->next_10hz_ms - mb->now_ms);
-    const int32_t m = a < b ? a : b;
-    return m <= 0 ? 0u : (uint32_t)m;
 }

@@ -44,6 +44,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from afsmc import paths
 from afsmc.metrics import u_sha256
 
 IN_MAGIC = 0x56474641   # 'AFGV'
@@ -59,7 +60,6 @@ FORMAT_KEY = "golden-v1"
 PAPER_SCENARIOS = ("paper-known", "paper-uncertain")
 BENCH_SECONDS = 10.0
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 # The inputs depend on these files (closed-loop float runs and the boundary conversion):
 # regenerate when any of them changes.
 _INPUT_SOURCES = ("golden.py", "sim.py", "reference.py", "plant.py", "scenario.py",
@@ -81,7 +81,7 @@ class RunnerOutput:
     rows: list[tuple[int, ...]]       # per step: OUT_FIELDS
     final_steps: int
     sat_events: tuple[int, ...]
-    d_hat_f16: tuple[int, ...]
+    d_hat_q32: tuple[int, ...]
     fnv1a: int
 
     @property
@@ -166,8 +166,8 @@ def first_difference(a: RunnerOutput, b: RunnerOutput) -> str | None:
             return f"step {k}: {diffs}"
     if a.sat_events != b.sat_events:
         return f"saturation counters {a.sat_events} != {b.sat_events}"
-    if a.d_hat_f16 != b.d_hat_f16:
-        return f"final D^ {a.d_hat_f16} != {b.d_hat_f16}"
+    if a.d_hat_q32 != b.d_hat_q32:
+        return f"final D^ {a.d_hat_q32} != {b.d_hat_q32}"
     if a.final_steps != b.final_steps:
         return f"state step counter {a.final_steps} != {b.final_steps}"
     return None
@@ -297,6 +297,7 @@ def inputs_key() -> str:
     for rel in _INPUT_SOURCES:
         h.update(rel.encode())
         h.update((pkg / rel).read_bytes())
+    h.update(paths.require(paths.PARAM_TABLE, "generated").read_bytes())  # convert's scales
     for toml in sorted((pkg / "scenarios").glob("paper-*.toml")):
         h.update(toml.read_bytes())
     return h.hexdigest()
@@ -372,8 +373,8 @@ def generate(out_dir: Path, host_runner: Path, force: bool = False, log=print) -
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m afsmc.golden", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", type=Path, default=REPO_ROOT / "build" / "golden")
-    ap.add_argument("--host-runner", type=Path, default=REPO_ROOT / "build" / "host" / "golden_runner")
+    ap.add_argument("--out", type=Path, default=paths.build_path("golden"))
+    ap.add_argument("--host-runner", type=Path, default=paths.build_path("host/golden_runner"))
     ap.add_argument("--force", action="store_true", help="regenerate the input vectors")
     ap.add_argument("--quiet", action="store_true")
     a = ap.parse_args(argv)

@@ -31,7 +31,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from afsmc import uml
+from afsmc import paths, uml
 from afsmc.errors import UserError
 
 IN_VM_ENV = "AFSMC_IN_VM"          # set to 1 inside the guest
@@ -50,7 +50,6 @@ KERNEL_ENV = "AFSMC_VM_KERNEL"     # override the kernel image (QEMU backend)
 # where it can run, else qemu.
 BACKEND_ENV = "AFSMC_VM"
 BACKENDS = ("uml", "qemu")
-REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 class VMError(UserError):
@@ -170,7 +169,7 @@ def _qemu_unavailable_reason() -> str | None:
     return None
 
 
-MPL_DIR = REPO_ROOT / "build" / "vm" / "mplconfig"
+MPL_DIR = paths.build_path("vm/mplconfig")
 
 
 def _prepare_font_cache(mpl_dir: Path = MPL_DIR) -> None:
@@ -337,7 +336,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
         raise VMError(f"cannot start the vcan VM: {reason}")
     which = backend()
     cwd = Path(cwd or os.getcwd()).resolve()
-    scratch_root = REPO_ROOT / "build" / "vm"
+    scratch_root = paths.build_path("vm")
     scratch_root.mkdir(parents=True, exist_ok=True)
     scratch = Path(tempfile.mkdtemp(prefix="run-", dir=scratch_root))
     rc_file = scratch / "rc"
@@ -349,7 +348,8 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
         d.mkdir(parents=True, exist_ok=True)
     penv = dict(os.environ)
     penv["PATH"] = f"{_venv_bin()}:{penv.get('PATH', '/usr/bin:/bin')}"
-    genv = {**(env or {}), "AFSMC_VM_BACKEND": which}
+    # the guest finds the same build as this process, whatever its working directory
+    genv = {paths.ENV_VAR: str(paths.build_dir()), **(env or {}), "AFSMC_VM_BACKEND": which}
     body = _guest_body(argv, cwd, genv, channel, rc_file)
     boot_log = scratch / "kernel.log"
     if which == "uml":

@@ -16,8 +16,11 @@ from afsmc.firmware import FixedController
 from afsmc.metrics import u_sha256
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import REPO_ROOT, arm
-from afsmc.transport.vcan import ID, load_dbc
+from afsmc.transport.base import arm
+from support import REPO_ROOT
+from afsmc.transport.vcan import frame_ids, load_dbc
+
+ID = frame_ids()  # message name -> CAN identifier, from the DBC
 
 DURATION = 4.0  # 2000 lockstep steps: seq wraps several times; a few seconds in the VM
 
@@ -48,7 +51,7 @@ def test_lockstep_sil_over_vcan_is_bit_identical_to_the_in_process_fixed_run_and
     # `cantools decode` (its CLI) reads the log with the DBC: configuration and the first steps
     head = "\n".join(lines[:400]) + "\n"
     dec = subprocess.run([sys.executable, "-m", "cantools", "decode",
-                          str(REPO_ROOT / "protocol" / "thruster_board.dbc")],
+                          str(REPO_ROOT / "build" / "generated" / "thruster_board.dbc")],
                          input=head, capture_output=True, text=True, timeout=600)
     assert dec.returncode == 0, dec.stderr
     for name in ("PARAM_WRITE(", "PARAM_ACK(", "CMD_ACK(", "STATE(", "THRUST(", "TELEM_B("):
@@ -100,7 +103,7 @@ def test_signal_disarms_publishes_a_final_status_and_exits_zero(board, sig):
         assert link.param_write(name, value).status == "OK"
     arm(link)
     board.proc.proc.send_signal(sig)
-    got = link.wait_for({"STATUS"}, 5.0, match=lambda d: d["mode"] == 0)
+    got = link.wait_for({"STATUS"}, 5.0, match=lambda d: d["mode"] == "DISARMED")
     assert got is not None, "no final STATUS with mode DISARMED"
     assert board.proc.proc.wait(5) == 0
     assert "stopped" in board.proc.stderr_text()

@@ -26,16 +26,50 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
+from afsmc import paths
 from afsmc.controller import ControlInput, ControlOutput
 from afsmc.errors import UserError
 from afsmc.firmware import convert
 from afsmc.firmware.convert import RawInput, RawParams
 
-MODES = ("DISARMED", "ARMED", "FAILSAFE")
-REPO_ROOT = Path(__file__).resolve().parents[3]
-DEFAULT_BOARD_BIN = REPO_ROOT / "build" / "host" / "thruster-board"
+class BoardMode(StrEnum):
+    """The board's modes (board.h board_mode_t; the DBC's and the dialect's value tables)."""
+    DISARMED = "DISARMED"
+    ARMED = "ARMED"
+    FAILSAFE = "FAILSAFE"
+
+
+class ParamStatus(StrEnum):
+    """The answer to a parameter request (CAN PARAM_ACK.status; MAVLink AFSMC_PARAM_REFUSED)."""
+    OK = "OK"
+    UNKNOWN_INDEX = "UNKNOWN_INDEX"
+    UNKNOWN = "UNKNOWN"                # MAVLink: no parameter of that name
+    OUT_OF_RANGE = "OUT_OF_RANGE"
+    ARMED = "ARMED"
+    NOT_FINITE = "NOT_FINITE"          # MAVLink: a NaN or infinite float32
+
+
+class CommandResult(StrEnum):
+    """The answer to a command (CAN CMD_ACK.result; MAVLink COMMAND_ACK and its detail)."""
+    OK = "OK"
+    REFUSED_CONFIG = "REFUSED_CONFIG"
+    UNKNOWN_CMD = "UNKNOWN_CMD"
+    ALREADY = "ALREADY"
+
+
+def as_enum(cls, name: str):
+    """The member of a StrEnum of that name, else the name itself (a code the host does not
+    know, e.g. '?7', is shown as it came)."""
+    return cls(name) if name in cls._value2member_map_ else name
+
+
+# The board parameter that sets how often telemetry follows a thrust reply (the one the host
+# itself needs by name: a link tracks it, a realtime run lowers the telemetry rate with it).
+TELEMETRY_DIVIDER = "BRD_TELEM_DIV"
+REALTIME_TELEMETRY_EVERY = 5
 
 
 class LinkError(UserError):
@@ -55,7 +89,7 @@ class Sample:
 class StepReply:
     seq: int            # echoed seq (modulo the link's width)
     thrust_uN: int
-    mode: str
+    mode: BoardMode | str
     limited: bool = False
     core_sat: bool = False
     setpoint_stale: bool = False
@@ -71,15 +105,15 @@ class ParamAck:
     name: str
     index: int
     op: str             # "READ" | "WRITE"
-    status: str         # "OK" | "UNKNOWN_INDEX" | "OUT_OF_RANGE" | "ARMED"
+    status: ParamStatus | str
     value: int          # the value the board holds after the request
 
 
 @dataclass(frozen=True, slots=True)
 class CommandAck:
     command: str        # "ARM" | "DISARM" | "STATUS_REQUEST" | "CLEAR_COUNTERS" | other
-    result: str         # "OK" | "REFUSED_CONFIG" | "UNKNOWN_CMD" | "ALREADY"
-    mode: str
+    result: CommandResult | str
+    mode: BoardMode | str
     detail: int = 0
 
 
@@ -87,7 +121,7 @@ class CommandAck:
 class BoardReport:
     """Status and counters as the board reported them."""
 
-    mode: str
+    mode: BoardMode | str
     faults: dict[str, bool] = field(default_factory=dict)
     counters: dict[str, int] = field(default_factory=dict)
     timing: dict[str, float] = field(default_factory=dict)   # seconds / counts
@@ -238,7 +272,9 @@ class BoardLink(ABC):
 
 
 def find_board_binary(explicit: str | Path | None = None) -> Path:
-    path = Path(explicit or os.environ.get("AFSMC_BOARD_BIN") or DEFAULT_BOARD_BIN)
+    """The board's Linux binary: explicit (--board), AFSMC_BOARD_BIN, else the build's."""
+    chosen = explicit or os.environ.get("AFSMC_BOARD_BIN")
+    path = Path(chosen) if chosen else paths.require(paths.BOARD_BIN, "board")
     if not path.is_file() or not os.access(path, os.X_OK):
         raise UserError(f"board firmware not found at {path}: build it with `make board`")
     return path
@@ -304,17 +340,50 @@ class BoardProcess:
         self.stop()
 
 
+# ---- the one start-up sequence (afsmc sil, the benchmarks, the test fixtures) -----------
+
+def start_board(link: BoardLink, binary: Path, mode: str = "lockstep",
+                stderr_path: Path | None = None, ready_timeout_s: float = 15.0) -> BoardProcess:
+    """1. The board process for this link in `mode` (lockstep | realtime), the link opened,
+    the board answering. On a failure both are stopped; a board that died says so with the
+    end of its stderr."""
+    proc = BoardProcess(binary, [*link.firmware_args(), f"--{mode}"], stderr_path=stderr_path)
+    try:
+        link.open()
+        link.wait_ready(ready_timeout_s)
+    except BaseException:
+        link.close()
+        dead = not proc.alive()
+        proc.stop()
+        if dead:
+            raise UserError(f"the board process exited ({proc.proc.returncode}): "
+                            f"{proc.stderr_text().strip()[-500:]}") from None
+        raise
+    return proc
+
+
+def configure_and_arm(link: BoardLink, values: dict[str, int], timeout_s: float = 1.0,
+                      fresh: bool = True) -> CommandAck:
+    """2. fresh: DISARM and CLEAR_COUNTERS first (a board that ran before starts clean);
+    every parameter written and read back; ARM."""
+    if fresh:
+        link.command("DISARM", timeout_s)
+        link.command("CLEAR_COUNTERS", timeout_s)
+    configure_board(link, values, timeout_s)
+    return arm(link, timeout_s)
+
+
 def configure_board(link: BoardLink, values: dict[str, int], timeout_s: float = 1.0) -> None:
     """Writes each parameter and checks the board holds exactly that word."""
     for name, value in values.items():
         ack = link.param_write(name, int(value), timeout_s)
-        if ack.status != "OK" or ack.value != int(value):
+        if ack.status != ParamStatus.OK or ack.value != int(value):
             raise LinkError(f"board refused {name} = {value}: {ack.status} (holds {ack.value})")
 
 
 def arm(link: BoardLink, timeout_s: float = 1.0) -> CommandAck:
     ack = link.command("ARM", timeout_s)
-    if ack.result != "OK":
+    if ack.result != CommandResult.OK:
         raise LinkError(f"board refused ARM: {ack.result} (detail {ack.detail})")
     return ack
 

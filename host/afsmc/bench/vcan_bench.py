@@ -1,6 +1,6 @@
 """`make bench-vcan`: the SIL real-time factor over SocketCAN and where the time goes.
 
-    python -m afsmc.transport.vcan_bench [--duration S] [--realtime-duration S] [--out DIR]
+    python -m afsmc.bench.vcan_bench [--duration S] [--realtime-duration S] [--out DIR]
 
 Runs where vcan0 exists (make bench-vcan puts it in the VM on kernels without SocketCAN):
 lockstep paper-known for --duration simulated seconds, timing each step's parts on the host
@@ -23,9 +23,9 @@ from afsmc import vm
 from afsmc.firmware import convert
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (BoardProcess, LinkController, arm, configure_board,
-                                  find_board_binary)
-from afsmc.transport.params import board_params_from_raw
+from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, TELEMETRY_DIVIDER, LinkController,
+                                  configure_and_arm, find_board_binary, start_board)
+from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
 
@@ -51,7 +51,7 @@ def _switches(pid: int | str) -> int:
     """Voluntary + involuntary context switches of a process so far (/proc/PID/status)."""
     n = 0
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.endswith("ctxt_switches:") or "ctxt_switches:" in line:
+        if "ctxt_switches:" in line:
             n += int(line.split()[-1])
     return n
 
@@ -69,15 +69,12 @@ def run(mode: str, duration: float, out: Path) -> dict:
     values = board_params_from_raw(convert.to_raw_params(scenario.controller,
                                                          scenario.sim.control_rate_hz))
     if mode == "realtime":
-        values["BRD_TELEM_DIV"] = 5
+        values[TELEMETRY_DIVIDER] = REALTIME_TELEMETRY_EVERY
     out.mkdir(parents=True, exist_ok=True)
     link = TimedLink("vcan0", log_path=out / f"bus-{mode}.log")
-    proc = BoardProcess(find_board_binary(), ["--can", "vcan0", f"--{mode}"])
+    proc = start_board(link, find_board_binary(), mode)
     try:
-        link.open()
-        link.wait_ready(15)
-        configure_board(link, values)
-        arm(link)
+        configure_and_arm(link, values)
         ctrl = LinkController(link, mode, control_dt_s=scenario.sim.control_dt_s)
         sw0 = _switches("self"), _switches(proc.proc.pid)
         t0 = time.perf_counter()
@@ -101,7 +98,7 @@ def run(mode: str, duration: float, out: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m afsmc.transport.vcan_bench", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m afsmc.bench.vcan_bench", description=__doc__)
     p.add_argument("--duration", type=float, default=20.0)
     p.add_argument("--realtime-duration", type=float, default=10.0)
     p.add_argument("--out", type=Path, default=Path("build/bench-vcan"))
