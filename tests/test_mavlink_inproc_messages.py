@@ -498,20 +498,3 @@ def test_unsigned_reads_under_signing_are_answered_from_boot_100_then_limited(so
 
 
 # ---------------------------------------------------------------- the HAL's poll timeout
-
-
-def test_ms_to_next_housekeeping_counts_down_to_each_message(so, bench):
-    """Before its first housekeeping call everything is due (0 ms). After the one at 0 ms the
-    next messages are due at 100 ms (telemetry, 10 Hz) and 1000 ms (1 Hz): the HAL's poll
-    timeout is 100 ms, then 1 ms at 99 ms, 100 ms again after the 10 Hz slot at 100 ms, and
-    50 ms at 950 ms (the 1 Hz slot at 1000 ms comes before the next 10 Hz one at 1050 ms)."""
-    so.mav_inproc_ms_to_next.argtypes = [ctypes.c_void_p]
-    so.mav_inproc_ms_to_next.restype = ctypes.c_uint32
-    assert so.mav_inproc_ms_to_next(Bench(so).p) == 0
-    assert so.mav_inproc_ms_to_next(bench.p) == 100
-    bench.poll(99)
-    assert so.mav_inproc_ms_to_next(bench.p) == 1
-    bench.poll(100)
-    assert so.mav_inproc_ms_to_next(bench.p) == 100
-    bench.poll(950)
-    assert so.mav_inproc_ms_to_next(bench.p) == 50

@@ -75,8 +75,6 @@ int mav_inproc_rx_from(mav_inproc_t *p, const uint8_t *buf, uint32_t len, int fr
 
 void mav_inproc_poll(mav_inproc_t *p, uint32_t now_ms) { mav_board_poll(&p->mb, now_ms); }
 
-uint32_t mav_inproc_ms_to_next(const mav_inproc_t *p) { return mav_board_ms_to_next(&p->mb); }
-
 /* The link's counters, in the order of mav_counters_t (11 words). */
 void mav_inproc_link_counters(const mav_inproc_t *p, uint32_t out[11])
 {
