@@ -233,7 +233,8 @@ def sample(cands: list[Mutant], n: int, seed: str) -> list[Mutant]:
 
 def prepare_tree(tree: Path = TREE) -> None:
     """A copy of the tracked files plus the generated inputs the builds need (MAVLink headers,
-    golden vectors), a .venv whose install stamp is newer than the copy (no reinstall)."""
+    golden vectors, the parameter table's outputs, which the host tests read), a .venv whose
+    install stamp is newer than the copy (no reinstall)."""
     if tree.exists():
         shutil.rmtree(tree)
     tree.mkdir(parents=True)
@@ -245,7 +246,7 @@ def prepare_tree(tree: Path = TREE) -> None:
             dst = tree / f
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst)
-    for d in ("build/mavlink", "build/golden"):
+    for d in ("build/mavlink", "build/golden", "build/generated"):
         if (ROOT / d).exists():
             shutil.copytree(ROOT / d, tree / d, symlinks=True)
     venv = tree / ".venv"
