@@ -80,14 +80,23 @@ def garbage(n: int) -> list[bytes]:
     return out
 
 
+# The stream tests flood at a set rate, not as fast as the flooder can: unpaced, it sent 37-46k
+# datagrams/s in one run and 128k/s in another on the same 2-core machine (where the scheduler
+# put it), and at 128k/s the flooder and the kernel's UDP work took the board's CPU, so the
+# stream's share measured the machine, not the board. 40k/s is a flood (400 datagrams per
+# control period) that a board with bounded receive work must ride out.
+STREAM_FLOOD_RATE = 40_000
+
+
 class Flood:
     """tests/tools/udp_flood.py in its own process, sending `grams` to the board's port."""
 
     def __init__(self, tmp_path: Path, port: int, grams: list[bytes], seconds: float,
-                 nice: int = 0) -> None:
+                 nice: int = 0, rate: float = 0.0) -> None:
         blob = tmp_path / "flood.bin"
         blob.write_bytes(b"".join(len(g).to_bytes(2, "little") + g for g in grams))
-        self.proc = subprocess.Popen([sys.executable, str(FLOOD), str(port), str(blob), str(seconds)],
+        self.proc = subprocess.Popen([sys.executable, str(FLOOD), str(port), str(blob), str(seconds),
+                                      str(rate)],
                                      stdout=subprocess.PIPE, text=True,
                                      preexec_fn=(lambda: __import__("os").nice(nice)) if nice else None)
 
@@ -176,7 +185,7 @@ def test_with_signing_a_strangers_unsigned_traffic_leaves_the_realtime_thrust_st
         realtime_board, tmp_path):
     link = realtime_board
     normal = thrust_rate(link, 2.0)
-    flood = Flood(tmp_path, link.port, stranger_traffic(), 2.6)
+    flood = Flood(tmp_path, link.port, stranger_traffic(), 2.6, rate=STREAM_FLOOD_RATE)
     flooded = thrust_rate(link, 2.0)
     sent, got = flood.finish()
     st = link.link_status()
@@ -198,7 +207,7 @@ def test_without_signing_the_peer_is_fixed_while_armed_and_a_strangers_heartbeat
     normal = thrust_rate(link, 1.5)
     d, mav = _mav()
     hb = d.MAVLink_heartbeat_message(d.MAV_TYPE_GCS, d.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3).pack(mav)
-    flood = Flood(tmp_path, link.port, [hb], 2.0)
+    flood = Flood(tmp_path, link.port, [hb], 2.0, rate=STREAM_FLOOD_RATE)
     flooded = thrust_rate(link, 1.5)
     sent, got = flood.finish()
     st = link.link_status()
