@@ -388,8 +388,10 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
         # the guest never ran the command: what the kernel said is the only clue
         if boot_log.exists():
             tail = boot_log.read_text(errors="replace").splitlines()[-30:]
+            hint = (f"\n(where User-mode Linux cannot run, {BACKEND_ENV}=qemu uses the QEMU VM)"
+                    if which == "uml" else "")
             print(f"afsmc: the VM did not run the command; last lines of {which}'s log:\n"
-                  + "\n".join(tail), file=sys.stderr, flush=True)
+                  + "\n".join(tail) + hint, file=sys.stderr, flush=True)
     shutil.rmtree(scratch, ignore_errors=True)
     return rc
 
