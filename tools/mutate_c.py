@@ -62,7 +62,9 @@ MODULES = {
     "board": {
         "sources": ["firmware/board/board.c", "firmware/board/board_can.c",
                     "firmware/board/tb_proto.c"],
-        "build": ["build/host/libthruster_board.so", "build/host/libafsmc_mav_inproc.so"],
+        # libafsmc.so: the tests' reference (the package no longer builds it on load)
+        "build": ["build/host/libthruster_board.so", "build/host/libafsmc_mav_inproc.so",
+                  "build/host/libafsmc.so"],
         "old": ["build/host/thruster-board", "build/host/libthruster_board-ubsan.so"],
         # the parameter table's scales are seen only through MAVLink's SI values
         "tests": [PYTEST + ["tests/test_board_edges.py", "tests/test_board_proto.py",
@@ -72,7 +74,7 @@ MODULES = {
         "sources": ["firmware/mavlink/mav_link.c", "firmware/mavlink/mav_board.c",
                     "firmware/mavlink/f32_fixed.c"],
         "build": ["build/host/libafsmc_mav_inproc.so", "build/host/libafsmc_mavlink_f32.so",
-                  "build/host/thruster-board"],
+                  "build/host/thruster-board", "build/host/libafsmc.so"],
         "old": [],
         # in process first (fast), then the board process over UDP
         "tests": [PYTEST + ["tests/test_mavlink_inproc.py", "tests/test_mavlink_inproc_messages.py",
