@@ -19,6 +19,7 @@ shown only when the guest fails to start."""
 
 from __future__ import annotations
 
+import functools
 import os
 import shlex
 import shutil
@@ -36,8 +37,10 @@ def binary() -> str | None:
     return shutil.which(BINARY)
 
 
+@functools.lru_cache(maxsize=1)
 def kernel_version() -> str | None:
-    """The UML kernel's release (the folder of its modules), e.g. 6.1.176."""
+    """The UML kernel's release (the folder of its modules), e.g. 6.1.176; asked once per
+    process (it starts linux.uml)."""
     b = binary()
     if b is None:
         return None
