@@ -30,3 +30,15 @@ $(MAV_INPROC_SO): $(MAV_INPROC_OBJ)
 .PHONY: mav-inproc
 mav-inproc: $(MAV_INPROC_SO)
 FIRMWARE_TARGETS += $(MAV_INPROC_SO)
+
+# The same sources under -fsanitize=address,undefined (no recovery: the first finding aborts),
+# for tests/test_mavlink_asan.py, which reruns the in-process tests against it with libasan
+# preloaded into Python: a read or write past a message's payload is caught there even where
+# the bytes on the wire come out the same.
+MAV_INPROC_ASAN_SO := $(BUILD)/host/libafsmc_mav_inproc-asan.so
+$(MAV_INPROC_ASAN_SO): $(MAV_INPROC_SRC) $(MAV_INPROC_HDR)
+	@mkdir -p $(@D)
+	$(CC) -std=gnu99 $(MAV_WARN) -O1 -g -fPIC -shared -fno-omit-frame-pointer \
+	  -fsanitize=address,undefined -fno-sanitize-recover=all $(MAV_INCS) \
+	  -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC) -o $@ $(MAV_INPROC_SRC)
+FIRMWARE_TARGETS += $(MAV_INPROC_ASAN_SO)

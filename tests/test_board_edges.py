@@ -16,7 +16,7 @@ import subprocess
 import pytest
 
 from support import REPO_ROOT, boardlib
-from support.can_host import ID, M, PIDX, CanHost
+from support.can_host import CMD, ID, M, PIDX, CanHost
 I32_MIN, I32_MAX = -(1 << 31), (1 << 31) - 1
 K_PAPER_UN = 10_000_000
 STATUS_OK, STATUS_RANGE = 0, 2
@@ -79,7 +79,11 @@ class Host(CanHost):
 
 def test_the_documented_table_has_every_parameter_of_the_dbc():
     assert sorted(n for n, *_ in PARAMS) == sorted(PIDX)
-    assert dict((n, (lo, hi)) for n, lo, hi, _ in PARAMS)["CTL_MU"] == (65536, 655360)
+    # two ranges pinned by hand: the table above is generated from the same source as the
+    # board's, so only a range written here catches an edit of the source itself
+    ranges = {n: (lo, hi) for n, lo, hi, _ in PARAMS}
+    assert ranges["CTL_MU"] == (65536, 655360)            # mu 1 .. 10, Q16
+    assert ranges["BRD_WDG_US"] == (1000, 1_000_000)      # 1 ms .. 1 s
 
 
 @pytest.mark.parametrize("name,lo,hi,default", PARAMS, ids=[p[0] for p in PARAMS])
@@ -241,22 +245,7 @@ def test_narrow_sequence_counters_store_the_setpoint_seq_modulo_their_width(lib)
     with a setpoint of the same sequence number (not flagged stale)."""
     import ctypes
 
-    class Setpoint(ctypes.Structure):
-        _fields_ = [("seq", ctypes.c_uint32), ("z_d_um", ctypes.c_int32),
-                    ("z_d_dot_um_s", ctypes.c_int32), ("z_d_ddot_um_s2", ctypes.c_int32),
-                    ("time_us", ctypes.c_uint32)]
-
-    class Sample(ctypes.Structure):
-        _fields_ = [("seq", ctypes.c_uint32), ("depth_um", ctypes.c_int32),
-                    ("velocity_um_s", ctypes.c_int32)]
-
-    class Output(ctypes.Structure):
-        _fields_ = [("thrust_uN", ctypes.c_int32), ("seq", ctypes.c_uint32), ("mode", ctypes.c_uint8),
-                    ("limited", ctypes.c_bool), ("core_sat", ctypes.c_bool),
-                    ("setpoint_stale", ctypes.c_bool), ("forced_zero", ctypes.c_bool),
-                    ("step", ctypes.c_uint32), ("s_q4", ctypes.c_int32), ("d_hat_uN", ctypes.c_int32),
-                    ("k_uN", ctypes.c_int32), ("publish_telemetry", ctypes.c_bool)]
-
+    Setpoint, Sample, Output = boardlib.BoardSetpoint, boardlib.BoardSample, boardlib.BoardOutput
     b = ctypes.create_string_buffer(lib.board_sizeof())
     lib.board_init(b, 0, 4)
     detail = ctypes.c_uint8(0)
@@ -344,3 +333,100 @@ def test_c_pack_clamps_a_mode_beyond_failsafe_to_failsafe(lib):
             vals["mode"] = mode
             data = boardlib.pack(lib, name, **vals)
             assert M[name].decode(data, scaling=False, decode_choices=False)["mode"] == want
+
+
+# ---------------------------------------------------------------- what the links rely on
+
+
+def test_saturation_events_add_up_one_per_saturating_step(lib):
+    """CTL_THR_LIM = 1 N against u = -K = -10 N: each of three steps clamps the thrust once
+    (the core's THRUST saturation), so TELEM_B's running total reads 1, 2, 3."""
+    h = Host(lib)
+    assert h.write("CTL_THR_LIM", 1_000_000)["status"] == STATUS_OK
+    h.arm()
+    totals = []
+    for seq in range(3):
+        h.setpoint(seq, t_us=2000 * seq)
+        fr = h.send("STATE", depth=200_000, velocity=0, seq=seq)
+        th = Host.decode(fr, "THRUST")[0]
+        assert (th["thrust"], th["core_sat"]) == (-1_000_000, 1)
+        totals.append(Host.decode(fr, "TELEM_B")[0]["sat_events"])
+    assert totals == [1, 2, 3]
+
+
+def test_a_parameter_name_matches_from_its_first_character_to_its_field_length(lib):
+    """board_param_find compares at most max_len characters: a MAVLink param_id is a 16-byte
+    field with no NUL when the name fills it, so a name exactly as long as the field matches
+    its table entry; a different first character or a mere prefix does not."""
+    mu = PIDX["CTL_MU"]
+    assert lib.board_param_find(b"CTL_MU", 16) == mu
+    assert lib.board_param_find(b"XTL_MU", 16) == -1
+    assert lib.board_param_find(b"CTL_MUx", 6) == mu      # a 6-byte field holding "CTL_MU"
+    assert lib.board_param_find(b"CTL_M", 16) == -1
+    assert lib.board_param_find(b"CTL_MUx", 7) == -1
+
+
+def test_a_new_arm_starts_a_new_sim_time_base_so_a_pause_between_runs_is_no_watchdog_trip(lib):
+    """Sim clock (lockstep): board time is the setpoints' time. A run up to t = 1 s, DISARM,
+    ARM, and the next run's first setpoint at t = 1.5 s: arming forgets the old time base, so
+    the 0.5 s in which nothing was sent (25 times the 20 ms watchdog) is no trip. The new run
+    steps ARMED, and its watchdog counts from its own first setpoint."""
+    h = Host(lib)
+    h.arm()
+    h.setpoint(0, t_us=1_000_000)
+    assert h.state(0)["mode"] == 1
+    assert h.cmd(CMD["DISARM"])["result"] == 0
+    h.arm()
+    h.setpoint(1, t_us=1_500_000)
+    th = h.state(1)
+    assert (th["mode"], th["forced_zero"], th["thrust"]) == (1, 0, 0)
+    assert h.counters()["watchdog_trips"] == 0
+    h.setpoint(2, t_us=1_522_000)                 # 22 ms after the last state: a trip
+    c = h.counters()
+    assert (c["mode"], c["watchdog_trips"]) == (2, 1)
+
+
+def test_clear_counters_zeroes_every_count_and_the_timing_but_not_the_step_count(lib):
+    h = Host(lib)
+    h.arm()
+    h.setpoint(0)
+    assert h.state(0)["step"] == 1
+    h.b.rx(0x7FF, bytes(8))                       # unknown identifier
+    h.b.rx(ID["STATE"], bytes(3))                 # bad length
+    assert h.cmd(99)["result"] == 2               # unknown command: cmd_rejected
+    lib.board_record_timing(h.b._board, 30, 5, 1)
+    c = h.counters()
+    assert (c["drop_unknown_id"], c["drop_bad_length"], c["cmd_rejected"]) == (1, 1, 1)
+    ack = h.cmd(CMD["CLEAR_COUNTERS"])
+    assert (ack["cmd"], ack["result"]) == (CMD["CLEAR_COUNTERS"], 0)
+    c = h.counters()
+    assert {k: v for k, v in c.items() if v != 0} == {"mode": 1}
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([CMD["STATUS_REQUEST"]]))
+    t = Host.decode(fr, "TIMING")[0]
+    assert (t["jitter_max"], t["jitter_mean"], t["exec_max"], t["overruns"]) == (0, 0, 0, 0)
+    lib.board_record_timing(h.b._board, 12, 3, 0)  # statistics start again from nothing
+    fr = h.b.rx(ID["BOARD_CMD"], bytes([CMD["STATUS_REQUEST"]]))
+    t = Host.decode(fr, "TIMING")[0]
+    assert (t["jitter_max"], t["jitter_mean"], t["exec_max"], t["overruns"]) == (12, 12, 3, 0)
+    h.setpoint(1, t_us=2000)
+    assert h.state(1)["step"] == 2
+
+
+def test_board_step_writes_every_flag_of_its_output_whatever_the_struct_held(lib):
+    """board_step fills the caller's board_output_t: a struct whose bytes are all 0xFF (a
+    stack that held an earlier forced-zero step) reads, after a normal armed step, every flag
+    false and every field the step's own."""
+    import ctypes
+
+    h = Host(lib)
+    h.arm()
+    h.setpoint(0)
+    assert h.state(0, depth=200_000)["thrust"] == -K_PAPER_UN
+    h.setpoint(1, t_us=2000)
+    h.b.rx(ID["STATE"], M["STATE"].encode({"depth": 200_000, "velocity": 0, "seq": 1},
+                                          scaling=False, strict=True))
+    out = boardlib.BoardOutput.from_buffer_copy(b"\xff" * ctypes.sizeof(boardlib.BoardOutput))
+    lib.board_step(h.b._board, ctypes.byref(out))
+    assert (out.forced_zero, out.limited, out.core_sat, out.setpoint_stale) == (False,) * 4
+    assert (out.mode, out.seq, out.step) == (1, 1, 3)
+    assert out.publish_telemetry is True

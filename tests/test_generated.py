@@ -87,6 +87,10 @@ def _write(tmp: Path, edit) -> Path:
                              "min = 100\n", "min = -1\n"), "unsigned core field"),
     (lambda t: t.replace('core = "phi_q4"', 'core = "eta_q4"'), "share core 'eta_q4'"),
     (lambda t: t.replace('si = "gamma"', 'si = "gamma"\nsacle = 3'), "unknown keys ['sacle']"),
+    (lambda t: t.replace('si = "gamma"', 'si = "gamma"\nhost_role = "telemetry_divider"'),
+     "share host_role 'telemetry_divider'"),
+    (lambda t: t.replace('host_role = "telemetry_divider"', 'host_role = "Telemetry"'),
+     "host_role must be a lower-case identifier"),
 ])
 def test_the_generator_refuses_a_broken_table_naming_the_entry(tmp_path, edit, message):
     bad = _write(tmp_path, edit)
@@ -109,3 +113,12 @@ def test_a_new_parameter_in_the_source_reaches_every_generated_file(tmp_path):
     assert files["thruster_board.dbc"].count('24 "BRD_TEST_ONLY"') == 3
     assert '"name": "BRD_TEST_ONLY"' in files["parameters.json"]
     assert "| 24 | BRD_TEST_ONLY |" in files["PARAMETERS.md"]
+
+
+def test_the_host_finds_the_parameters_it_needs_by_role_not_by_name():
+    from afsmc import params
+    from afsmc.errors import UserError
+
+    assert params.by_host_role("telemetry_divider").name == "BRD_TELEM_DIV"
+    with pytest.raises(UserError, match="no parameter with host_role 'no_such_role'"):
+        params.by_host_role("no_such_role")

@@ -10,14 +10,18 @@ one. The board counts both as rx_replay."""
 from __future__ import annotations
 
 import ctypes
+import os
 import subprocess
+from pathlib import Path
 
 import pytest
 
 from afsmc.transport import mavlink_dialect as md
 from support import REPO_ROOT
 
-LIB = REPO_ROOT / "build" / "host" / "libafsmc_mav_inproc.so"
+# AFSMC_MAV_INPROC_LIB: another build of it (tests/test_mavlink_asan.py: under ASan and UBSan)
+LIB = Path(os.environ.get("AFSMC_MAV_INPROC_LIB")
+           or REPO_ROOT / "build" / "host" / "libafsmc_mav_inproc.so")
 KEY = bytes(range(32))
 T0 = 30_000_000_000_000          # 10 us units: about 9.5 years after 2015
 MINUTE = 6_000_000

@@ -8,9 +8,11 @@ s = lambda z~ = 0.12 m/s and u = -K = -(m^ mu eta + delta) = -10 N."""
 from __future__ import annotations
 
 import ctypes
+import os
 import math
 import struct
 import subprocess
+from pathlib import Path
 from fractions import Fraction
 
 import pytest
@@ -20,7 +22,9 @@ from support import REPO_ROOT
 
 from test_board_edges import PARAMS as DOC_PARAMS   # the documented table (PROTOCOL.md)
 
-LIB = REPO_ROOT / "build" / "host" / "libafsmc_mav_inproc.so"
+# AFSMC_MAV_INPROC_LIB: another build of it (tests/test_mavlink_asan.py: under ASan and UBSan)
+LIB = Path(os.environ.get("AFSMC_MAV_INPROC_LIB")
+           or REPO_ROOT / "build" / "host" / "libafsmc_mav_inproc.so")
 PEER_SYS, PEER_COMP = 250, 190
 ARM_DISARM, REQUEST_MESSAGE, REQUEST_CAPS, CLEAR_COUNTERS = 400, 512, 520, 54100
 ACCEPTED, DENIED, UNSUPPORTED = 0, 2, 3
@@ -58,6 +62,7 @@ def so():
     lib.mav_inproc_take.restype = ctypes.c_uint32
     lib.mav_inproc_param_raw.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
     lib.mav_inproc_param_raw.restype = ctypes.c_int32
+    lib.mav_inproc_fail_tx.argtypes = [ctypes.c_void_p, ctypes.c_uint32]
     return lib
 
 
@@ -420,6 +425,37 @@ def test_sys_status_counts_saturate_at_65535(bench):
     assert msgs["SYS_STATUS"].drop_rate_comm == 10000
 
 
+def test_sys_status_counts_stop_at_65535_from_exactly_65536(bench):
+    """The u16 counts' edge: 65 535 garbage bytes read 65535; one byte more (65 536, 0 modulo
+    2^16) still reads 65535."""
+    bench.raw(bytes(65_535))
+    sys_status = {m.get_type(): m for m in bench.poll(1000)}["SYS_STATUS"]
+    assert (sys_status.errors_comm, sys_status.errors_count1) == (65535, 65535)
+    bench.raw(bytes(1))
+    sys_status = {m.get_type(): m for m in bench.poll(2000)}["SYS_STATUS"]
+    assert (sys_status.errors_comm, sys_status.errors_count1) == (65535, 65535)
+
+
+def test_sends_the_hal_refuses_are_counted_in_board_status(bench):
+    """A send the HAL refuses (a full socket buffer) is lost and counted: the PARAM_SET's one
+    answer refused, then the first two of the three answers to an ARM (COMMAND_ACK, the mode
+    STATUSTEXT, HEARTBEAT): BOARD_STATUS.tx_failed = 3, and the board is armed all the same."""
+    assert bench.status().tx_failed == 0
+    bench.so.mav_inproc_fail_tx(bench.p, 1)
+    assert bench.param_set("CTL_MU", 2.0) == []
+    assert bench.so.mav_inproc_param_raw(bench.p, 2) == 2 * 65536   # taken, only its echo lost
+    bench.so.mav_inproc_fail_tx(bench.p, 2)
+    assert types(bench.cmd(ARM_DISARM, 1.0)) == ["HEARTBEAT"]
+    st = bench.status()
+    assert (st.tx_failed, st.mode) == (3, 1)
+
+
+def test_a_refused_name_that_fills_the_16_byte_field_is_echoed_whole(bench):
+    name = "ABCDEFGHIJKLMNOP"                                  # 16 characters, no NUL
+    assert refusals(bench.param_set(name, 1.0)) == [
+        (name, 0xFFFF, bench.d.AFSMC_PARAM_REFUSAL_UNKNOWN)]
+
+
 # ---------------------------------------------------------------- THRUST flags alone
 
 
@@ -444,6 +480,7 @@ def test_arm_param1_next_to_0_or_1_is_denied(bench, bits):
     p1 = struct.unpack("<f", struct.pack("<I", bits))[0]
     m = bench.cmd(ARM_DISARM, p1)
     assert (m[0].result, text(m)) == (DENIED, ["ARM_DISARM refused: param1 must be 1 or 0"])
+    assert m[0].result_param2 == 0          # the controller's refusal status goes there: none
     assert bench.status().mode == 1
     assert bench.cmd(ARM_DISARM, -0.0)[0].result == ACCEPTED and bench.status().mode == 0
 

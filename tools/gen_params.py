@@ -50,6 +50,7 @@ class Param:
     core: str | None
     core_type: str
     si: str | None
+    host_role: str | None
 
     @property
     def c_id(self) -> str:
@@ -101,9 +102,10 @@ def load(path: Path) -> tuple[dict[str, dict], list[Param]]:
                   min=_need(e, "min", int, where), max=_need(e, "max", int, where),
                   default=_need(e, "default", int, where),
                   description=_need(e, "description", str, where),
-                  core=e.get("core"), core_type=e.get("core_type", "int32_t"), si=e.get("si"))
+                  core=e.get("core"), core_type=e.get("core_type", "int32_t"), si=e.get("si"),
+                  host_role=e.get("host_role"))
         unknown = set(e) - {"name", "index", "group", "unit", "format", "scale", "min", "max",
-                            "default", "description", "core", "core_type", "si"}
+                            "default", "description", "core", "core_type", "si", "host_role"}
         if unknown:
             raise TableError(f"{where}: unknown keys {sorted(unknown)}")
         check(p, groups, where)
@@ -131,6 +133,8 @@ def check(p: Param, groups: dict[str, dict], where: str) -> None:
         raise TableError(f"{where}: core must be a field name, optionally with [index]")
     if p.si is not None and not re.fullmatch(r"[a-z][a-z0-9_]*(\[[0-9]+\])?", p.si, re.I):
         raise TableError(f"{where}: si must be a field name, optionally with [index]")
+    if p.host_role is not None and not re.fullmatch(r"[a-z][a-z0-9_]*", str(p.host_role)):
+        raise TableError(f"{where}: host_role must be a lower-case identifier")
     if any(c in p.description + p.unit + p.format for c in '"\\|'):
         raise TableError(f"{where}: no quotes, backslashes or '|' in texts (C, DBC, Markdown)")
 
@@ -143,7 +147,7 @@ def check_table(params: list[Param], path: Path) -> None:
     for i, p in enumerate(params):
         if p.index != i:
             raise TableError(f"{path}: {p.name} has index {p.index}, expected {i} (in order, no gaps)")
-    for attr in ("name", "c_id", "core"):
+    for attr in ("name", "c_id", "core", "host_role"):
         seen: dict[str, str] = {}
         for p in params:
             v = getattr(p, attr)
@@ -221,7 +225,7 @@ def table_json(groups: dict[str, dict], params: list[Param]) -> str:
              "format": p.format, "min": p.min, "max": p.max, "default": p.default,
              "scale_mult": p.mult, "scale_div": p.div, "exp2": p.exp2,
              "scale": p.scale_float, "core": p.core, "si": p.si,
-             "description": p.description} for p in params]
+             "host_role": p.host_role, "description": p.description} for p in params]
     return json.dumps({"note": HEADER_NOTE, "groups": groups, "params": rows}, indent=1) + "\n"
 
 

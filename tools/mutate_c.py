@@ -74,12 +74,15 @@ MODULES = {
         "sources": ["firmware/mavlink/mav_link.c", "firmware/mavlink/mav_board.c",
                     "firmware/mavlink/f32_fixed.c"],
         "build": ["build/host/libafsmc_mav_inproc.so", "build/host/libafsmc_mavlink_f32.so",
-                  "build/host/thruster-board", "build/host/libafsmc.so"],
+                  "build/host/thruster-board", "build/host/libafsmc.so",
+                  "build/host/libafsmc_mav_inproc-asan.so"],
         "old": [],
         # in process first (fast), then the board process over UDP
         "tests": [PYTEST + ["tests/test_mavlink_inproc.py", "tests/test_mavlink_inproc_messages.py",
                             "tests/test_mavlink_f32.py", "tests/test_mavlink_board.py",
-                            "tests/test_mavlink_signing.py", "tests/test_mavlink_bad_input.py"]],
+                            "tests/test_mavlink_signing.py", "tests/test_mavlink_bad_input.py",
+                            # last: the in-process tests again under ASan and UBSan
+                            "tests/test_mavlink_asan.py"]],
     },
 }
 DEFAULT_SAMPLE = {"core": 60, "board": 50, "mavlink": 50}
@@ -356,6 +359,37 @@ def run_module(module: str, n: int, log, keys: set[str] | None = None) -> dict:
     }
 
 
+def rekey(modules: list[str], window: int = 40) -> int:
+    """Accepted keys name a line; an edit above it moves it. Each stale key is moved to the
+    one candidate (within `window` lines) of the same file with the same column, operator and
+    change; the moves are printed for review, and a key with no such candidate, or more than
+    one, is left for a person."""
+    accepted = json.loads(ACCEPTED.read_text())
+    moved = {}
+    for mod in modules:
+        cands = [c for f in MODULES[mod]["sources"] for c in candidates(f)]
+        now = {c.key for c in cands}
+        for k in [k for k in accepted if k not in now
+                  and any(k.startswith(f + ":") for f in MODULES[mod]["sources"])]:
+            f, line, col, op, change = k.split(":", 4)
+            near = sorted((abs(c.line - int(line)), c.key) for c in cands
+                          if c.file == f and c.col == int(col) and c.op == op
+                          and f"{c.orig}->{c.repl}" == change and c.key not in accepted
+                          and abs(c.line - int(line)) <= window)
+            if len(near) > 1:
+                print(f"left   {k} (ambiguous: {len(near)} candidates make that change within "
+                      f"{window} lines; review it by hand)")
+            elif near:
+                moved[k] = near[0][1]
+                print(f"moved  {k}\n    -> {near[0][1]}")
+            else:
+                print(f"left   {k} (no candidate within {window} lines: review it by hand)")
+    if moved:
+        ACCEPTED.write_text(json.dumps({moved.get(k, k): v for k, v in accepted.items()},
+                                       indent=1) + "\n")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--module", action="append", choices=sorted(MODULES))
@@ -364,8 +398,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=WORK / "c-results.json")
     ap.add_argument("--quiet", action="store_true")
     ap.add_argument("--keys", type=Path, help="JSON list of mutant keys: run only those")
+    ap.add_argument("--rekey", action="store_true",
+                    help="move accepted keys whose line moved to the nearest candidate with the "
+                         "same column, operator and text change, print each move, and exit")
     a = ap.parse_args(argv)
     modules = a.module or list(MODULES)
+    if a.rekey:
+        return rekey(modules)
     keys = set(json.loads(a.keys.read_text())) if a.keys else None
     if a.list:
         for mod in modules:

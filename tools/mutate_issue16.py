@@ -37,12 +37,13 @@ MUTANTS = [
     ("board lower thrust clamp uses -THR_MAX", "board", "firmware/board/board.c",
      "} else if (u < b->param[BOARD_P_THR_MIN]) {\n        u = b->param[BOARD_P_THR_MIN];",
      "} else if (u < -b->param[BOARD_P_THR_MAX]) {\n        u = -b->param[BOARD_P_THR_MAX];", BOARD),
-    ("CTL_MU max 655360 becomes 655359", "board", "firmware/board/board.c",
-     '{"CTL_MU",        "",             65536,       655360,',
-     '{"CTL_MU",        "",             65536,       655359,', BOARD),
-    ("BRD_WDG_US max 1 s becomes 0.1 s", "board", "firmware/board/board.c",
-     '"s",            1000,        1000000,      20000,',
-     '"s",            1000,        100000,       20000,', BOARD),
+    # the table is generated from protocol/parameters.toml since issue 10: mutated there, the
+    # board, the DBC and the documented table all change together, so only a test that
+    # knows the range by itself can see it
+    ("the mu parameter's max 655360 becomes 655359", "board", "protocol/parameters.toml",
+     "min = 65536\nmax = 655360\n", "min = 65536\nmax = 655359\n", BOARD),
+    ("the watchdog parameter's max 1 s becomes 0.1 s", "board", "protocol/parameters.toml",
+     "min = 1000\nmax = 1000000\n", "min = 1000\nmax = 100000\n", BOARD),
     ("sequence window d > mask/2 becomes >= (board.c, state and setpoint)", "board",
      "firmware/board/board.c", "if (d > (b->seq_mask >> 1)) {", "if (d >= (b->seq_mask >> 1)) {",
      BOARD),

@@ -466,3 +466,8 @@ uint32_t board_sizeof(void)
 {
     return (uint32_t)sizeof(board_t);
 }
+
+uint32_t board_output_sizeof(void)
+{
+    return (uint32_t)sizeof(board_output_t);
+}

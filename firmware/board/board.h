@@ -205,8 +205,10 @@ uint32_t board_period_us(const board_t *b);       /* BOARD_P_PERIOD */
 void board_count_cmd_rejected(board_t *b);
 void board_count_param_rejected(board_t *b);
 
-/* sizeof(board_t), for host bindings that allocate one. */
+/* sizeof(board_t), for host bindings that allocate one; sizeof(board_output_t), for a
+ * binding's mirror of it to check itself against. */
 uint32_t board_sizeof(void);
+uint32_t board_output_sizeof(void);
 
 /* Pending events (BOARD_EV_*), cleared. */
 uint32_t board_take_events(board_t *b);

@@ -150,7 +150,7 @@ static void send_sys_status(mav_board_t *mb)
     mav_put_u16(p, OFF(mavlink_sys_status_t, voltage_battery), 0xffffu);
     mav_put_u16(p, OFF(mavlink_sys_status_t, current_battery), 0xffffu); /* -1: unknown */
     mav_put_u16(p, OFF(mavlink_sys_status_t, drop_rate_comm),
-                seen == 0u ? 0u : (uint16_t)(((uint64_t)drops * 10000u) / seen));
+                (uint16_t)(seen == 0u ? 0u : ((uint64_t)drops * 10000u) / seen)); /* <= 10000 */
     mav_put_u16(p, OFF(mavlink_sys_status_t, errors_comm), SAT_U16(drops));
     mav_put_u16(p, OFF(mavlink_sys_status_t, errors_count1), SAT_U16(c->rx_bad_crc + c->rx_garbage));
     mav_put_u16(p, OFF(mavlink_sys_status_t, errors_count2),

@@ -9,7 +9,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
-from afsmc import paths
+from afsmc import log, paths
 from afsmc.errors import UserError
 
 COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil")
@@ -30,6 +30,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for stream in (sys.stdout, sys.stderr):
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(line_buffering=True)
+    log.setup("afsmc")
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.build is not None:

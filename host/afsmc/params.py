@@ -33,6 +33,7 @@ class ParamInfo:
     scale: float                 # raw = SI * scale (the double the host multiplies by)
     core: str | None             # afsmc_params_t / RawParams field, e.g. "centres_q4[3]"
     si: str | None               # the scenario's ControllerParams field, e.g. "centers[3]"
+    host_role: str | None        # what the host uses it for, e.g. "telemetry_divider"
     description: str
 
     @property
@@ -71,6 +72,15 @@ def table() -> tuple[ParamInfo, ...]:
 
 def by_name() -> dict[str, ParamInfo]:
     return {p.name: p for p in table()}
+
+
+def by_host_role(role: str) -> ParamInfo:
+    """The parameter the table marks with that host_role (the host never names one itself)."""
+    for p in table():
+        if p.host_role == role:
+            return p
+    raise UserError(f"the parameter table has no parameter with host_role {role!r} "
+                    f"(protocol/parameters.toml)")
 
 
 def by_core_field() -> dict[str, ParamInfo]:

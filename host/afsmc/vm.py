@@ -20,6 +20,7 @@ Two backends (AFSMC_VM chooses; by default the first that can run):
 from __future__ import annotations
 
 import errno
+import logging
 import os
 import re
 import shlex
@@ -33,6 +34,8 @@ from pathlib import Path
 
 from afsmc import paths, uml
 from afsmc.errors import UserError
+
+log = logging.getLogger("afsmc.vm")  # not __name__: it is __main__ under python -m afsmc.vm
 
 IN_VM_ENV = "AFSMC_IN_VM"          # set to 1 inside the guest
 # The guest's CPU: QEMU's "max" without AVX, AVX2 and FMA. QEMU 7.2's TCG (Debian 12's)
@@ -364,8 +367,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
     script.chmod(0o755)
     t0 = time.monotonic()
     if not quiet:
-        print(f"afsmc: no SocketCAN in this kernel: running in a VM ({what})",
-              file=sys.stderr, flush=True)
+        log.info("no SocketCAN in this kernel: running in a VM (%s)", what)
     cpu = uml_cpu() if which == "uml" else None
     allowed = os.sched_getaffinity(0)
     if cpu is not None:  # this process (the host's work beside the VM) keeps off the VM's CPU
@@ -380,7 +382,7 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
         os.sched_setaffinity(0, allowed)
         elapsed = time.monotonic() - t0
         if not quiet:
-            print(f"afsmc: VM run took {elapsed:.1f} s", file=sys.stderr, flush=True)
+            log.info("VM run took %.1f s", elapsed)
     try:
         rc = int(rc_file.read_text().strip())
     except (OSError, ValueError):
@@ -390,8 +392,8 @@ def run_in_vm(argv: list[str], rwdirs: list[Path] | tuple[Path, ...] = (), cwd: 
             tail = boot_log.read_text(errors="replace").splitlines()[-30:]
             hint = (f"\n(where User-mode Linux cannot run, {BACKEND_ENV}=qemu uses the QEMU VM)"
                     if which == "uml" else "")
-            print(f"afsmc: the VM did not run the command; last lines of {which}'s log:\n"
-                  + "\n".join(tail) + hint, file=sys.stderr, flush=True)
+            log.error("the VM did not run the command; last lines of %s's log:\n%s%s", which,
+                      "\n".join(tail), hint)
     shutil.rmtree(scratch, ignore_errors=True)
     return rc
 
@@ -402,6 +404,9 @@ def main(argv: list[str] | None = None) -> int:
     the DIRs writable; exits with CMD's status."""
     import argparse
 
+    from afsmc import log as afsmc_log
+
+    afsmc_log.setup("afsmc")
     p = argparse.ArgumentParser(prog="python -m afsmc.vm", description=main.__doc__)
     p.add_argument("--rwdir", action="append", default=[], type=Path)
     p.add_argument("--channel", default="vcan0")

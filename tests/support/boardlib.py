@@ -78,6 +78,25 @@ class TbTiming(ctypes.Structure):
                 ("overruns", u16)]
 
 
+class BoardSample(ctypes.Structure):
+    """board_sample_t (board.h)."""
+    _fields_ = [("seq", u32), ("depth_um", i32), ("velocity_um_s", i32)]
+
+
+class BoardSetpoint(ctypes.Structure):
+    """board_setpoint_t (board.h)."""
+    _fields_ = [("seq", u32), ("z_d_um", i32), ("z_d_dot_um_s", i32), ("z_d_ddot_um_s2", i32),
+                ("time_us", u32)]
+
+
+class BoardOutput(ctypes.Structure):
+    """board_output_t (board.h), checked against board_output_sizeof() at load."""
+    _fields_ = [("thrust_uN", i32), ("seq", u32), ("mode", u8), ("limited", cbool),
+                ("core_sat", cbool), ("setpoint_stale", cbool), ("forced_zero", cbool),
+                ("step", u32), ("s_q4", i32), ("d_hat_uN", i32), ("k_uN", i32),
+                ("publish_telemetry", cbool)]
+
+
 SEND_FN = ctypes.CFUNCTYPE(cbool, ctypes.c_void_p, ctypes.POINTER(CanFrame))
 
 # name -> (struct, has unpack, has pack)
@@ -103,8 +122,14 @@ def load(path: Path | None = None) -> ctypes.CDLL:
     lib.board_sizeof.restype = u32
     lib.board_can_sizeof.restype = u32
     lib.board_can_frame_sizeof.restype = u32
+    lib.board_output_sizeof.restype = u32
     if lib.board_can_frame_sizeof() != ctypes.sizeof(CanFrame):
         raise UserError("board_can_frame_t mirror does not match the library")
+    if lib.board_output_sizeof() != ctypes.sizeof(BoardOutput):
+        raise UserError("board_output_t mirror does not match the library")
+    lib.board_step.argtypes = [ctypes.c_void_p, ctypes.POINTER(BoardOutput)]
+    lib.board_param_find.argtypes = [ctypes.c_char_p, u32]
+    lib.board_param_find.restype = i32
     lib.board_init.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint]
     lib.board_can_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, cbool, SEND_FN, ctypes.c_void_p]
     lib.board_can_rx.argtypes = [ctypes.c_void_p, ctypes.POINTER(CanFrame)]

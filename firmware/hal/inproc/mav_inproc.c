@@ -16,6 +16,7 @@ typedef struct {
     mav_board_t mb;
     uint32_t n_out;          /* datagrams held (the oldest are kept when full) */
     uint32_t n_lost;
+    uint32_t fail_tx;        /* sends still to refuse, as a HAL with a full socket buffer */
     uint16_t out_len[INPROC_MAX_OUT];
     uint8_t out[INPROC_MAX_OUT][MAV_LINK_MAX_FRAME];
 } mav_inproc_t;
@@ -24,6 +25,10 @@ static bool collect(void *ctx, const uint8_t *buf, uint16_t len)
 {
     mav_inproc_t *p = ctx;
     uint16_t i;
+    if (p->fail_tx != 0u) {
+        p->fail_tx--;
+        return false;
+    }
     if (p->n_out >= INPROC_MAX_OUT) {
         p->n_lost++;
         return true;
@@ -44,7 +49,11 @@ void mav_inproc_init(mav_inproc_t *p, int lockstep)
     mav_board_init(&p->mb, &p->board, lockstep != 0, collect, p);
     p->n_out = 0u;
     p->n_lost = 0u;
+    p->fail_tx = 0u;
 }
+
+/* The next n sends of the board fail (the HAL's send returns false). */
+void mav_inproc_fail_tx(mav_inproc_t *p, uint32_t n) { p->fail_tx = n; }
 
 void mav_inproc_set_key(mav_inproc_t *p, const uint8_t *key, uint64_t timestamp_10us)
 {

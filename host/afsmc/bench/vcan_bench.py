@@ -23,8 +23,8 @@ from afsmc import vm
 from afsmc.firmware import convert
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, TELEMETRY_DIVIDER, LinkController,
-                                  configure_and_arm, find_board_binary, start_board)
+from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, LinkController, configure_and_arm,
+                                  find_board_binary, start_board, telemetry_divider)
 from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
@@ -69,7 +69,7 @@ def run(mode: str, duration: float, out: Path) -> dict:
     values = board_params_from_raw(convert.to_raw_params(scenario.controller,
                                                          scenario.sim.control_rate_hz))
     if mode == "realtime":
-        values[TELEMETRY_DIVIDER] = REALTIME_TELEMETRY_EVERY
+        values[telemetry_divider()] = REALTIME_TELEMETRY_EVERY
     out.mkdir(parents=True, exist_ok=True)
     link = TimedLink("vcan0", log_path=out / f"bus-{mode}.log")
     proc = start_board(link, find_board_binary(), mode)

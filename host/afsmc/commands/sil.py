@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import sys
 import time
 import traceback
@@ -32,10 +33,12 @@ from afsmc.firmware import convert
 from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, TELEMETRY_DIVIDER, LinkController,
-                                  configure_and_arm, find_board_binary, one_cpu_for_lockstep,
-                                  start_board)
+from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, LinkController, configure_and_arm,
+                                  find_board_binary, one_cpu_for_lockstep, start_board,
+                                  telemetry_divider)
 from afsmc.params import board_params_from_raw
+
+log = logging.getLogger(__name__)
 
 
 # where a case that failed inside the VM leaves its reason, for the host's table
@@ -142,19 +145,18 @@ class _HostWork:
             try:
                 sha = _reference_sha(sc, progress=False)
             except Exception as exc:  # reported, and the case's digest check is n/a
-                print(f"afsmc: {sc.name}: in-process reference failed: {exc}", file=sys.stderr)
+                log.error("%s: in-process reference failed: %s", sc.name, exc)
                 continue
             if sha:
                 self.digests[sc.name] = sha
         if self.references:
-            print(f"afsmc: in-process reference digests of {len(self.digests)} case(s) computed "
-                  f"on the host in {time.monotonic() - t0:.1f} s, beside the VM",
-                  file=sys.stderr, flush=True)
+            log.info("in-process reference digests of %d case(s) computed on the host in "
+                     "%.1f s, beside the VM", len(self.digests), time.monotonic() - t0)
         while (folder := self.cases.get()) is not None:
             try:
                 _figures_of([self.figures[folder]], {self.figures[folder].name: Path(folder)})
             except Exception as exc:
-                print(f"afsmc: figures of {folder} failed: {exc}", file=sys.stderr)
+                log.error("figures of %s failed: %s", folder, exc)
 
     def start(self) -> None:
         self.thread.start()
@@ -315,7 +317,7 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         if args.mode == "realtime":
             # 500 Hz of THRUST + telemetry is more than an emulated host keeps up with:
             # telemetry every 5th period (s, d_hat, K held in between); thrust every period
-            values = {**values, TELEMETRY_DIVIDER: REALTIME_TELEMETRY_EVERY}
+            values = {**values, telemetry_divider(): REALTIME_TELEMETRY_EVERY}
         configure_and_arm(link, values)
         ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
         t0 = time.perf_counter()

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 
-from afsmc import paths
+from afsmc import params, paths
 from afsmc.controller import ControlInput, ControlOutput
 from afsmc.errors import UserError
 from afsmc.firmware import convert
@@ -66,9 +66,13 @@ def as_enum(cls, name: str):
     return cls(name) if name in cls._value2member_map_ else name
 
 
-# The board parameter that sets how often telemetry follows a thrust reply (the one the host
-# itself needs by name: a link tracks it, a realtime run lowers the telemetry rate with it).
-TELEMETRY_DIVIDER = "BRD_TELEM_DIV"
+def telemetry_divider() -> str:
+    """The name of the board parameter that sets how often telemetry follows a thrust reply:
+    a link tracks it, a realtime run lowers the telemetry rate with it. The table marks it
+    (host_role = "telemetry_divider"), so its name is written only there."""
+    return params.by_host_role("telemetry_divider").name
+
+
 REALTIME_TELEMETRY_EVERY = 5
 
 

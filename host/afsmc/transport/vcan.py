@@ -24,9 +24,9 @@ from cantools.database.namedsignalvalue import NamedSignalValue
 
 from afsmc import paths
 from afsmc.transport import can_batch
-from afsmc.transport.base import (TELEMETRY_DIVIDER, BoardLink, BoardMode, BoardReport,
-                                  CommandAck, CommandResult, LinkError, ParamAck, ParamStatus,
-                                  Sample, StepReply, as_enum)
+from afsmc.transport.base import (BoardLink, BoardMode, BoardReport, CommandAck, CommandResult,
+                                  LinkError, ParamAck, ParamStatus, Sample, StepReply, as_enum,
+                                  telemetry_divider)
 
 # Control-plane timeouts are bounded by progress, not by a guess of how slow a machine is
 # (the emulated VM is 100x slower than a native bus): a request's timeout is a time of
@@ -390,7 +390,7 @@ class VcanLink(BoardLink):
     def param_write_index(self, index: int, value: int, timeout_s: float = 1.0) -> ParamAck:
         ack = self._param_ack(index, "WRITE", timeout_s,
                               lambda: self.send("PARAM_WRITE", index=index, value=value))
-        if ack.name == TELEMETRY_DIVIDER:
+        if ack.name == telemetry_divider():
             self.telem_div = max(1, ack.value)
         return ack
 
@@ -456,7 +456,7 @@ class VcanLink(BoardLink):
             return None
         th = got[1]
         tel_a = tel_b = None
-        # telemetry follows THRUST every TELEMETRY_DIVIDER steps (steps since arm; the frame's
+        # telemetry follows THRUST every telemetry_divider() steps (steps since arm; the frame's
         # 16-bit step count decides it exactly for divisors of 2^16, else up to the wrap)
         if not th["forced_zero"] and th["step"] % self.telem_div == 0:
             a = self.wait_for({"TELEM_A", "THRUST"}, 0.05, keep_others=True)
