@@ -28,7 +28,7 @@ from afsmc.firmware.controller import FixedController
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (LinkController, Sample, StepReply, configure_and_arm,
-                                  find_board_binary, one_cpu_for_lockstep, start_board)
+                                  find_board_binary, lockstep_scheduling, start_board)
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, parse_key
 from afsmc.params import board_params_from_raw
 
@@ -149,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench-sil: {scenario.name}, {s.duration_s:g} s simulated, control {s.control_rate_hz:g} Hz, "
           f"plant {s.plant_rate_hz:g} Hz, lockstep over MAVLink/UDP on 127.0.0.1 "
           f"({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f})")
-    with one_cpu_for_lockstep() as cpu:  # as `afsmc sil --lockstep` runs (see its docstring)
+    with lockstep_scheduling() as cpu:  # as `afsmc sil --lockstep` runs (see its docstring)
         res = {"scenario": scenario.name, "in_process": run_inprocess(scenario),
                "mavlink": run_mavlink(scenario, None, binary, out),
                "mavlink_signed": run_mavlink(scenario, parse_key("5a" * 32), binary, out),

@@ -24,7 +24,8 @@ from afsmc.firmware import convert
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, LinkController, configure_and_arm,
-                                  find_board_binary, start_board, telemetry_divider)
+                                  find_board_binary, lockstep_scheduling, start_board,
+                                  telemetry_divider)
 from afsmc.params import board_params_from_raw
 from afsmc.transport.vcan import VcanLink
 
@@ -64,7 +65,12 @@ def syscall_us(calls: int = 5000) -> float:
     return (time.perf_counter() - t) / calls * 1e6
 
 
-def run(mode: str, duration: float, out: Path) -> dict:
+def run(mode: str, duration: float, out: Path, batch: bool = False) -> dict:
+    """One run; batch: inside lockstep_scheduling as `afsmc sil` runs lockstep (SCHED_BATCH in
+    the VM, one CPU natively)."""
+    if batch:
+        with lockstep_scheduling(pin_cpu=not vm.in_vm(), batch=vm.in_vm()):
+            return run(mode, duration, out)
     scenario = load_scenario("paper-known", [], duration)
     values = board_params_from_raw(convert.to_raw_params(scenario.controller,
                                                          scenario.sim.control_rate_hz))
@@ -108,10 +114,12 @@ def main(argv: list[str] | None = None) -> int:
     where = (("inside the VM (User-mode Linux)" if backend == "uml" else "inside the VM (QEMU, TCG)")
              if vm.in_vm() else "native")
     sys_us = syscall_us()
-    lock = run("lockstep", args.duration, args.out)
+    normal = run("lockstep", args.duration, args.out)
+    lock = run("lockstep", args.duration, args.out, batch=True)
     rt = run("realtime", args.realtime_duration, args.out)
     print(f"SIL over SocketCAN vcan0, {where}, paper-known, 500 Hz control, 1 kHz plant")
-    print(f"lockstep: {lock['steps']} steps in {lock['wall_s']:.1f} s: real-time factor "
+    print(f"lockstep, as afsmc sil runs it ({'SCHED_BATCH' if vm.in_vm() else 'one CPU'}): "
+          f"{lock['steps']} steps in {lock['wall_s']:.1f} s: real-time factor "
           f"{lock['realtime_factor']:.3f} ({lock['step_us']:.0f} us/step: send 3 frames "
           f"{lock['send_us']:.0f} us, wait for THRUST+telemetry {lock['reply_us']:.0f} us, "
           f"plant and loop {lock['plant_loop_us']:.0f} us)")
@@ -119,6 +127,10 @@ def main(argv: list[str] | None = None) -> int:
           f"{lock['board_switches_per_step']:.2f} of the board's; one system call costs "
           f"{sys_us:.1f} us here (this bench's own 4 clock reads per step are system calls too "
           f"in UML, counted in the parts above)")
+    print(f"  the same without {'SCHED_BATCH' if vm.in_vm() else 'the pinning'}: "
+          f"real-time factor {normal['realtime_factor']:.3f} ({normal['step_us']:.0f} us/step), "
+          f"{normal['host_switches_per_step']:.2f} + {normal['board_switches_per_step']:.2f} "
+          f"context switches per step")
     t = rt["timing"]
     print(f"realtime: {rt['steps']} host steps in {rt['wall_s']:.1f} s (factor "
           f"{rt['realtime_factor']:.3f}); board 500 Hz timer: wake-up lateness max "
@@ -126,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{t['exec_max_s'] * 1e6:.0f} us; missed periods {t['overruns']}; late replies "
           f"{rt['late_replies']}")
     (args.out / "bench.json").write_text(json.dumps({"where": where, "syscall_us": sys_us,
-                                                     "lockstep": lock,
+                                                     "lockstep": lock, "lockstep_normal_policy": normal,
                                                      "realtime": rt}, indent=1))
     return 0
 

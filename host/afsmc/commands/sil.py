@@ -34,7 +34,7 @@ from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, LinkController, configure_and_arm,
-                                  find_board_binary, one_cpu_for_lockstep, start_board,
+                                  find_board_binary, lockstep_scheduling, start_board,
                                   telemetry_divider)
 from afsmc.params import board_params_from_raw
 
@@ -304,8 +304,10 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
     values = board_params_from_raw(raw)
     link = link_cls.from_args(args, out / link_cls.log_name)
     link.prepare()
-    # Not inside the emulated VM: there the gain was not measured, and one run looked slower.
-    with one_cpu_for_lockstep(args.mode == "lockstep" and not vm.in_vm()):
+    if args.mode != "lockstep":
+        return _run_board(scenario, link, binary, values, args, out)
+    # the VM has one CPU and nothing else to run: batch turns there; natively one CPU
+    with lockstep_scheduling(pin_cpu=not vm.in_vm(), batch=vm.in_vm()):
         return _run_board(scenario, link, binary, values, args, out)
 
 

@@ -285,25 +285,43 @@ def find_board_binary(explicit: str | Path | None = None) -> Path:
 
 
 @contextmanager
-def one_cpu_for_lockstep(enabled: bool = True) -> Iterator[int | None]:
-    """Pins this process, and the board process started inside the block (it inherits the
-    mask), to one CPU; restores the old mask after.
+def lockstep_scheduling(pin_cpu: bool = True, batch: bool = False) -> Iterator[int | None]:
+    """The scheduling of a lockstep run, for this process and the board process started
+    inside the block (it inherits both); the old settings are restored after.
 
-    In lockstep the host and the board strictly take turns, so two CPUs buy nothing, and
-    each hand-over between CPUs wakes an idle core: measured on these 2-core VMs, a lockstep
-    MAVLink/UDP round trip took ~90 us with the cores idle and ~12 us with both processes on
-    one CPU (then a hand-over is a plain context switch). Yields the CPU, or None where
-    affinity is not available or not enabled."""
-    if not enabled or not hasattr(os, "sched_setaffinity"):
-        yield None
-        return
-    before = os.sched_getaffinity(0)
-    cpu = min(before)
-    os.sched_setaffinity(0, {cpu})
+    In lockstep the host and the board strictly take turns, so:
+    - with batch, both run SCHED_BATCH: a woken batch task does not preempt the running one.
+      The board, woken by the first of a step's frames (sendmmsg reschedules between its
+      messages), then waits until the host blocks for the reply instead of taking the CPU
+      mid-send and sleeping again: a step is two hand-overs, not six. For the VM, where
+      nothing else runs and a hand-over costs most: measured in the User-mode Linux guest,
+      1.96x -> 2.64x and 1.41x -> 1.83x real time over vcan (pairs of 10 s runs, the machine
+      loaded). Not on a shared machine: a batch task woken while another program runs waits
+      for the next tick.
+    - with pin_cpu, both are pinned to one CPU: two CPUs buy nothing, and each hand-over
+      between CPUs wakes an idle core. Measured on these 2-core VMs, a lockstep MAVLink/UDP
+      round trip took ~90 us with the cores idle and ~12 us with both processes on one CPU.
+
+    Yields the CPU pinned to, or None."""
+    old_policy = None
+    if batch and hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_BATCH"):
+        try:
+            old_policy = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        except OSError:  # a policy this process may not leave (e.g. realtime): keep it
+            old_policy = None
+    before = os.sched_getaffinity(0) if pin_cpu and hasattr(os, "sched_setaffinity") else None
+    cpu = None
+    if before is not None:
+        cpu = min(before)
+        os.sched_setaffinity(0, {cpu})
     try:
         yield cpu
     finally:
-        os.sched_setaffinity(0, before)
+        if before is not None:
+            os.sched_setaffinity(0, before)
+        if old_policy is not None:
+            os.sched_setscheduler(0, old_policy[0], old_policy[1])
 
 
 class BoardProcess:
