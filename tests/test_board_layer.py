@@ -15,7 +15,7 @@ from afsmc.sim import run_closed_loop
 from afsmc.controller import ControlOutput
 from support import REPO_ROOT, boardlib
 from afsmc.params import board_params_from_raw
-from support.can_host import ID, M, PIDX, CanHost
+from support.can_host import ID, M, CanHost
 AFSMC_ERR_CENTRES = 12
 
 

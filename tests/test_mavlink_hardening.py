@@ -19,13 +19,13 @@ from pathlib import Path
 
 import pytest
 
-from afsmc.firmware import FixedController, convert
+from afsmc.firmware import FixedController
 from afsmc.firmware.convert import RawInput
 from afsmc.scenario import load_scenario
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import BoardProcess, LinkError, Sample, arm, configure_board
+from afsmc.transport.base import BoardProcess, LinkError, Sample, arm
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, signing_now_10us
-from afsmc.params import board_params_from_raw
+from support.lockstep import check_lockstep_against_reference
 
 ROOT = Path(__file__).resolve().parents[1]
 FLOOD = ROOT / "tests" / "tools" / "udp_flood.py"
@@ -340,16 +340,7 @@ def test_lockstep_recovers_a_lost_sample_and_a_lost_reply_with_the_same_thrust_w
     link.open()
     try:
         link.wait_ready(5.0)
-        scenario = load_scenario("paper-known", [], 1.0)
-        raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
-        configure_board(link, board_params_from_raw(raw))
-        arm(link)
-        ref = FixedController(scenario)
-        for k in range(12):
-            r = RawInput(1000 * k, 50 * k, 900 * k, 10 * k, 0)
-            reply = link.exchange(Sample(seq=k, time_us=2000 * k, raw=r), 5.0)
-            assert reply.seq == k and reply.step == k + 1      # one step per sample, no more
-            assert reply.thrust_uN == ref.step_raw(r).thrust_uN
+        check_lockstep_against_reference(link, 12, 5.0)
         assert all(link.sends[k] == 2 for k in (3, 5, 7, 8)), link.sends
         c = link.report().counters
         assert c["drop_repeated_seq"] == 2                     # the two lost replies

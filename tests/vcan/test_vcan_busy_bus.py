@@ -20,14 +20,12 @@ from pathlib import Path
 
 import pytest
 
-from afsmc.firmware import FixedController, convert
-from afsmc.firmware.convert import RawInput
+from afsmc.firmware import FixedController
 from afsmc.metrics import u_sha256
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import Sample, arm, configure_board
 from support import REPO_ROOT
-from afsmc.params import board_params_from_raw
+from support.lockstep import check_lockstep_against_reference
 from afsmc.transport.vcan import VcanLink
 
 DURATION = 2.0   # 1000 lockstep steps: seconds in the emulated VM, with the bus busy
@@ -139,16 +137,7 @@ def test_lockstep_over_can_recovers_a_lost_state_and_a_lost_thrust(board_bin, vc
     link.open()
     try:
         link.wait_ready(10.0)
-        scenario = load_scenario("paper-known", [], 1.0)
-        raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
-        configure_board(link, board_params_from_raw(raw))
-        arm(link)
-        ref = FixedController(scenario)
-        for k in range(10):
-            x = RawInput(1000 * k, 50 * k, 900 * k, 10 * k, 0)
-            reply = link.exchange(Sample(seq=k, time_us=2000 * k, raw=x), 10.0)
-            assert reply.seq == k and reply.step == k + 1
-            assert reply.thrust_uN == ref.step_raw(x).thrust_uN
+        check_lockstep_against_reference(link, 10, 10.0)
         c = link.report().counters
         assert c["drop_repeated_seq"] >= 1  # the resent STATE of seq 6, answered again
     finally:

@@ -33,7 +33,7 @@ from afsmc import params, paths
 from afsmc.controller import ControlInput, ControlOutput
 from afsmc.errors import UserError
 from afsmc.firmware import convert
-from afsmc.firmware.convert import RawInput, RawParams
+from afsmc.firmware.convert import RawInput
 
 class BoardMode(StrEnum):
     """The board's modes (board.h board_mode_t; the DBC's and the dialect's value tables)."""

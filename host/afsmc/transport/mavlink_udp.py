@@ -30,10 +30,9 @@ import time
 from pathlib import Path
 
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import (RESEND_INTERVAL_S, BoardLink, BoardReport, CommandAck,
-                                  BoardMode, CommandResult, LinkError, ParamAck, ParamStatus,
-                                  Sample, StepReply, as_enum,
-                                  find_board_binary, resend_tries)
+from afsmc.transport.base import (BoardLink, BoardMode, BoardReport, CommandAck, CommandResult,
+                                  LinkError, ParamAck, ParamStatus, Sample, StepReply, as_enum,
+                                  resend_tries)
 
 try:  # pymavlink uses the same package for its CRC when it is installed
     from fastcrc import crc16 as _crc16
