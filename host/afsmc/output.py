@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import math
 from pathlib import Path
 from typing import Any
@@ -19,7 +20,11 @@ def _json_safe(value: Any) -> Any:
 
 
 def write_metrics(path: Path, metrics: dict[str, Any]) -> None:
-    path.write_text(json.dumps({k: _json_safe(v) for k, v in metrics.items()}, indent=2) + "\n")
+    """Whole or not at all (a temporary file renamed): a reader that sees metrics.json reads
+    all of it."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps({k: _json_safe(v) for k, v in metrics.items()}, indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 def write_trace(path: Path, trace: Trace) -> None:
@@ -50,10 +55,12 @@ def draw_figures(out: Path, trace: Trace, metrics: dict[str, Any],
 
 def write_run(out_dir: Path | str, trace: Trace, metrics: dict[str, Any],
               phi_over_lambda: float | None = None, with_figures: bool = True) -> Path:
+    """metrics.json is written after trace.csv: once it exists, the run's results are whole
+    (afsmc sil draws a VM case's figures as soon as it appears)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    write_metrics(out / "metrics.json", metrics)
     write_trace(out / "trace.csv", trace)
+    write_metrics(out / "metrics.json", metrics)
     if with_figures:
         draw_figures(out, trace, metrics, phi_over_lambda)
     return out

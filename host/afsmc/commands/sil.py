@@ -109,35 +109,20 @@ def _reference_sha(scenario, progress: bool = True) -> str | None:
 class _HostWork:
     """What the host does while the VM runs the cases, in one thread: the in-process digests
     of the cases (quietly: the VM's lines are on the terminal meanwhile; one line when done),
-    then the figures of each case whose results the guest has written (it says "wrote
-    <folder>/metrics.json, trace.csv ..." once both are on disk). A reference that fails
-    leaves its case without a digest (the table says n/a), with the reason printed."""
+    then the figures of each case as soon as its metrics.json appears (the guest writes it
+    last, whole: output.write_run). A reference that fails leaves its case without a digest
+    (the table says n/a), with the reason logged."""
+
+    POLL_S = 0.25
 
     def __init__(self, references, figures: dict[str, object]) -> None:
-        import queue
         import threading
 
         self.references = references
         self.figures = figures  # case folder -> scenario
         self.digests: dict[str, str] = {}
-        self.cases: "queue.Queue[str | None]" = queue.Queue()
+        self.vm_done = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
-
-    def watcher(self):
-        host = self
-
-        class _Watch:  # the VM's output, passed on; a case's "wrote ..." line queues its figures
-            def write(self, text: str) -> None:
-                sys.stdout.write(text)
-                if text.startswith("wrote ") and "/metrics.json" in text:
-                    folder = text[len("wrote "):].split("/metrics.json", 1)[0]
-                    if folder in host.figures:
-                        host.cases.put(folder)
-
-            def flush(self) -> None:
-                sys.stdout.flush()
-
-        return _Watch()
 
     def _run(self) -> None:
         t0 = time.monotonic()
@@ -152,17 +137,24 @@ class _HostWork:
         if self.references:
             log.info("in-process reference digests of %d case(s) computed on the host in "
                      "%.1f s, beside the VM", len(self.digests), time.monotonic() - t0)
-        while (folder := self.cases.get()) is not None:
-            try:
-                _figures_of([self.figures[folder]], {self.figures[folder].name: Path(folder)})
-            except Exception as exc:
-                log.error("figures of %s failed: %s", folder, exc)
+        pending = list(self.figures)
+        while pending:
+            last_look = self.vm_done.is_set()  # after the VM: one more look, then stop
+            for folder in [f for f in pending if (Path(f) / "metrics.json").exists()]:
+                pending.remove(folder)
+                try:
+                    _figures_of([self.figures[folder]], {self.figures[folder].name: Path(folder)})
+                except Exception as exc:
+                    log.error("figures of %s failed: %s", folder, exc)
+            if last_look:
+                break
+            self.vm_done.wait(self.POLL_S)
 
     def start(self) -> None:
         self.thread.start()
 
     def finish(self) -> None:
-        self.cases.put(None)
+        self.vm_done.set()
         self.thread.join()
 
 
@@ -183,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_vm and link_cls.needs_vm(args):
         out.mkdir(parents=True, exist_ok=True)
         for case_out in outs.values():  # the table reads what the VM writes: nothing stale
-            for stale in ("metrics.json", "trace.csv", ERROR_FILE):
+            for stale in ("metrics.json", "metrics.json.tmp", "trace.csv", ERROR_FILE):
                 (case_out / stale).unlink(missing_ok=True)
         # the in-process digests are computed here while the VM runs the cases, and each
         # case's figures drawn as soon as the guest has written its trace: the VM keeps one
@@ -193,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         host.start()
         try:
             rc = vm.run_in_vm(_vm_argv(args, out, names), rwdirs=[out],
-                              channel=getattr(args, "channel", "vcan0"), stdout=host.watcher())
+                              channel=getattr(args, "channel", "vcan0"))
         finally:
             host.finish()
         expected.update(host.digests)
