@@ -25,6 +25,10 @@ struct hal_link {
     /* Read everything available on fd and feed the board; in lockstep a state sample is
      * stepped and answered in here. Returns -1 on a fatal error (main exits non-zero). */
     int (*service_rx)(hal_link_t *l);
+    /* Optional, lockstep only (NULL: main polls fd): as service_rx, but first waits for input
+     * for at most 100 ms itself, so that a step costs one system call where poll and a read
+     * were two (in User-mode Linux each is a trip through the host kernel). */
+    int (*wait_rx)(hal_link_t *l);
     /* Realtime mode: one control step on the latest sample, publish its output. */
     void (*step)(hal_link_t *l);
     /* Called every loop iteration (at least every 100 ms) with the monotonic time: publish

@@ -190,6 +190,15 @@ int main(int argc, char **argv)
     while (!g_stop) {
         struct pollfd p[2];
         int np = 1, r;
+        if (lockstep && link->wait_rx != NULL) {
+            if (link->wait_rx(link) < 0) {
+                fprintf(stderr, "thruster-board: link receive failed: %s\n", strerror(errno));
+                rc = 1;
+                break;
+            }
+            link->idle(link, hal_mono_us());
+            continue;
+        }
         p[0].fd = link->fd;
         p[0].events = POLLIN;
         p[0].revents = 0;

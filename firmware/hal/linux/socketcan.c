@@ -93,7 +93,7 @@ static void tx_flush(can_impl_t *im)
         m[i].msg_hdr.msg_iovlen = 1;
     }
     while (done < im->txn && attempt < 3) {
-        int n = sendmmsg(im->tx, &m[done], im->txn - done, 0);
+        int n = sendmmsg(im->tx, &m[done], im->txn - done, MSG_DONTWAIT);
         if (n > 0) {
             done += (unsigned)n;
             continue;
@@ -171,10 +171,14 @@ static void take_frame(can_impl_t *im, const struct can_frame *cf, unsigned len)
     board_can_rx(&im->can, &f);
 }
 
-static int can_service_rx(hal_link_t *l)
+/* Reads up to HAL_CAN_RX_BUDGET queued frames into the board; the first recvmmsg takes
+ * first_flags (MSG_DONTWAIT, or MSG_WAITFORONE to block for the first frame up to the
+ * socket's SO_RCVTIMEO), the later ones never block. */
+static int rx_frames(hal_link_t *l, int first_flags)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
     int total = 0;
+    int flags = first_flags;
     while (total < HAL_CAN_RX_BUDGET) {
         struct can_frame cf[HAL_CAN_RX_BATCH];
         struct iovec iov[HAL_CAN_RX_BATCH];
@@ -193,7 +197,8 @@ static int can_service_rx(hal_link_t *l)
             mm[i].msg_hdr.msg_control = ctrl[i];
             mm[i].msg_hdr.msg_controllen = sizeof(ctrl[i]);
         }
-        n = recvmmsg(im->sock, mm, (unsigned)want, MSG_DONTWAIT, NULL);
+        n = recvmmsg(im->sock, mm, (unsigned)want, flags, NULL);
+        flags = MSG_DONTWAIT;
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR) {
                 break;
@@ -213,6 +218,10 @@ static int can_service_rx(hal_link_t *l)
     tx_flush(im);
     return 0; /* budget spent or queue empty: main's loop polls again (at once if more is queued) */
 }
+
+static int can_service_rx(hal_link_t *l) { return rx_frames(l, MSG_DONTWAIT); }
+
+static int can_wait_rx(hal_link_t *l) { return rx_frames(l, MSG_WAITFORONE); }
 
 /* Count the frames waiting on the unknown-ID socket, and those its full queue dropped, as
  * UNKNOWN_ID drops; at most `budget` frames read (the rest at the next drain). The drop
@@ -363,7 +372,12 @@ hal_link_t *hal_can_open(const char *iface, board_t *board, bool lockstep, char 
         close(s);
         return NULL;
     }
-    (void)fcntl(s, F_SETFL, fcntl(s, F_GETFL, 0) | O_NONBLOCK);
+    /* a blocking socket: every read and send says MSG_DONTWAIT but can_wait_rx's first,
+     * which blocks for at most this long (main's loop then runs its housekeeping) */
+    {
+        struct timeval rcvtimeo = {0, 100000};
+        (void)setsockopt(s, SOL_SOCKET, SO_RCVTIMEO, &rcvtimeo, sizeof(rcvtimeo));
+    }
     im = (can_impl_t *)calloc(1, sizeof(*im));
     if (im == NULL) {
         snprintf(err, errlen, "out of memory");
@@ -385,6 +399,7 @@ hal_link_t *hal_can_open(const char *iface, board_t *board, bool lockstep, char 
     im->link.fd = s;
     im->link.impl = im;
     im->link.service_rx = can_service_rx;
+    im->link.wait_rx = lockstep ? can_wait_rx : NULL;
     im->link.step = can_step;
     im->link.idle = can_idle;
     im->link.publish_status = can_publish_status;
