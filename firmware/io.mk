@@ -88,3 +88,10 @@ io-mcu: $(IO_MCU_JSON)
 	    -semihosting-config enable=on,target=native -kernel $(BUILD)/$(t)/io_selftest.elf && ) true
 
 FIRMWARE_TARGETS += $(IO_SO) $(IO_TEST_BINS) $(IO_MCU_JSON)
+
+# the same self-test on the host: the expected hash of the MCU runs
+IO_SELFTEST_HOST := $(BUILD)/host/io_selftest
+$(IO_SELFTEST_HOST): firmware/mcu/io_selftest.c $(IO_SRC) $(IO_CORE) $(IO_HDR) firmware/io.mk
+	@mkdir -p $(@D)
+	$(CC) -std=c99 $(IO_WARN) -O2 -g -DIO_SELFTEST_HOST $(IO_INC) -o $@ $< $(IO_SRC) $(IO_CORE)
+FIRMWARE_TARGETS += $(IO_SELFTEST_HOST)

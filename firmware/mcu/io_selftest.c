@@ -1,0 +1,133 @@
+/* io_selftest.c - the sensor-mode modules (MS5837 compensation and depth, alpha-beta
+ * estimator, thrust map) on a Cortex-M (QEMU: mps2-an386 for M4, microbit for M0+) and,
+ * built with -DIO_SELFTEST_HOST, on the host. It checks the datasheet's worked example, the
+ * PROM CRC, then runs a fixed, deterministic sequence through all three modules and prints
+ * an FNV-1a hash of every output word: equal hashes on host, M0+ and M4 = bit-exact.
+ * Exit status 0 only if every check passed. Links with -nostdlib on the MCU: no float
+ * helper, no heap (firmware/mcu/check_image.py). */
+#include <stdint.h>
+
+#include "depth_est.h"
+#include "ms5837.h"
+#include "thrust_map.h"
+
+#ifdef IO_SELFTEST_HOST
+#include <stdio.h>
+static void out_str(const char *s) { fputs(s, stdout); }
+#else
+#include "semihost.h"
+static void out_str(const char *s) { sh_write0(s); }
+#endif
+
+/* the objects the size report names (--state-symbol) */
+struct {
+    est_state_t est;
+    est_config_t est_cfg;
+    thr_config_t thr_cfg;
+    ms5837_depth_cfg_t depth_cfg;
+} io_selftest_state;
+
+static uint32_t g_hash = 2166136261u;
+static uint32_t g_fail;
+
+static void hash_u32(uint32_t v)
+{
+    unsigned k;
+    for (k = 0u; k < 4u; k++) {
+        g_hash = (g_hash ^ ((v >> (8u * k)) & 0xffu)) * 16777619u;
+    }
+}
+
+static void out_u32(uint32_t v)
+{
+    char buf[11];
+    int i = 10;
+    buf[i] = '\0';
+    do {
+        buf[--i] = (char)('0' + (int)(v % 10u));
+        v /= 10u;
+    } while (v != 0u && i > 0);
+    out_str(&buf[i]);
+}
+
+static void check(int ok, const char *what)
+{
+    if (!ok) {
+        g_fail++;
+        out_str("io-mcu: FAIL ");
+        out_str(what);
+        out_str("\n");
+    }
+}
+
+/* xorshift32: the deterministic "noise" of the sequence */
+static uint32_t g_rng = 0x12345678u;
+static uint32_t rnd(void)
+{
+    g_rng ^= g_rng << 13;
+    g_rng ^= g_rng >> 17;
+    g_rng ^= g_rng << 5;
+    return g_rng;
+}
+
+int main(void)
+{
+    static const uint16_t prom[7] = {0x9340u, 34982u, 36352u, 20328u, 22354u, 26646u, 26146u};
+    static const thr_params_t thr = {
+        {1532u, 1600u, 1680u, 1760u, 1840u, 1900u}, {0, 3455, 11991, 23941, 38738, 51500},
+        {1464u, 1400u, 1320u, 1240u, 1160u, 1100u}, {0, 2491, 9117, 18487, 30134, 40200},
+        2u, 0};
+    est_params_t ep;
+    ms5837_result_t r;
+    est_input_t in;
+    est_output_t eo;
+    thr_output_t to;
+    uint32_t k;
+
+    check(ms5837_prom_check(prom, 0) == MS5837_OK, "prom crc");
+    check(ms5837_compensate(prom, 4958179u, 6815414u, &r) == MS5837_OK, "compensate");
+    check(r.temp1_cdeg == 1981 && r.p1_dmbar == 39998 && r.sens == 1145816755LL, "datasheet example");
+    check(ms5837_depth_configure(&io_selftest_state.depth_cfg, 1025000u, 10132) == MS5837_OK, "depth cfg");
+    check(io_selftest_state.depth_cfg.gain_q16 == 65198168u, "depth gain");
+
+    ep.alpha_q16 = 19661;        /* 0.3 */
+    ep.beta_q16 = 2621;          /* 0.04 */
+    ep.dt_us = 2000u;
+    ep.meas_period_us = 20000u;
+    ep.acc_lsb_q16 = 39226;      /* 0.5985 mm/s^2 per count (16384 counts per g) */
+    ep.acc_offset_um_s2 = EST_G_UM_S2;
+    check(est_configure(&io_selftest_state.est_cfg, &ep) == EST_OK, "est cfg");
+    check(thr_configure(&io_selftest_state.thr_cfg, &thr, 0) == THR_OK, "thr cfg");
+    est_reset(&io_selftest_state.est);
+
+    /* 20 s at 500 Hz: a D1 ramp with noise every 10th step, an accelerometer word each step,
+     * the estimate's depth error driving a force through the thrust map */
+    for (k = 0u; k < 10000u; k++) {
+        bool sat = false;
+        in.meas_valid = (k % 10u == 0u) ? 1u : 0u;
+        in.meas_um = 0;
+        if (in.meas_valid != 0u) {
+            uint32_t d1 = 4958179u + k * 3u + (rnd() & 0xffu);
+            uint32_t d2 = 6815414u + (rnd() & 0x3fu);
+            (void)ms5837_compensate(prom, d1, d2, &r);
+            in.meas_um = ms5837_depth_um(&io_selftest_state.depth_cfg, r.p_dmbar, &sat);
+            hash_u32((uint32_t)r.p_dmbar);
+            hash_u32((uint32_t)r.temp_cdeg);
+            hash_u32((uint32_t)in.meas_um);
+        }
+        in.acc_valid = 1u;
+        in.acc_raw = -16384 + (int32_t)(rnd() & 0x7fu) - 64;
+        est_step(&io_selftest_state.est_cfg, &io_selftest_state.est, &in, &eo);
+        hash_u32((uint32_t)eo.depth_um);
+        hash_u32((uint32_t)eo.velocity_um_s);
+        thr_map(&io_selftest_state.thr_cfg, (eo.depth_um - 30000000) * 4 + eo.velocity_um_s, &to);
+        hash_u32(to.esc_us);
+    }
+    check(io_selftest_state.est.sat_events[EST_SAT_PRODUCT] == 0u, "estimator saturated");
+
+    out_str(g_fail == 0u ? "io-mcu: OK" : "io-mcu: FAILED");
+    out_str(" hash ");
+    out_u32(g_hash);
+    out_str("\n");
+    return g_fail == 0u ? 0 : 1;
+}
