@@ -69,4 +69,32 @@ def compute_metrics(trace: Trace, scenario: Scenario, controller_name: str, tran
     metrics.update(remark1_region(trace, scenario))
     if trace.u_raw:
         metrics["u_sha256"] = u_sha256(trace.u_raw)
+    if getattr(trace, "sensor", None) is not None:
+        metrics.update(sensor_metrics(trace, scenario))
     return metrics
+
+
+def sensor_metrics(trace: Trace, scenario: Scenario) -> dict[str, Any]:
+    """Sensor mode (issue 11): the board's estimate against the truth (second half), the ESC
+    command's chattering, the time the command left the thrusters without thrust (inside the
+    curve's dead band, neutral included), the delivered force against the commanded u."""
+    from afsmc.sensor_mode import curve_of
+
+    x = trace.sensor
+    duration = scenario.sim.duration_s
+    late = late_window(trace, duration)
+    curve = curve_of(scenario)
+    esc = x["esc_us"]
+    dead = np.array([curve.thrust(float(w)) == 0.0 for w in esc])
+    out: dict[str, Any] = {
+        "mode": "sensor",
+        "law": "smc" if scenario.controller.gamma == 0 else "afsmc",
+        "rms_depth_estimate_error_m": _rms((x["depth_est"] - trace.z)[late]),
+        "rms_velocity_estimate_error_m_s": _rms((x["velocity_est"] - trace.velocity)[late]),
+        "esc_us_total_variation_per_s": float(np.abs(np.diff(esc)).sum() / duration),
+        "time_in_deadband_s": float(np.count_nonzero(dead) * scenario.sim.control_dt_s),
+        "rms_thrust_tracking_error_N": _rms(x["u_delivered"] - trace.u),
+    }
+    if trace.esc_raw:
+        out["esc_sha256"] = hashlib.sha256(struct.pack(f"<{len(trace.esc_raw)}H", *trace.esc_raw)).hexdigest()
+    return out

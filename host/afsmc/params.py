@@ -58,7 +58,8 @@ def split_field(field: str) -> tuple[str, int | None]:
 @functools.cache
 def _load(path: str) -> tuple[ParamInfo, ...]:
     try:
-        doc = json.loads(open(path, encoding="utf-8").read())
+        with open(path, encoding="utf-8") as fh:
+            doc = json.load(fh)
         return tuple(ParamInfo(**row) for row in doc["params"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise UserError(f"cannot read the parameter table {path}: {exc}") from exc

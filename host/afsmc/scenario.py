@@ -119,6 +119,60 @@ class InitialState:
 
 
 @dataclass(frozen=True, slots=True)
+class SensorParams:
+    """The board's sensors in sensor mode ([sensor], kind = "ms5837"): a Bar30 and optionally
+    an accelerometer's z axis. The board's own parameters (density, surface pressure, PROM)
+    are set from the same values: the board knows its sensor."""
+
+    kind: str
+    rate_hz: float
+    osr: int
+    noise_mbar: float | None
+    bias_mbar: float
+    drift_mbar_per_s: float
+    latency_s: float | None
+    water_density_kg_m3: float
+    surface_pressure_mbar: float
+    temperature_c: float
+    prom: tuple[int, ...]
+    seed: int
+    accel: bool
+    accel_noise_m_s2: float
+    accel_bias_m_s2: float
+    accel_lsb_m_s2: float
+
+    @property
+    def conversion_latency_s(self) -> float:
+        """latency_s, else the OSR's conversion time of one word."""
+        from afsmc.sensors.ms5837 import OSR_TABLE
+        return OSR_TABLE[self.osr][0] if self.latency_s is None else self.latency_s
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorParams:
+    """The board's alpha-beta depth estimator ([estimator])."""
+
+    alpha: float
+    beta: float
+
+
+@dataclass(frozen=True, slots=True)
+class ThrusterParams:
+    """The vertical thrusters ([thruster]): dynamics, count, the true curve (signed thrust of
+    ONE thruster at each width, ascending widths) and its scale against the board's inverse."""
+
+    kind: str
+    tau_s: float
+    yoerger_alpha: float
+    yoerger_c: float
+    count: int
+    curve_us: tuple[float, ...]
+    curve_N: tuple[float, ...]
+    curve_error: float
+    f_min_N: float
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     name: str
     source: str
@@ -130,6 +184,14 @@ class Scenario:
     initial: InitialState
     description: str = ""
     raw: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    # sensor mode (issue 11): None in state mode, the default and the paper's cases
+    sensor: SensorParams | None = None
+    estimator: EstimatorParams | None = None
+    thruster: ThrusterParams | None = None
+
+    @property
+    def sensor_mode(self) -> bool:
+        return self.sensor is not None
 
     def with_controller(self, **changes: Any) -> Scenario:
         return replace(self, controller=replace(self.controller, **changes))
@@ -175,7 +237,31 @@ _DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
     "constant": {"value_N": (_NUM, True)},
     "noise": {"std_N": (_NUM, True), "cutoff_hz": (_NUM, True), "seed": (_INT, True)},
 }
-_TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial"}
+_TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial",
+             "sensor", "estimator", "thruster"}
+SENSOR_KINDS = ("state", "ms5837")
+THRUSTER_KINDS = ("ideal", "first-order", "yoerger")
+_BOOL = "boolean"
+_INTLIST = "list of integers"
+_SENSOR_SCHEMA: dict[str, tuple[str, bool]] = {
+    "kind": (_STR, False), "rate_hz": (_NUM, False), "osr": (_INT, False),
+    "noise_mbar": (_NUM, False), "bias_mbar": (_NUM, False), "drift_mbar_per_s": (_NUM, False),
+    "latency_s": (_NUM, False), "water_density_kg_m3": (_NUM, False),
+    "surface_pressure_mbar": (_NUM, False), "temperature_c": (_NUM, False),
+    "prom": (_INTLIST, False), "seed": (_INT, False), "accel": (_BOOL, False),
+    "accel_noise_m_s2": (_NUM, False), "accel_bias_m_s2": (_NUM, False),
+    "accel_lsb_m_s2": (_NUM, False),
+}
+_ESTIMATOR_SCHEMA: dict[str, tuple[str, bool]] = {"alpha": (_NUM, False), "beta": (_NUM, False)}
+_THRUSTER_SCHEMA: dict[str, tuple[str, bool]] = {
+    "kind": (_STR, False), "tau_s": (_NUM, False), "yoerger_alpha": (_NUM, False),
+    "yoerger_c": (_NUM, False), "count": (_INT, False), "curve_us": (_NUMLIST, False),
+    "curve_N": (_NUMLIST, False), "curve_error": (_NUM, False), "f_min_N": (_NUM, False),
+}
+# the T200 at 16 V (afsmc.thruster): widths ascending, signed thrust of one thruster
+T200_CURVE_US = (1100, 1160, 1240, 1320, 1400, 1464, 1532, 1600, 1680, 1760, 1840, 1900)
+T200_CURVE_N = (-40.2, -30.134, -18.487, -9.117, -2.491, 0.0, 0.0, 3.455, 11.991, 23.941, 38.738, 51.5)
+BOARD_CURVE_POINTS = 6  # per side: the board's table (firmware/thrust/thrust_map.h THR_NPTS)
 SMOOTHINGS = ("sat", "tanh")
 MAX_DURATION_S = 1.0e5  # about 28 h of simulated time: the trace is kept in memory
 # Rates: the firmware's shortest control period is 100 us (its period parameter's minimum); the plant integrates
@@ -222,6 +308,14 @@ class _Checker:
             if not isinstance(value, str):
                 raise self.fail(key, f"expected a string, got {_describe(value)}")
             return value
+        if kind == _BOOL:
+            if not isinstance(value, bool):
+                raise self.fail(key, f"expected true or false, got {_describe(value)}")
+            return value
+        if kind == _INTLIST:
+            if not isinstance(value, list):
+                raise self.fail(key, f"expected a list of integers, got {_describe(value)}")
+            return tuple(self.typed(f"{key}[{i}]", v, _INT) for i, v in enumerate(value))
         if kind == _NUMLIST:
             if not isinstance(value, list):
                 raise self.fail(key, f"expected a list of numbers, got {_describe(value)}")
@@ -363,9 +457,153 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     if i["depth_m"] is None:  # default: start on the trajectory, z~(0) = 0 as in the paper
         i["depth_m"] = reference_at(reference, 0.0)[0]
     initial = InitialState(**i)
+    sensor, estimator, thruster = _parse_sensor_mode(chk, data, sim)
     return Scenario(name=name, source=source, sim=sim, plant=plant, controller=controller,
                     reference=reference, disturbance=disturbance, initial=initial,
-                    description=description, raw=data)
+                    description=description, raw=data, sensor=sensor, estimator=estimator,
+                    thruster=thruster)
+
+
+def _parse_sensor_mode(chk: _Checker, data: Mapping[str, Any], sim: SimParams):
+    """[sensor], [estimator], [thruster]: (None, None, None) in state mode (no [sensor], or
+    kind = "state"); the other two tables are refused there, since only the sensor mode uses
+    them."""
+    from afsmc.sensors import ms5837
+
+    stab = chk.table("sensor", data.get("sensor", {}))
+    kind = chk.typed("sensor.kind", stab.get("kind", "state"), _STR)
+    if kind not in SENSOR_KINDS:
+        raise chk.fail("sensor.kind", f"unknown kind {kind!r} (allowed: {', '.join(SENSOR_KINDS)})")
+    if kind == "state":
+        for k in stab:
+            if k != "kind":
+                raise chk.fail(f"sensor.{_key(k)}", "only used in sensor mode: set sensor.kind = \"ms5837\"")
+        for table in ("estimator", "thruster"):
+            if table in data:
+                raise chk.fail(table, "only used in sensor mode: set sensor.kind = \"ms5837\"")
+        return None, None, None
+    defaults = {"kind": kind, "rate_hz": 50.0, "osr": 4096, "noise_mbar": None, "bias_mbar": 0.0,
+                "drift_mbar_per_s": 0.0, "latency_s": None, "water_density_kg_m3": 1025.0,
+                "surface_pressure_mbar": 1013.25, "temperature_c": 15.0,
+                "prom": ms5837.DEFAULT_PROM, "seed": 1, "accel": False, "accel_noise_m_s2": 0.0,
+                "accel_bias_m_s2": 0.0, "accel_lsb_m_s2": 9.80665 / 16384}
+    f = _fields(chk, "sensor", stab, _SENSOR_SCHEMA, defaults)
+    rate = f["rate_hz"]
+    chk.positive("sensor.rate_hz", rate)
+    steps = sim.control_rate_hz / rate
+    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        raise chk.fail("sensor.rate_hz", f"the control rate {sim.control_rate_hz} Hz must be a "
+                       f"whole multiple of the sensor rate, got {rate:g} Hz")
+    if f["osr"] not in ms5837.OSR_TABLE:
+        raise chk.fail("sensor.osr", f"must be one of {', '.join(map(str, ms5837.OSR_TABLE))}, "
+                       f"got {f['osr']}")
+    conv = ms5837.OSR_TABLE[f["osr"]][0]
+    if 2 * conv > 1.0 / rate + 1e-12:
+        raise chk.fail("sensor.rate_hz", f"{rate:g} Hz leaves {1e3 / rate:.3g} ms per sample, less "
+                       f"than the two conversions (D1, D2) of OSR {f['osr']} ({2e3 * conv:.3g} ms)")
+    for key in ("noise_mbar", "drift_mbar_per_s", "accel_noise_m_s2"):
+        if f[key] is not None:
+            chk.non_negative(f"sensor.{key}", f[key])
+    for key, lim in (("noise_mbar", 1000.0), ("bias_mbar", 1000.0), ("drift_mbar_per_s", 100.0),
+                     ("accel_noise_m_s2", 100.0), ("accel_bias_m_s2", 100.0)):
+        if f[key] is not None:
+            chk.at_most(f"sensor.{key}", f[key], lim, "a sensor error of that size is no sensor")
+    if f["latency_s"] is not None:
+        if not 0.0 <= f["latency_s"] <= 1.0 / rate:
+            raise chk.fail("sensor.latency_s", f"must be within 0 .. one sensor period "
+                           f"({1.0 / rate:g} s), got {f['latency_s']:g}")
+    if not 900.0 <= f["water_density_kg_m3"] <= 1100.0:
+        raise chk.fail("sensor.water_density_kg_m3", f"must be within 900 .. 1100 kg/m^3 (the "
+                       f"board's range), got {f['water_density_kg_m3']:g}")
+    if not 0.0 <= f["surface_pressure_mbar"] <= 2000.0:
+        raise chk.fail("sensor.surface_pressure_mbar", f"must be within 0 .. 2000 mbar, got "
+                       f"{f['surface_pressure_mbar']:g}")
+    if not -20.0 <= f["temperature_c"] <= 85.0:
+        raise chk.fail("sensor.temperature_c", f"must be within -20 .. 85 degC (the 30BA's "
+                       f"operating range), got {f['temperature_c']:g}")
+    prom = tuple(f["prom"])
+    if len(prom) != 7:
+        raise chk.fail("sensor.prom", f"needs the 7 PROM words C0..C6 (C0 holds the CRC), got {len(prom)}")
+    for n, w in enumerate(prom):
+        if not 0 <= w <= 0xFFFF:
+            raise chk.fail(f"sensor.prom[{n}]", f"must be a 16-bit word 0..65535, got {w}")
+    try:
+        ms5837.check_prom(prom)
+    except ms5837.PromError as exc:
+        raise chk.fail("sensor.prom", str(exc)) from None
+    f["prom"] = prom
+    if not 0 <= f["seed"] <= MAX_SEED:
+        raise chk.fail("sensor.seed", f"must be an integer 0..2^64-1, got {f['seed']}")
+    if not 1e-6 <= f["accel_lsb_m_s2"] <= 0.1:
+        raise chk.fail("sensor.accel_lsb_m_s2", f"must be within 1e-6 .. 0.1 m/s^2 per count, got "
+                       f"{f['accel_lsb_m_s2']:g}")
+    sensor = SensorParams(**f)
+
+    etab = data.get("estimator", {})
+    e_def = {"alpha": 0.1, "beta": 0.005} if f["accel"] else {"alpha": 0.3, "beta": 0.04}
+    e = _fields(chk, "estimator", etab, _ESTIMATOR_SCHEMA, e_def)
+    if not 0.0 < e["alpha"] <= 1.0:
+        raise chk.fail("estimator.alpha", f"must be within (0, 1], got {e['alpha']:g}")
+    if not 0.0 <= e["beta"] <= 2.0 or e["beta"] >= 4.0 - 2.0 * e["alpha"]:
+        raise chk.fail("estimator.beta", f"must be within [0, 2] and below 4 - 2 alpha = "
+                       f"{4.0 - 2.0 * e['alpha']:g} (the alpha-beta filter's stability triangle), "
+                       f"got {e['beta']:g}")
+    estimator = EstimatorParams(**e)
+
+    t_def = {"kind": "first-order", "tau_s": 0.1, "yoerger_alpha": 0.0159, "yoerger_c": 5.2e-4,
+             "count": 2, "curve_us": T200_CURVE_US, "curve_N": T200_CURVE_N, "curve_error": 1.0,
+             "f_min_N": 0.0}
+    t = _fields(chk, "thruster", data.get("thruster", {}), _THRUSTER_SCHEMA, t_def)
+    if t["kind"] not in THRUSTER_KINDS:
+        raise chk.fail("thruster.kind", f"unknown kind {t['kind']!r} (allowed: {', '.join(THRUSTER_KINDS)})")
+    for key in ("tau_s", "yoerger_alpha", "yoerger_c"):
+        chk.positive(f"thruster.{key}", t[key])
+    if t["tau_s"] > 10.0:
+        raise chk.fail("thruster.tau_s", f"must be <= 10 s, got {t['tau_s']:g}")
+    if not 1 <= t["count"] <= 8:
+        raise chk.fail("thruster.count", f"must be 1..8 (the board's limit), got {t['count']}")
+    if not 0.5 <= t["curve_error"] <= 1.5:
+        raise chk.fail("thruster.curve_error", f"must be within 0.5 .. 1.5, got {t['curve_error']:g}")
+    chk.non_negative("thruster.f_min_N", t["f_min_N"])
+    chk.at_most("thruster.f_min_N", t["f_min_N"], 100.0, "N")
+    _check_curve(chk, tuple(t["curve_us"]), tuple(t["curve_N"]))
+    t["curve_us"], t["curve_N"] = tuple(t["curve_us"]), tuple(t["curve_N"])
+    return sensor, estimator, ThrusterParams(**t)
+
+
+def _check_curve(chk: _Checker, us: tuple[float, ...], n: tuple[float, ...]) -> None:
+    """Ascending widths in 1100..1900, whole microseconds; signed thrusts; exactly
+    BOARD_CURVE_POINTS points each side of neutral (1500), the one nearest neutral with zero
+    thrust (the dead band's edge), thrust magnitudes strictly increasing away from it."""
+    if len(us) != len(n):
+        raise chk.fail("thruster.curve_N", f"has {len(n)} values for {len(us)} widths in curve_us")
+    for i, w in enumerate(us):
+        if w != int(w) or not 1100 <= w <= 1900:
+            raise chk.fail(f"thruster.curve_us[{i}]", f"must be a whole width in 1100..1900 us, got {w:g}")
+    for i in range(1, len(us)):
+        if us[i] <= us[i - 1]:
+            raise chk.fail(f"thruster.curve_us[{i}]", f"widths must strictly increase ({us[i - 1]:g} "
+                           f"then {us[i]:g})")
+    rev = [i for i, w in enumerate(us) if w < 1500]
+    fwd = [i for i, w in enumerate(us) if w > 1500]
+    if len(rev) != BOARD_CURVE_POINTS or len(fwd) != BOARD_CURVE_POINTS or len(rev) + len(fwd) != len(us):
+        raise chk.fail("thruster.curve_us", f"needs exactly {BOARD_CURVE_POINTS} widths below and "
+                       f"{BOARD_CURVE_POINTS} above neutral 1500 us (the board's table), got "
+                       f"{len(rev)} and {len(fwd)}")
+    if n[rev[-1]] != 0.0 or n[fwd[0]] != 0.0:
+        raise chk.fail("thruster.curve_N", "the widths nearest neutral are the dead band's edges: "
+                       f"their thrust must be 0, got {n[rev[-1]]:g} and {n[fwd[0]]:g}")
+    for i in fwd[1:]:
+        if n[i] - n[i - 1] < 0.1:
+            raise chk.fail(f"thruster.curve_N[{i}]", f"forward thrust must increase by at least "
+                           f"0.1 N per point ({n[i - 1]:g} then {n[i]:g} N): not monotonic")
+    for i in rev[:-1]:
+        if n[i + 1] - n[i] < 0.1:
+            raise chk.fail(f"thruster.curve_N[{i}]", f"reverse thrust must rise towards the dead "
+                           f"band by at least 0.1 N per point ({n[i]:g} then {n[i + 1]:g} N): "
+                           f"not monotonic")
+    for i, v in enumerate(n):
+        chk.at_most(f"thruster.curve_N[{i}]", v, 1000.0, "N per thruster")
 
 
 def _parse_reference(chk: _Checker, value: Any) -> Reference:

@@ -40,6 +40,9 @@ class Trace:
     z_d_ddot: np.ndarray
     u_raw: list[int] = field(default_factory=list)
     wall_s: float = 0.0
+    # sensor mode only (afsmc.sensor_mode): depth_est, velocity_est, esc_us, u_delivered
+    sensor: dict | None = None
+    esc_raw: list[int] = field(default_factory=list)
 
     @property
     def error_dot(self) -> np.ndarray:
@@ -116,7 +119,13 @@ def _check_bounded(scenario: Scenario, t: float, error_m: float, v_m_s: float, u
 def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool | None = False,
                     label: str | None = None) -> Trace:
     """Runs the scenario for its duration with `controller` in the loop. `progress`: False is
-    silent, True or None reports on stderr (see Progress); `label` names the run there."""
+    silent, True or None reports on stderr (see Progress); `label` names the run there.
+    A sensor-mode scenario runs afsmc.sensor_mode's loop (its controller answers raw sensor
+    words); the state mode below is the paper's loop, unchanged."""
+    if scenario.sensor_mode:
+        from afsmc.sensor_mode import run_sensor_loop
+
+        return run_sensor_loop(scenario, controller, progress, label)
     sim = scenario.sim
     n = sim.control_steps
     h = sim.plant_dt_s

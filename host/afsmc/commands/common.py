@@ -27,7 +27,13 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 
 def make_controller(kind: str, scenario: Scenario) -> Controller:
-    """The controllers that run in process: the float64 reference and the firmware library."""
+    """The controllers that run in process: the float64 reference and the firmware library
+    (in sensor mode, their sensor-mode versions: afsmc.sensor_mode)."""
+    if scenario.sensor_mode and kind in CONTROLLERS:
+        from afsmc import sensor_mode
+
+        return (sensor_mode.SensorFloatController if kind == "float"
+                else sensor_mode.SensorFixedController)(scenario)
     if kind == "float":
         from afsmc.reference import FloatController
 

@@ -185,3 +185,55 @@ def force_N(raw_uN: int) -> float:
 def d_hat_q32_N(raw: int) -> float:
     """A D^ accumulator (afsmc_state_t.d_hat_q32: int64 uN Q32) in N."""
     return raw / 4294967296.0 / UM
+
+
+# --------------------------------------------------------------------------- sensor mode
+# The board's sensor-mode words (issue 11) from the scenario's [sensor], [estimator] and
+# [thruster]: the formats of firmware/sensor/ms5837.h, firmware/estimator/depth_est.h and
+# firmware/thrust/thrust_map.h. Rounding: nearest, ties away from zero, as above.
+
+G_UM_S2 = 9806650             # g = 9.80665 m/s^2, the accelerometer offset of a level board
+
+
+@dataclass(frozen=True, slots=True)
+class SensorModeWords:
+    prom: tuple[int, ...]
+    density_g_m3: int
+    surface_dmbar: int
+    alpha_q16: int
+    beta_q16: int
+    dt_us: int
+    meas_period_us: int
+    acc_lsb_q16: int
+    acc_offset_um_s2: int
+    us_fwd: tuple[int, ...]
+    thrust_fwd_mN: tuple[int, ...]
+    us_rev: tuple[int, ...]
+    thrust_rev_mN: tuple[int, ...]
+    thr_count: int
+    f_min_uN: int
+
+
+def sensor_mode_words(scenario) -> SensorModeWords:
+    """The raw words the board's sensor mode is configured with, from the scenario."""
+    sn, est, th = scenario.sensor, scenario.estimator, scenario.thruster
+    us, n = th.curve_us, th.curve_N
+    rev = [i for i, w in enumerate(us) if w < 1500][::-1]     # from the dead band outwards
+    fwd = [i for i, w in enumerate(us) if w > 1500]
+    return SensorModeWords(
+        prom=tuple(sn.prom),
+        density_g_m3=round_half_away(sn.water_density_kg_m3 * 1000.0),
+        surface_dmbar=round_half_away(sn.surface_pressure_mbar * 10.0),
+        alpha_q16=round_half_away(est.alpha * 65536.0),
+        beta_q16=round_half_away(est.beta * 65536.0),
+        dt_us=round_half_away(1e6 / scenario.sim.control_rate_hz),
+        meas_period_us=round_half_away(1e6 / sn.rate_hz),
+        acc_lsb_q16=round_half_away(sn.accel_lsb_m_s2 * UM * 65536.0),
+        acc_offset_um_s2=G_UM_S2,
+        us_fwd=tuple(int(us[i]) for i in fwd),
+        thrust_fwd_mN=tuple(round_half_away(n[i] * 1000.0) for i in fwd),
+        us_rev=tuple(int(us[i]) for i in rev),
+        thrust_rev_mN=tuple(round_half_away(-n[i] * 1000.0) for i in rev),
+        thr_count=th.count,
+        f_min_uN=round_half_away(th.f_min_N * UM),
+    )
