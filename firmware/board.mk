@@ -14,21 +14,26 @@ BOARD_CC       ?= gcc
 
 BOARD_FW_SRC   := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c
 BOARD_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
+# the sensor mode's modules (firmware/io.mk builds them alone; here they join the board)
+BOARD_IO_SRC   := firmware/sensor/ms5837.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
+BOARD_IO_INC   := -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust
 BOARD_HAL_SRC  := firmware/hal/linux/main.c firmware/hal/linux/clock.c firmware/hal/linux/socketcan.c
 BOARD_HDR      := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
+                  firmware/sensor/ms5837.h firmware/estimator/depth_est.h firmware/thrust/thrust_map.h \
                   $(GEN_C_HDR)
 
 BOARD_WARN   := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wundef -Werror
 # Board layer and core: freestanding C99, as on the MCU.
-BOARD_CFLAGS := -std=c99 -ffreestanding $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board $(GEN_INC)
+BOARD_CFLAGS := -std=c99 -ffreestanding $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board $(BOARD_IO_INC) $(GEN_INC)
 # Linux HAL: hosted C99 with the POSIX/Linux interfaces (timerfd, SocketCAN).
-BOARD_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board $(GEN_INC) \
+BOARD_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE $(BOARD_WARN) -O2 -g -Ifirmware/include -Ifirmware/board $(BOARD_IO_INC) $(GEN_INC) \
                     -Ifirmware/hal/linux
 
 BOARD_FW_OBJ   := $(patsubst firmware/board/%.c,$(BOARD_HOST_DIR)/%.o,$(BOARD_FW_SRC))
 BOARD_CORE_OBJ := $(patsubst firmware/core/%.c,$(BOARD_HOST_DIR)/core_%.o,$(BOARD_CORE_SRC))
 BOARD_HAL_OBJ  := $(patsubst firmware/hal/linux/%.c,$(BOARD_HOST_DIR)/hal_%.o,$(BOARD_HAL_SRC))
-BOARD_PIC_OBJ  := $(patsubst %.o,%.pic.o,$(BOARD_FW_OBJ) $(BOARD_CORE_OBJ))
+BOARD_IO_OBJ   := $(foreach s,$(BOARD_IO_SRC),$(BOARD_HOST_DIR)/io_$(notdir $(s:.c=.o)))
+BOARD_PIC_OBJ  := $(patsubst %.o,%.pic.o,$(BOARD_FW_OBJ) $(BOARD_CORE_OBJ) $(BOARD_IO_OBJ))
 
 FIRMWARE_TARGETS += $(BOARD_BIN) $(BOARD_SO)
 BENCH_TARGETS += board-size
@@ -44,6 +49,19 @@ $(BOARD_HOST_DIR)/core_%.o: firmware/core/%.c $(BOARD_HDR) firmware/board.mk
 	@mkdir -p $(@D)
 	$(BOARD_CC) $(BOARD_CFLAGS) -c $< -o $@
 
+define BOARD_IO_RULES
+$(BOARD_HOST_DIR)/io_$(notdir $(1:.c=.o)): $(1) $(BOARD_HDR) firmware/board.mk
+	@mkdir -p $$(@D)
+	$$(BOARD_CC) $$(BOARD_CFLAGS) -c $$< -o $$@
+$(BOARD_HOST_DIR)/io_$(notdir $(1:.c=.pic.o)): $(1) $(BOARD_HDR) firmware/board.mk
+	@mkdir -p $$(@D)
+	$$(BOARD_CC) $$(BOARD_CFLAGS) -fPIC -c $$< -o $$@
+$(BUILD)/cortex-m4/board/io_$(notdir $(1:.c=.o)): $(1) $(BOARD_HDR) firmware/board.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $$(BOARD_M4_FLAGS) -c $$< -o $$@
+endef
+$(foreach s,$(BOARD_IO_SRC),$(eval $(call BOARD_IO_RULES,$(s))))
+
 $(BOARD_HOST_DIR)/hal_%.o: firmware/hal/linux/%.c $(BOARD_HDR) firmware/board.mk
 	@mkdir -p $(@D)
 	$(BOARD_CC) $(BOARD_HAL_CFLAGS) -c $< -o $@
@@ -56,7 +74,7 @@ $(BOARD_HOST_DIR)/core_%.pic.o: firmware/core/%.c $(BOARD_HDR) firmware/board.mk
 	@mkdir -p $(@D)
 	$(BOARD_CC) $(BOARD_CFLAGS) -fPIC -c $< -o $@
 
-$(BOARD_BIN): $(BOARD_HAL_OBJ) $(BOARD_FW_OBJ) $(BOARD_CORE_OBJ)
+$(BOARD_BIN): $(BOARD_HAL_OBJ) $(BOARD_FW_OBJ) $(BOARD_CORE_OBJ) $(BOARD_IO_OBJ)
 	@mkdir -p $(@D)
 	$(BOARD_CC) -o $@ $^
 
@@ -67,9 +85,10 @@ $(BOARD_SO): $(BOARD_PIC_OBJ)
 # Cortex-M4 (thumb, -Os): size of the board layer alone and with the core.
 BOARD_M4_DIR   := $(BUILD)/cortex-m4/board
 BOARD_M4_FLAGS := -mcpu=cortex-m4 -mthumb -mfloat-abi=soft -Os -ffunction-sections -fdata-sections \
-                  -std=c99 -ffreestanding $(BOARD_WARN) -Ifirmware/include -Ifirmware/board $(GEN_INC)
+                  -std=c99 -ffreestanding $(BOARD_WARN) -Ifirmware/include -Ifirmware/board $(BOARD_IO_INC) $(GEN_INC)
 BOARD_M4_OBJ   := $(patsubst firmware/board/%.c,$(BOARD_M4_DIR)/%.o,$(BOARD_FW_SRC))
-BOARD_M4_CORE  := $(patsubst firmware/core/%.c,$(BOARD_M4_DIR)/core_%.o,$(BOARD_CORE_SRC))
+BOARD_M4_CORE  := $(patsubst firmware/core/%.c,$(BOARD_M4_DIR)/core_%.o,$(BOARD_CORE_SRC)) \
+                  $(foreach s,$(BOARD_IO_SRC),$(BOARD_M4_DIR)/io_$(notdir $(s:.c=.o)))
 
 $(BOARD_M4_DIR)/%.o: firmware/board/%.c $(BOARD_HDR) firmware/board.mk
 	@mkdir -p $(@D)
@@ -100,10 +119,10 @@ sil-vcan: $(VENV)/.installed firmware
 # host tests (tests/test_board_ubsan.py runs the board-layer tests against it).
 BOARD_UBSAN_SO := $(BUILD)/host/libthruster_board-ubsan.so
 FIRMWARE_TARGETS += $(BOARD_UBSAN_SO)
-$(BOARD_UBSAN_SO): $(BOARD_FW_SRC) $(BOARD_CORE_SRC) $(BOARD_HDR) firmware/board.mk
+$(BOARD_UBSAN_SO): $(BOARD_FW_SRC) $(BOARD_CORE_SRC) $(BOARD_IO_SRC) $(BOARD_HDR) firmware/board.mk
 	@mkdir -p $(@D)
 	$(BOARD_CC) $(BOARD_CFLAGS) -fPIC -shared -fsanitize=undefined -fno-sanitize-recover=all \
-	  -o $@ $(BOARD_FW_SRC) $(BOARD_CORE_SRC)
+	  -o $@ $(BOARD_FW_SRC) $(BOARD_CORE_SRC) $(BOARD_IO_SRC)
 
 # `make bench-vcan`: SIL real-time factor over vcan0 (lockstep) with the per-step breakdown,
 # and the realtime mode's timer jitter; in the VM where the kernel has no SocketCAN.

@@ -43,9 +43,11 @@ $(MAV_F32_SO): firmware/mavlink/f32_fixed.c firmware/mavlink/f32_fixed.h firmwar
 MAV_HOST_DIR := $(BUILD)/host/mavlink
 MAV_SRC      := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c
 MAV_HDR      := $(wildcard firmware/mavlink/*.h firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
+                firmware/sensor/ms5837.h firmware/estimator/depth_est.h firmware/thrust/thrust_map.h \
                 $(GEN_C_HDR)
 MAV_HOST_OBJ := $(patsubst firmware/mavlink/%.c,$(MAV_HOST_DIR)/%.o,$(MAV_SRC)) $(MAV_HOST_DIR)/hal_mavlink_udp.o
-MAV_INCS     := -Ifirmware/mavlink -Ifirmware/board -Ifirmware/include $(GEN_INC)
+MAV_INCS     := -Ifirmware/mavlink -Ifirmware/board -Ifirmware/include \
+                -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust $(GEN_INC)
 MAV_BOARD_CFLAGS := -std=gnu99 -ffreestanding $(MAV_WARN) -O2 -g $(MAV_INCS) \
                     -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 MAV_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE -Wpedantic $(MAV_WARN) -O2 -g $(MAV_INCS) -Ifirmware/hal/linux
@@ -102,23 +104,34 @@ MAV_MCU_QEMU_cortex-m4 := mps2-an386
 MAV_MCU_QEMU_cortex-m0plus := microbit
 MAV_MCU_COMMON := -ffreestanding -fno-builtin -Os -g -ffunction-sections -fdata-sections -fstack-usage \
                   -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Wdouble-promotion -Werror
-MAV_MCU_C99   := -std=c99 -Wpedantic $(MAV_MCU_COMMON) -Ifirmware/include -Ifirmware/board $(GEN_INC) -Ifirmware/mcu
+MAV_MCU_C99   := -std=c99 -Wpedantic $(MAV_MCU_COMMON) -Ifirmware/include -Ifirmware/board \
+                 -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust $(GEN_INC) -Ifirmware/mcu
 MAV_MCU_GNU99 := -std=gnu99 $(MAV_MCU_COMMON) $(MAV_INCS) -Ifirmware/mcu \
                  -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 MAV_MCU_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c
 MAV_MCU_CORE_SRC  := firmware/core/fixed.c firmware/core/afsmc.c
+MAV_MCU_IO_SRC    := firmware/sensor/ms5837.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
 MAV_MCU_MAV_SRC   := $(MAV_SRC) firmware/mavlink/mcu_selftest.c
 MAV_MCU_SUP_SRC   := firmware/mcu/startup.c firmware/mcu/semihost.c
 
 define MAV_MCU_RULES
 MAV_MCU_DIR_$(1) := $(BUILD)/$(1)/mavlink-board
 MAV_MCU_OBJ_$(1) := $$(patsubst firmware/%.c,$(BUILD)/$(1)/mavlink-board/%.o,\
-    $(MAV_MCU_BOARD_SRC) $(MAV_MCU_CORE_SRC) $(MAV_MCU_MAV_SRC) $(MAV_MCU_SUP_SRC))
+    $(MAV_MCU_BOARD_SRC) $(MAV_MCU_CORE_SRC) $(MAV_MCU_IO_SRC) $(MAV_MCU_MAV_SRC) $(MAV_MCU_SUP_SRC))
 
 $(BUILD)/$(1)/mavlink-board/board/%.o: firmware/board/%.c $(MAV_HDR) firmware/mavlink.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
 $(BUILD)/$(1)/mavlink-board/core/%.o: firmware/core/%.c $(MAV_HDR) firmware/mavlink.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
+$(BUILD)/$(1)/mavlink-board/sensor/%.o: firmware/sensor/%.c $(MAV_HDR) firmware/mavlink.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
+$(BUILD)/$(1)/mavlink-board/estimator/%.o: firmware/estimator/%.c $(MAV_HDR) firmware/mavlink.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
+$(BUILD)/$(1)/mavlink-board/thrust/%.o: firmware/thrust/%.c $(MAV_HDR) firmware/mavlink.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(MAV_MCU_ARCH_$(1)) $(MAV_MCU_C99) -c $$< -o $$@
 $(BUILD)/$(1)/mavlink-board/mcu/%.o: firmware/mcu/%.c firmware/mavlink.mk

@@ -98,14 +98,14 @@ def test_the_generator_refuses_a_broken_table_naming_the_entry(tmp_path, edit, m
 
 
 def test_a_new_parameter_in_the_source_reaches_every_generated_file(tmp_path):
-    extra = ('\n[[param]]\nname = "BRD_TEST_ONLY"\nindex = 24\ngroup = "board"\nunit = "s"\n'
+    extra = ('\n[[param]]\nname = "BRD_TEST_ONLY"\nindex = 65\ngroup = "board"\nunit = "s"\n'
              'format = "ms"\nscale = { mult = 1000, div = 1, exp2 = 0 }\nmin = 1\nmax = 9\n'
              'default = 3\ndescription = "A parameter added in one place."\n')
     src = _write(tmp_path, lambda t: t + extra)
     files = gen.outputs(src, DBC_IN)
-    assert "BOARD_P_TEST_ONLY = 24," in files["board_params.h"]
-    assert "BOARD_NPARAMS = 25" in files["board_params.h"]
+    assert "BOARD_P_TEST_ONLY = 65," in files["board_params.h"]
+    assert "BOARD_NPARAMS = 66" in files["board_params.h"]
     assert '{"BRD_TEST_ONLY", "s", 1, 9, 3, 1000u, 1u, 0},' in files["board_params_table.h"]
-    assert files["thruster_board.dbc"].count('24 "BRD_TEST_ONLY"') == 3
+    assert files["thruster_board.dbc"].count('65 "BRD_TEST_ONLY"') == 3
     assert '"name": "BRD_TEST_ONLY"' in files["parameters.json"]
-    assert "| 24 | BRD_TEST_ONLY |" in files["PARAMETERS.md"]
+    assert "| 65 | BRD_TEST_ONLY |" in files["PARAMETERS.md"]

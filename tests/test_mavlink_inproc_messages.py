@@ -36,7 +36,15 @@ LSB = {"CTL_MASS_HAT": Fraction(1, 2**16), "CTL_DRAG_HAT": Fraction(10**6, 2**36
        "CTL_THR_LIM": Fraction(1, 10**6), "CTL_SMOOTHING": Fraction(1),
        "BRD_WDG_US": Fraction(1, 10**6), "BRD_THR_MAX": Fraction(1, 10**6),
        "BRD_THR_MIN": Fraction(1, 10**6), "BRD_TELEM_DIV": Fraction(1),
-       "BRD_HB_MS": Fraction(1, 1000)}
+       "BRD_HB_MS": Fraction(1, 1000), "BRD_MODE": Fraction(1),
+       # the sensor mode's (issue 11)
+       **{f"SNS_PROM{k}": Fraction(1) for k in range(7)},
+       "SNS_DENSITY": Fraction(1, 1000), "SNS_SURFACE": Fraction(10),
+       "EST_ALPHA": Fraction(1, 2**16), "EST_BETA": Fraction(1, 2**16),
+       "EST_SNS_PERIOD": Fraction(1, 10**6), "EST_ACC_LSB": Fraction(1, 10**6 * 2**16),
+       "EST_ACC_OFS": Fraction(1, 10**6), "THR_COUNT": Fraction(1), "THR_FMIN": Fraction(1, 10**6),
+       **{f"THR_US_{s}{k}": Fraction(1, 10**6) for s in "FR" for k in range(6)},
+       **{f"THR_N_{s}{k}": Fraction(1, 1000) for s in "FR" for k in range(6)}}
 
 
 def f32(x) -> float:
@@ -211,7 +219,7 @@ def test_param_list_is_the_documented_table_in_si_units(bench):
     msgs = bench.send(bench.d.MAVLink_param_request_list_message(1, 1))
     assert types(msgs) == ["PARAM_VALUE"] * len(DOC_PARAMS)
     for i, (m, (name, lo, hi, default)) in enumerate(zip(msgs, DOC_PARAMS)):
-        assert (m.param_id, m.param_index, m.param_count, m.param_type) == (name, i, 24, 9)
+        assert (m.param_id, m.param_index, m.param_count, m.param_type) == (name, i, len(DOC_PARAMS), 9)
         assert m.param_value == f32(default * LSB[name]), name
 
 
@@ -290,7 +298,7 @@ def test_param_read_by_name_by_index_and_unknown(bench):
     assert (m[0].param_id, m[0].param_value, m[0].param_index) == ("CTL_GAMMA", 150.0, 8)
     m = bench.send(bench.d.MAVLink_param_request_read_message(0, 0, b"", 23))
     assert (m[0].param_id, m[0].param_value) == ("BRD_HB_MS", f32(0.1))
-    m = bench.send(bench.d.MAVLink_param_request_read_message(1, 1, b"", 24))
+    m = bench.send(bench.d.MAVLink_param_request_read_message(1, 1, b"", len(DOC_PARAMS)))
     assert text(m) == ["PARAM_REQUEST_READ: unknown parameter"]
     m = bench.send(bench.d.MAVLink_param_request_read_message(1, 1, b"CTL_GAMM", -1))
     assert text(m) == ["PARAM_REQUEST_READ: unknown parameter"]

@@ -132,6 +132,60 @@ static void set_mode(board_t *b, board_mode_t m)
     }
 }
 
+/* The sensor mode's modules from the parameter table; 0, or the ARM refusal detail. */
+static uint8_t configure_sensor_mode(board_t *b)
+{
+    const int32_t *q = b->param;
+    est_params_t ep;
+    thr_params_t tp;
+    est_status_t es;
+    thr_status_t ts;
+    unsigned i;
+    for (i = 0u; i < MS5837_PROM_WORDS; i++) {
+        b->prom[i] = (uint16_t)q[(unsigned)BOARD_P_PROM0 + i];   /* 0..65535 (table range) */
+    }
+    if (ms5837_prom_check(b->prom, NULL) != MS5837_OK) {
+        return (uint8_t)BOARD_DETAIL_PROM_CRC;
+    }
+    switch (ms5837_depth_configure(&b->depth_cfg, (uint32_t)q[BOARD_P_DENSITY], q[BOARD_P_SURFACE])) {
+    case MS5837_OK:
+        break;
+    case MS5837_E_DENSITY:
+        return (uint8_t)BOARD_DETAIL_DENSITY;
+    case MS5837_E_NULL:
+    case MS5837_E_CRC:
+    case MS5837_E_ADC_ZERO:
+    case MS5837_E_ADC_RANGE:
+    case MS5837_E_RANGE:
+    case MS5837_E_SURFACE:
+    default:
+        return (uint8_t)BOARD_DETAIL_SURFACE;
+    }
+    ep.alpha_q16 = q[BOARD_P_ALPHA];
+    ep.beta_q16 = q[BOARD_P_BETA];
+    ep.dt_us = (uint32_t)q[BOARD_P_PERIOD];
+    ep.meas_period_us = (uint32_t)q[BOARD_P_SNS_PERIOD];
+    ep.acc_lsb_q16 = q[BOARD_P_ACC_LSB];
+    ep.acc_offset_um_s2 = q[BOARD_P_ACC_OFS];
+    es = est_configure(&b->est_cfg, &ep);
+    if (es != EST_OK) {
+        return (uint8_t)(BOARD_DETAIL_EST + (unsigned)es);
+    }
+    for (i = 0u; i < (unsigned)THR_NPTS; i++) {
+        tp.us_fwd[i] = (uint16_t)q[(unsigned)BOARD_P_US_F0 + i];       /* 1100..1900 */
+        tp.thrust_fwd_mN[i] = q[(unsigned)BOARD_P_N_F0 + i];
+        tp.us_rev[i] = (uint16_t)q[(unsigned)BOARD_P_US_R0 + i];
+        tp.thrust_rev_mN[i] = q[(unsigned)BOARD_P_N_R0 + i];
+    }
+    tp.count = (uint32_t)q[BOARD_P_COUNT];
+    tp.f_min_uN = q[BOARD_P_FMIN];
+    ts = thr_configure(&b->thr_cfg, &tp, NULL);
+    if (ts != THR_OK) {
+        return (uint8_t)(BOARD_DETAIL_THR + (unsigned)ts);
+    }
+    return 0u;
+}
+
 board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
 {
     afsmc_params_t p;
@@ -155,6 +209,19 @@ board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
         b->fault_config = true;
         inc(&b->cnt.cmd_rejected);
         return BOARD_CMD_REFUSED_CONFIG;
+    }
+    b->sensor_mode = b->param[BOARD_P_MODE] == BOARD_INPUT_SENSOR;
+    if (b->sensor_mode) {
+        uint8_t d = configure_sensor_mode(b);
+        if (d != 0u) {
+            b->sensor_mode = false;
+            *detail = d;
+            b->last_config_status = d;
+            b->fault_config = true;
+            inc(&b->cnt.cmd_rejected);
+            return BOARD_CMD_REFUSED_CONFIG;
+        }
+        est_reset(&b->est);
     }
     afsmc_reset(&b->core);
     b->fault_config = false;
@@ -286,9 +353,45 @@ board_drop_t board_on_setpoint(board_t *b, const board_setpoint_t *sp)
     return BOARD_DROP_COUNT;
 }
 
+bool board_sensor_input(const board_t *b)
+{
+    return b->mode == BOARD_DISARMED ? b->param[BOARD_P_MODE] == BOARD_INPUT_SENSOR : b->sensor_mode;
+}
+
+board_drop_t board_on_sensor(board_t *b, const board_sensor_t *smp)
+{
+    board_drop_t r;
+    if (!board_sensor_input(b)) {
+        board_count_drop(b, BOARD_DROP_UNKNOWN_ID);
+        return BOARD_DROP_UNKNOWN_ID;
+    }
+    if (smp->d1 > MS5837_ADC_MAX || smp->d2 > MS5837_ADC_MAX ||
+        (smp->acc_valid && (smp->acc_raw < BOARD_ACC_RAW_MIN || smp->acc_raw > BOARD_ACC_RAW_MAX))) {
+        board_count_drop(b, BOARD_DROP_OUT_OF_RANGE);
+        return BOARD_DROP_OUT_OF_RANGE;
+    }
+    r = seq_check(b, b->sample_seq_valid, b->sample.seq, smp->seq & b->seq_mask);
+    if (r != BOARD_DROP_COUNT) {
+        board_count_drop(b, r);
+        return r;
+    }
+    b->sensor = *smp;
+    b->sensor.seq &= b->seq_mask;
+    b->sample.seq = b->sensor.seq;       /* one sample stream: THRUST echoes it */
+    b->sample_seq_valid = true;
+    b->have_sample = true;
+    b->last_sample_us = b->now_us;
+    return BOARD_DROP_COUNT;
+}
+
 board_drop_t board_on_sample(board_t *b, const board_sample_t *smp)
 {
-    board_drop_t r = seq_check(b, b->sample_seq_valid, b->sample.seq, smp->seq & b->seq_mask);
+    board_drop_t r;
+    if (board_sensor_input(b)) {
+        board_count_drop(b, BOARD_DROP_UNKNOWN_ID);
+        return BOARD_DROP_UNKNOWN_ID;
+    }
+    r = seq_check(b, b->sample_seq_valid, b->sample.seq, smp->seq & b->seq_mask);
     if (r != BOARD_DROP_COUNT) {
         board_count_drop(b, r);
         return r;
@@ -321,13 +424,47 @@ void board_step(board_t *b, board_output_t *o)
     o->k_uN = 0;
     o->publish_telemetry = false;
     o->step = b->cnt.steps;
+    o->sensor_mode = b->sensor_mode && b->mode != BOARD_DISARMED;
+    o->esc_us = THR_US_NEUTRAL;
+    o->esc_saturated = false;
+    o->baro_used = false;
+    o->depth_est_um = 0;
+    o->velocity_est_um_s = 0;
 
     if (b->mode != BOARD_ARMED || !b->have_sample || !b->have_setpoint) {
         o->forced_zero = true;
         return;
     }
-    in.depth_um = b->sample.depth_um;
-    in.velocity_um_s = b->sample.velocity_um_s;
+    if (b->sensor_mode) {
+        est_input_t ei;
+        est_output_t eo;
+        ms5837_result_t r;
+        ei.meas_valid = 0u;
+        ei.meas_um = 0;
+        ei.acc_valid = b->sensor.acc_valid ? 1u : 0u;
+        ei.acc_raw = b->sensor.acc_raw;
+        if (b->sensor.d1 != 0u || b->sensor.d2 != 0u) {
+            if (ms5837_compensate(b->prom, b->sensor.d1, b->sensor.d2, &r) == MS5837_OK) {
+                ei.meas_valid = 1u;
+                ei.meas_um = ms5837_depth_um(&b->depth_cfg, r.p_dmbar, NULL);
+                o->baro_used = true;
+            } else {
+                inc(&b->cnt.baro_rejected);
+            }
+        }
+        est_step(&b->est_cfg, &b->est, &ei, &eo);
+        o->depth_est_um = eo.depth_um;
+        o->velocity_est_um_s = eo.velocity_um_s;
+        if (eo.valid == 0u) {
+            o->forced_zero = true;
+            return;
+        }
+        in.depth_um = eo.depth_um;
+        in.velocity_um_s = eo.velocity_um_s;
+    } else {
+        in.depth_um = b->sample.depth_um;
+        in.velocity_um_s = b->sample.velocity_um_s;
+    }
     in.z_d_um = b->setpoint.z_d_um;
     in.z_d_dot_um_s = b->setpoint.z_d_dot_um_s;
     in.z_d_ddot_um_s2 = b->setpoint.z_d_ddot_um_s2;
@@ -359,6 +496,12 @@ void board_step(board_t *b, board_output_t *o)
     o->s_q4 = co.s_q4;
     o->d_hat_uN = co.d_hat_uN;
     o->k_uN = co.k_uN;
+    if (b->sensor_mode) {
+        thr_output_t to;
+        thr_map(&b->thr_cfg, u, &to);
+        o->esc_us = to.esc_us;
+        o->esc_saturated = to.saturated != 0u;
+    }
     div = (uint32_t)b->param[BOARD_P_TELEM_DIV];
     o->publish_telemetry = (div <= 1u) || (b->cnt.steps % div) == 0u;
 }

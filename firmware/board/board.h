@@ -14,6 +14,13 @@
  * Clock: BOARD_CLOCK_SIM (lockstep): board time = the time of the latest accepted setpoint,
  *   so the watchdog and all else are deterministic; BOARD_CLOCK_LOCAL (realtime): the link's
  *   HAL passes a monotonic time to board_tick().
+ * Input modes (BOARD_P_MODE, read at ARM): STATE (0, the default) takes the state sample
+ *   (board_on_sample: depth and rate); SENSOR (1) takes the raw sensor words instead
+ *   (board_on_sensor: the Bar30's D1/D2, the accelerometer's z word) and runs, per step,
+ *   ms5837_compensate -> ms5837_depth_um -> est_step -> afsmc_step -> the board's limits ->
+ *   thr_map, answering the thrust word and the ESC command. A conversion the compensation
+ *   refuses is no measurement (counted: baro_rejected); before the estimator's first
+ *   measurement the thrust is zero and the ESC neutral. Each mode drops the other's input.
  * Sequence counters: each stream (state, setpoint) is checked against the last accepted
  *   value, modulo 2^seq_bits: equal -> REPEATED, behind by less than half the range ->
  *   STALE; ahead -> accepted (a gap is lost frames). The first frame after ARM is accepted.
@@ -26,6 +33,9 @@
 
 #include "afsmc/afsmc.h"
 #include "board_params.h"
+#include "depth_est.h"
+#include "ms5837.h"
+#include "thrust_map.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -59,6 +69,7 @@ typedef struct {
     uint32_t steps;              /* control steps since arm */
     uint32_t limit_events;       /* steps the board's thrust limits clamped u (since arm) */
     uint32_t sat_events;         /* sum of the core's saturation events (since arm) */
+    uint32_t baro_rejected;      /* sensor mode: conversions the compensation refused */
 } board_counters_t;
 
 /* Realtime timing statistics (the HAL measures, the board stores and reports). */
@@ -105,6 +116,24 @@ typedef struct { uint32_t seq; int32_t depth_um; int32_t velocity_um_s; } board_
 typedef struct {
     uint32_t seq; int32_t z_d_um; int32_t z_d_dot_um_s; int32_t z_d_ddot_um_s2; uint32_t time_us;
 } board_setpoint_t;
+/* Sensor mode's sample: d1 = d2 = 0 when no conversion ended in this period (what the ADC
+ * reads before one ends); acc_valid 0 without an accelerometer word. */
+typedef struct {
+    uint32_t seq; uint32_t d1; uint32_t d2; int32_t acc_raw; bool acc_valid;
+} board_sensor_t;
+#define BOARD_ACC_RAW_MIN (-32768L)      /* the accelerometer's int16 word */
+#define BOARD_ACC_RAW_MAX 32767L
+
+/* Input modes (BOARD_P_MODE) */
+#define BOARD_INPUT_STATE 0
+#define BOARD_INPUT_SENSOR 1
+/* ARM refusal details of the sensor mode (CMD_ACK detail; the core's are 1..15):
+ * 101 PROM CRC, 102 density, 103 surface pressure, 110 + est_status_t, 120 + thr_status_t */
+#define BOARD_DETAIL_PROM_CRC 101u
+#define BOARD_DETAIL_DENSITY 102u
+#define BOARD_DETAIL_SURFACE 103u
+#define BOARD_DETAIL_EST 110u
+#define BOARD_DETAIL_THR 120u
 
 /* What one control step produced (the link publishes it). */
 typedef struct {
@@ -115,6 +144,12 @@ typedef struct {
     uint32_t step;               /* steps since arm */
     int32_t s_q4, d_hat_uN, k_uN;
     bool publish_telemetry;      /* every BOARD_P_TELEM_DIV steps */
+    /* sensor mode (sensor_mode false: state mode, the fields below unused) */
+    bool sensor_mode;
+    uint16_t esc_us;             /* the ESC command, 1100..1900 (1500 when thrust is forced 0) */
+    bool esc_saturated;          /* u beyond the curve's end */
+    bool baro_used;              /* a conversion corrected the estimate this step */
+    int32_t depth_est_um, velocity_est_um_s;
 } board_output_t;
 
 /* Events a call may raise for the link to publish. */
@@ -128,6 +163,13 @@ typedef struct {
     int32_t param[BOARD_NPARAMS];
     afsmc_config_t cfg;
     afsmc_state_t core;
+    bool sensor_mode;            /* BOARD_P_MODE at the last ARM */
+    uint16_t prom[MS5837_PROM_WORDS];
+    ms5837_depth_cfg_t depth_cfg;
+    est_config_t est_cfg;
+    est_state_t est;
+    thr_config_t thr_cfg;
+    board_sensor_t sensor;
     board_counters_t cnt;
     board_timing_t timing;
     bool fault_watchdog, fault_config, fault_tx, fault_rx_overflow;
@@ -173,6 +215,13 @@ void board_tick(board_t *b, uint32_t now_us);
  * link with board_step(). */
 board_drop_t board_on_setpoint(board_t *b, const board_setpoint_t *sp);
 board_drop_t board_on_sample(board_t *b, const board_sample_t *smp);
+/* Sensor mode's sample (dropped as UNKNOWN_ID in the state mode, as the state sample is in
+ * the sensor mode; OUT_OF_RANGE for a D1/D2 above 24 bits or an accelerometer word outside
+ * int16). The same sequence stream as the state sample. */
+board_drop_t board_on_sensor(board_t *b, const board_sensor_t *smp);
+/* true if the board takes the sensor mode's input (BOARD_P_MODE, as of the last ARM; before
+ * any ARM, the parameter) */
+bool board_sensor_input(const board_t *b);
 
 /* One control step on the latest sample and setpoint. Thrust zero unless ARMED with both. */
 void board_step(board_t *b, board_output_t *out);

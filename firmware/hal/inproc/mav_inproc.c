@@ -9,7 +9,7 @@
 #include "mav_board.h"
 #include "mav_link.h"
 
-#define INPROC_MAX_OUT 64u
+#define INPROC_MAX_OUT 128u /* the parameter list (65 since issue 11) in one call */
 
 typedef struct {
     board_t board;
