@@ -96,6 +96,15 @@ static void publish_output(board_can_t *c, const board_output_t *o)
     t.step = (uint16_t)(o->step & 0xFFFFu);
     n = tb_pack_thrust(&t, d);
     send_frame(c, TB_ID_THRUST, d, n);
+    if (o->sensor_mode) {
+        tb_esc_t e;
+        e.esc_us = o->esc_us;
+        e.seq = t.seq;
+        e.saturated = o->esc_saturated;
+        e.baro_used = o->baro_used;
+        n = tb_pack_esc(&e, d);
+        send_frame(c, TB_ID_ESC, d, n);
+    }
     if (o->publish_telemetry) {
         tb_telem_a_t a;
         tb_telem_b_t bb;
@@ -128,6 +137,7 @@ void board_can_init(board_can_t *c, board_t *b, bool lockstep, board_can_send_fn
     c->send_ctx = ctx;
     c->lockstep = lockstep;
     c->pos_valid = false;
+    c->baro_valid = false;
     c->pos.z_d_um = 0;
     c->pos.z_d_dot_um_s = 0;
     c->pos.seq = 0u;
@@ -237,6 +247,59 @@ static void on_state(board_can_t *c, const board_can_frame_t *f)
     }
 }
 
+static void on_sensor_baro(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_sensor_baro_t m;
+    if (!unpack_ok(c, tb_unpack_sensor_baro(f->data, f->len, &m))) {
+        return;
+    }
+    if (!board_sensor_input(c->board)) {
+        board_count_drop(c->board, BOARD_DROP_UNKNOWN_ID);
+        return;
+    }
+    if (c->baro_valid) {
+        board_count_drop(c->board, BOARD_DROP_UNPAIRED);  /* the earlier one had no IMU frame */
+    }
+    c->baro = m;
+    c->baro_valid = true;
+}
+
+static void on_sensor_imu(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_sensor_imu_t m;
+    board_sensor_t s;
+    if (!unpack_ok(c, tb_unpack_sensor_imu(f->data, f->len, &m))) {
+        return;
+    }
+    s.seq = m.seq;
+    s.d1 = 0u;
+    s.d2 = 0u;
+    s.acc_raw = m.acc_z;
+    s.acc_valid = m.acc_valid;
+    if (c->baro_valid) {
+        if (c->baro.seq == m.seq) {
+            s.d1 = c->baro.d1;
+            s.d2 = c->baro.d2;
+        } else {
+            board_count_drop(c->board, BOARD_DROP_UNPAIRED);
+        }
+    }
+    if (board_on_sensor(c->board, &s) != BOARD_DROP_COUNT) {
+        const board_t *b = c->board;
+        if (c->lockstep && c->have_out && b->have_sample && c->last_out.seq == b->sample.seq &&
+            b->sample.seq == (uint32_t)m.seq) {
+            publish_output(c, &c->last_out); /* the host lost the THRUST: the same one again */
+        }
+        c->baro_valid = false;
+        return;
+    }
+    c->baro_valid = false;
+    board_count_rx_ok(c->board);
+    if (c->lockstep) {
+        board_can_step(c);
+    }
+}
+
 static void on_cmd(board_can_t *c, const board_can_frame_t *f)
 {
     tb_board_cmd_t m;
@@ -254,6 +317,7 @@ static void on_cmd(board_can_t *c, const board_can_frame_t *f)
     case TB_CMD_ARM:
         rc = board_arm(c->board, &ack.detail);
         c->pos_valid = false;
+        c->baro_valid = false;
         if (rc == BOARD_CMD_OK) {
             c->have_out = false; /* nothing of the last arming is answered again */
         }
@@ -343,6 +407,12 @@ void board_can_rx(board_can_t *c, const board_can_frame_t *f)
         break;
     case TB_ID_SETPOINT_ACC:
         on_setpoint_acc(c, f);
+        break;
+    case TB_ID_SENSOR_BARO:
+        on_sensor_baro(c, f);
+        break;
+    case TB_ID_SENSOR_IMU:
+        on_sensor_imu(c, f);
         break;
     case TB_ID_BOARD_CMD:
         on_cmd(c, f);

@@ -35,6 +35,8 @@ typedef struct {
     bool lockstep;                 /* each accepted STATE runs one step and one THRUST */
     bool pos_valid;                /* first half of a setpoint waiting for its second */
     tb_setpoint_pos_t pos;
+    bool baro_valid;               /* sensor mode: this period's SENSOR_BARO, waiting for its */
+    tb_sensor_baro_t baro;         /* SENSOR_IMU (same seq)                                   */
     bool have_out;                 /* lockstep: the last step's output, answered again to a */
     board_output_t last_out;       /* repeated STATE (the host lost the THRUST)             */
     /* Optional (NULL: none): called before the board reports its counters (STATUS_REQUEST),

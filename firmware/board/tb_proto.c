@@ -134,6 +134,34 @@ tb_unpack_t tb_unpack_setpoint_acc(const uint8_t *data, uint8_t len, tb_setpoint
     return TB_UNPACK_OK;
 }
 
+tb_unpack_t tb_unpack_sensor_baro(const uint8_t *data, uint8_t len, tb_sensor_baro_t *out)
+{
+    if (len != TB_LEN_SENSOR_BARO) {
+        return TB_UNPACK_BAD_LENGTH;
+    }
+    /* any 24-bit word is in the DBC's range; 0 is "no conversion" (the board decides) */
+    out->d1 = get_u24(&data[0]);
+    out->d2 = get_u24(&data[3]);
+    out->seq = data[6];
+    return TB_UNPACK_OK;
+}
+
+tb_unpack_t tb_unpack_sensor_imu(const uint8_t *data, uint8_t len, tb_sensor_imu_t *out)
+{
+    uint16_t a;
+    if (len != TB_LEN_SENSOR_IMU) {
+        return TB_UNPACK_BAD_LENGTH;
+    }
+    if ((data[3] & 0xFEu) != 0u) {
+        return TB_UNPACK_OUT_OF_RANGE;   /* the reserved bits of the flag byte */
+    }
+    a = get_u16(&data[0]);
+    out->acc_z = a <= 0x7FFFu ? (int32_t)a : (int32_t)a - 65536;
+    out->seq = data[2];
+    out->acc_valid = (data[3] & 1u) != 0u;
+    return TB_UNPACK_OK;
+}
+
 tb_unpack_t tb_unpack_param_read(const uint8_t *data, uint8_t len, tb_param_read_t *out)
 {
     if (len != TB_LEN_PARAM_READ) {
@@ -211,6 +239,15 @@ tb_unpack_t tb_unpack_thrust(const uint8_t *data, uint8_t len, tb_thrust_t *out)
     out->forced_zero = (data[5] & 0x80u) != 0u;
     out->step = get_u16(&data[6]);
     return TB_UNPACK_OK;
+}
+
+uint8_t tb_pack_esc(const tb_esc_t *m, uint8_t *data)
+{
+    uint16_t us = m->esc_us < 1100u ? (uint16_t)1100u : (m->esc_us > 1900u ? (uint16_t)1900u : m->esc_us);
+    put_u16(&data[0], us);
+    data[2] = m->seq;
+    data[3] = (uint8_t)((m->saturated ? 1u : 0u) | (m->baro_used ? 2u : 0u));
+    return TB_LEN_ESC;
 }
 
 uint8_t tb_pack_telem_a(const tb_telem_a_t *m, uint8_t *data)

@@ -32,12 +32,15 @@ extern "C" {
 #define TB_ID_STATE        0x100u
 #define TB_ID_SETPOINT_POS 0x101u
 #define TB_ID_SETPOINT_ACC 0x102u
+#define TB_ID_SENSOR_BARO  0x103u
+#define TB_ID_SENSOR_IMU   0x104u
 #define TB_ID_PARAM_READ   0x140u
 #define TB_ID_PARAM_WRITE  0x141u
 /* Board -> host. */
 #define TB_ID_THRUST       0x180u
 #define TB_ID_TELEM_A      0x181u
 #define TB_ID_TELEM_B      0x182u
+#define TB_ID_ESC          0x183u
 #define TB_ID_PARAM_ACK    0x1C0u
 #define TB_ID_CMD_ACK      0x1C1u
 #define TB_ID_STATUS       0x1F0u
@@ -51,6 +54,9 @@ extern "C" {
 #define TB_LEN_STATE        8u
 #define TB_LEN_SETPOINT_POS 8u
 #define TB_LEN_SETPOINT_ACC 8u
+#define TB_LEN_SENSOR_BARO  7u
+#define TB_LEN_SENSOR_IMU   4u
+#define TB_LEN_ESC          4u
 #define TB_LEN_PARAM_READ   1u
 #define TB_LEN_PARAM_WRITE  5u
 #define TB_LEN_THRUST       8u
@@ -94,6 +100,8 @@ typedef struct { uint8_t cmd; } tb_board_cmd_t;
 typedef struct { int32_t depth_um; int32_t velocity_um_s; uint8_t seq; } tb_state_t;
 typedef struct { int32_t z_d_um; int32_t z_d_dot_um_s; uint8_t seq; } tb_setpoint_pos_t;
 typedef struct { int32_t z_d_ddot_um_s2; uint8_t seq; uint32_t time_us; } tb_setpoint_acc_t;
+typedef struct { uint32_t d1; uint32_t d2; uint8_t seq; } tb_sensor_baro_t;   /* 24-bit words */
+typedef struct { int32_t acc_z; uint8_t seq; bool acc_valid; } tb_sensor_imu_t;  /* int16 word */
 typedef struct { uint8_t index; } tb_param_read_t;
 typedef struct { uint8_t index; int32_t value; } tb_param_write_t;
 
@@ -108,6 +116,7 @@ typedef struct {
     bool forced_zero;        /* thrust forced to zero: not armed, failsafe, or no sample/setpoint yet */
     uint16_t step;           /* control steps since arm, mod 2^16 */
 } tb_thrust_t;
+typedef struct { uint16_t esc_us; uint8_t seq; bool saturated; bool baro_used; } tb_esc_t;
 typedef struct { int32_t s_q4; int32_t d_hat_uN; } tb_telem_a_t;
 typedef struct { int32_t k_uN; uint16_t sat_events; uint16_t limit_events; } tb_telem_b_t;
 typedef struct { uint8_t index; uint8_t op; uint8_t status; int32_t value; } tb_param_ack_t;
@@ -128,6 +137,8 @@ tb_unpack_t tb_unpack_board_cmd(const uint8_t *data, uint8_t len, tb_board_cmd_t
 tb_unpack_t tb_unpack_state(const uint8_t *data, uint8_t len, tb_state_t *out);
 tb_unpack_t tb_unpack_setpoint_pos(const uint8_t *data, uint8_t len, tb_setpoint_pos_t *out);
 tb_unpack_t tb_unpack_setpoint_acc(const uint8_t *data, uint8_t len, tb_setpoint_acc_t *out);
+tb_unpack_t tb_unpack_sensor_baro(const uint8_t *data, uint8_t len, tb_sensor_baro_t *out);
+tb_unpack_t tb_unpack_sensor_imu(const uint8_t *data, uint8_t len, tb_sensor_imu_t *out);
 tb_unpack_t tb_unpack_param_read(const uint8_t *data, uint8_t len, tb_param_read_t *out);
 tb_unpack_t tb_unpack_param_write(const uint8_t *data, uint8_t len, tb_param_write_t *out);
 
@@ -139,6 +150,8 @@ uint8_t tb_pack_setpoint_pos(const tb_setpoint_pos_t *m, uint8_t *data);
 uint8_t tb_pack_setpoint_acc(const tb_setpoint_acc_t *m, uint8_t *data);
 uint8_t tb_pack_param_write(const tb_param_write_t *m, uint8_t *data);
 uint8_t tb_pack_thrust(const tb_thrust_t *m, uint8_t *data);
+/* ESC: esc_us clamped to 1100..1900. */
+uint8_t tb_pack_esc(const tb_esc_t *m, uint8_t *data);
 uint8_t tb_pack_telem_a(const tb_telem_a_t *m, uint8_t *data);
 uint8_t tb_pack_telem_b(const tb_telem_b_t *m, uint8_t *data);
 uint8_t tb_pack_param_ack(const tb_param_ack_t *m, uint8_t *data);

@@ -56,7 +56,8 @@
 
 /* The frames the board takes: standard data frames with these IDs (protocol/PROTOCOL.md). */
 static const canid_t k_rx_ids[] = {TB_ID_BOARD_CMD,    TB_ID_STATE,      TB_ID_SETPOINT_POS,
-                                   TB_ID_SETPOINT_ACC, TB_ID_PARAM_READ, TB_ID_PARAM_WRITE};
+                                   TB_ID_SETPOINT_ACC, TB_ID_PARAM_READ, TB_ID_PARAM_WRITE,
+                                   TB_ID_SENSOR_BARO,  TB_ID_SENSOR_IMU};
 #define N_RX_IDS (sizeof k_rx_ids / sizeof k_rx_ids[0])
 
 typedef struct {

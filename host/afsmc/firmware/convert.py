@@ -237,3 +237,18 @@ def sensor_mode_words(scenario) -> SensorModeWords:
         thr_count=th.count,
         f_min_uN=round_half_away(th.f_min_N * UM),
     )
+
+
+def sensor_mode_param_values(w: SensorModeWords) -> dict[str, int]:
+    """The board's parameter words (by name, protocol/parameters.toml) of the sensor mode."""
+    out: dict[str, int] = {"BRD_MODE": 1}
+    out.update({f"SNS_PROM{k}": v for k, v in enumerate(w.prom)})
+    out.update({"SNS_DENSITY": w.density_g_m3, "SNS_SURFACE": w.surface_dmbar,
+                "EST_ALPHA": w.alpha_q16, "EST_BETA": w.beta_q16,
+                "EST_SNS_PERIOD": w.meas_period_us, "EST_ACC_LSB": w.acc_lsb_q16,
+                "EST_ACC_OFS": w.acc_offset_um_s2, "THR_COUNT": w.thr_count,
+                "THR_FMIN": w.f_min_uN})
+    for side, us, n in (("F", w.us_fwd, w.thrust_fwd_mN), ("R", w.us_rev, w.thrust_rev_mN)):
+        out.update({f"THR_US_{side}{k}": v for k, v in enumerate(us)})
+        out.update({f"THR_N_{side}{k}": v for k, v in enumerate(n)})
+    return out
