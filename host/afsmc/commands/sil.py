@@ -89,10 +89,10 @@ def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str]) -> list[
 
 def _reference_sha(scenario, progress: bool = True) -> str | None:
     """u_sha256 of the in-process fixed-point run: what a transparent lockstep link gives."""
-    from afsmc.firmware import FixedController
+    from afsmc.commands.common import make_controller
 
     try:
-        ctrl = FixedController(scenario)
+        ctrl = make_controller("fixed", scenario)   # the sensor mode's in sensor mode
     except UserError:
         return None  # e.g. smoothing = "tanh": the firmware refuses it, and so will the board
     try:
@@ -300,6 +300,10 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
     binary = find_board_binary(args.board)
     raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
     values = board_params_from_raw(raw)
+    if scenario.sensor_mode:   # the board's sensor mode (BRD_MODE = 1) and its parameters
+        if args.mode != "lockstep":
+            raise UserError(f"{scenario.name}: the sensor mode runs in lockstep only")
+        values.update(convert.sensor_mode_param_values(convert.sensor_mode_words(scenario)))
     link = link_cls.from_args(args, out / link_cls.log_name)
     link.prepare()
     # Not inside the emulated VM: there the gain was not measured, and one run looked slower.

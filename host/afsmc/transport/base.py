@@ -18,6 +18,7 @@ so a lockstep run over any link gives the same thrust words as the in-process Fi
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import subprocess
@@ -82,7 +83,17 @@ class Sample:
 
     seq: int            # full counter; a link sends it modulo its width
     time_us: int        # sample time (simulation time in lockstep), a link sends it mod 2^32
-    raw: RawInput
+    raw: RawInput       # in sensor mode only its setpoint words are sent
+    sensor: "SensorWords | None" = None   # sensor mode: the raw sensor words instead of the state
+
+
+@dataclass(frozen=True, slots=True)
+class SensorWords:
+    """The sensor mode's words of one period: d1 = d2 = 0 when no conversion ended in it."""
+
+    d1: int
+    d2: int
+    acc_raw: int | None
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,6 +109,7 @@ class StepReply:
     s_q4: int | None = None       # telemetry (None when the board did not send it this step)
     d_hat_uN: int | None = None
     k_uN: int | None = None
+    esc_us: int | None = None     # sensor mode: the ESC command sent with the thrust word
 
 
 @dataclass(frozen=True, slots=True)
@@ -466,6 +478,32 @@ class LinkController:
                 return StepReply(seq=-1, thrust_uN=0, mode="?", forced_zero=True)
             return self._last
         return got
+
+    def step_sensor(self, inp) -> "object":
+        """Sensor mode, lockstep: the setpoint and the raw sensor words of one period
+        (afsmc.sensor_mode.SensorInput) out, the thrust word and the ESC command back."""
+        from afsmc.sensor_mode import SensorOutput
+
+        if self.mode != "lockstep":
+            raise UserError("the sensor mode runs in lockstep only")
+        raw = RawInput(0, 0, convert.quantise(inp.z_d_m, convert.UM),
+                       convert.quantise(inp.z_d_dot_m_s, convert.UM),
+                       convert.quantise(inp.z_d_ddot_m_s2, convert.UM))
+        sample = Sample(seq=self.seq, time_us=convert.round_half_away(inp.t_s * 1e6), raw=raw,
+                        sensor=SensorWords(inp.d1, inp.d2, inp.acc_raw))
+        reply = self.link.exchange(sample, self.reply_timeout_s)
+        self.seq += 1
+        self.last_mode = reply.mode
+        if reply.esc_us is None:
+            raise LinkError(f"{self.link.name}: the board answered sample seq {sample.seq} "
+                            "without an ESC command: is BRD_MODE = 1 (sensor mode)?")
+        if reply.s_q4 is not None:
+            self._tel = (reply.s_q4, reply.d_hat_uN or 0, reply.k_uN or 0)
+        s_q4, d_hat, k = self._tel
+        return SensorOutput(u_N=convert.thrust_N(reply.thrust_uN), esc_us=float(reply.esc_us),
+                            s_m_s=convert.s_m_s(s_q4), d_hat_N=convert.force_N(d_hat),
+                            K_N=convert.force_N(k), depth_est_m=math.nan, velocity_est_m_s=math.nan,
+                            u_raw=int(reply.thrust_uN), esc_raw=int(reply.esc_us))
 
     def close(self) -> None:
         pass

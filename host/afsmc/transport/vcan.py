@@ -35,7 +35,7 @@ from afsmc.transport.base import (TELEMETRY_DIVIDER, BoardLink, BoardMode, Board
 # ALREADY, taken as OK after a resend), at most CONTROL_TRIES times.
 CONTROL_TRIES = 4
 PROGRESS_FRAMES = 500
-VOLATILE = {"THRUST", "TELEM_A", "TELEM_B"}
+VOLATILE = {"THRUST", "TELEM_A", "TELEM_B", "ESC"}
 # A blocking read waits at most this long before the wait's own deadline is checked (the
 # socket's SO_RCVTIMEO): a wait that is answered in time never reads the clock.
 RECV_SLICE_S = 0.02
@@ -439,14 +439,26 @@ class VcanLink(BoardLink):
                                    "overruns": int(t["overruns"])},
                            board_time_s=st["board_time"] * 1e-6)
 
+    _sensor_mode = False
+
     def send_sample(self, sample: Sample) -> None:
         r = sample.raw
         seq = sample.seq % 256
-        self.send_many([
+        frames = [
             self.encode("SETPOINT_POS", z_d=r.z_d_um, z_d_dot=r.z_d_dot_um_s, seq=seq),
             self.encode("SETPOINT_ACC", z_d_ddot=r.z_d_ddot_um_s2, seq=seq,
-                        time=sample.time_us % (1 << 32)),
-            self.encode("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq)])
+                        time=sample.time_us % (1 << 32))]
+        sn = sample.sensor
+        if sn is None:
+            frames.append(self.encode("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq))
+        else:
+            # sensor mode: the conversion (if one ended), then the period's trigger
+            self._sensor_mode = True
+            if sn.d1 or sn.d2:
+                frames.append(self.encode("SENSOR_BARO", d1=sn.d1, d2=sn.d2, seq=seq))
+            frames.append(self.encode("SENSOR_IMU", acc_z=0 if sn.acc_raw is None else sn.acc_raw,
+                                      seq=seq, acc_valid=int(sn.acc_raw is not None)))
+        self.send_many(frames)
 
     def recv_reply(self, timeout_s: float) -> StepReply | None:
         """THRUST, then (if the board sends telemetry this step) TELEM_A and TELEM_B, which
@@ -456,6 +468,14 @@ class VcanLink(BoardLink):
             return None
         th = got[1]
         tel_a = tel_b = None
+        esc = None
+        if self._sensor_mode:
+            # the board sends ESC right after its THRUST in the sensor mode
+            e = self.wait_for({"ESC", "THRUST"}, 0.5, keep_others=True)
+            if e is not None and e[0] == "ESC" and int(e[1]["seq"]) == int(th["seq"]):
+                esc = int(e[1]["esc"])
+            elif e is not None:
+                self._requeue(e)
         # telemetry follows THRUST every TELEMETRY_DIVIDER steps (steps since arm; the frame's
         # 16-bit step count decides it exactly for divisors of 2^16, else up to the wrap)
         if not th["forced_zero"] and th["step"] % self.telem_div == 0:
@@ -476,7 +496,7 @@ class VcanLink(BoardLink):
                          forced_zero=bool(th["forced_zero"]), step=int(th["step"]),
                          s_q4=int(tel_a["s"]) if tel_a else None,
                          d_hat_uN=int(tel_a["d_hat"]) if tel_a else None,
-                         k_uN=int(tel_b["K"]) if tel_b else None)
+                         k_uN=int(tel_b["K"]) if tel_b else None, esc_us=esc)
 
     def _requeue(self, dec: tuple[str, dict]) -> None:
         """Put a decoded frame back at the head of the inbox (re-encoded from its raw values)."""
