@@ -38,6 +38,15 @@
       <entry value="4" name="AFSMC_BOARD_FAULT_TX"><description>A message could not be sent.</description></entry>
       <entry value="8" name="AFSMC_BOARD_FAULT_RX_OVERFLOW"><description>The receive queue overflowed.</description></entry>
     </enum>
+    <enum name="AFSMC_SENSOR_FLAGS" bitmask="true">
+      <description>AFSMC_SENSOR_SAMPLE.flags.</description>
+      <entry value="1" name="AFSMC_SENSOR_FLAG_ACC_VALID"><description>acc_z holds this period's accelerometer word.</description></entry>
+    </enum>
+    <enum name="AFSMC_ESC_FLAGS" bitmask="true">
+      <description>AFSMC_ESC.flags.</description>
+      <entry value="1" name="AFSMC_ESC_FLAG_SATURATED"><description>u was beyond the thrust curve's end: the command is its end.</description></entry>
+      <entry value="2" name="AFSMC_ESC_FLAG_BARO_USED"><description>A conversion corrected the estimate this step.</description></entry>
+    </enum>
     <enum name="AFSMC_DROP_REASON">
       <description>Why the board dropped an input (board_drop_t; one counter each in AFSMC_BOARD_STATUS, drop_*).</description>
       <entry value="0" name="AFSMC_DROP_REASON_UNKNOWN_ID"><description>A message the board does not take.</description></entry>
@@ -131,6 +140,27 @@
       <field type="uint8_t" name="faults" enum="AFSMC_BOARD_FAULT" display="bitmask">Faults set.</field>
       <field type="uint8_t" name="last_config_status">afsmc_status_t of the last refused ARM (0: none).</field>
       <field type="uint8_t" name="clock_sim">1: lockstep (sample time is the clock), 0: realtime.</field>
+    </message>
+    <message id="54105" name="AFSMC_SENSOR_SAMPLE">
+      <description>Sensor mode (BRD_MODE = 1): one control period's raw sensor words and setpoint, instead of AFSMC_STATE_SAMPLE (each mode drops the other's sample, counted as drop_unknown_id). In lockstep it triggers one step (MS5837 compensation, estimator, AFSMC, thrust map), answered by AFSMC_THRUST and AFSMC_ESC with the same seq.</description>
+      <field type="uint64_t" name="time_us" units="us">Simulation (lockstep) or sender time of the sample.</field>
+      <field type="uint32_t" name="seq">Sample sequence counter, echoed by AFSMC_THRUST and AFSMC_ESC.</field>
+      <field type="uint32_t" name="d1">MS5837-30BA D1 (pressure) 24-bit ADC word; 0 with d2 = 0: no conversion ended in this period.</field>
+      <field type="uint32_t" name="d2">MS5837-30BA D2 (temperature) 24-bit ADC word.</field>
+      <field type="int32_t" name="z_d_um" units="um">Desired depth z_d.</field>
+      <field type="int32_t" name="z_d_dot_um_s" units="um/s">Desired depth rate z_d'.</field>
+      <field type="int32_t" name="z_d_ddot_um_s2" units="um/s/s">Desired depth acceleration z_d''.</field>
+      <field type="int16_t" name="acc_z">Accelerometer z (down) specific force in counts of EST_ACC_LSB.</field>
+      <field type="uint8_t" name="flags" enum="AFSMC_SENSOR_FLAGS" display="bitmask">Which words are present.</field>
+      <field type="uint8_t" name="target_system">System ID of the board.</field>
+      <field type="uint8_t" name="target_component">Component ID of the board.</field>
+    </message>
+    <message id="54106" name="AFSMC_ESC">
+      <description>Sensor mode: the ESC command of the step, sent right after its AFSMC_THRUST.</description>
+      <field type="uint64_t" name="time_us" units="us">time_us of the sample this answers.</field>
+      <field type="uint32_t" name="seq">Echoed sample sequence counter.</field>
+      <field type="uint16_t" name="esc_us" units="us">ESC pulse width, 1100..1900 (neutral 1500).</field>
+      <field type="uint8_t" name="flags" enum="AFSMC_ESC_FLAGS" display="bitmask">What happened in the step.</field>
     </message>
     <message id="54104" name="AFSMC_PARAM_REFUSED">
       <description>Sent after the PARAM_VALUE (which holds the value kept) when the board refuses a PARAM_SET, and instead of one for an unknown parameter: the refusal as a code (a STATUSTEXT says it in words for people).</description>

@@ -165,7 +165,7 @@ static uint8_t configure_sensor_mode(board_t *b)
     ep.beta_q16 = q[BOARD_P_BETA];
     ep.dt_us = (uint32_t)q[BOARD_P_PERIOD];
     ep.meas_period_us = (uint32_t)q[BOARD_P_SNS_PERIOD];
-    ep.acc_lsb_q16 = q[BOARD_P_ACC_LSB];
+    ep.acc_lsb_q16 = q[BOARD_P_ACC_LSB] * 256;     /* Q8 word (< 2^23, table range) -> Q16 */
     ep.acc_offset_um_s2 = q[BOARD_P_ACC_OFS];
     es = est_configure(&b->est_cfg, &ep);
     if (es != EST_OK) {

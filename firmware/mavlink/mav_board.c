@@ -303,6 +303,27 @@ static void send_thrust(mav_board_t *mb, const board_output_t *o)
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_THRUST, p, (uint8_t)sizeof p);
 }
 
+static void send_esc(mav_board_t *mb, const board_output_t *o)
+{
+    uint8_t p[MAVLINK_MSG_ID_AFSMC_ESC_LEN];
+    uint8_t flags = 0u;
+    if (!o->sensor_mode) {
+        return;
+    }
+    if (o->esc_saturated) {
+        flags |= AFSMC_ESC_FLAG_SATURATED;
+    }
+    if (o->baro_used) {
+        flags |= AFSMC_ESC_FLAG_BARO_USED;
+    }
+    zero(p, sizeof p);
+    mav_put_u64(p, OFF(mavlink_afsmc_esc_t, time_us), mb->last_sample_time_us);
+    mav_put_u32(p, OFF(mavlink_afsmc_esc_t, seq), o->seq);
+    mav_put_u16(p, OFF(mavlink_afsmc_esc_t, esc_us), o->esc_us);
+    p[OFF(mavlink_afsmc_esc_t, flags)] = flags;
+    send_msg(mb, MAVLINK_MSG_ID_AFSMC_ESC, p, (uint8_t)sizeof p);
+}
+
 /* ---- parameters ----------------------------------------------------------------------- */
 
 static afsmc_fx_scale_t param_scale(const board_param_info_t *info)
@@ -662,6 +683,75 @@ static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     return MAV_RX_ACCEPTED;
 }
 
+/* Sensor mode: the sample is the one the last step answered. */
+static bool is_last_sensor(const mav_board_t *mb, const board_sensor_t *smp,
+                           const board_setpoint_t *sp, uint64_t t_us)
+{
+    const board_t *b = mb->board;
+    return mb->have_out && b->have_sample && b->have_setpoint && mb->last_out.seq == smp->seq &&
+           b->sensor.seq == smp->seq && b->sensor.d1 == smp->d1 && b->sensor.d2 == smp->d2 &&
+           b->sensor.acc_valid == smp->acc_valid && b->sensor.acc_raw == smp->acc_raw &&
+           b->setpoint.seq == sp->seq && b->setpoint.z_d_um == sp->z_d_um &&
+           b->setpoint.z_d_dot_um_s == sp->z_d_dot_um_s &&
+           b->setpoint.z_d_ddot_um_s2 == sp->z_d_ddot_um_s2 && mb->last_sample_time_us == t_us;
+}
+
+static mav_rx_result_t on_sensor_sample(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    const uint8_t *p = m->payload;
+    board_setpoint_t sp;
+    board_sensor_t smp;
+    uint64_t t_us;
+    uint8_t flags;
+    if (p[OFF(mavlink_afsmc_sensor_sample_t, target_system)] != mb->link.sysid ||
+        !for_us(mb, mb->link.sysid, p[OFF(mavlink_afsmc_sensor_sample_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    if (!board_sensor_input(mb->board)) {
+        board_count_drop(mb->board, BOARD_DROP_UNKNOWN_ID);
+        return MAV_RX_BAD_VALUE;   /* counted by the board (drop_unknown_id) */
+    }
+    t_us = mav_get_u64(p, OFF(mavlink_afsmc_sensor_sample_t, time_us));
+    flags = p[OFF(mavlink_afsmc_sensor_sample_t, flags)];
+    smp.seq = mav_get_u32(p, OFF(mavlink_afsmc_sensor_sample_t, seq));
+    smp.d1 = mav_get_u32(p, OFF(mavlink_afsmc_sensor_sample_t, d1));
+    smp.d2 = mav_get_u32(p, OFF(mavlink_afsmc_sensor_sample_t, d2));
+    smp.acc_valid = (flags & AFSMC_SENSOR_FLAG_ACC_VALID) != 0u;
+    {
+        uint16_t a = mav_get_u16(p, OFF(mavlink_afsmc_sensor_sample_t, acc_z));
+        smp.acc_raw = a <= 0x7FFFu ? (int32_t)a : (int32_t)a - 65536;
+    }
+    sp.seq = smp.seq;
+    sp.z_d_um = mav_get_i32(p, OFF(mavlink_afsmc_sensor_sample_t, z_d_um));
+    sp.z_d_dot_um_s = mav_get_i32(p, OFF(mavlink_afsmc_sensor_sample_t, z_d_dot_um_s));
+    sp.z_d_ddot_um_s2 = mav_get_i32(p, OFF(mavlink_afsmc_sensor_sample_t, z_d_ddot_um_s2));
+    sp.time_us = (uint32_t)t_us;
+    if ((flags & (uint8_t)~AFSMC_SENSOR_FLAG_ACC_VALID) != 0u || smp.d1 > MS5837_ADC_MAX ||
+        smp.d2 > MS5837_ADC_MAX ||
+        !in_range(sp.z_d_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
+        !in_range(sp.z_d_dot_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
+        !in_range(sp.z_d_ddot_um_s2, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2)) {
+        board_count_drop(mb->board, BOARD_DROP_OUT_OF_RANGE);
+        return MAV_RX_BAD_VALUE;
+    }
+    if (board_on_setpoint(mb->board, &sp) != BOARD_DROP_COUNT) {
+        if (mb->lockstep && is_last_sensor(mb, &smp, &sp, t_us)) {
+            send_thrust(mb, &mb->last_out); /* the host lost our answer: the same one again */
+            send_esc(mb, &mb->last_out);
+            return MAV_RX_ACCEPTED;
+        }
+        return MAV_RX_BAD_VALUE;
+    }
+    if (board_on_sensor(mb->board, &smp) != BOARD_DROP_COUNT) {
+        return MAV_RX_BAD_VALUE;
+    }
+    mb->last_sample_time_us = t_us;
+    if (mb->lockstep) {
+        mav_board_step(mb);
+    }
+    return MAV_RX_ACCEPTED;
+}
+
 /* ---- dispatch ------------------------------------------------------------------------- */
 
 static void publish_events(mav_board_t *mb)
@@ -692,6 +782,9 @@ static mav_rx_result_t handle(void *ctx, const mav_rx_msg_t *m)
     switch (m->msgid) {
     case MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE:
         r = on_state_sample(mb, m);
+        break;
+    case MAVLINK_MSG_ID_AFSMC_SENSOR_SAMPLE:
+        r = on_sensor_sample(mb, m);
         break;
     case MAVLINK_MSG_ID_HEARTBEAT:
         r = MAV_RX_ACCEPTED; /* a ground station's presence (with signing: signed only) */
@@ -763,6 +856,7 @@ void mav_board_step(mav_board_t *mb)
     mb->last_out = out;
     mb->have_out = true;
     send_thrust(mb, &out);
+    send_esc(mb, &out);
     publish_events(mb);
 }
 

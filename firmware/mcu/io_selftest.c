@@ -94,7 +94,7 @@ int main(void)
     ep.beta_q16 = 2621;          /* 0.04 */
     ep.dt_us = 2000u;
     ep.meas_period_us = 20000u;
-    ep.acc_lsb_q16 = 39226;      /* 0.5985 mm/s^2 per count (16384 counts per g) */
+    ep.acc_lsb_q16 = 39226624;   /* 598.55 um/s^2 per count (16384 counts per g), Q16 */
     ep.acc_offset_um_s2 = EST_G_UM_S2;
     check(est_configure(&io_selftest_state.est_cfg, &ep) == EST_OK, "est cfg");
     check(thr_configure(&io_selftest_state.thr_cfg, &thr, 0) == THR_OK, "thr cfg");

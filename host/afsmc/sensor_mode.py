@@ -156,7 +156,7 @@ class SensorFixedController:
         if rc != 0:
             raise convert.ConversionError(f"ms5837_depth_configure refused: {io_lib.MS5837_STATUS[rc]}")
         self.est = io_lib.Estimator(io_lib.EstParams(w.alpha_q16, w.beta_q16, w.dt_us, w.meas_period_us,
-                                                     w.acc_lsb_q16, w.acc_offset_um_s2))
+                                                     w.acc_lsb_q8 * 256, w.acc_offset_um_s2))
         self.map = io_lib.ThrustMap(io_lib.thrust_params(w.us_fwd, w.thrust_fwd_mN, w.us_rev,
                                                          w.thrust_rev_mN, w.thr_count, w.f_min_uN))
         self.core = FixedController(scenario)

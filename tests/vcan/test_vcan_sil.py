@@ -107,3 +107,22 @@ def test_signal_disarms_publishes_a_final_status_and_exits_zero(board, sig):
     assert got is not None, "no final STATUS with mode DISARMED"
     assert board.proc.proc.wait(5) == 0
     assert "stopped" in board.proc.stderr_text()
+
+
+def test_sensor_mode_lockstep_over_vcan_gives_the_in_process_thrust_and_esc_words(vcan0, artifacts):
+    """Issue 11: SENSOR_BARO + SENSOR_IMU out, THRUST + ESC back; the same words as the
+    in-process sensor-mode run (the board's modules composed on the host)."""
+    from afsmc.commands.common import make_controller
+    from afsmc.metrics import compute_metrics
+
+    sets = ['sensor.kind="ms5837"', "sensor.accel=true", "sensor.accel_noise_m_s2=0.02"]
+    metrics, _ = afsmc_sil(artifacts / "sil-sensor", "--lockstep",
+                           *[x for s in sets for x in ("--set", s)])
+    scenario = load_scenario("paper-known", sets, DURATION)
+    ref = compute_metrics(run_closed_loop(scenario, make_controller("fixed", scenario)), scenario,
+                          "fixed", "inprocess")
+    assert metrics["mode"] == "sensor" and metrics["control_steps"] == 2000
+    assert metrics["u_sha256"] == ref["u_sha256"]
+    assert metrics["esc_sha256"] == ref["esc_sha256"]
+    c = metrics["board"]["counters"]
+    assert all(v == 0 for k, v in c.items() if k.startswith("drop_")), c

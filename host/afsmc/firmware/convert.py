@@ -204,7 +204,7 @@ class SensorModeWords:
     beta_q16: int
     dt_us: int
     meas_period_us: int
-    acc_lsb_q16: int
+    acc_lsb_q8: int               # the board's parameter word (EST_ACC_LSB); the estimator's Q16 is it * 256
     acc_offset_um_s2: int
     us_fwd: tuple[int, ...]
     thrust_fwd_mN: tuple[int, ...]
@@ -228,7 +228,7 @@ def sensor_mode_words(scenario) -> SensorModeWords:
         beta_q16=round_half_away(est.beta * 65536.0),
         dt_us=round_half_away(1e6 / scenario.sim.control_rate_hz),
         meas_period_us=round_half_away(1e6 / sn.rate_hz),
-        acc_lsb_q16=round_half_away(sn.accel_lsb_m_s2 * UM * 65536.0),
+        acc_lsb_q8=round_half_away(sn.accel_lsb_m_s2 * UM * 256.0),
         acc_offset_um_s2=G_UM_S2,
         us_fwd=tuple(int(us[i]) for i in fwd),
         thrust_fwd_mN=tuple(round_half_away(n[i] * 1000.0) for i in fwd),
@@ -245,7 +245,7 @@ def sensor_mode_param_values(w: SensorModeWords) -> dict[str, int]:
     out.update({f"SNS_PROM{k}": v for k, v in enumerate(w.prom)})
     out.update({"SNS_DENSITY": w.density_g_m3, "SNS_SURFACE": w.surface_dmbar,
                 "EST_ALPHA": w.alpha_q16, "EST_BETA": w.beta_q16,
-                "EST_SNS_PERIOD": w.meas_period_us, "EST_ACC_LSB": w.acc_lsb_q16,
+                "EST_SNS_PERIOD": w.meas_period_us, "EST_ACC_LSB": w.acc_lsb_q8,
                 "EST_ACC_OFS": w.acc_offset_um_s2, "THR_COUNT": w.thr_count,
                 "THR_FMIN": w.f_min_uN})
     for side, us, n in (("F", w.us_fwd, w.thrust_fwd_mN), ("R", w.us_rev, w.thrust_rev_mN)):

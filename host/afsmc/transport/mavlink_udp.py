@@ -27,6 +27,7 @@ import stat
 import struct
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from afsmc.transport import mavlink_dialect as md
@@ -191,6 +192,16 @@ class MavlinkUdpLink(BoardLink):
         self._faults = {v: n.lower() for v, n in md.enum_names(d, "AFSMC_BOARD_FAULT").items()}
         self._refusals = {v: as_enum(ParamStatus, n)
                           for v, n in md.enum_names(d, "AFSMC_PARAM_REFUSAL").items()}
+        # sensor mode (issue 11): AFSMC_SENSOR_SAMPLE out, AFSMC_THRUST + AFSMC_ESC back
+        self._id_sensor = d.MAVLINK_MSG_ID_AFSMC_SENSOR_SAMPLE
+        self._crc_sensor = d.MAVLink_afsmc_sensor_sample_message.crc_extra
+        # wire order: uint64 time_us, uint32 seq, d1, d2, 3 x int32, int16 acc_z, uint8 flags, sys, comp
+        self._sensor_fmt = struct.Struct("<QIIIiiihBBB")
+        self._id_esc = d.MAVLINK_MSG_ID_AFSMC_ESC
+        self._crc_esc = d.MAVLink_afsmc_esc_message.crc_extra
+        self._esc_fmt = struct.Struct("<QIHB")
+        self._msgid_esc_bytes = bytes((self._id_esc & 0xFF, (self._id_esc >> 8) & 0xFF, self._id_esc >> 16))
+        self._flag_acc_valid = d.AFSMC_SENSOR_FLAG_ACC_VALID
         self._flag_limited = d.AFSMC_THRUST_FLAG_LIMITED
         self._flag_core_sat = d.AFSMC_THRUST_FLAG_CORE_SAT
         self._flag_stale = d.AFSMC_THRUST_FLAG_SETPOINT_STALE
@@ -485,6 +496,13 @@ class MavlinkUdpLink(BoardLink):
     # ---- BoardLink: the control stream (hot path) ----
     def encode_sample(self, sample: Sample) -> bytes:
         r = sample.raw
+        sn = sample.sensor
+        if sn is not None:
+            payload = self._sensor_fmt.pack(
+                sample.time_us & 0xFFFFFFFFFFFFFFFF, sample.seq & 0xFFFFFFFF, sn.d1, sn.d2,
+                r.z_d_um, r.z_d_dot_um_s, r.z_d_ddot_um_s2, 0 if sn.acc_raw is None else sn.acc_raw,
+                0 if sn.acc_raw is None else self._flag_acc_valid, BOARD_SYSID, BOARD_COMPID)
+            return self.codec.pack(self._id_sensor, self._crc_sensor, payload)
         payload = self._sample_fmt.pack(sample.time_us & 0xFFFFFFFFFFFFFFFF, sample.seq & 0xFFFFFFFF,
                                         r.depth_um, r.velocity_um_s, r.z_d_um, r.z_d_dot_um_s,
                                         r.z_d_ddot_um_s2, BOARD_SYSID, BOARD_COMPID)
@@ -507,6 +525,18 @@ class MavlinkUdpLink(BoardLink):
                          bool(flags & self._flag_limited), bool(flags & self._flag_core_sat),
                          bool(flags & self._flag_stale), bool(flags & self._flag_zero), step,
                          s_q4, d_hat, k)
+
+    def decode_esc(self, data: bytes) -> tuple[int, int] | None:
+        """(seq, esc_us) of an AFSMC_ESC datagram, else None."""
+        if len(data) < 12 or data[7:10] != self._msgid_esc_bytes:
+            return None
+        payload = check_frame(data, self._crc_esc, self.key)
+        if payload is None:
+            self.bad_rx += 1
+            return None
+        payload = payload + bytes(max(0, self._esc_fmt.size - len(payload)))
+        _t, seq, esc, _flags = self._esc_fmt.unpack_from(payload)
+        return seq, esc
 
     def _send_sample_frame(self, sample: Sample) -> None:
         frame = self.encode_sample(sample)  # packed anew: a resend needs a newer signature
@@ -533,6 +563,9 @@ class MavlinkUdpLink(BoardLink):
         sent = 1
         want = sample.seq & 0xFFFFFFFF
         tid = self._msgid_thrust_bytes
+        eid = self._msgid_esc_bytes
+        sensor = sample.sensor is not None
+        got: StepReply | None = None
         deadline = None
         while True:
             try:
@@ -555,7 +588,13 @@ class MavlinkUdpLink(BoardLink):
                 if data[7:10] == tid:
                     reply = self.decode_thrust(data)
                     if reply is not None and reply.seq == want:
-                        return reply
+                        if not sensor:
+                            return reply
+                        got = reply      # the sensor mode's AFSMC_ESC follows it
+                elif sensor and got is not None and data[7:10] == eid:
+                    e = self.decode_esc(data)
+                    if e is not None and e[0] == want:
+                        return replace(got, esc_us=e[1])
             # other datagrams (telemetry, heartbeats, old replies): they show the board alive
             # but are no answer; after one interval of them, the sample is sent again
             if deadline is None:
