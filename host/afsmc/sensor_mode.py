@@ -93,23 +93,30 @@ def compensate_float(prom, d1: float, d2: float) -> float:
 
 
 class SensorFloatController:
-    """The float64 reference of the sensor-mode board."""
+    """The float64 reference of the sensor-mode board. Its constants are the SI values of the
+    board's parameter words (afsmc.firmware.convert.sensor_mode_words: the surface pressure
+    in 0.1 mbar, the density in g/m^3, the gains in Q16, the curve in mN), as the state mode's
+    open loop feeds the reference the SI values of the quantised words: the differences left
+    are the arithmetic's."""
 
     name = "float"
 
     def __init__(self, scenario: Scenario) -> None:
+        from afsmc.firmware import convert
         from afsmc.reference import FloatController
 
-        sn, est = scenario.sensor, scenario.estimator
-        self.prom = sn.prom
-        self.rho_g = sn.water_density_kg_m3 * G
-        self.p0 = sn.surface_pressure_mbar
-        self.filter = AlphaBeta(est.alpha, est.beta, scenario.sim.control_dt_s, 1.0 / sn.rate_hz,
-                                acc_lsb_m_s2=sn.accel_lsb_m_s2, acc_offset_m_s2=G)
+        w = convert.sensor_mode_words(scenario)
+        self.prom = w.prom
+        self.rho_g = w.density_g_m3 / 1000.0 * G
+        self.p0 = w.surface_dmbar / 10.0
+        self.filter = AlphaBeta(w.alpha_q16 / 65536.0, w.beta_q16 / 65536.0, w.dt_us * 1e-6,
+                                w.meas_period_us * 1e-6, acc_lsb_m_s2=w.acc_lsb_q8 / 256.0 * 1e-6,
+                                acc_offset_m_s2=w.acc_offset_um_s2 * 1e-6)
         self.afsmc = FloatController(scenario)
-        self.curve = curve_of(scenario)
-        self.count = scenario.thruster.count
-        self.f_min = scenario.thruster.f_min_N
+        self.curve = ThrustCurve(us_fwd=w.us_fwd, n_fwd=tuple(n / 1000.0 for n in w.thrust_fwd_mN),
+                                 us_rev=w.us_rev, n_rev=tuple(n / 1000.0 for n in w.thrust_rev_mN))
+        self.count = w.thr_count
+        self.f_min = w.f_min_uN * 1e-6
 
     def step_sensor(self, inp: SensorInput) -> SensorOutput:
         meas = None
@@ -120,7 +127,10 @@ class SensorFloatController:
             return SensorOutput(0.0, 1500.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         o = self.afsmc.step(ControlInput(inp.t_s, z, v, inp.z_d_m, inp.z_d_dot_m_s, inp.z_d_ddot_m_s2))
         esc = inverse_us(self.curve, o.u_N, self.count, self.f_min)
-        return SensorOutput(o.u_N, esc, o.s_m_s, o.d_hat_N, o.K_N, z, v)
+        # the ESC takes whole microseconds (its interface, not the board's arithmetic): the
+        # reference rounds as the board does, ties away from neutral
+        esc = math.floor(esc + 0.5) if esc >= 1500.0 else math.ceil(esc - 0.5)
+        return SensorOutput(o.u_N, float(esc), o.s_m_s, o.d_hat_N, o.K_N, z, v)
 
     def close(self) -> None:
         pass
@@ -273,7 +283,7 @@ def run_sensor_loop(scenario: Scenario, controller, progress=False, label=None):
     sensors = SensorEmulator(scenario)
     sensors.record(0.0, plant.z_m)
     names = ("t", "z", "z_d", "error", "velocity", "u", "s", "d_hat", "d", "K", "z_d_dot",
-             "z_d_ddot", "depth_est", "velocity_est", "esc_us", "u_delivered")
+             "z_d_ddot", "depth_est", "velocity_est", "esc_us", "u_delivered", "d1", "d2", "acc_raw")
     cols = {c: np.empty(n) for c in names}
     u_raw: list[int] = []
     esc_raw: list[int] = []
@@ -290,7 +300,7 @@ def run_sensor_loop(scenario: Scenario, controller, progress=False, label=None):
         out = controller.step_sensor(SensorInput(t, d1, d2, acc, z_d, z_d_dot, z_d_ddot))
         row = (t, plant.z_m, z_d, plant.z_m - z_d, plant.v_m_s, out.u_N, out.s_m_s, out.d_hat_N,
                disturbance(t), out.K_N, z_d_dot, z_d_ddot, out.depth_est_m, out.velocity_est_m_s,
-               out.esc_us)
+               out.esc_us, 0.0, d1, d2, math.nan if acc is None else acc)
         for name, value in zip(names, row):
             cols[name][k] = value
         if out.u_raw is not None:
@@ -310,8 +320,22 @@ def run_sensor_loop(scenario: Scenario, controller, progress=False, label=None):
         if k % 50 == 49 or k == n - 1:
             bar.update(k + 1)
     wall = time.perf_counter() - t0
-    extra = {c: cols.pop(c) for c in ("depth_est", "velocity_est", "esc_us", "u_delivered")}
+    extra = {c: cols.pop(c) for c in ("depth_est", "velocity_est", "esc_us", "u_delivered", "d1",
+                                      "d2", "acc_raw")}
     trace = Trace(**cols, u_raw=u_raw, wall_s=wall)
     trace.sensor = extra
     trace.esc_raw = esc_raw
     return trace
+
+
+def sensor_inputs(trace) -> list[SensorInput]:
+    """The words a sensor-mode run's controller got, back from its trace (for an open-loop
+    comparison: both controllers fed the same words)."""
+    x = trace.sensor
+    out = []
+    for k in range(trace.t.size):
+        a = x["acc_raw"][k]
+        out.append(SensorInput(float(trace.t[k]), int(x["d1"][k]), int(x["d2"][k]),
+                               None if math.isnan(a) else int(a), float(trace.z_d[k]),
+                               float(trace.z_d_dot[k]), float(trace.z_d_ddot[k])))
+    return out
