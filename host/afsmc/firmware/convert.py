@@ -185,3 +185,70 @@ def force_N(raw_uN: int) -> float:
 def d_hat_q32_N(raw: int) -> float:
     """A D^ accumulator (afsmc_state_t.d_hat_q32: int64 uN Q32) in N."""
     return raw / 4294967296.0 / UM
+
+
+# --------------------------------------------------------------------------- sensor mode
+# The board's sensor-mode words (issue 11) from the scenario's [sensor], [estimator] and
+# [thruster]: the formats of firmware/sensor/ms5837.h, firmware/estimator/depth_est.h and
+# firmware/thrust/thrust_map.h. Rounding: nearest, ties away from zero, as above.
+
+G_UM_S2 = 9806650             # g = 9.80665 m/s^2, the accelerometer offset of a level board
+
+
+@dataclass(frozen=True, slots=True)
+class SensorModeWords:
+    prom: tuple[int, ...]
+    density_g_m3: int
+    surface_dmbar: int
+    alpha_q16: int
+    beta_q16: int
+    dt_us: int
+    meas_period_us: int
+    acc_lsb_q8: int               # the board's parameter word (EST_ACC_LSB); the estimator's Q16 is it * 256
+    acc_offset_um_s2: int
+    us_fwd: tuple[int, ...]
+    thrust_fwd_mN: tuple[int, ...]
+    us_rev: tuple[int, ...]
+    thrust_rev_mN: tuple[int, ...]
+    thr_count: int
+    f_min_uN: int
+
+
+def sensor_mode_words(scenario) -> SensorModeWords:
+    """The raw words the board's sensor mode is configured with, from the scenario."""
+    sn, est, th = scenario.sensor, scenario.estimator, scenario.thruster
+    us, n = th.curve_us, th.curve_N
+    rev = [i for i, w in enumerate(us) if w < 1500][::-1]     # from the dead band outwards
+    fwd = [i for i, w in enumerate(us) if w > 1500]
+    return SensorModeWords(
+        prom=tuple(sn.prom),
+        density_g_m3=round_half_away(sn.water_density_kg_m3 * 1000.0),
+        surface_dmbar=round_half_away(sn.surface_pressure_mbar * 10.0),
+        alpha_q16=round_half_away(est.alpha * 65536.0),
+        beta_q16=round_half_away(est.beta * 65536.0),
+        dt_us=round_half_away(1e6 / scenario.sim.control_rate_hz),
+        meas_period_us=round_half_away(1e6 / sn.rate_hz),
+        acc_lsb_q8=round_half_away(sn.accel_lsb_m_s2 * UM * 256.0),
+        acc_offset_um_s2=G_UM_S2,
+        us_fwd=tuple(int(us[i]) for i in fwd),
+        thrust_fwd_mN=tuple(round_half_away(n[i] * 1000.0) for i in fwd),
+        us_rev=tuple(int(us[i]) for i in rev),
+        thrust_rev_mN=tuple(round_half_away(-n[i] * 1000.0) for i in rev),
+        thr_count=th.count,
+        f_min_uN=round_half_away(th.f_min_N * UM),
+    )
+
+
+def sensor_mode_param_values(w: SensorModeWords) -> dict[str, int]:
+    """The board's parameter words (by name, protocol/parameters.toml) of the sensor mode."""
+    out: dict[str, int] = {"BRD_MODE": 1}
+    out.update({f"SNS_PROM{k}": v for k, v in enumerate(w.prom)})
+    out.update({"SNS_DENSITY": w.density_g_m3, "SNS_SURFACE": w.surface_dmbar,
+                "EST_ALPHA": w.alpha_q16, "EST_BETA": w.beta_q16,
+                "EST_SNS_PERIOD": w.meas_period_us, "EST_ACC_LSB": w.acc_lsb_q8,
+                "EST_ACC_OFS": w.acc_offset_um_s2, "THR_COUNT": w.thr_count,
+                "THR_FMIN": w.f_min_uN})
+    for side, us, n in (("F", w.us_fwd, w.thrust_fwd_mN), ("R", w.us_rev, w.thrust_rev_mN)):
+        out.update({f"THR_US_{side}{k}": v for k, v in enumerate(us)})
+        out.update({f"THR_N_{side}{k}": v for k, v in enumerate(n)})
+    return out
