@@ -138,5 +138,11 @@
       <field type="char[16]" name="param_id">Name of the parameter, as in the request.</field>
       <field type="uint8_t" name="reason" enum="AFSMC_PARAM_REFUSAL">Why it was refused.</field>
     </message>
+    <message id="54110" name="AFSMC_SIM_TIME">
+      <description>Lockstep only: the simulator's clock, the board's own oscillator in simulation. Sent by the host while faults are injected (a faulted link does not carry it): moves the board's clock forward only and runs its watchdog. Never answered. Signed like every message that changes the board's state.</description>
+      <field type="uint64_t" name="time_us" units="us">Simulation time.</field>
+      <field type="uint8_t" name="target_system">System ID (the board's).</field>
+      <field type="uint8_t" name="target_component">Component ID.</field>
+    </message>
   </messages>
 </mavlink>

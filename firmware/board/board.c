@@ -246,6 +246,42 @@ static void advance_time(board_t *b, uint32_t now)
     }
 }
 
+/* BOARD_CLOCK_SIM: the clock moves forward only; a setpoint stamped before the board's clock
+ * (a delayed one) leaves it where it is. */
+static void advance_sim_time(board_t *b, uint32_t now)
+{
+    uint32_t d;
+    if (b->time_valid && !elapsed_us(now, b->now_us, &d)) {
+        return;
+    }
+    advance_time(b, now);
+}
+
+void board_on_sim_time(board_t *b, uint32_t now_us)
+{
+    if (b->clock == BOARD_CLOCK_SIM && b->time_valid) {
+        advance_sim_time(b, now_us);
+    }
+}
+
+void board_on_bus_error(board_t *b, bool bus_off, bool restarted)
+{
+    inc(&b->cnt.bus_errors);
+    if (bus_off) {
+        if (!b->fault_bus_off) {
+            inc(&b->cnt.bus_off);
+        }
+        b->fault_bus_off = true;
+        if (b->mode == BOARD_ARMED) {
+            inc(&b->cnt.link_lost);
+            set_mode(b, BOARD_FAILSAFE);
+        }
+    }
+    if (restarted) {
+        b->fault_bus_off = false;
+    }
+}
+
 void board_tick(board_t *b, uint32_t now_us)
 {
     if (b->clock == BOARD_CLOCK_LOCAL) {
@@ -281,7 +317,7 @@ board_drop_t board_on_setpoint(board_t *b, const board_setpoint_t *sp)
     b->setpoint_seq_valid = true;
     b->have_setpoint = true;
     if (b->clock == BOARD_CLOCK_SIM) {
-        advance_time(b, sp->time_us);
+        advance_sim_time(b, sp->time_us);
     }
     return BOARD_DROP_COUNT;
 }
@@ -430,6 +466,7 @@ void board_get_status(const board_t *b, board_status_t *st)
     st->last_config_status = b->last_config_status;
     st->last_seq = b->sample.seq;
     st->now_us = b->now_us;
+    st->fault_bus_off = b->fault_bus_off;
 }
 
 const board_counters_t *board_counters(const board_t *b)

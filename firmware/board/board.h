@@ -59,6 +59,9 @@ typedef struct {
     uint32_t steps;              /* control steps since arm */
     uint32_t limit_events;       /* steps the board's thrust limits clamped u (since arm) */
     uint32_t sat_events;         /* sum of the core's saturation events (since arm) */
+    uint32_t bus_errors;         /* error frames the bus controller reported (CAN) */
+    uint32_t bus_off;            /* times the bus controller went bus-off (CAN) */
+    uint32_t link_lost;          /* ARMED -> FAILSAFE because the link was lost (bus-off) */
 } board_counters_t;
 
 /* Realtime timing statistics (the HAL measures, the board stores and reports). */
@@ -132,6 +135,7 @@ typedef struct {
     board_timing_t timing;
     bool fault_watchdog, fault_config, fault_tx, fault_rx_overflow;
     uint8_t last_config_status;  /* afsmc_status_t of the last refused ARM */
+    bool fault_bus_off;          /* the bus controller is bus-off (until it restarts) */
     /* time */
     uint32_t now_us;
     bool time_valid;
@@ -168,6 +172,17 @@ void board_clear_counters(board_t *b);
  * Ignored in BOARD_CLOCK_SIM (there the setpoint's time does this). */
 void board_tick(board_t *b, uint32_t now_us);
 
+/* Simulation time (BOARD_CLOCK_SIM, lockstep): the simulator's clock, which a faulted link
+ * does not carry (it stands for the board's own oscillator). Moves the clock forward only
+ * (an older time is ignored), runs the watchdog and the heartbeat timer. Ignored before the
+ * first setpoint after ARM set the clock, and in BOARD_CLOCK_LOCAL. */
+void board_on_sim_time(board_t *b, uint32_t now_us);
+
+/* Bus errors (CAN error frames): counted; bus_off: the controller is off the bus, which is
+ * link loss: ARMED -> FAILSAFE at once (thrust zero, counted in link_lost); restarted: the
+ * controller is back on the bus (the fault flag clears; only a new ARM leaves FAILSAFE). */
+void board_on_bus_error(board_t *b, bool bus_off, bool restarted);
+
 /* Streams. They return BOARD_DROP_COUNT when accepted, else the reason the input was
  * dropped (already counted). A state sample accepted in lockstep is then stepped by the
  * link with board_step(). */
@@ -192,6 +207,7 @@ typedef struct {
     uint8_t last_config_status;  /* afsmc_status_t of the last refused ARM (0: none) */
     uint32_t last_seq;           /* seq of the last accepted state sample */
     uint32_t now_us;             /* board time */
+    bool fault_bus_off;          /* the bus controller is bus-off */
 } board_status_t;
 
 board_mode_t board_mode(const board_t *b);

@@ -34,6 +34,7 @@ static void publish_status(board_can_t *c)
     s.proto_version = (uint8_t)TB_PROTO_VERSION;
     s.last_seq = (uint8_t)(b.last_seq & 0xFFu);
     s.board_time_us = b.now_us;
+    s.fault_bus_off = b.fault_bus_off;
     n = tb_pack_status(&s, d);
     send_frame(c, TB_ID_STATUS, d, n);
 }
@@ -42,7 +43,7 @@ void board_can_publish_report(board_can_t *c)
 {
     const board_counters_t *k = board_counters(c->board);
     const board_timing_t *t = board_timing(c->board);
-    tb_counters_t a, bb, cc;
+    tb_counters_t a, bb, cc, dd;
     tb_timing_t tm;
     uint8_t d[8];
     uint8_t n;
@@ -71,6 +72,12 @@ void board_can_publish_report(board_can_t *c)
     tm.overruns = tb_sat_u16(t->overruns);
     n = tb_pack_timing(&tm, d);
     send_frame(c, TB_ID_TIMING, d, n);
+    dd.v[0] = tb_sat_u16(k->bus_errors);
+    dd.v[1] = tb_sat_u16(k->bus_off);
+    dd.v[2] = tb_sat_u16(k->link_lost);
+    dd.v[3] = 0u;
+    n = tb_pack_counters(&dd, d);
+    send_frame(c, TB_ID_COUNTERS_D, d, n);
 }
 
 void board_can_service(board_can_t *c)
@@ -328,9 +335,30 @@ static void on_param_write(board_can_t *c, const board_can_frame_t *f)
     param_ack(c, m.index, (uint8_t)TB_PARAM_OP_WRITE, (uint8_t)st, v);
 }
 
+static void on_sim_time(board_can_t *c, const board_can_frame_t *f)
+{
+    tb_sim_time_t m;
+    if (!unpack_ok(c, tb_unpack_sim_time(f->data, f->len, &m))) {
+        return;
+    }
+    board_count_rx_ok(c->board);
+    board_on_sim_time(c->board, m.time_us);
+}
+
+/* An error frame: the controller's report of the bus (its identifier holds the classes). */
+static void on_error_frame(board_can_t *c, const board_can_frame_t *f)
+{
+    board_on_bus_error(c->board, (f->id & TB_ERR_BUSOFF) != 0u, (f->id & TB_ERR_RESTARTED) != 0u);
+}
+
 void board_can_rx(board_can_t *c, const board_can_frame_t *f)
 {
-    if (f->error || f->remote || f->extended) {
+    if (f->error) {
+        on_error_frame(c, f);
+        board_can_service(c);
+        return;
+    }
+    if (f->remote || f->extended) {
         board_count_drop(c->board, BOARD_DROP_UNKNOWN_ID);
         return;
     }
@@ -352,6 +380,9 @@ void board_can_rx(board_can_t *c, const board_can_frame_t *f)
         break;
     case TB_ID_PARAM_WRITE:
         on_param_write(c, f);
+        break;
+    case TB_ID_SIM_TIME:
+        on_sim_time(c, f);
         break;
     default:
         board_count_drop(c->board, BOARD_DROP_UNKNOWN_ID);

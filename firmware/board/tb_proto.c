@@ -134,6 +134,15 @@ tb_unpack_t tb_unpack_setpoint_acc(const uint8_t *data, uint8_t len, tb_setpoint
     return TB_UNPACK_OK;
 }
 
+tb_unpack_t tb_unpack_sim_time(const uint8_t *data, uint8_t len, tb_sim_time_t *out)
+{
+    if (len != TB_LEN_SIM_TIME) {
+        return TB_UNPACK_BAD_LENGTH;
+    }
+    out->time_us = get_u32(&data[0]);
+    return TB_UNPACK_OK;
+}
+
 tb_unpack_t tb_unpack_param_read(const uint8_t *data, uint8_t len, tb_param_read_t *out)
 {
     if (len != TB_LEN_PARAM_READ) {
@@ -250,7 +259,7 @@ uint8_t tb_pack_status(const tb_status_t *m, uint8_t *data)
     data[0] = m->mode > 2u ? (uint8_t)2u : m->mode;
     data[1] = (uint8_t)((m->fault_watchdog ? 0x01u : 0u) | (m->fault_config ? 0x02u : 0u) |
                         (m->fault_tx ? 0x04u : 0u) | (m->fault_rx_overflow ? 0x08u : 0u) |
-                        (m->clock_sim ? 0x80u : 0u));
+                        (m->fault_bus_off ? 0x10u : 0u) | (m->clock_sim ? 0x80u : 0u));
     data[2] = m->proto_version;
     data[3] = m->last_seq;
     put_u32(&data[4], m->board_time_us);

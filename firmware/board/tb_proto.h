@@ -29,6 +29,7 @@ extern "C" {
 
 /* 11-bit identifiers. Host -> board. */
 #define TB_ID_BOARD_CMD    0x080u
+#define TB_ID_SIM_TIME     0x0C0u
 #define TB_ID_STATE        0x100u
 #define TB_ID_SETPOINT_POS 0x101u
 #define TB_ID_SETPOINT_ACC 0x102u
@@ -45,9 +46,11 @@ extern "C" {
 #define TB_ID_COUNTERS_B   0x1F2u
 #define TB_ID_COUNTERS_C   0x1F3u
 #define TB_ID_TIMING       0x1F4u
+#define TB_ID_COUNTERS_D   0x1F5u
 
 /* Payload lengths (DLC), exactly as in the DBC. */
 #define TB_LEN_BOARD_CMD    1u
+#define TB_LEN_SIM_TIME     4u
 #define TB_LEN_STATE        8u
 #define TB_LEN_SETPOINT_POS 8u
 #define TB_LEN_SETPOINT_ACC 8u
@@ -61,6 +64,12 @@ extern "C" {
 #define TB_LEN_STATUS       8u
 #define TB_LEN_COUNTERS     8u
 #define TB_LEN_TIMING       8u
+
+/* Error frames (a bus controller's report, never a data frame): the classes in the
+ * identifier the board acts on. The values are Linux's (linux/can/error.h: CAN_ERR_BUSOFF,
+ * CAN_ERR_RESTARTED); an MCU's HAL maps its controller's status onto them. */
+#define TB_ERR_BUSOFF    0x040u
+#define TB_ERR_RESTARTED 0x100u
 
 /* Value ranges of the host's signals: the board layer's (board.h, BOARD_*_MIN/MAX); the DBC
  * states the same in SI (tests/test_board_proto.py checks pack/unpack at the edges). */
@@ -95,6 +104,7 @@ typedef struct { int32_t depth_um; int32_t velocity_um_s; uint8_t seq; } tb_stat
 typedef struct { int32_t z_d_um; int32_t z_d_dot_um_s; uint8_t seq; } tb_setpoint_pos_t;
 typedef struct { int32_t z_d_ddot_um_s2; uint8_t seq; uint32_t time_us; } tb_setpoint_acc_t;
 typedef struct { uint8_t index; } tb_param_read_t;
+typedef struct { uint32_t time_us; } tb_sim_time_t;
 typedef struct { uint8_t index; int32_t value; } tb_param_write_t;
 
 /* ---- board -> host ---- */
@@ -119,6 +129,7 @@ typedef struct {
     uint8_t proto_version;
     uint8_t last_seq;        /* seq of the last accepted state sample */
     uint32_t board_time_us;
+    bool fault_bus_off;      /* the bus controller is bus-off */
 } tb_status_t;
 typedef struct { uint16_t v[4]; } tb_counters_t; /* COUNTERS_A/B/C: four 16-bit counters */
 typedef struct { uint16_t jitter_max_us, jitter_mean_us, exec_max_us, overruns; } tb_timing_t;
@@ -129,6 +140,7 @@ tb_unpack_t tb_unpack_state(const uint8_t *data, uint8_t len, tb_state_t *out);
 tb_unpack_t tb_unpack_setpoint_pos(const uint8_t *data, uint8_t len, tb_setpoint_pos_t *out);
 tb_unpack_t tb_unpack_setpoint_acc(const uint8_t *data, uint8_t len, tb_setpoint_acc_t *out);
 tb_unpack_t tb_unpack_param_read(const uint8_t *data, uint8_t len, tb_param_read_t *out);
+tb_unpack_t tb_unpack_sim_time(const uint8_t *data, uint8_t len, tb_sim_time_t *out);
 tb_unpack_t tb_unpack_param_write(const uint8_t *data, uint8_t len, tb_param_write_t *out);
 
 /* Pack. Each returns the frame length and fills data[0..len-1] (data has room for 8). The

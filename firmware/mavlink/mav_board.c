@@ -662,6 +662,18 @@ static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     return MAV_RX_ACCEPTED;
 }
 
+static mav_rx_result_t on_sim_time(mav_board_t *mb, const mav_rx_msg_t *m)
+{
+    const uint8_t *p = m->payload;
+    if (p[OFF(mavlink_afsmc_sim_time_t, target_system)] != mb->link.sysid ||
+        !for_us(mb, mb->link.sysid, p[OFF(mavlink_afsmc_sim_time_t, target_component)])) {
+        return MAV_RX_OTHER_TARGET;
+    }
+    /* the board's clock wraps at 2^32 us */
+    board_on_sim_time(mb->board, (uint32_t)mav_get_u64(p, OFF(mavlink_afsmc_sim_time_t, time_us)));
+    return MAV_RX_ACCEPTED;
+}
+
 /* ---- dispatch ------------------------------------------------------------------------- */
 
 static void publish_events(mav_board_t *mb)
@@ -692,6 +704,9 @@ static mav_rx_result_t handle(void *ctx, const mav_rx_msg_t *m)
     switch (m->msgid) {
     case MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE:
         r = on_state_sample(mb, m);
+        break;
+    case MAVLINK_MSG_ID_AFSMC_SIM_TIME:
+        r = on_sim_time(mb, m);
         break;
     case MAVLINK_MSG_ID_HEARTBEAT:
         r = MAV_RX_ACCEPTED; /* a ground station's presence (with signing: signed only) */

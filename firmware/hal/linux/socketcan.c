@@ -31,6 +31,12 @@
 #include "board_can.h"
 #include "link.h"
 
+#include <linux/can/error.h>
+
+/* board_can acts on these error classes by the values of tb_proto.h */
+typedef char tb_err_busoff_is_linux_s[(TB_ERR_BUSOFF == CAN_ERR_BUSOFF) ? 1 : -1];
+typedef char tb_err_restarted_is_linux_s[(TB_ERR_RESTARTED == CAN_ERR_RESTARTED) ? 1 : -1];
+
 #ifndef SO_RXQ_OVFL
 #define SO_RXQ_OVFL 40
 #endif
@@ -56,7 +62,8 @@
 
 /* The frames the board takes: standard data frames with these IDs (protocol/PROTOCOL.md). */
 static const canid_t k_rx_ids[] = {TB_ID_BOARD_CMD,    TB_ID_STATE,      TB_ID_SETPOINT_POS,
-                                   TB_ID_SETPOINT_ACC, TB_ID_PARAM_READ, TB_ID_PARAM_WRITE};
+                                   TB_ID_SETPOINT_ACC, TB_ID_PARAM_READ, TB_ID_PARAM_WRITE,
+                                   TB_ID_SIM_TIME};
 #define N_RX_IDS (sizeof k_rx_ids / sizeof k_rx_ids[0])
 
 typedef struct {
@@ -165,7 +172,7 @@ static void take_frame(can_impl_t *im, const struct can_frame *cf, unsigned len)
     f.extended = (cf->can_id & CAN_EFF_FLAG) != 0u;
     f.remote = (cf->can_id & CAN_RTR_FLAG) != 0u;
     f.error = (cf->can_id & CAN_ERR_FLAG) != 0u;
-    f.id = cf->can_id & (f.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
+    f.id = cf->can_id & (f.error ? CAN_ERR_MASK : f.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
     f.len = cf->can_dlc > 8u ? (uint8_t)8u : cf->can_dlc;
     memcpy(f.data, cf->data, f.len);
     board_can_rx(&im->can, &f);
@@ -328,6 +335,7 @@ hal_link_t *hal_can_open(const char *iface, board_t *board, bool lockstep, char 
     struct ifreq ifr;
     struct sockaddr_can addr;
     int on = 1;
+    can_err_mask_t err_mask = CAN_ERR_MASK;
     int s = socket(PF_CAN, SOCK_RAW, CAN_RAW);
     if (s < 0) {
         snprintf(err, errlen, "socket(PF_CAN): %s (no SocketCAN in this kernel?)", strerror(errno));
@@ -352,6 +360,13 @@ hal_link_t *hal_can_open(const char *iface, board_t *board, bool lockstep, char 
     }
     if (setsockopt(s, SOL_CAN_RAW, CAN_RAW_FILTER, want, sizeof(want)) != 0) {
         snprintf(err, errlen, "CAN_RAW_FILTER on %s: %s", iface, strerror(errno));
+        close(s);
+        return NULL;
+    }
+    /* the controller's error frames (bus errors, bus-off, restarted): counted, and bus-off is
+     * link loss (board_on_bus_error). They bypass CAN_RAW_FILTER; this mask selects them. */
+    if (setsockopt(s, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof(err_mask)) != 0) {
+        snprintf(err, errlen, "CAN_RAW_ERR_FILTER on %s: %s", iface, strerror(errno));
         close(s);
         return NULL;
     }
