@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from afsmc.errors import ScenarioError, UserError
+from afsmc.faultspec import FaultConfig, parse_faults
 
 # --------------------------------------------------------------------------- dataclasses
 
@@ -130,6 +131,7 @@ class Scenario:
     initial: InitialState
     description: str = ""
     raw: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    faults: FaultConfig = field(default_factory=FaultConfig)   # [faults] (afsmc.faultspec)
 
     def with_controller(self, **changes: Any) -> Scenario:
         return replace(self, controller=replace(self.controller, **changes))
@@ -175,7 +177,8 @@ _DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
     "constant": {"value_N": (_NUM, True)},
     "noise": {"std_N": (_NUM, True), "cutoff_hz": (_NUM, True), "seed": (_INT, True)},
 }
-_TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial"}
+_TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial",
+             "faults"}
 SMOOTHINGS = ("sat", "tanh")
 MAX_DURATION_S = 1.0e5  # about 28 h of simulated time: the trace is kept in memory
 # Rates: the firmware's shortest control period is 100 us (its period parameter's minimum); the plant integrates
@@ -363,9 +366,10 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     if i["depth_m"] is None:  # default: start on the trajectory, z~(0) = 0 as in the paper
         i["depth_m"] = reference_at(reference, 0.0)[0]
     initial = InitialState(**i)
+    faults = parse_faults(data["faults"], chk.fail, sim.duration_s) if "faults" in data else FaultConfig()
     return Scenario(name=name, source=source, sim=sim, plant=plant, controller=controller,
                     reference=reference, disturbance=disturbance, initial=initial,
-                    description=description, raw=data)
+                    description=description, raw=data, faults=faults)
 
 
 def _parse_reference(chk: _Checker, value: Any) -> Reference:

@@ -32,7 +32,8 @@ from afsmc.firmware import convert
 from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, TELEMETRY_DIVIDER, LinkController,
+from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, TELEMETRY_DIVIDER, BoardProcess,
+                                  LinkController,
                                   configure_and_arm, find_board_binary, one_cpu_for_lockstep,
                                   start_board)
 from afsmc.params import board_params_from_raw
@@ -65,6 +66,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="do not run the in-process fixed-point reference for the u_sha256 check")
     p.add_argument("--no-summary", action="store_true",
                    help=argparse.SUPPRESS)  # in the VM: the host prints the table
+    g = p.add_argument_group("faults (lockstep; protocol/FAULTS.md)")
+    g.add_argument("--fault", action="append", default=[], metavar="KIND=VALUE",
+                   help="inject a fault, e.g. loss=0.02, outage=40:0.1, delay=1:1, "
+                        "corrupt=0.01@to_board, board_reset=30, rearm=never (repeatable; "
+                        "replaces the scenario's faults.KIND)")
+    g.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="the fault injector's seed (faults.seed)")
     for cls in links.values():
         cls.add_arguments(p)
     p.set_defaults(func=run)
@@ -85,6 +93,18 @@ def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str]) -> list[
     if getattr(args, "channel", None):
         argv += ["--channel", args.channel]
     return argv
+
+
+def _reference_metrics(scenario) -> dict:
+    """The metrics of the in-process fixed-point run of the scenario without its faults."""
+    from afsmc.firmware import FixedController
+
+    ctrl = FixedController(scenario)
+    try:
+        trace = run_closed_loop(scenario, ctrl, progress=False)
+    finally:
+        ctrl.close()
+    return compute_metrics(trace, scenario, "fixed", "inprocess")
 
 
 def _reference_sha(scenario, progress: bool = True) -> str | None:
@@ -165,12 +185,21 @@ class _HostWork:
 
 
 def run(args: argparse.Namespace) -> int:
+    from afsmc.faultspec import cli_overrides
+
+    args.overrides = [*args.overrides, *cli_overrides(getattr(args, "fault", []) or [],
+                                                      getattr(args, "seed", None))]
+    args.fault, args.seed = [], None  # now in the overrides (also for the VM's command line)
     names = [str(args.scenario), *args.more_scenarios]
     scenarios = []
     for name in names:  # validate every case before any VM boot
         args.scenario = name
         scenarios.append(scenario_from_args(args))
     link_cls = transport.get(args.transport)
+    for sc in scenarios:
+        if sc.faults.active and args.mode != "lockstep":
+            raise UserError(f"{sc.name}: faults are injected in lockstep only (the injector "
+                            f"decides every loss itself there); drop --realtime")
     out = Path(args.out).resolve()
     many = len(names) > 1
     outs = {sc.name: (out / sc.name if many else out) for sc in scenarios}
@@ -186,7 +215,7 @@ def run(args: argparse.Namespace) -> int:
         # the in-process digests are computed here while the VM runs the cases, and each
         # case's figures drawn as soon as the guest has written its trace: the VM keeps one
         # CPU busy, this work takes another
-        host = _HostWork(scenarios if want_reference else [],
+        host = _HostWork([sc for sc in scenarios if not sc.faults.active] if want_reference else [],
                          {str(outs[sc.name]): sc for sc in scenarios} if not args.no_figures else {})
         host.start()
         try:
@@ -201,6 +230,8 @@ def run(args: argparse.Namespace) -> int:
         return rc if rc != 0 else (1 if mismatched else 0)
     if want_reference:
         for sc in scenarios:
+            if sc.faults.active:
+                continue  # its fault-free reference is part of its faults object
             sha = _reference_sha(sc)
             if sha:
                 expected[sc.name] = sha
@@ -224,6 +255,11 @@ def run(args: argparse.Namespace) -> int:
         m = result["metrics"]
         print(json.dumps({k: m.get(k) for k in ("scenario", "transport", "sil_mode", "rms_error_m",
                                                 "max_error_late_m", "realtime_factor", "u_sha256")}))
+        if m.get("faults"):
+            f = m["faults"]
+            print(json.dumps({"faults": {k: f[k] for k in ("injected", "failsafe", "rearms",
+                                                           "reconfigures", "windows",
+                                                           "rms_error_ratio")}}))
         print(f"wrote {case_out}/metrics.json, trace.csv, {link_cls.log_name}"
               f"{'' if args.no_figures else ' and figures'}")
     if args.no_summary:  # in the VM: the host compares the digests and prints the table
@@ -277,7 +313,9 @@ def _summary(scenarios, outs: dict[str, Path], expected: dict[str, str], failed:
             rows.append((sc.name, link_name, "-", "-", "-", "-", "FAILED: " + why[:60]))
             continue
         want = expected.get(sc.name)
-        if m.get("sil_mode") != "lockstep" or want is None:
+        if m.get("faults"):
+            same = "n/a (faults)"
+        elif m.get("sil_mode") != "lockstep" or want is None:
             same = "n/a"
         else:
             same = "yes" if m.get("u_sha256") == want else "NO"
@@ -311,13 +349,35 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
                out: Path) -> dict:
     proc = start_board(link, binary, args.mode, out / "board.stderr", 15.0)
     report_end = None
+    faults = scenario.faults if scenario.faults.active else None
+    holder = {"proc": proc, "n": 0}
+
+    def restart() -> None:
+        """faults.board_reset: the board process killed (SIGKILL: no clean shutdown) and
+        started again; it comes back DISARMED with its default parameters."""
+        old = holder["proc"]
+        old.proc.kill()
+        old.proc.wait()
+        old.stop()
+        holder["n"] += 1
+        holder["proc"] = BoardProcess(binary, [*link.firmware_args(), f"--{args.mode}"],
+                                      stderr_path=out / f"board-restart{holder['n']}.stderr")
+        link.wait_ready(15.0)
+
     try:
         if args.mode == "realtime":
             # 500 Hz of THRUST + telemetry is more than an emulated host keeps up with:
             # telemetry every 5th period (s, d_hat, K held in between); thrust every period
             values = {**values, TELEMETRY_DIVIDER: REALTIME_TELEMETRY_EVERY}
         configure_and_arm(link, values)
-        ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
+        if faults is not None:
+            from afsmc.transport.faults import FaultyLinkController
+
+            wdg_s = values.get("BRD_WDG_US", 20000) * 1e-6
+            ctrl = FaultyLinkController(link, faults, scenario.sim.control_dt_s, values, wdg_s,
+                                        restart=restart)
+        else:
+            ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
         t0 = time.perf_counter()
         trace = run_closed_loop(scenario, ctrl, progress=True,
                                 label=f"{scenario.name} fixed over {link.name} ({args.mode})")
@@ -327,12 +387,14 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
             link.drain()
         report_end = link.report(5.0)
     except Exception:
+        proc = holder["proc"]
         if not proc.alive():
             raise UserError(f"the board process exited ({proc.proc.returncode}): "
                             f"{proc.stderr_text().strip()[-500:]}") from None
         raise
     finally:
         link.close()
+        proc = holder["proc"]
         board_rc = proc.stop()
     metrics = compute_metrics(trace, scenario, "fixed", link.name, wall)
     metrics["sil_mode"] = args.mode
@@ -347,6 +409,11 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         "setpoint_stale_steps": ctrl.stale_setpoints,
     }
     metrics["log"] = link.log_name
+    if faults is not None:
+        from afsmc.faultmetrics import faults_object
+
+        metrics["faults"] = faults_object(faults, ctrl, trace, _reference_metrics(scenario),
+                                          report_end, scenario.sim.control_dt_s)
     c = scenario.controller
     write_run(out, trace, metrics, c.phi / c.lambda_, with_figures=not args.no_figures)
     return {"metrics": metrics, "trace": trace}

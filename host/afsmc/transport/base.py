@@ -254,6 +254,42 @@ class BoardLink(ABC):
     _slowest_reply_s = 0.0
     _exchanges = 0
 
+    # ---- the fault injector's access to the wire (afsmc.transport.faults, lockstep) ----
+    fault_can_bus = False   # True: the link is a CAN bus (error frames, bus-off)
+
+    def _no_faults(self) -> UserError:
+        return UserError(f"faults are not supported on the {self.name} link")
+
+    def fault_pack(self, sample: Sample) -> list:
+        """The frames / messages of one sample as they go on the wire, the state last (its
+        arrival makes the board step)."""
+        raise self._no_faults()
+
+    def fault_part_bits(self, part) -> int:
+        """How many bits of a part (or of a reply's raw form) a bit flip may hit."""
+        raise self._no_faults()
+
+    def fault_send(self, parts: list, sim_time_us: int) -> list[bool]:
+        """The simulation time (never faulted), then each (part, flipped bits or None) in
+        order; returns for each whether the board's link layer takes it (False for a
+        corrupted one; MAVLink signing: False for a replay)."""
+        raise self._no_faults()
+
+    def fault_recv(self, timeout_s: float):
+        """(the next thrust reply, its raw form) or None at the timeout."""
+        raise self._no_faults()
+
+    def fault_corrupt_reply(self, raw, bits: list[int]) -> bool:
+        """A reply corrupted on its way: True if the host's link layer refuses it."""
+        raise self._no_faults()
+
+    def fault_bus_event(self, event: str) -> None:
+        """CAN: "bus_off" | "restarted", as the bus controller reports them (error frames)."""
+        raise UserError(f"faults.bus_off: a CAN fault; the {self.name} link has no bus")
+
+    def fault_board_restarted(self) -> None:
+        """The board process was restarted (faults.board_reset). Default: nothing."""
+
     def no_reply_error(self, sample: Sample, timeout_s: float, tries: int) -> "LinkError":
         """The error for a sample never answered, naming the likeliest cause: the board's
         receive queue overflowing (a flood), as the board counts it, if it still answers."""

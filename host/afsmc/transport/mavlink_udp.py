@@ -177,6 +177,8 @@ class MavlinkUdpLink(BoardLink):
         d = self.d
         self._id_sample = d.MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE
         self._crc_sample = d.MAVLink_afsmc_state_sample_message.crc_extra
+        self._id_sim_time = d.MAVLINK_MSG_ID_AFSMC_SIM_TIME
+        self._crc_sim_time = d.MAVLink_afsmc_sim_time_message.crc_extra
         self._id_thrust = d.MAVLINK_MSG_ID_AFSMC_THRUST
         self._crc_thrust = d.MAVLink_afsmc_thrust_message.crc_extra
         # wire order: uint64 time_us, uint32 seq, 5 x int32, uint8 target sys, comp
@@ -264,9 +266,11 @@ class MavlinkUdpLink(BoardLink):
         if self._log is not None:
             self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
 
-    def send_bytes(self, data: bytes) -> None:
+    def send_bytes(self, data: bytes, note: bool = True) -> None:
         """Any datagram, valid or not (the bad-input tests use this)."""
         assert self.sock is not None
+        if note and self.key is not None:
+            self._note_sent(data)
         try:
             self.sock.send(data)
         except ConnectionRefusedError:  # ICMP from before the board was up: resend once
@@ -566,6 +570,72 @@ class MavlinkUdpLink(BoardLink):
                 self._send_sample_frame(sample)
                 sent += 1
                 deadline = time.monotonic() + interval
+
+    # ---- the fault injector's access to the wire (afsmc.transport.faults) ----
+    _board_ts = -1   # signing: the newest timestamp the board has accepted (as modelled)
+
+    @staticmethod
+    def _signing_ts(frame: bytes) -> int | None:
+        """The signature's timestamp of a signed MAVLink 2 frame, else None."""
+        if len(frame) < 12 or frame[0] != STX or not frame[2] & IFLAG_SIGNED:
+            return None
+        off = 10 + frame[1] + 2 + 1
+        if len(frame) < off + 6 + 6:
+            return None
+        return int.from_bytes(frame[off:off + 6], "little")
+
+    def _note_sent(self, frame: bytes) -> bool:
+        """Signing: would the board take this intact frame (its timestamp newer than the
+        last it took)? Keeps the model of the board's replay check up to date."""
+        if self.key is None:
+            return True
+        ts = self._signing_ts(frame)
+        if ts is None or ts <= self._board_ts:
+            return False
+        self._board_ts = ts
+        return True
+
+    def fault_pack(self, sample: Sample) -> list:
+        return [self.encode_sample(sample)]
+
+    def fault_part_bits(self, part) -> int:
+        return 8 * len(part)
+
+    @staticmethod
+    def _flip(data: bytes, bits: list[int]) -> bytes:
+        b = bytearray(data)
+        for i in bits:
+            b[i // 8] ^= 1 << (i % 8)
+        return bytes(b)
+
+    def fault_send(self, parts: list, sim_time_us: int) -> list[bool]:
+        payload = struct.pack("<QBB", sim_time_us & 0xFFFFFFFFFFFFFFFF, BOARD_SYSID, BOARD_COMPID)
+        self.send_bytes(self.codec.pack(self._id_sim_time, self._crc_sim_time, payload))
+        out = []
+        for frame, bits in parts:
+            if bits is not None:
+                self.send_bytes(self._flip(frame, bits), note=False)
+                out.append(False)
+                continue
+            ok = self._note_sent(frame)
+            self.send_bytes(frame, note=False)
+            out.append(ok)
+        return out
+
+    def fault_recv(self, timeout_s: float):
+        deadline = time.monotonic() + timeout_s
+        while True:
+            data = self._recv_datagram(deadline - time.monotonic())
+            if data is None:
+                return None
+            reply = self.decode_thrust(data)
+            if reply is not None:
+                return reply, data
+            if time.monotonic() >= deadline:
+                return None
+
+    def fault_corrupt_reply(self, raw, bits: list[int]) -> bool:
+        return self.decode_thrust(self._flip(raw, bits)) is None
 
     def recv_reply(self, timeout_s: float) -> StepReply | None:
         deadline = time.monotonic() + timeout_s

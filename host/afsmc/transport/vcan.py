@@ -416,7 +416,7 @@ class VcanLink(BoardLink):
                           detail=int(d["detail"]))
 
     def report(self, timeout_s: float = 1.0) -> BoardReport:
-        want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "TIMING"}
+        want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D", "TIMING"}
         ids = {self.msgs[n].frame_id for n in want}
         self._inbox = [m for m in self._inbox if m.arbitration_id not in ids]  # no stale parts
         self.command_code(self.commands["STATUS_REQUEST"], timeout_s, keep_others=True)
@@ -428,8 +428,8 @@ class VcanLink(BoardLink):
             parts[got[0]] = got[1]
         st = parts["STATUS"]
         counters: dict[str, int] = {}
-        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
-            counters.update({k: int(v) for k, v in parts[n].items()})
+        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D"):
+            counters.update({k: int(v) for k, v in parts[n].items() if k != "reserved"})
         t = parts["TIMING"]
         faults = {k[len("fault_"):]: bool(v) for k, v in st.items() if k.startswith("fault_")}
         return BoardReport(mode=as_enum(BoardMode, label(st["mode"])), faults=faults, counters=counters,
@@ -477,6 +477,61 @@ class VcanLink(BoardLink):
                          s_q4=int(tel_a["s"]) if tel_a else None,
                          d_hat_uN=int(tel_a["d_hat"]) if tel_a else None,
                          k_uN=int(tel_b["K"]) if tel_b else None)
+
+    # ---- the fault injector's access to the wire (afsmc.transport.faults) ----
+    fault_can_bus = True
+    # error frames as a bus controller reports them (linux/can/error.h)
+    ERR_PROT, ERR_BUSOFF, ERR_RESTARTED = 0x008, 0x040, 0x100
+    ERR_PROT_LOC_CRC_SEQ = 0x08
+
+    def fault_pack(self, sample: Sample) -> list:
+        r = sample.raw
+        seq = sample.seq % 256
+        return [self.encode("SETPOINT_POS", z_d=r.z_d_um, z_d_dot=r.z_d_dot_um_s, seq=seq),
+                self.encode("SETPOINT_ACC", z_d_ddot=r.z_d_ddot_um_s2, seq=seq,
+                            time=sample.time_us % (1 << 32)),
+                self.encode("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq)]
+
+    def fault_part_bits(self, part) -> int:
+        # a classic data frame: SOF, 11-bit ID, RTR, IDE, r0, DLC, data, 15-bit CRC
+        return 1 + 11 + 3 + 4 + 8 * (len(part[1]) if part else 8) + 15
+
+    def send_error_frame(self, classes: int, data: bytes = bytes(8)) -> None:
+        """An error frame (CAN_ERR_FLAG | classes), as a controller reports a bus error."""
+        self._send_bus(can.Message(arbitration_id=classes, is_error_frame=True, is_extended_id=False,
+                                   dlc=8, data=data, channel=self.channel, timestamp=time.time()))
+
+    def _crc_error(self) -> None:
+        # a protocol violation located in the CRC sequence: what every node's controller
+        # reports for a frame with flipped bits (and the frame is not received)
+        self.send_error_frame(self.ERR_PROT, bytes([0, 0, 0, self.ERR_PROT_LOC_CRC_SEQ, 0, 0, 0, 0]))
+
+    def fault_send(self, parts: list, sim_time_us: int) -> list[bool]:
+        batch = [self.encode("SIM_TIME", time=sim_time_us % (1 << 32))]
+        out = []
+        for part, bits in parts:
+            if bits is not None:
+                self.send_many(batch)
+                batch = []
+                self._crc_error()
+                out.append(False)
+            else:
+                batch.append(part)
+                out.append(True)
+        if batch:
+            self.send_many(batch)
+        return out
+
+    def fault_recv(self, timeout_s: float):
+        r = self.recv_reply(timeout_s)
+        return None if r is None else (r, None)
+
+    def fault_corrupt_reply(self, raw, bits: list[int]) -> bool:
+        self._crc_error()
+        return True
+
+    def fault_bus_event(self, event: str) -> None:
+        self.send_error_frame(self.ERR_BUSOFF if event == "bus_off" else self.ERR_RESTARTED)
 
     def _requeue(self, dec: tuple[str, dict]) -> None:
         """Put a decoded frame back at the head of the inbox (re-encoded from its raw values)."""

@@ -1,0 +1,98 @@
+"""The `faults` object of a SIL run's metrics.json: what was injected, what the board counted,
+what the host saw and did, and what it cost the depth error, window by window."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from afsmc.faultspec import FaultConfig
+
+# the board's counters that faults move (CAN and MAVLink names; a link reports its own)
+BOARD_COUNTERS = ("drop_stale_seq", "drop_repeated_seq", "drop_unpaired", "drop_out_of_range",
+                  "drop_bad_length", "drop_unknown_id", "watchdog_trips", "setpoint_stale",
+                  "bus_errors", "bus_off", "link_lost", "rx_ok", "steps",
+                  "link_rx_bad_crc", "link_rx_garbage", "link_rx_replay", "link_rx_unknown_id",
+                  "link_rx_bad_value")
+
+
+def fault_windows(cfg: FaultConfig) -> list[dict[str, Any]]:
+    """The timed faults as windows [start, end) (a board reset is an instant)."""
+    out = [{"kind": "outage", "start_s": w.start_s, "end_s": w.end_s} for w in cfg.outage]
+    out += [{"kind": "bus_off", "start_s": w.start_s, "end_s": w.end_s} for w in cfg.bus_off]
+    out += [{"kind": "board_reset", "start_s": at, "end_s": at} for at in cfg.board_reset]
+    return sorted(out, key=lambda w: w["start_s"])
+
+
+def window_costs(t: np.ndarray, err: np.ndarray, windows: list[dict[str, Any]],
+                 threshold_m: float, run_end_s: float) -> list[dict[str, Any]]:
+    """For each window: the worst |error| during it and after it (until the next window or the
+    end of the run), and the time from its end until |error| is within threshold_m and stays
+    there up to that point (None: it never came back within the run)."""
+    a = np.abs(err)
+    out = []
+    for i, w in enumerate(windows):
+        nxt = windows[i + 1]["start_s"] if i + 1 < len(windows) else run_end_s + 1.0
+        during = (t >= w["start_s"]) & (t < max(w["end_s"], w["start_s"] + 1e-12))
+        after = (t >= w["end_s"]) & (t < nxt)
+        row = dict(w)
+        row["max_error_during_m"] = float(a[during].max()) if during.any() else None
+        row["max_error_after_m"] = float(a[after].max()) if after.any() else None
+        rec = None
+        if after.any():
+            idx = np.flatnonzero(after)
+            over = idx[a[idx] > threshold_m]
+            if over.size == 0:
+                rec = 0.0
+            elif over[-1] < idx[-1]:
+                rec = float(t[over[-1] + 1] - w["end_s"])
+        row["recover_s"] = rec
+        out.append(row)
+    return out
+
+
+def faults_object(cfg: FaultConfig, ctrl, trace, fault_free: dict[str, Any],
+                  report_end, dt_s: float) -> dict[str, Any]:
+    st = ctrl.stats
+    threshold = 2.0 * fault_free["max_error_late_m"]
+    windows = window_costs(trace.t, trace.error, fault_windows(cfg), threshold,
+                           float(trace.t[-1]) if trace.t.size else 0.0)
+    counters = report_end.counters if report_end is not None else {}
+    board = {k: int(counters[k]) for k in BOARD_COUNTERS if k in counters}
+    probes = [e for e in st.events if e["event"] == "failsafe_probe"]
+    rms = float(np.sqrt(np.mean(np.square(trace.error)))) if trace.t.size else 0.0
+    return {
+        "config": cfg.describe(),
+        "injected": ctrl.injected(),
+        "board_counted": board,
+        "board_counted_note": ("the board's counters at the end of the run"
+                               + (" (since its last restart)" if cfg.board_reset else "")),
+        "host": {
+            "replies_expected": st.replies_expected,
+            "replies_unexpected": st.replies_unexpected,
+            "corrupt_caught_by_crc": st.corrupt_caught,
+            "corrupt_undetected": st.corrupt_undetected,
+            "esc_hold_steps": st.esc_hold_steps,
+            "esc_neutral_steps": st.esc_neutral_steps,
+            "esc_stale_ignored": st.esc_stale_ignored,
+            "watchdog_probes": st.probes,
+        },
+        "failsafe": {
+            "entries_seen": st.failsafe_entries,
+            "time_s": st.failsafe_steps * dt_s,
+            "time_not_armed_s": st.not_armed_steps * dt_s,
+            "board_watchdog_trips": board.get("watchdog_trips"),
+            "after_last_sample_s": [p["after_last_sample_s"] for p in probes],
+            "board_time_s": [p["board_time_s"] for p in probes],
+        },
+        "rearms": st.rearms,
+        "reconfigures": st.reconfigures,
+        "board_resets": st.board_resets,
+        "disarmed_seen": st.disarmed_seen,
+        "windows": windows,
+        "recover_threshold_m": threshold,
+        "fault_free": {k: fault_free.get(k) for k in ("rms_error_m", "max_error_late_m", "u_sha256")},
+        "rms_error_ratio": rms / fault_free["rms_error_m"] if fault_free.get("rms_error_m") else None,
+        "events": st.events[:200],
+    }
