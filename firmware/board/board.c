@@ -9,6 +9,10 @@
 
 /* ARM refusal detail when the board's own limits are inconsistent (not an afsmc_status_t). */
 #define BOARD_DETAIL_THR_MIN_MAX 100u
+/* ARM refused: the board's limits lie outside the core's clamp (BRD_THR_MIN > CTL_THR_LIM or
+ * BRD_THR_MAX < -CTL_THR_LIM): clamping into them would push |u| beyond the thruster's range
+ * (found by fuzzing, tests/fuzz/regressions/params). */
+#define BOARD_DETAIL_THR_OUTSIDE 101u
 
 static uint32_t sat_add_u32(uint32_t a, uint32_t b)
 {
@@ -140,8 +144,11 @@ board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
     if (b->mode == BOARD_ARMED) {
         return BOARD_CMD_ALREADY;
     }
-    if (b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_MAX]) {
-        *detail = (uint8_t)BOARD_DETAIL_THR_MIN_MAX;
+    if (b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_MAX] ||
+        b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_LIM] ||
+        b->param[BOARD_P_THR_MAX] < -b->param[BOARD_P_THR_LIM]) { /* THR_LIM >= 1: no overflow */
+        *detail = (uint8_t)(b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_MAX]
+                                ? BOARD_DETAIL_THR_MIN_MAX : BOARD_DETAIL_THR_OUTSIDE);
         b->last_config_status = *detail;
         b->fault_config = true;
         inc(&b->cnt.cmd_rejected);
@@ -397,6 +404,22 @@ void board_step(board_t *b, board_output_t *o)
     o->k_uN = co.k_uN;
     div = (uint32_t)b->param[BOARD_P_TELEM_DIV];
     o->publish_telemetry = (div <= 1u) || (b->cnt.steps % div) == 0u;
+}
+
+void board_repeat_output(const board_t *b, board_output_t *o)
+{
+    if (b->mode != BOARD_ARMED) {
+        o->thrust_uN = 0;
+        o->mode = (uint8_t)b->mode;
+        o->limited = false;
+        o->core_sat = false;
+        o->setpoint_stale = false;
+        o->forced_zero = true;
+        o->s_q4 = 0;
+        o->d_hat_uN = 0;
+        o->k_uN = 0;
+        o->publish_telemetry = false;
+    }
 }
 
 void board_count_drop(board_t *b, board_drop_t reason)

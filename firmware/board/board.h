@@ -192,6 +192,12 @@ board_drop_t board_on_sample(board_t *b, const board_sample_t *smp);
 /* One control step on the latest sample and setpoint. Thrust zero unless ARMED with both. */
 void board_step(board_t *b, board_output_t *out);
 
+/* The answer to a repeated sample (lockstep: the host lost the THRUST): *o holds the last
+ * step's output; a board no longer ARMED (watchdog, bus-off, disarm since) answers it with
+ * thrust zero, forced_zero and its mode now, never the old thrust (found by fuzzing,
+ * tests/fuzz/regressions/can). */
+void board_repeat_output(const board_t *b, board_output_t *o);
+
 /* Counters fed by links. */
 void board_count_drop(board_t *b, board_drop_t reason);
 void board_count_drops(board_t *b, board_drop_t reason, uint32_t n);

@@ -234,7 +234,9 @@ static void on_state(board_can_t *c, const board_can_frame_t *f)
         if (c->lockstep && c->have_out && b->have_sample && c->last_out.seq == b->sample.seq &&
             b->sample.seq == (uint32_t)m.seq && b->sample.depth_um == s.depth_um &&
             b->sample.velocity_um_s == s.velocity_um_s) {
-            publish_output(c, &c->last_out); /* the host lost the THRUST: the same one again */
+            board_output_t again = c->last_out; /* the host lost the THRUST: the same again */
+            board_repeat_output(c->board, &again);
+            publish_output(c, &again);
         }
         return;
     }

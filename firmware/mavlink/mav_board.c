@@ -647,7 +647,9 @@ static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     }
     if (board_on_setpoint(mb->board, &sp) != BOARD_DROP_COUNT) {
         if (mb->lockstep && is_last_sample(mb, &smp, &sp, t_us)) {
-            send_thrust(mb, &mb->last_out); /* the host lost our answer: the same one again */
+            board_output_t again = mb->last_out; /* the host lost our answer: the same again */
+            board_repeat_output(mb->board, &again);
+            send_thrust(mb, &again);
             return MAV_RX_ACCEPTED;
         }
         return MAV_RX_BAD_VALUE; /* counted by the board (stale, repeated) */

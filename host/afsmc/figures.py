@@ -81,3 +81,43 @@ def run_figures(trace: Trace, out_dir: Path, label: str,
         tracking_error(runs, out_dir / "error.png", f"Tracking error ({label})", phi_over_lambda),
         disturbance_estimate(runs, out_dir / "disturbance.png", f"Disturbance estimate ({label})"),
     ]
+
+
+def fault_error(trace: Trace, path: Path, faults: dict, title: str = "Tracking error with faults",
+                phi_over_lambda: float | None = None) -> Path:
+    """The error plot with the fault windows shaded (outage, bus-off), board resets and the
+    host's events (FAILSAFE seen, re-armed) marked, and the recovery threshold (2x the
+    fault-free late max error)."""
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    ax.plot(trace.t, trace.error * 1e3, lw=0.8, color="C0", label="error with faults")
+    colours = {"outage": "C3", "bus_off": "C1"}
+    seen: set[str] = set()
+    for w in faults.get("windows", []):
+        kind = w["kind"]
+        lab = None if kind in seen else kind.replace("_", " ")
+        seen.add(kind)
+        if w["end_s"] > w["start_s"]:
+            ax.axvspan(w["start_s"], w["end_s"], color=colours.get(kind, "C4"), alpha=0.3, label=lab)
+        else:
+            ax.axvline(w["start_s"], color="C4", lw=1.2, ls="--", label=lab)
+    marks = {"failsafe_seen": ("C3", "v", "FAILSAFE seen"), "rearmed": ("C2", "^", "re-armed")}
+    for ev in faults.get("events", []):
+        m = marks.get(ev["event"])
+        if m is None:
+            continue
+        lab = None if ev["event"] in seen else m[2]
+        seen.add(ev["event"])
+        ax.plot([ev["t_s"]], [0.0], marker=m[1], color=m[0], ms=7, ls="none", label=lab)
+    thr = faults.get("recover_threshold_m")
+    if thr:
+        for sgn in (1, -1):
+            ax.axhline(sgn * thr * 1e3, color="grey", ls=":", lw=1,
+                       label="2x fault-free late max error" if sgn > 0 else None)
+    if phi_over_lambda is not None:
+        for sgn in (1, -1):
+            ax.axhline(sgn * phi_over_lambda * 1e3, color="k", ls="--", lw=0.6, alpha=0.5,
+                       label="$\\phi/\\lambda$" if sgn > 0 else None)
+    ax.set(xlabel="time [s]", ylabel="error $\\tilde z$ [mm]", title=title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", framealpha=0.9, fontsize=8)
+    return _save(fig, path)

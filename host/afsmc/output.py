@@ -45,7 +45,11 @@ def draw_figures(out: Path, trace: Trace, metrics: dict[str, Any],
     from afsmc import figures  # matplotlib is slow to import: only when drawing
 
     label = f"{metrics.get('controller', '?')}, {metrics.get('transport', '?')}"
-    return figures.run_figures(trace, out, label, phi_over_lambda)
+    paths = figures.run_figures(trace, out, label, phi_over_lambda)
+    if metrics.get("faults"):
+        paths.append(figures.fault_error(trace, out / "error_faults.png", metrics["faults"],
+                                         f"Tracking error with faults ({label})", phi_over_lambda))
+    return paths
 
 
 def write_run(out_dir: Path | str, trace: Trace, metrics: dict[str, Any],
