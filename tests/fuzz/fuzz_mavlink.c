@@ -153,7 +153,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             static const uint16_t cmds[4] = {400u, 512u, 520u, 54100u};
             (void)fill(&in, (uint8_t *)&c, (uint8_t)sizeof(c));
             if ((rec & 0x40u) != 0u) {
-                c.command = cmds[rec & 3u];
+                c.command = cmds[(rec >> 3) & 3u];
                 c.target_system = 1u;
                 c.target_component = 1u;
             }
@@ -171,7 +171,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             break;
         }
         case 5: {
-            uint32_t id = k_other[rec & 7u];
+            uint32_t id = k_other[(rec >> 3) & 7u];
             uint8_t len = (uint8_t)(fuzz_u8(&in) % 100u);
             if ((rec & 0x40u) != 0u) {
                 id = fuzz_u32(&in) & 0xFFFFFFu;
