@@ -337,7 +337,8 @@ class FaultyLinkController:
                 self._tel = (r.s_q4, r.d_hat_uN or 0, r.k_uN or 0)
         if applied:
             word = self._cmd_word
-        elif self._cmd_t is not None and t - self._cmd_t <= self.cfg.esc_hold_s + 1e-9:
+        elif self._cmd_t is not None and t - self._cmd_t < self.cfg.esc_hold_s - 1e-9:
+            # non-neutral until exactly esc_hold_s after the last command (whole periods)
             word = self._cmd_word
             st.esc_hold_steps += 1
         else:
