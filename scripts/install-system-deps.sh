@@ -13,6 +13,7 @@ PACKAGES=(
   qemu-system-x86 linux-image-amd64 busybox-static
   qemu-user
   can-utils iproute2 kmod
+  clang libclang-rt-14-dev
 )
 
 missing=()

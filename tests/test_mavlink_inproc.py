@@ -255,3 +255,52 @@ def test_link_init_gives_the_same_unsigned_link_whatever_the_memory_held(so):
             [0] * 13, 1, 1, 0, False), hex(fill)
         images.append(buf.raw[:n])
     assert images[0] == images[1]
+
+
+# ---------------------------------------------------------------- faults (issue 12)
+
+
+def _thrusts(d, frames: list[bytes]) -> list:
+    mav = d.MAVLink(None)
+    out = []
+    for f in frames:
+        for m in mav.parse_buffer(f) or []:
+            if m.get_type() == "AFSMC_THRUST":
+                out.append(m)
+    return out
+
+
+def _sim_time(peer: Peer, t_us: int) -> bytes:
+    return peer.d.MAVLink_afsmc_sim_time_message(t_us, 1, 1).pack(peer.mav)
+
+
+def test_sim_time_trips_the_watchdog_and_a_repeated_sample_then_gets_zero_thrust(so):
+    """AFSMC_SIM_TIME runs the lockstep watchdog with no sample; the resend of the last
+    sample after FAILSAFE is answered with thrust zero (fuzzing finding, as on CAN)."""
+    b, p = Board(so), Peer()
+    d = p.d
+    assert b.rx(p.arm()) == 1
+    step1 = p.sample(1, 200_000)
+    b.rx(step1)
+    first = _thrusts(d, b.sent())[0]
+    assert first.thrust_uN != 0 and first.mode == 1
+    assert b.rx(_sim_time(p, 2000 + 20000)) == 1 and b.board()["mode"] == 1
+    b.rx(_sim_time(p, 2000 + 20001))
+    assert b.board()["mode"] == 2
+    b.sent()
+    b.rx(step1)                                   # the same sample again (the host resends)
+    again = _thrusts(d, b.sent())
+    assert [(t.seq, t.thrust_uN, t.mode, bool(t.flags & d.AFSMC_THRUST_FLAG_FORCED_ZERO))
+            for t in again] == [(1, 0, 2, True)]
+
+
+def test_with_signing_an_unsigned_sim_time_is_refused(so):
+    b = Board(so, KEY, T0)
+    signed, plain = Peer(key=KEY, timestamp=T0), Peer()
+    assert b.rx(signed.arm()) == 1
+    b.rx(signed.sample(1))
+    before = b.link()
+    assert b.rx(_sim_time(plain, 10_000_000)) == 0
+    assert delta(before, b.link()) == {"rx_unsigned": 1, "rx_datagrams": 1}
+    assert b.board()["mode"] == 1
+    assert b.rx(_sim_time(signed, 10_000_000)) == 1 and b.board()["mode"] == 2

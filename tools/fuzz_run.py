@@ -26,7 +26,8 @@ SEEDS = ROOT / "tests" / "fuzz" / "corpus"
 
 
 def run_target(target: str, seconds: int, workdir: Path = BUILD) -> dict:
-    binary = workdir / f"fuzz_{target}"
+    """One target for `seconds`; its working corpus and findings under workdir."""
+    binary = BUILD / f"fuzz_{target}"
     if not binary.exists():
         raise SystemExit(f"fuzz_run: {binary} not built: run `make fuzz-build` (needs clang)")
     corpus = workdir / "corpus" / target
@@ -45,7 +46,7 @@ def run_target(target: str, seconds: int, workdir: Path = BUILD) -> dict:
     out = p.stdout
     stat = dict(re.findall(r"stat::(\w+):\s+(\d+)", out))
     cov = re.findall(r"\bcov: (\d+) ft: (\d+) corp: (\d+)", out)
-    new = sorted(str(f.relative_to(ROOT)) for f in set(findings.glob(f"{target}-*")) - before)
+    new = sorted(str(f) for f in set(findings.glob(f"{target}-*")) - before)
     broken = re.findall(r"invariant broken: .*|runtime error: .*|ERROR: AddressSanitizer: \S+", out)
     execs = int(stat.get("number_of_executed_units", 0))
     return {"target": target, "seconds": seconds, "wall_s": round(wall, 1), "execs": execs,

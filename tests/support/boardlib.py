@@ -177,6 +177,13 @@ class InProcessBoard:
         self.lib.board_can_rx(self._can, ctypes.byref(f))
         return self.sent[start:]
 
+    def rx_error(self, classes: int) -> list[Frame]:
+        """An error frame (CAN_ERR_FLAG | classes), as the bus controller reports one."""
+        f = CanFrame(id=classes, len=8, extended=False, remote=False, error=True)
+        start = len(self.sent)
+        self.lib.board_can_rx(self._can, ctypes.byref(f))
+        return self.sent[start:]
+
     def tick(self, now_us: int) -> None:
         self.lib.board_tick(self._board, now_us % (1 << 32))
 

@@ -38,7 +38,7 @@ class CanHost:
         """COUNTERS_A..C and the mode, from one STATUS_REQUEST."""
         fr = self.b.rx(ID["BOARD_CMD"], bytes([CMD["STATUS_REQUEST"]]))
         out = {}
-        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C"):
+        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D"):
             out.update(self.decode(fr, n)[0])
         out["mode"] = self.decode(fr, "STATUS")[0]["mode"]
         return out
