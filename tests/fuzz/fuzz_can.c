@@ -54,6 +54,10 @@ static void start(void)
     tb_state_t st = {200000, 0, 0u};
     board_init(&g_board, BOARD_CLOCK_SIM, 8u);
     board_can_init(&g_can, &g_board, true, sink, NULL);
+    /* this input's limits, not the last input's (a harness bug the first long run found) */
+    (void)board_param_get(&g_board, BOARD_P_THR_LIM, &g_lim_uN);
+    (void)board_param_get(&g_board, BOARD_P_THR_MIN, &g_min_uN);
+    (void)board_param_get(&g_board, BOARD_P_THR_MAX, &g_max_uN);
     d[0] = (uint8_t)TB_CMD_ARM;
     frame(TB_ID_BOARD_CMD, d, 1u);
     FUZZ_CHECK(board_mode(&g_board) == BOARD_ARMED);
