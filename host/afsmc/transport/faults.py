@@ -270,6 +270,10 @@ class FaultyLinkController:
         owners: list[tuple[Sample, bool]] = []
         for u in self._pop_due(self.to_q):
             s, ps, fs = u.payload
+            if cut is not None:  # in flight when the outage began: lost too
+                ch.count["bus_off" if busoff is not None else "outage"] += sum(
+                    not lost for lost, _ in fs)
+                continue
             for i, (p, (lost, bits)) in enumerate(zip(ps, fs)):
                 if lost:
                     continue
@@ -321,6 +325,9 @@ class FaultyLinkController:
         applied = False
         for u in self._pop_due(self.from_q):
             r: StepReply = u.payload
+            if cut is not None:  # in flight when the outage began: lost too
+                fr.count["bus_off" if busoff is not None else "outage"] += 1
+                continue
             full = self._full.get(r.seq, -1)
             if full <= self._cmd_seq:
                 st.esc_stale_ignored += 1
