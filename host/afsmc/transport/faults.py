@@ -22,8 +22,9 @@ What the vehicle does (protocol/FAULTS.md):
   sends the simulation time (SIM_TIME / AFSMC_SIM_TIME), which no fault touches (it stands for
   the board's own oscillator), so the watchdog trips on board time even when no sample comes.
 * the host's recovery, `faults.rearm`: a board seen not ARMED (FAILSAFE after the watchdog or
-  bus-off, DISARMED after a reset) is re-armed once replies have come for `after_link_s`
-  without a gap (after a reset it is configured again first); "never" leaves it so.
+  bus-off, DISARMED after a reset) is re-armed once the link has been good for `after_link_s`:
+  replies with no gap longer than the board's watchdog time (after a reset it is configured
+  again first); "never" leaves it so.
 * the control plane (configuration, ARM, status requests) is not faulted: the host's requests
   are idempotent and resent anyway; a fault there would only cost real time.
 """
@@ -185,7 +186,8 @@ class FaultyLinkController:
         # the host's view and recovery
         self.known_mode: BoardMode | str = BoardMode.ARMED
         self.last_mode: BoardMode | str | None = None
-        self._good_steps = 0
+        self._good_since: float | None = None
+        self._last_reply_t: float | None = None
         self._last_state_t: float | None = None   # board time of the last sample it accepted
         self._probe_done = False
         self._busoff_state = False
@@ -377,7 +379,7 @@ class FaultyLinkController:
             self.stats.disarmed_seen += 1
             self._event(t, "disarmed_seen")
         self.known_mode = mode
-        self._good_steps = 0
+        self._good_since = None
 
     def _probe(self, t: float) -> None:
         self._probe_done = False
@@ -392,11 +394,18 @@ class FaultyLinkController:
                         watchdog_trips=int(rep.counters.get("watchdog_trips", 0)))
 
     def _recover(self, t: float, good: bool) -> None:
+        """The link is good while no gap between replies exceeds the board's watchdog time
+        (what the board itself tolerates); re-arm once it has been good for after_link_s."""
         after = self.cfg.rearm_after_s
         if after is None:
             return
-        self._good_steps = self._good_steps + 1 if good else 0
-        if self._good_steps * self.dt < after - 1e-9:
+        if good:
+            if self._good_since is None:
+                self._good_since = t
+            self._last_reply_t = t
+        elif self._last_reply_t is None or t - self._last_reply_t > self.wdg_s + 1e-9:
+            self._good_since = None
+        if self._good_since is None or t - self._good_since < after - 1e-9:
             return
         mode = self.known_mode
         if mode == BoardMode.DISARMED:
@@ -408,7 +417,7 @@ class FaultyLinkController:
         self._last_seq = None      # ARM resets the board's sequence trackers
         self._stepped = None
         self.known_mode = BoardMode.ARMED
-        self._good_steps = 0
+        self._good_since = None
 
     def _board_reset(self, t: float) -> None:
         if self.restart is None:
