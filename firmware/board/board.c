@@ -9,6 +9,10 @@
 
 /* ARM refusal detail when the board's own limits are inconsistent (not an afsmc_status_t). */
 #define BOARD_DETAIL_THR_MIN_MAX 100u
+/* ARM refused: the board's limits lie outside the core's clamp (BRD_THR_MIN > CTL_THR_LIM or
+ * BRD_THR_MAX < -CTL_THR_LIM): clamping into them would push |u| beyond the thruster's range
+ * (found by fuzzing, tests/fuzz/regressions/params). */
+#define BOARD_DETAIL_THR_OUTSIDE 101u
 
 static uint32_t sat_add_u32(uint32_t a, uint32_t b)
 {
@@ -194,8 +198,11 @@ board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
     if (b->mode == BOARD_ARMED) {
         return BOARD_CMD_ALREADY;
     }
-    if (b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_MAX]) {
-        *detail = (uint8_t)BOARD_DETAIL_THR_MIN_MAX;
+    if (b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_MAX] ||
+        b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_LIM] ||
+        b->param[BOARD_P_THR_MAX] < -b->param[BOARD_P_THR_LIM]) { /* THR_LIM >= 1: no overflow */
+        *detail = (uint8_t)(b->param[BOARD_P_THR_MIN] > b->param[BOARD_P_THR_MAX]
+                                ? BOARD_DETAIL_THR_MIN_MAX : BOARD_DETAIL_THR_OUTSIDE);
         b->last_config_status = *detail;
         b->fault_config = true;
         inc(&b->cnt.cmd_rejected);
@@ -313,6 +320,42 @@ static void advance_time(board_t *b, uint32_t now)
     }
 }
 
+/* BOARD_CLOCK_SIM: the clock moves forward only; a setpoint stamped before the board's clock
+ * (a delayed one) leaves it where it is. */
+static void advance_sim_time(board_t *b, uint32_t now)
+{
+    uint32_t d;
+    if (b->time_valid && !elapsed_us(now, b->now_us, &d)) {
+        return;
+    }
+    advance_time(b, now);
+}
+
+void board_on_sim_time(board_t *b, uint32_t now_us)
+{
+    if (b->clock == BOARD_CLOCK_SIM && b->time_valid) {
+        advance_sim_time(b, now_us);
+    }
+}
+
+void board_on_bus_error(board_t *b, bool bus_off, bool restarted)
+{
+    inc(&b->cnt.bus_errors);
+    if (bus_off) {
+        if (!b->fault_bus_off) {
+            inc(&b->cnt.bus_off);
+        }
+        b->fault_bus_off = true;
+        if (b->mode == BOARD_ARMED) {
+            inc(&b->cnt.link_lost);
+            set_mode(b, BOARD_FAILSAFE);
+        }
+    }
+    if (restarted) {
+        b->fault_bus_off = false;
+    }
+}
+
 void board_tick(board_t *b, uint32_t now_us)
 {
     if (b->clock == BOARD_CLOCK_LOCAL) {
@@ -348,7 +391,7 @@ board_drop_t board_on_setpoint(board_t *b, const board_setpoint_t *sp)
     b->setpoint_seq_valid = true;
     b->have_setpoint = true;
     if (b->clock == BOARD_CLOCK_SIM) {
-        advance_time(b, sp->time_us);
+        advance_sim_time(b, sp->time_us);
     }
     return BOARD_DROP_COUNT;
 }
@@ -506,6 +549,22 @@ void board_step(board_t *b, board_output_t *o)
     o->publish_telemetry = (div <= 1u) || (b->cnt.steps % div) == 0u;
 }
 
+void board_repeat_output(const board_t *b, board_output_t *o)
+{
+    if (b->mode != BOARD_ARMED) {
+        o->thrust_uN = 0;
+        o->mode = (uint8_t)b->mode;
+        o->limited = false;
+        o->core_sat = false;
+        o->setpoint_stale = false;
+        o->forced_zero = true;
+        o->s_q4 = 0;
+        o->d_hat_uN = 0;
+        o->k_uN = 0;
+        o->publish_telemetry = false;
+    }
+}
+
 void board_count_drop(board_t *b, board_drop_t reason)
 {
     if ((unsigned)reason < (unsigned)BOARD_DROP_COUNT) {
@@ -573,6 +632,7 @@ void board_get_status(const board_t *b, board_status_t *st)
     st->last_config_status = b->last_config_status;
     st->last_seq = b->sample.seq;
     st->now_us = b->now_us;
+    st->fault_bus_off = b->fault_bus_off;
 }
 
 const board_counters_t *board_counters(const board_t *b)

@@ -29,6 +29,7 @@ extern "C" {
 
 /* 11-bit identifiers. Host -> board. */
 #define TB_ID_BOARD_CMD    0x080u
+#define TB_ID_SIM_TIME     0x0C0u
 #define TB_ID_STATE        0x100u
 #define TB_ID_SETPOINT_POS 0x101u
 #define TB_ID_SETPOINT_ACC 0x102u
@@ -48,9 +49,11 @@ extern "C" {
 #define TB_ID_COUNTERS_B   0x1F2u
 #define TB_ID_COUNTERS_C   0x1F3u
 #define TB_ID_TIMING       0x1F4u
+#define TB_ID_COUNTERS_D   0x1F5u
 
 /* Payload lengths (DLC), exactly as in the DBC. */
 #define TB_LEN_BOARD_CMD    1u
+#define TB_LEN_SIM_TIME     4u
 #define TB_LEN_STATE        8u
 #define TB_LEN_SETPOINT_POS 8u
 #define TB_LEN_SETPOINT_ACC 8u
@@ -67,6 +70,12 @@ extern "C" {
 #define TB_LEN_STATUS       8u
 #define TB_LEN_COUNTERS     8u
 #define TB_LEN_TIMING       8u
+
+/* Error frames (a bus controller's report, never a data frame): the classes in the
+ * identifier the board acts on. The values are Linux's (linux/can/error.h: CAN_ERR_BUSOFF,
+ * CAN_ERR_RESTARTED); an MCU's HAL maps its controller's status onto them. */
+#define TB_ERR_BUSOFF    0x040u
+#define TB_ERR_RESTARTED 0x100u
 
 /* Value ranges of the host's signals: the board layer's (board.h, BOARD_*_MIN/MAX); the DBC
  * states the same in SI (tests/test_board_proto.py checks pack/unpack at the edges). */
@@ -103,6 +112,7 @@ typedef struct { int32_t z_d_ddot_um_s2; uint8_t seq; uint32_t time_us; } tb_set
 typedef struct { uint32_t d1; uint32_t d2; uint8_t seq; } tb_sensor_baro_t;   /* 24-bit words */
 typedef struct { int32_t acc_z; uint8_t seq; bool acc_valid; } tb_sensor_imu_t;  /* int16 word */
 typedef struct { uint8_t index; } tb_param_read_t;
+typedef struct { uint32_t time_us; } tb_sim_time_t;
 typedef struct { uint8_t index; int32_t value; } tb_param_write_t;
 
 /* ---- board -> host ---- */
@@ -128,6 +138,7 @@ typedef struct {
     uint8_t proto_version;
     uint8_t last_seq;        /* seq of the last accepted state sample */
     uint32_t board_time_us;
+    bool fault_bus_off;      /* the bus controller is bus-off */
 } tb_status_t;
 typedef struct { uint16_t v[4]; } tb_counters_t; /* COUNTERS_A/B/C: four 16-bit counters */
 typedef struct { uint16_t jitter_max_us, jitter_mean_us, exec_max_us, overruns; } tb_timing_t;
@@ -140,6 +151,7 @@ tb_unpack_t tb_unpack_setpoint_acc(const uint8_t *data, uint8_t len, tb_setpoint
 tb_unpack_t tb_unpack_sensor_baro(const uint8_t *data, uint8_t len, tb_sensor_baro_t *out);
 tb_unpack_t tb_unpack_sensor_imu(const uint8_t *data, uint8_t len, tb_sensor_imu_t *out);
 tb_unpack_t tb_unpack_param_read(const uint8_t *data, uint8_t len, tb_param_read_t *out);
+tb_unpack_t tb_unpack_sim_time(const uint8_t *data, uint8_t len, tb_sim_time_t *out);
 tb_unpack_t tb_unpack_param_write(const uint8_t *data, uint8_t len, tb_param_write_t *out);
 
 /* Pack. Each returns the frame length and fills data[0..len-1] (data has room for 8). The

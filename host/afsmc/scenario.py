@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from afsmc.errors import ScenarioError, UserError
+from afsmc.faultspec import FaultConfig, parse_faults
 
 # --------------------------------------------------------------------------- dataclasses
 
@@ -192,6 +193,7 @@ class Scenario:
     @property
     def sensor_mode(self) -> bool:
         return self.sensor is not None
+    faults: FaultConfig = field(default_factory=FaultConfig)   # [faults] (afsmc.faultspec)
 
     def with_controller(self, **changes: Any) -> Scenario:
         return replace(self, controller=replace(self.controller, **changes))
@@ -238,7 +240,7 @@ _DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
     "noise": {"std_N": (_NUM, True), "cutoff_hz": (_NUM, True), "seed": (_INT, True)},
 }
 _TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial",
-             "sensor", "estimator", "thruster"}
+             "sensor", "estimator", "thruster", "faults"}
 SENSOR_KINDS = ("state", "ms5837")
 THRUSTER_KINDS = ("ideal", "first-order", "yoerger")
 _BOOL = "boolean"
@@ -458,10 +460,11 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
         i["depth_m"] = reference_at(reference, 0.0)[0]
     initial = InitialState(**i)
     sensor, estimator, thruster = _parse_sensor_mode(chk, data, sim)
+    faults = parse_faults(data["faults"], chk.fail, sim.duration_s) if "faults" in data else FaultConfig()
     return Scenario(name=name, source=source, sim=sim, plant=plant, controller=controller,
                     reference=reference, disturbance=disturbance, initial=initial,
                     description=description, raw=data, sensor=sensor, estimator=estimator,
-                    thruster=thruster)
+                    thruster=thruster, faults=faults)
 
 
 def _parse_sensor_mode(chk: _Checker, data: Mapping[str, Any], sim: SimParams):

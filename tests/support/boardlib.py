@@ -66,7 +66,8 @@ class TbCmdAck(ctypes.Structure):
 class TbStatus(ctypes.Structure):
     _fields_ = [("mode", u8), ("fault_watchdog", cbool), ("fault_config", cbool),
                 ("fault_tx", cbool), ("fault_rx_overflow", cbool), ("clock_sim", cbool),
-                ("proto_version", u8), ("last_seq", u8), ("board_time_us", u32)]
+                ("proto_version", u8), ("last_seq", u8), ("board_time_us", u32),
+                ("fault_bus_off", cbool)]
 
 
 class TbCounters(ctypes.Structure):
@@ -197,6 +198,13 @@ class InProcessBoard:
                      remote=remote, error=False)
         for i, b in enumerate(data[:8]):
             f.data[i] = b
+        start = len(self.sent)
+        self.lib.board_can_rx(self._can, ctypes.byref(f))
+        return self.sent[start:]
+
+    def rx_error(self, classes: int) -> list[Frame]:
+        """An error frame (CAN_ERR_FLAG | classes), as the bus controller reports one."""
+        f = CanFrame(id=classes, len=8, extended=False, remote=False, error=True)
         start = len(self.sent)
         self.lib.board_can_rx(self._can, ctypes.byref(f))
         return self.sent[start:]
