@@ -13,7 +13,10 @@ FUZZ_DIR    := $(BUILD)/fuzz
 FUZZ_S      ?= 60
 FUZZ_SAN    := -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
 FUZZ_WARN   := -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Werror
-FUZZ_BASE   := $(FUZZ_SAN) -g -O1 $(FUZZ_WARN) -Ifirmware/include -Ifirmware/board $(GEN_INC) -Itests/fuzz
+# the board's sensor-mode modules (firmware/board.mk's BOARD_IO_SRC; that file is read later)
+FUZZ_IO_SRC := firmware/sensor/ms5837.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
+FUZZ_IO_INC := -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust
+FUZZ_BASE   := $(FUZZ_SAN) -g -O1 $(FUZZ_WARN) -Ifirmware/include -Ifirmware/board $(FUZZ_IO_INC) $(GEN_INC) -Itests/fuzz
 FUZZ_C99    := -std=c99 -Wpedantic $(FUZZ_BASE)
 # (firmware/mavlink.mk is read after this file: its paths are spelled here)
 FUZZ_MAV_INC := $(BUILD)/mavlink/include
@@ -21,8 +24,9 @@ FUZZ_MAV_HDR := $(FUZZ_MAV_INC)/afsmc_board/mavlink.h
 FUZZ_MAV_SRC := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c
 FUZZ_MAV    := -std=gnu99 $(FUZZ_BASE) -Ifirmware/mavlink -isystem $(FUZZ_MAV_INC)/afsmc_board -isystem $(FUZZ_MAV_INC)
 FUZZ_CORE   := firmware/core/fixed.c firmware/core/afsmc.c
-FUZZ_BOARD  := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c
-FUZZ_HDRS   := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/mavlink/*.h tests/fuzz/*.h) $(GEN_C_HDR)
+FUZZ_BOARD  := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c $(FUZZ_IO_SRC)
+FUZZ_HDRS   := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/mavlink/*.h tests/fuzz/*.h \
+                          firmware/sensor/*.h firmware/estimator/*.h firmware/thrust/*.h) $(GEN_C_HDR)
 FUZZ_TARGETS := can mavlink core params
 FUZZ_BINS   := $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS))
 
@@ -39,14 +43,14 @@ $(FUZZ_DIR)/fuzz_core: tests/fuzz/fuzz_core.c $(FUZZ_CORE) $(FUZZ_HDRS) firmware
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_C99) -o $@ tests/fuzz/fuzz_core.c $(FUZZ_CORE)
 
-$(FUZZ_DIR)/fuzz_params: tests/fuzz/fuzz_params.c firmware/board/board.c firmware/mavlink/f32_fixed.c $(FUZZ_CORE) $(FUZZ_HDRS) firmware/fuzz.mk
+$(FUZZ_DIR)/fuzz_params: tests/fuzz/fuzz_params.c firmware/board/board.c firmware/mavlink/f32_fixed.c $(FUZZ_IO_SRC) $(FUZZ_CORE) $(FUZZ_HDRS) firmware/fuzz.mk
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_C99) -Ifirmware/mavlink -o $@ tests/fuzz/fuzz_params.c firmware/board/board.c \
-	  firmware/mavlink/f32_fixed.c $(FUZZ_CORE)
+	  firmware/mavlink/f32_fixed.c $(FUZZ_IO_SRC) $(FUZZ_CORE)
 
-$(FUZZ_DIR)/fuzz_mavlink: tests/fuzz/fuzz_mavlink.c $(FUZZ_MAV_SRC) firmware/board/board.c $(FUZZ_CORE) $(FUZZ_HDRS) $(FUZZ_MAV_HDR) firmware/fuzz.mk
+$(FUZZ_DIR)/fuzz_mavlink: tests/fuzz/fuzz_mavlink.c $(FUZZ_MAV_SRC) firmware/board/board.c $(FUZZ_IO_SRC) $(FUZZ_CORE) $(FUZZ_HDRS) $(FUZZ_MAV_HDR) firmware/fuzz.mk
 	@mkdir -p $(@D)
-	$(FUZZ_CC) $(FUZZ_MAV) -o $@ tests/fuzz/fuzz_mavlink.c $(FUZZ_MAV_SRC) firmware/board/board.c $(FUZZ_CORE)
+	$(FUZZ_CC) $(FUZZ_MAV) -o $@ tests/fuzz/fuzz_mavlink.c $(FUZZ_MAV_SRC) firmware/board/board.c $(FUZZ_IO_SRC) $(FUZZ_CORE)
 
 .PHONY: fuzz fuzz-build
 fuzz-build: $(FUZZ_BINS)

@@ -95,7 +95,9 @@ class BoardOutput(ctypes.Structure):
     _fields_ = [("thrust_uN", i32), ("seq", u32), ("mode", u8), ("limited", cbool),
                 ("core_sat", cbool), ("setpoint_stale", cbool), ("forced_zero", cbool),
                 ("step", u32), ("s_q4", i32), ("d_hat_uN", i32), ("k_uN", i32),
-                ("publish_telemetry", cbool)]
+                ("publish_telemetry", cbool), ("sensor_mode", cbool), ("esc_us", u16),
+                ("esc_saturated", cbool), ("baro_used", cbool), ("depth_est_um", i32),
+                ("velocity_est_um_s", i32)]
 
 
 SEND_FN = ctypes.CFUNCTYPE(cbool, ctypes.c_void_p, ctypes.POINTER(CanFrame))
