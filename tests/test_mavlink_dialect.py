@@ -18,8 +18,8 @@ def _ids(xml: Path) -> set[int]:
 
 
 def test_dialect_ids_collide_with_no_xml_that_pymavlink_ships():
-    own = _ids(DIALECT_XML)
-    assert own == set(md.DIALECT_MESSAGE_IDS)
+    own = _ids(DIALECT_XML)   # the XML is the one list of the dialect's messages
+    assert {54100, 54101, 54102, 54103, 54104} <= own
     shipped = sorted(md.shipped_xml_dir().glob("*.xml"))
     names = {p.name for p in shipped}
     assert {"common.xml", "ardupilotmega.xml"} <= names
