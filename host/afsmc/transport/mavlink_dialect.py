@@ -26,7 +26,6 @@ from types import ModuleType
 from afsmc import paths
 
 DIALECT_NAME = "afsmc_board"
-#: The dialect's own message IDs (documented in protocol/MAVLINK.md).
 _loaded: ModuleType | None = None
 
 
