@@ -133,8 +133,10 @@ def check(p: Param, groups: dict[str, dict], where: str) -> None:
         raise TableError(f"{where}: core must be a field name, optionally with [index]")
     if p.si is not None and not re.fullmatch(r"[a-z][a-z0-9_]*(\[[0-9]+\])?", p.si, re.I):
         raise TableError(f"{where}: si must be a field name, optionally with [index]")
-    if p.host_role is not None and not re.fullmatch(r"[a-z][a-z0-9_]*", str(p.host_role)):
-        raise TableError(f"{where}: host_role must be a lower-case identifier")
+    if p.host_role is not None and not re.fullmatch(r"[a-z][a-z0-9_]*(\.[a-z][a-zA-Z0-9_]*)?(\[[0-9]+\])?",
+                                                    str(p.host_role)):
+        raise TableError(f"{where}: host_role must be a lower-case identifier, or record.field, "
+                         f"optionally with [index]")
     if any(c in p.description + p.unit + p.format for c in '"\\|'):
         raise TableError(f"{where}: no quotes, backslashes or '|' in texts (C, DBC, Markdown)")
 

@@ -9,8 +9,8 @@
 
 /* ARM refusal detail when the board's own limits are inconsistent (not an afsmc_status_t). */
 #define BOARD_DETAIL_THR_MIN_MAX 100u
-/* ARM refused: the board's limits lie outside the core's clamp (BRD_THR_MIN > CTL_THR_LIM or
- * BRD_THR_MAX < -CTL_THR_LIM): clamping into them would push |u| beyond the thruster's range
+/* ARM refused: the board's limits lie outside the core's clamp (BOARD_P_THR_MIN > BOARD_P_THR_LIM
+ * or BOARD_P_THR_MAX < -BOARD_P_THR_LIM): clamping into them would push |u| beyond the thruster's range
  * (found by fuzzing, tests/fuzz/regressions/params). */
 #define BOARD_DETAIL_THR_OUTSIDE 101u
 

@@ -35,7 +35,7 @@ KEYS = KINDS + ("seed", "rearm", "esc_hold_s")
 MAX_SEED = 2**64 - 1
 MAX_DELAY_PERIODS = 1000
 DEFAULT_REARM = "after_link_s:0.1"
-DEFAULT_ESC_HOLD_S = 0.02   # = the board's watchdog default (BRD_WDG_US): both give up together
+DEFAULT_ESC_HOLD_S = 0.02   # = the board's watchdog default: both give up together
 
 
 @dataclass(frozen=True, slots=True)

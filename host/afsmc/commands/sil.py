@@ -26,7 +26,7 @@ import time
 import traceback
 from pathlib import Path
 
-from afsmc import transport, vm
+from afsmc import params, transport, vm
 from afsmc.commands.common import add_scenario_args, scenario_from_args
 from afsmc.errors import UserError
 from afsmc.firmware import convert
@@ -331,7 +331,7 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
     binary = find_board_binary(args.board)
     raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
     values = board_params_from_raw(raw)
-    if scenario.sensor_mode:   # the board's sensor mode (BRD_MODE = 1) and its parameters
+    if scenario.sensor_mode:   # the board's mode parameter set to its sensor mode, and the rest
         if args.mode != "lockstep":
             raise UserError(f"{scenario.name}: the sensor mode runs in lockstep only")
         values.update(convert.sensor_mode_param_values(convert.sensor_mode_words(scenario)))
@@ -372,7 +372,8 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         if faults is not None:
             from afsmc.transport.faults import FaultyLinkController
 
-            wdg_s = values.get("BRD_WDG_US", 20000) * 1e-6
+            wdg = params.by_host_role("watchdog_us")
+            wdg_s = wdg.to_si(values.get(wdg.name, wdg.default))
             ctrl = FaultyLinkController(link, faults, scenario.sim.control_dt_s, values, wdg_s,
                                         restart=restart)
         else:

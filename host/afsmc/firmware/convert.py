@@ -204,7 +204,7 @@ class SensorModeWords:
     beta_q16: int
     dt_us: int
     meas_period_us: int
-    acc_lsb_q8: int               # the board's parameter word (EST_ACC_LSB); the estimator's Q16 is it * 256
+    acc_lsb_q8: int               # the board's parameter word; the estimator's Q16 is it * 256
     acc_offset_um_s2: int
     us_fwd: tuple[int, ...]
     thrust_fwd_mN: tuple[int, ...]
@@ -240,15 +240,15 @@ def sensor_mode_words(scenario) -> SensorModeWords:
 
 
 def sensor_mode_param_values(w: SensorModeWords) -> dict[str, int]:
-    """The board's parameter words (by name, protocol/parameters.toml) of the sensor mode."""
-    out: dict[str, int] = {"BRD_MODE": 1}
-    out.update({f"SNS_PROM{k}": v for k, v in enumerate(w.prom)})
-    out.update({"SNS_DENSITY": w.density_g_m3, "SNS_SURFACE": w.surface_dmbar,
-                "EST_ALPHA": w.alpha_q16, "EST_BETA": w.beta_q16,
-                "EST_SNS_PERIOD": w.meas_period_us, "EST_ACC_LSB": w.acc_lsb_q8,
-                "EST_ACC_OFS": w.acc_offset_um_s2, "THR_COUNT": w.thr_count,
-                "THR_FMIN": w.f_min_uN})
-    for side, us, n in (("F", w.us_fwd, w.thrust_fwd_mN), ("R", w.us_rev, w.thrust_rev_mN)):
-        out.update({f"THR_US_{side}{k}": v for k, v in enumerate(us)})
-        out.update({f"THR_N_{side}{k}": v for k, v in enumerate(n)})
+    """The board's parameter words of the sensor mode, by name: the table marks each with the
+    SensorModeWords field that fills it (host_role "sensor_words.<field>[index]"), and the
+    mode parameter (host_role "board_mode") with 1, the sensor mode."""
+    from afsmc import params
+
+    out: dict[str, int] = {params.by_host_role("board_mode").name: 1}
+    for p in params.table():
+        if p.host_role is not None and p.host_role.startswith("sensor_words."):
+            field, index = params.split_field(p.host_role[len("sensor_words."):])
+            value = getattr(w, field)
+            out[p.name] = value if index is None else value[index]
     return out

@@ -554,7 +554,8 @@ class LinkController:
         self.last_mode = reply.mode
         if reply.esc_us is None:
             raise LinkError(f"{self.link.name}: the board answered sample seq {sample.seq} "
-                            "without an ESC command: is BRD_MODE = 1 (sensor mode)?")
+                            f"without an ESC command: is {params.by_host_role('board_mode').name} "
+                            f"= 1 (sensor mode)?")
         if reply.s_q4 is not None:
             self._tel = (reply.s_q4, reply.d_hat_uN or 0, reply.k_uN or 0)
         s_q4, d_hat, k = self._tel
