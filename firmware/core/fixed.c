@@ -34,16 +34,6 @@ static int64_t from_mag(uint64_t m, bool neg)
     return (int64_t)m;
 }
 
-int32_t fx_add_sat_s32(int32_t a, int32_t b, bool *sat)
-{
-    return fx_sat_s64_to_s32((int64_t)a + (int64_t)b, sat);
-}
-
-int32_t fx_sub_sat_s32(int32_t a, int32_t b, bool *sat)
-{
-    return fx_sat_s64_to_s32((int64_t)a - (int64_t)b, sat);
-}
-
 int64_t fx_add_sat_s64(int64_t a, int64_t b, bool *sat)
 {
     if (b > 0 && a > INT64_MAX - b) {
@@ -103,64 +93,9 @@ int64_t fx_rshift_round_s64(int64_t x, unsigned n)
     return from_mag(fx_rshift_round_u64(mag_u64(x), n), x < 0);
 }
 
-int64_t fx_lshift_sat_s64(int64_t x, unsigned n, bool *sat)
-{
-    uint64_t m;
-    uint64_t lim;
-    if (x == 0 || n == 0u) {
-        return x;
-    }
-    if (n > 63u) {
-        flag(sat);
-        return x < 0 ? INT64_MIN : INT64_MAX;
-    }
-    m = mag_u64(x);
-    lim = (x < 0 ? ((uint64_t)1 << 63) : (uint64_t)INT64_MAX) >> n;
-    if (m > lim) {
-        flag(sat);
-        return x < 0 ? INT64_MIN : INT64_MAX;
-    }
-    return from_mag(m << n, x < 0);
-}
-
 int64_t fx_mul_s32(int32_t a, int32_t b)
 {
     return (int64_t)a * (int64_t)b; /* |a*b| <= 2^62: no overflow */
-}
-
-int32_t fx_mul_q_s32(int32_t a, int32_t b, unsigned n, bool *sat)
-{
-    return fx_sat_s64_to_s32(fx_rshift_round_s64(fx_mul_s32(a, b), n), sat);
-}
-
-int64_t fx_mul_s64_q30(int64_t x, int32_t w)
-{
-    const int64_t xmax = ((int64_t)1 << 62) - 1;
-    bool neg;
-    uint64_t m;
-    uint64_t wm;
-    uint64_t hi;
-    uint64_t lo;
-    uint64_t r;
-    if (x > xmax) {
-        x = xmax;
-    } else if (x < -xmax) {
-        x = -xmax;
-    }
-    if (w > AFSMC_FX_ONE_Q30_) {
-        w = AFSMC_FX_ONE_Q30_;
-    } else if (w < -AFSMC_FX_ONE_Q30_) {
-        w = -AFSMC_FX_ONE_Q30_;
-    }
-    neg = (x < 0) != (w < 0);
-    m = mag_u64(x);                       /* < 2^62 */
-    wm = (uint64_t)fx_abs_u32(w);         /* <= 2^30 */
-    /* m * wm = hi * 2^32 + lo with hi = (m >> 32) * wm (< 2^60), lo = (m & 0xffffffff) * wm. */
-    hi = (m >> 32) * wm;
-    lo = (m & 0xffffffffu) * wm;          /* < 2^62 */
-    /* (hi * 2^32 + lo) / 2^30 = hi * 4 + lo / 2^30 ; hi * 4 < 2^62 */
-    r = (hi << 2) + fx_rshift_round_u64(lo, 30u);
-    return from_mag(r, neg && r != 0u);
 }
 
 uint64_t fx_mul_u64_u32_rshift(uint64_t x, uint32_t y, unsigned n, bool *sat)
@@ -217,15 +152,6 @@ int64_t fx_mul_s64_s32_rshift(int64_t x, int32_t y, unsigned n, bool *sat)
     return from_mag(m, neg && m != 0u);
 }
 
-int64_t fx_abs_sat_s64(int64_t x, bool *sat)
-{
-    if (x == INT64_MIN) {
-        flag(sat);
-        return INT64_MAX;
-    }
-    return x < 0 ? -x : x;
-}
-
 uint64_t fx_udiv_round_u64(uint64_t n, uint64_t d)
 {
     uint64_t q = 0u;
@@ -252,29 +178,3 @@ uint64_t fx_udiv_round_u64(uint64_t n, uint64_t d)
     return q;
 }
 
-unsigned fx_msb_u64(uint64_t x)
-{
-    unsigned b = 0u;
-    while (x > 1u) {
-        x >>= 1;
-        ++b;
-    }
-    return b;
-}
-
-void fx_reciprocal_q30(uint32_t d, uint32_t *inv, unsigned *shift)
-{
-    unsigned b;
-    unsigned k;
-    uint64_t q;
-    if (d == 0u) {
-        *inv = 0u;
-        *shift = 0u;
-        return;
-    }
-    b = fx_msb_u64((uint64_t)d);         /* 2^b <= d < 2^(b+1), b <= 31 */
-    k = b + 1u;                          /* 2^(30+k)/d in (2^30, 2^31] */
-    q = fx_udiv_round_u64((uint64_t)1 << (30u + k), (uint64_t)d);
-    *inv = (uint32_t)q;
-    *shift = k;
-}

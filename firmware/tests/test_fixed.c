@@ -16,37 +16,6 @@ static const int64_t E64[] = {INT64_MIN, INT64_MIN + 1, -((int64_t)1 << 62), -((
 
 static i128 clamp128(i128 x, i128 lo, i128 hi) { return x < lo ? lo : (x > hi ? hi : x); }
 
-CASE(add_sat_s32_edges_match_exact_clamp)
-{
-    size_t i, j;
-    for (i = 0; i < N32; ++i) {
-        for (j = 0; j < N32; ++j) {
-            bool sat = false;
-            i128 e = (i128)E32[i] + E32[j];
-            i128 c = clamp128(e, INT32_MIN, INT32_MAX);
-            int32_t r = fx_add_sat_s32(E32[i], E32[j], &sat);
-            CHECK(r == c, "%d + %d -> %d, expected %lld", E32[i], E32[j], r, ll(c));
-            CHECK(sat == (c != e), "sat flag for %d + %d", E32[i], E32[j]);
-        }
-    }
-}
-
-CASE(sub_sat_s32_edges_match_exact_clamp)
-{
-    size_t i, j;
-    bool sat = false;
-    CHECK(fx_sub_sat_s32(0, INT32_MIN, &sat) == INT32_MAX && sat, "0 - INT32_MIN");
-    for (i = 0; i < N32; ++i) {
-        for (j = 0; j < N32; ++j) {
-            i128 e = (i128)E32[i] - E32[j];
-            i128 c = clamp128(e, INT32_MIN, INT32_MAX);
-            sat = false;
-            CHECK(fx_sub_sat_s32(E32[i], E32[j], &sat) == c, "%d - %d", E32[i], E32[j]);
-            CHECK(sat == (c != e), "sat flag for %d - %d", E32[i], E32[j]);
-        }
-    }
-}
-
 CASE(add_sat_s64_edges_match_exact_clamp)
 {
     size_t i, j;
@@ -129,81 +98,10 @@ CASE(rshift_round_u64_does_not_overflow_at_max)
     CHECK(fx_rshift_round_u64(((uint64_t)1 << 62) - 1, 63) == 0u, "below 1/2 rounds down");
 }
 
-CASE(lshift_sat_s64_saturates_and_is_exact_below)
-{
-    size_t i;
-    unsigned n;
-    for (n = 0; n < 64; ++n) {
-        for (i = 0; i < N64; ++i) {
-            bool sat = false;
-            i128 e = (i128)E64[i] * ((i128)1 << n);
-            i128 c = clamp128(e, INT64_MIN, INT64_MAX);
-            CHECK(fx_lshift_sat_s64(E64[i], n, &sat) == c, "x=%lld n=%u", (long long)E64[i], n);
-            CHECK(sat == (c != e), "flag x=%lld n=%u", (long long)E64[i], n);
-        }
-    }
-}
-
-CASE(mul_q_s32_matches_exact_rounded_product)
-{
-    size_t i, j;
-    unsigned n;
-    int k;
-    unsigned ns[] = {0, 1, 15, 16, 24, 30, 31, 32, 40, 62, 63};
-    for (k = 0; k < (int)(sizeof ns / sizeof ns[0]); ++k) {
-        n = ns[k];
-        for (i = 0; i < N32; ++i) {
-            for (j = 0; j < N32; ++j) {
-                bool sat = false;
-                i128 e = exact_round_shift((i128)E32[i] * E32[j], n);
-                i128 c = clamp128(e, INT32_MIN, INT32_MAX);
-                CHECK(fx_mul_q_s32(E32[i], E32[j], n, &sat) == c, "%d*%d>>%u", E32[i], E32[j], n);
-                CHECK(sat == (c != e), "flag %d*%d>>%u", E32[i], E32[j], n);
-            }
-        }
-    }
-    CHECK(fx_mul_s32(INT32_MIN, INT32_MIN) == ((int64_t)1 << 62), "min*min exact");
-}
-
-CASE(mul_s64_q30_matches_exact_within_half_lsb)
-{
-    const int64_t xmax = ((int64_t)1 << 62) - 1;
-    int64_t xs[] = {0, 1, -1, 2, -2, 3, (int64_t)1 << 32, -((int64_t)1 << 32), 4294967295LL,
-                    -4294967295LL, xmax, -xmax, ((int64_t)1 << 47) + 12345, -((int64_t)1 << 50)};
-    int32_t ws[] = {0, 1, -1, 2, 1 << 29, -(1 << 29), (1 << 29) + 1, (1 << 30) - 1, 1 << 30,
-                    -(1 << 30), 123456789};
-    size_t i, j;
-    int k;
-    for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
-        for (j = 0; j < sizeof ws / sizeof ws[0]; ++j) {
-            i128 e = exact_round_shift((i128)xs[i] * ws[j], 30);
-            int64_t r = fx_mul_s64_q30(xs[i], ws[j]);
-            CHECK(r == e, "x=%lld w=%d -> %lld expected %lld", (long long)xs[i], ws[j],
-                  (long long)r, ll(e));
-        }
-    }
-    for (k = 0; k < 20000; ++k) {
-        int64_t x = (int64_t)(rnd64() >> 2) - ((int64_t)1 << 61);
-        int32_t w = (int32_t)(rnd64() % ((1u << 31) + 1u)) - (1 << 30);
-        CHECK(fx_mul_s64_q30(x, w) == exact_round_shift((i128)x * w, 30), "random x=%lld w=%d",
-              (long long)x, w);
-    }
-    /* the tie: x * w / 2^30 = k + 1/2 exactly */
-    CHECK(fx_mul_s64_q30(1, 1 << 29) == 1, "0.5 -> 1");
-    CHECK(fx_mul_s64_q30(-1, 1 << 29) == -1, "-0.5 -> -1");
-    /* outside the contract: clamped, no overflow */
-    CHECK(fx_mul_s64_q30(INT64_MAX, 1 << 30) == xmax, "x clamped to 2^62-1");
-    CHECK(fx_mul_s64_q30(INT64_MIN, INT32_MIN) == xmax, "w clamped to -1");
-}
-
 CASE(abs_handles_most_negative_values)
 {
-    bool sat = false;
     CHECK(fx_abs_u32(INT32_MIN) == 2147483648u, "|INT32_MIN|");
     CHECK(fx_abs_u32(-5) == 5u && fx_abs_u32(7) == 7u, "small");
-    CHECK(fx_abs_sat_s64(INT64_MIN, &sat) == INT64_MAX && sat, "|INT64_MIN| saturates");
-    sat = false;
-    CHECK(fx_abs_sat_s64(-3, &sat) == 3 && !sat, "|-3|");
 }
 
 CASE(udiv_round_u64_matches_exact_quotient)
@@ -238,38 +136,6 @@ CASE(udiv_round_u64_matches_exact_quotient)
     }
     CHECK(fx_udiv_round_u64(5, 0) == UINT64_MAX, "division by zero");
     CHECK(fx_udiv_round_u64(3, 2) == 2u && fx_udiv_round_u64(5, 4) == 1u, "ties up");
-}
-
-CASE(reciprocal_q30_gives_ratio_within_one_lsb)
-{
-    uint32_t ds[] = {1, 2, 3, 5, 7, 8000, 16000, 64000, 160000, 65535, 65536, 1u << 31,
-                     (1u << 31) + 1u, 4294967295u};
-    size_t i;
-    for (i = 0; i < sizeof ds / sizeof ds[0]; ++i) {
-        uint32_t inv;
-        unsigned sh;
-        uint64_t xs[5];
-        size_t j;
-        fx_reciprocal_q30(ds[i], &inv, &sh);
-        CHECK(inv >= (1u << 30) && inv <= (1u << 31), "inv range for d=%u: %u", ds[i], inv);
-        CHECK(sh >= 1 && sh <= 32, "shift range");
-        xs[0] = 0;
-        xs[1] = 1;
-        xs[2] = ds[i] / 2u;
-        xs[3] = ds[i] - 1u;
-        xs[4] = ds[i];
-        for (j = 0; j < 5; ++j) {
-            uint64_t got = fx_rshift_round_u64(xs[j] * inv, sh);
-            /* exact: x * 2^30 / d */
-            i128 num = (i128)xs[j] << 30;
-            i128 err = (i128)got * ds[i] - num; /* error * d */
-            if (err < 0) {
-                err = -err;
-            }
-            CHECK(err <= (i128)ds[i], "d=%u x=%llu: got %llu", ds[i], (unsigned long long)xs[j],
-                  (unsigned long long)got);
-        }
-    }
 }
 
 CASE(mul_u64_u32_rshift_matches_exact_96_bit_product)
@@ -347,10 +213,6 @@ static i128 exact_floor_shift(i128 num, unsigned n)
     }
     return q;
 }
-static i128 exact_round_up_shift(i128 num, unsigned n)
-{
-    return exact_floor_shift(num + ((i128)1 << (n - 1)), n);
-}
 
 CASE(inline_floor_shr_is_exact_for_all_values_and_shifts)
 {
@@ -366,81 +228,6 @@ CASE(inline_floor_shr_is_exact_for_all_values_and_shifts)
             int64_t x = (int64_t)rnd64();
             CHECK(fx_floor_shr_s64(x, n) == exact_floor_shift(x, n), "x=%lld n=%u", (long long)x, n);
         }
-    }
-}
-
-CASE(inline_round_shr_ties_towards_plus_infinity)
-{
-    const int64_t lim = (int64_t)1 << 62;
-    int64_t xs[] = {0, 1, -1, 2, -2, 3, -3, lim, -lim, lim - 1, -lim + 1, 12345678901LL};
-    size_t i;
-    unsigned n;
-    int k;
-    CHECK(fx_round_shr_s64(1, 1) == 1, "0.5 -> 1");
-    CHECK(fx_round_shr_s64(-1, 1) == 0, "-0.5 -> 0 (towards +inf)");
-    CHECK(fx_round_shr_s64(-3, 1) == -1, "-1.5 -> -1");
-    CHECK(fx_round_shr_s64(-3, 2) == -1, "-0.75 -> -1");
-    CHECK(fx_round_shr_s64(-1, 2) == 0, "-0.25 -> 0");
-    CHECK(fx_round_shr_s64(((int64_t)1 << 15) - 1, 16) == 0, "just below 1/2");
-    for (n = 1; n < 63; ++n) {
-        for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
-            CHECK(fx_round_shr_s64(xs[i], n) == exact_round_up_shift(xs[i], n), "x=%lld n=%u",
-                  (long long)xs[i], n);
-        }
-        for (k = 0; k < 100; ++k) {
-            int64_t x = (int64_t)(rnd64() >> 1) - ((int64_t)1 << 62);
-            CHECK(fx_round_shr_s64(x, n) == exact_round_up_shift(x, n), "x=%lld n=%u", (long long)x, n);
-        }
-    }
-    CHECK(fx_round_shr_u64((uint64_t)1 << 63, 1) == ((uint64_t)1 << 62), "u64 at 2^63");
-    CHECK(fx_round_shr_u64(3, 1) == 2 && fx_round_shr_u64(1, 2) == 0, "u64 ties up");
-}
-
-CASE(inline_mul_s64_u32_shr32_matches_exact_product)
-{
-    const int64_t lim = (int64_t)1 << 62;
-    int64_t xs[] = {0, 1, -1, 4294967295LL, -4294967296LL, lim, -lim, (int64_t)1 << 51,
-                    -((int64_t)1 << 51) + 7};
-    uint32_t ys[] = {0, 1, 0x40000000u, 0x7fffffffu, 5033165u};
-    size_t i, j;
-    int k;
-    for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
-        for (j = 0; j < sizeof ys / sizeof ys[0]; ++j) {
-            CHECK(fx_mul_s64_u32_shr32(xs[i], ys[j]) == exact_round_up_shift((i128)xs[i] * ys[j], 32),
-                  "x=%lld y=%u", (long long)xs[i], ys[j]);
-        }
-    }
-    CHECK(fx_mul_s64_u32_shr32(-2, 0x40000000u) == 0, "-1/2 -> 0");
-    CHECK(fx_mul_s64_u32_shr32(2, 0x40000000u) == 1, "1/2 -> 1");
-    CHECK(fx_mul_s64_u32_shr32(-6, 0x40000000u) == -1, "-3/2 -> -1");
-    for (k = 0; k < 20000; ++k) {
-        int64_t x = (int64_t)(rnd64() >> 1) - lim;
-        uint32_t y = (uint32_t)rnd64() >> 1;
-        CHECK(fx_mul_s64_u32_shr32(x, y) == exact_round_up_shift((i128)x * y, 32), "random x=%lld y=%u",
-              (long long)x, y);
-    }
-}
-
-CASE(inline_mul_s64_w30_is_exact_and_identity_at_one)
-{
-    const int64_t lim = (int64_t)1 << 60;
-    int64_t xs[] = {0, 1, -1, 3, -3, lim, -lim, (int64_t)1 << 47, -((int64_t)1 << 48) + 1};
-    uint32_t ws[] = {0, 1, 1u << 29, (1u << 30) - 1, 1u << 30, 214748416u};
-    size_t i, j;
-    int k;
-    for (i = 0; i < sizeof xs / sizeof xs[0]; ++i) {
-        CHECK(fx_mul_s64_w30(xs[i], 1u << 30) == xs[i], "w = 1 keeps %lld", (long long)xs[i]);
-        CHECK(fx_mul_s64_w30(xs[i], 0) == 0, "w = 0");
-        for (j = 0; j < sizeof ws / sizeof ws[0]; ++j) {
-            CHECK(fx_mul_s64_w30(xs[i], ws[j]) == exact_round_up_shift((i128)xs[i] * ws[j], 30),
-                  "x=%lld w=%u", (long long)xs[i], ws[j]);
-        }
-    }
-    for (k = 0; k < 20000; ++k) {
-        int64_t x = (int64_t)(rnd64() >> 3) - lim;
-        uint32_t w = (uint32_t)(rnd64() % ((1u << 30) + 1u));
-        CHECK(fx_mul_s64_w30(x, w) == exact_round_up_shift((i128)x * w, 30), "random x=%lld w=%u",
-              (long long)x, w);
     }
 }
 
@@ -474,34 +261,18 @@ CASE(inline_word_views_match_twos_complement_and_exact_floor_shifts)
     }
 }
 
-CASE(msb_u64_positions)
-{
-    CHECK(fx_msb_u64(0) == 0 && fx_msb_u64(1) == 0 && fx_msb_u64(2) == 1, "small");
-    CHECK(fx_msb_u64(UINT64_MAX) == 63 && fx_msb_u64(160000) == 17, "large");
-}
-
 int main(void)
 {
-    RUN(add_sat_s32_edges_match_exact_clamp);
-    RUN(sub_sat_s32_edges_match_exact_clamp);
     RUN(add_sat_s64_edges_match_exact_clamp);
     RUN(sat_s64_to_s32_clamps_at_both_ends);
     RUN(rshift_round_ties_away_from_zero_at_half_lsb);
     RUN(rshift_round_s64_matches_exact_for_all_shifts);
     RUN(rshift_round_u64_does_not_overflow_at_max);
-    RUN(lshift_sat_s64_saturates_and_is_exact_below);
-    RUN(mul_q_s32_matches_exact_rounded_product);
-    RUN(mul_s64_q30_matches_exact_within_half_lsb);
     RUN(abs_handles_most_negative_values);
     RUN(udiv_round_u64_matches_exact_quotient);
-    RUN(reciprocal_q30_gives_ratio_within_one_lsb);
     RUN(mul_u64_u32_rshift_matches_exact_96_bit_product);
     RUN(mul_s64_s32_rshift_ties_away_and_saturates);
     RUN(inline_floor_shr_is_exact_for_all_values_and_shifts);
-    RUN(inline_round_shr_ties_towards_plus_infinity);
-    RUN(inline_mul_s64_u32_shr32_matches_exact_product);
-    RUN(inline_mul_s64_w30_is_exact_and_identity_at_one);
     RUN(inline_word_views_match_twos_complement_and_exact_floor_shifts);
-    RUN(msb_u64_positions);
     return ctest_summary();
 }

@@ -21,28 +21,6 @@ CASE(rshift_round_u64_shift_counts_beyond_63_are_63)
     CHECK(fx_rshift_round_s64(INT64_MAX, 64u) == 1, "+0.99999 -> 1");
 }
 
-CASE(lshift_sat_s64_at_the_exact_bounds)
-{
-    bool sat = false;
-    CHECK(fx_lshift_sat_s64(((int64_t)1 << 62) - 1, 1u, &sat) == INT64_MAX - 1 && !sat, "2^63-2");
-    CHECK(fx_lshift_sat_s64(-((int64_t)1 << 62), 1u, &sat) == INT64_MIN && !sat, "-2^63 fits");
-    CHECK(fx_lshift_sat_s64(-1, 63u, &sat) == INT64_MIN && !sat, "-1 << 63 fits");
-    CHECK(!sat, "no flag so far");
-    CHECK(fx_lshift_sat_s64((int64_t)1 << 62, 1u, &sat) == INT64_MAX && sat, "2^63 saturates");
-    sat = false;
-    CHECK(fx_lshift_sat_s64(-((int64_t)1 << 62) - 1, 1u, &sat) == INT64_MIN && sat, "below -2^63");
-    sat = false;
-    CHECK(fx_lshift_sat_s64(1, 63u, &sat) == INT64_MAX && sat, "1 << 63 saturates");
-    sat = false;
-    CHECK(fx_lshift_sat_s64(5, 64u, &sat) == INT64_MAX && sat, "n = 64");
-    sat = false;
-    CHECK(fx_lshift_sat_s64(-5, 70u, &sat) == INT64_MIN && sat, "n = 70, negative");
-    sat = false;
-    CHECK(fx_lshift_sat_s64(0, 64u, &sat) == 0 && !sat, "0 << 64 = 0");
-    CHECK(fx_lshift_sat_s64(0, 63u, &sat) == 0 && !sat, "0 << 63 = 0");
-    CHECK(fx_lshift_sat_s64(-7, 0u, &sat) == -7 && !sat, "n = 0");
-}
-
 CASE(mul_u64_u32_rshift_shift_counts_of_63_and_beyond)
 {
     bool sat = false;
@@ -85,10 +63,10 @@ CASE(clamp_s64_and_sat_s64_to_s32_at_the_bounds)
     CHECK(fx_sat_s64_to_s32((int64_t)INT32_MAX + 1, &sat) == INT32_MAX && sat, "+1");
     sat = false;
     CHECK(fx_sat_s64_to_s32((int64_t)INT32_MIN - 1, &sat) == INT32_MIN && sat, "-1");
-    CHECK(fx_add_sat_s32(INT32_MAX, 0, NULL) == INT32_MAX, "NULL flag pointer");
+    CHECK(fx_add_sat_s64(INT64_MAX, 1, NULL) == INT64_MAX, "NULL flag pointer");
 }
 
-CASE(udiv_round_and_msb_at_their_edges)
+CASE(udiv_round_at_its_edges)
 {
     CHECK(fx_udiv_round_u64(5u, 2u) == 3u, "2.5 ties up");
     CHECK(fx_udiv_round_u64(7u, 2u) == 4u, "3.5 ties up");
@@ -100,32 +78,14 @@ CASE(udiv_round_and_msb_at_their_edges)
     CHECK(fx_udiv_round_u64(UINT64_MAX / 2u, UINT64_MAX) == 0u, "just below 1/2");
     CHECK(fx_udiv_round_u64(((uint64_t)1 << 63), UINT64_MAX) == 1u, "just above 1/2");
     CHECK(fx_udiv_round_u64(7u, 0u) == UINT64_MAX, "d = 0");
-    CHECK(fx_msb_u64(0u) == 0u && fx_msb_u64(1u) == 0u && fx_msb_u64(2u) == 1u, "small");
-    CHECK(fx_msb_u64(3u) == 1u && fx_msb_u64(UINT64_MAX) == 63u, "large");
-}
-
-CASE(reciprocal_q30_of_powers_of_two_and_zero)
-{
-    uint32_t inv = 1u;
-    unsigned sh = 1u;
-    fx_reciprocal_q30(1u, &inv, &sh);
-    CHECK(inv == (1u << 31) && sh == 1u, "d = 1: inv %u sh %u", inv, sh);
-    fx_reciprocal_q30(1024u, &inv, &sh);
-    CHECK(inv == (1u << 31) && sh == 11u, "d = 1024: inv %u sh %u", inv, sh);
-    fx_reciprocal_q30(3u, &inv, &sh);
-    CHECK(inv == 1431655765u && sh == 2u, "d = 3: inv %u sh %u", inv, sh); /* round(2^32 / 3) */
-    fx_reciprocal_q30(0u, &inv, &sh);
-    CHECK(inv == 0u && sh == 0u, "d = 0");
 }
 
 int main(void)
 {
     RUN(rshift_round_u64_shift_counts_beyond_63_are_63);
-    RUN(lshift_sat_s64_at_the_exact_bounds);
     RUN(mul_u64_u32_rshift_shift_counts_of_63_and_beyond);
     RUN(add_sat_s64_at_one_past_each_end);
     RUN(clamp_s64_and_sat_s64_to_s32_at_the_bounds);
-    RUN(udiv_round_and_msb_at_their_edges);
-    RUN(reciprocal_q30_of_powers_of_two_and_zero);
+    RUN(udiv_round_at_its_edges);
     return ctest_summary();
 }
