@@ -53,6 +53,7 @@ def compute_metrics(trace: Trace, scenario: Scenario, controller_name: str, tran
         "controller": controller_name,
         "transport": transport,
         "gamma": scenario.controller.gamma,
+        "law": law_of(scenario),
         "duration_s": duration,
         "control_steps": int(trace.t.size),
         "rms_error_m": _rms(trace.error),
@@ -74,6 +75,14 @@ def compute_metrics(trace: Trace, scenario: Scenario, controller_name: str, tran
     return metrics
 
 
+def law_of(scenario: Scenario) -> str:
+    """The control law that ran: pid, smc (law "smc" or gamma = 0) or afsmc."""
+    law = scenario.controller.law
+    if law == "pid":
+        return "pid"
+    return "smc" if law == "smc" or scenario.controller.gamma == 0 else "afsmc"
+
+
 def sensor_metrics(trace: Trace, scenario: Scenario) -> dict[str, Any]:
     """Sensor mode (issue 11): the board's estimate against the truth (second half), the ESC
     command's chattering, the time the command left the thrusters without thrust (inside the
@@ -88,7 +97,6 @@ def sensor_metrics(trace: Trace, scenario: Scenario) -> dict[str, Any]:
     dead = np.array([curve.thrust(float(w)) == 0.0 for w in esc])
     out: dict[str, Any] = {
         "mode": "sensor",
-        "law": "smc" if scenario.controller.gamma == 0 else "afsmc",
         "rms_depth_estimate_error_m": _rms((x["depth_est"] - trace.z)[late]),
         "rms_velocity_estimate_error_m_s": _rms((x["velocity_est"] - trace.velocity)[late]),
         "esc_us_total_variation_per_s": float(np.abs(np.diff(esc)).sum() / duration),

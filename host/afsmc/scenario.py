@@ -62,6 +62,7 @@ class ControllerParams:
     gamma: float
     centers: tuple[float, ...]
     smoothing: str
+    law: str = "afsmc"          # "afsmc" | "smc" (gamma taken as 0) | "pid" (float, [pid])
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,6 +174,19 @@ class ThrusterParams:
 
 
 @dataclass(frozen=True, slots=True)
+class PidParams:
+    """The baseline users run today ([pid]): an ArduSub-style depth-hold cascade, float64.
+    Position P gives a rate target (plus the reference rate), velocity PI gives an
+    acceleration (plus the reference acceleration), times the mass estimate gives force."""
+
+    kp_pos: float           # 1/s
+    kp_vel: float           # 1/s
+    ki_vel: float           # 1/s^2
+    i_max_m_s2: float       # anti-windup: |integrator| clamp, m/s^2
+    u_max_N: float          # force clamp (the integrator stops while it clamps)
+
+
+@dataclass(frozen=True, slots=True)
 class Scenario:
     name: str
     source: str
@@ -188,6 +202,7 @@ class Scenario:
     sensor: SensorParams | None = None
     estimator: EstimatorParams | None = None
     thruster: ThrusterParams | None = None
+    pid: PidParams | None = None
 
     @property
     def sensor_mode(self) -> bool:
@@ -224,6 +239,7 @@ _SCHEMA: dict[str, dict[str, tuple[str, bool]]] = {
         "gamma": (_NUM, True),
         "centers": (_NUMLIST, True),
         "smoothing": (_STR, False),
+        "law": (_STR, False),
     },
     "initial": {"depth_m": (_NUM, False), "velocity_m_s": (_NUM, False)},
 }
@@ -238,7 +254,11 @@ _DISTURBANCE_KINDS: dict[str, dict[str, tuple[str, bool]]] = {
     "noise": {"std_N": (_NUM, True), "cutoff_hz": (_NUM, True), "seed": (_INT, True)},
 }
 _TOP_KEYS = {"name", "description", "sim", "plant", "controller", "reference", "disturbance", "initial",
-             "sensor", "estimator", "thruster"}
+             "sensor", "estimator", "thruster", "pid"}
+LAWS = ("afsmc", "smc", "pid")
+_PID_SCHEMA: dict[str, tuple[str, bool]] = {
+    "kp_pos": (_NUM, False), "kp_vel": (_NUM, False), "ki_vel": (_NUM, False),
+    "i_max_m_s2": (_NUM, False), "u_max_N": (_NUM, False)}
 SENSOR_KINDS = ("state", "ms5837")
 THRUSTER_KINDS = ("ideal", "first-order", "yoerger")
 _BOOL = "boolean"
@@ -420,7 +440,10 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     _physical(chk, "plant", p, {"mass_kg": (1e-9, 1e7), "drag_coeff": (0.0, 1e7)})
     plant = PlantParams(**p)
 
-    c = _fields(chk, "controller", data["controller"], _SCHEMA["controller"], {"smoothing": "sat"})
+    c = _fields(chk, "controller", data["controller"], _SCHEMA["controller"],
+                {"smoothing": "sat", "law": "afsmc"})
+    if c["law"] not in LAWS:
+        raise chk.fail("controller.law", f"unknown law {c['law']!r} (allowed: {', '.join(LAWS)})")
     chk.positive("controller.mass_hat_kg", c["mass_hat_kg"])
     chk.non_negative("controller.drag_hat", c["drag_hat"])
     if c["mu"] < 1:
@@ -458,10 +481,17 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
         i["depth_m"] = reference_at(reference, 0.0)[0]
     initial = InitialState(**i)
     sensor, estimator, thruster = _parse_sensor_mode(chk, data, sim)
+    pdef = {"kp_pos": 3.0, "kp_vel": 6.0, "ki_vel": 3.0, "i_max_m_s2": 0.5, "u_max_N": 100.0}
+    pf = _fields(chk, "pid", data.get("pid", {}), _PID_SCHEMA, pdef)
+    for key in ("kp_pos", "kp_vel", "i_max_m_s2", "u_max_N"):
+        chk.positive(f"pid.{key}", pf[key])
+    chk.non_negative("pid.ki_vel", pf["ki_vel"])
+    _physical(chk, "pid", pf, {"kp_pos": (0.0, 1e4), "kp_vel": (0.0, 1e4), "ki_vel": (0.0, 1e6),
+                               "i_max_m_s2": (0.0, 1e3), "u_max_N": (0.0, MAX_FORCE_N)})
     return Scenario(name=name, source=source, sim=sim, plant=plant, controller=controller,
                     reference=reference, disturbance=disturbance, initial=initial,
                     description=description, raw=data, sensor=sensor, estimator=estimator,
-                    thruster=thruster)
+                    thruster=thruster, pid=PidParams(**pf))
 
 
 def _parse_sensor_mode(chk: _Checker, data: Mapping[str, Any], sim: SimParams):

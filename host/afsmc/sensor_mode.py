@@ -112,7 +112,12 @@ class SensorFloatController:
         self.filter = AlphaBeta(w.alpha_q16 / 65536.0, w.beta_q16 / 65536.0, w.dt_us * 1e-6,
                                 w.meas_period_us * 1e-6, acc_lsb_m_s2=w.acc_lsb_q8 / 256.0 * 1e-6,
                                 acc_offset_m_s2=w.acc_offset_um_s2 * 1e-6)
-        self.afsmc = FloatController(scenario)
+        if scenario.controller.law == "pid":
+            from afsmc.pid import PidController
+
+            self.afsmc = PidController(scenario)
+        else:
+            self.afsmc = FloatController(scenario)
         self.curve = ThrustCurve(us_fwd=w.us_fwd, n_fwd=tuple(n / 1000.0 for n in w.thrust_fwd_mN),
                                  us_rev=w.us_rev, n_rev=tuple(n / 1000.0 for n in w.thrust_rev_mN))
         self.count = w.thr_count

@@ -28,7 +28,19 @@ def scenario_from_args(args: argparse.Namespace) -> Scenario:
 
 def make_controller(kind: str, scenario: Scenario) -> Controller:
     """The controllers that run in process: the float64 reference and the firmware library
-    (in sensor mode, their sensor-mode versions: afsmc.sensor_mode)."""
+    (in sensor mode, their sensor-mode versions: afsmc.sensor_mode). controller.law: "smc"
+    runs the AFSMC with gamma = 0; "pid" the float64 PID baseline (afsmc.pid), float only."""
+    law = scenario.controller.law
+    if law == "smc":
+        scenario = scenario.with_controller(gamma=0.0)
+    if law == "pid":
+        if kind != "float":
+            raise UserError("controller.law = \"pid\" is the float64 baseline: the firmware "
+                            "implements the AFSMC (and SMC) only; run it with --controller float")
+        if not scenario.sensor_mode:
+            from afsmc.pid import PidController
+
+            return PidController(scenario)
     if scenario.sensor_mode and kind in CONTROLLERS:
         from afsmc import sensor_mode
 
