@@ -71,11 +71,62 @@ def disturbance_estimate(runs: Sequence[Series], path: Path,
     return _save(fig, path)
 
 
+def estimate_vs_truth(trace: Trace, path: Path, title: str) -> Path:
+    """Sensor mode: the board's depth and rate estimate against the plant's truth."""
+    x = trace.sensor
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    a1.plot(trace.t, (x["depth_est"] - trace.z) * 1e3, lw=0.6)
+    a1.set(ylabel="depth estimate - truth [mm]", title=title)
+    a1.grid(alpha=0.3)
+    a2.plot(trace.t, (x["velocity_est"] - trace.velocity) * 1e3, lw=0.6)
+    a2.set(xlabel="time [s]", ylabel="rate estimate - truth [mm/s]")
+    a2.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def commanded_vs_delivered(trace: Trace, path: Path, title: str) -> Path:
+    """Sensor mode: the AFSMC's u, the force the thrusters delivered, the ESC command."""
+    x = trace.sensor
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    a1.plot(trace.t, trace.u, lw=0.8, label="commanded u")
+    a1.plot(trace.t, x["u_delivered"], lw=0.8, label="delivered")
+    a1.set(ylabel="force [N]", title=title)
+    a1.legend(loc="upper right")
+    a1.grid(alpha=0.3)
+    a2.plot(trace.t, x["esc_us"], lw=0.6)
+    a2.axhspan(1464, 1532, color="0.85", label="T200 dead band")
+    a2.set(xlabel="time [s]", ylabel="ESC command [us]")
+    a2.legend(loc="upper right")
+    a2.grid(alpha=0.3)
+    return _save(fig, path)
+
+
+def laws_overlay(runs: Sequence[Series], path: Path, title: str) -> Path:
+    """`afsmc laws`: tracking error and ESC command of each law on the same loop."""
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    for label, tr in runs:
+        a1.plot(tr.t, tr.error * 1e3, lw=0.8, label=label)
+        if tr.sensor is not None:
+            a2.plot(tr.t, tr.sensor["esc_us"], lw=0.5, label=label)
+    a1.set(ylabel="tracking error [mm]", title=title)
+    a1.legend(loc="upper right")
+    a1.grid(alpha=0.3)
+    a2.set(xlabel="time [s]", ylabel="ESC command [us]")
+    a2.legend(loc="upper right")
+    a2.grid(alpha=0.3)
+    return _save(fig, path)
+
+
 def run_figures(trace: Trace, out_dir: Path, label: str,
                 phi_over_lambda: float | None = None) -> list[Path]:
-    """The four figures of one run."""
+    """The four figures of one run (six in sensor mode: the estimate, the force delivered)."""
     runs = [(label, trace)]
-    return [
+    extra = []
+    if getattr(trace, "sensor", None) is not None:
+        extra = [estimate_vs_truth(trace, out_dir / "estimate.png", f"Board estimate ({label})"),
+                 commanded_vs_delivered(trace, out_dir / "thrust.png",
+                                        f"Commanded and delivered force ({label})")]
+    return extra + [
         depth_tracking(runs, out_dir / "depth.png", f"Depth tracking ({label})"),
         control_action(runs, out_dir / "control.png", f"Control action ({label})"),
         tracking_error(runs, out_dir / "error.png", f"Tracking error ({label})", phi_over_lambda),
