@@ -112,7 +112,7 @@ mcu-golden: $(VENV)/.installed $(MCU_HOST_RUNNER)
 
 # stdout carries only the JSON: the build's own output goes to stderr.
 bench-mcu: $(VENV)/.installed
-	@$(MAKE) --no-print-directory -s $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER) >&2
+	@$(MAKE) --no-print-directory -s $(MCU_ELVES) $(MCU_SIZES) $(MCU_HOST_RUNNER) $(IO_MCU_JSON) >&2
 	@$(PY) -m afsmc.golden --out $(BUILD)/golden --host-runner $(MCU_HOST_RUNNER) --quiet
 	@python3 $(MCU_DIR)/bench.py --build $(BUILD) --vectors $(BUILD)/golden/bench-paper-uncertain.vec \
 		--vectors $(BUILD)/golden/bench-edge.vec --details $(BUILD)/bench-mcu.json $(MCU_TARGETS)

@@ -93,6 +93,60 @@ def count_steps(target: str, elf: pathlib.Path, vectors: pathlib.Path) -> list[i
     return counts
 
 
+IO_PREFIXES = ("io_selftest_step", "ms5837_", "est_", "thr_", "fx_", "__aeabi_", "__mul", "__ashl",
+               "__lshr", "__ashr", "__gnu_")
+
+
+def function_ranges(elf: pathlib.Path, prefixes: tuple[str, ...]) -> list[tuple[int, int]]:
+    """[start, end) of every function symbol whose name starts with one of the prefixes."""
+    out = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], check=True, capture_output=True,
+                         text=True).stdout
+    ranges = []
+    for line in out.splitlines():
+        p = line.split()
+        if len(p) == 4 and p[2] in "tT" and p[3].startswith(prefixes):
+            a = int(p[0], 16) & ~1
+            ranges.append((a, a + int(p[1], 16)))
+    return sorted(ranges)
+
+
+def count_io_steps(target: str, elf: pathlib.Path) -> list[int]:
+    """Sensor mode (issue 11): instructions of each io_selftest_step call in the io self-test
+    image (firmware/mcu/io_selftest.c: MS5837 compensation and depth when a conversion ended,
+    estimator, thrust map, and every helper they call), counted as count_steps does."""
+    syms = nm_symbols(elf)
+    step = syms["io_selftest_step"] & ~1
+    filt = ",".join(f"{a:#x}..{b - 1:#x}" for a, b in function_ranges(elf, IO_PREFIXES))
+    cmd = ["qemu-system-arm", "-M", MACHINE[target], "-nographic", "-monitor", "none",
+           "-serial", "none", "-semihosting-config", "enable=on,target=native",
+           "-kernel", str(elf), "-singlestep", "-d", "exec,nochain", "-dfilter", filt,
+           "-D", "/dev/stdout"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            bufsize=1 << 20)
+    counts: list[int] = []
+    cur = -1
+    key = f"/{step:08x}/"
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        if not line.startswith("Trace"):
+            continue
+        if key in line:
+            if cur >= 0:
+                counts.append(cur)
+            cur = 0
+        if cur >= 0:
+            cur += 1
+    if cur >= 0:
+        counts.append(cur)
+    assert proc.stderr is not None
+    console = proc.stderr.read()
+    if proc.wait() != 0:
+        raise SystemExit(f"bench: {target}: io self-test failed: {console}")
+    if len(counts) != 10000:
+        raise SystemExit(f"bench: {target}: counted {len(counts)} io steps, expected 10000")
+    return counts
+
+
 def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--build", default="build")
@@ -125,6 +179,22 @@ def main() -> int:
                            "config_bytes": size["config_bytes"],
                            "image_flash_bytes": size["flash_bytes"],
                            "stack_path": size["stack_per_entry_point"]["afsmc_step"]["path"]}
+        io_elf = build / target / "io_selftest.elf"
+        if io_elf.exists():
+            io = count_io_steps(target, io_elf)
+            with_baro = io[0::10]            # a conversion ends every 10th step (50 Hz)
+            result[target].update({
+                "sensor_io_instructions_per_step_mean": round(sum(io) / len(io), 1),
+                "sensor_io_instructions_per_step_max": max(io),
+                "sensor_io_instructions_conversion_step_mean": round(sum(with_baro) / len(with_baro), 1),
+                # the whole sensor-mode step: the io modules' count plus the core's (measured
+                # in their two images: the board runs them one after the other)
+                "sensor_mode_step_instructions_mean": round(first["mean"] + sum(io) / len(io), 1),
+                "sensor_mode_step_instructions_max": result[target]["instructions_per_step_max"] + max(io),
+            })
+            print(f"bench-mcu: {target} io_selftest: 10000 steps, mean {sum(io) / len(io):.1f}, "
+                  f"max {max(io)} instructions (compensation, depth, estimator, thrust map)",
+                  file=sys.stderr)
         for name, f in per_file.items():
             print(f"bench-mcu: {target} {name}: {f['steps']} steps, mean {f['mean']:.1f}, "
                   f"min {f['min']}, max {f['max']} (step {f['worst_step_index']}) instructions",

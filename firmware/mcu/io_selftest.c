@@ -70,6 +70,27 @@ static uint32_t rnd(void)
     return g_rng;
 }
 
+/* The sensor-mode modules' share of one control step (what the board runs around the core:
+ * compensation and depth when a conversion ended, the estimator, the thrust map). A function
+ * of its own so that firmware/mcu/bench.py counts its instructions from entry to entry. */
+void io_selftest_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t acc,
+                      ms5837_result_t *r, est_input_t *in, est_output_t *eo, thr_output_t *to)
+    __attribute__((noinline));
+void io_selftest_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t acc,
+                      ms5837_result_t *r, est_input_t *in, est_output_t *eo, thr_output_t *to)
+{
+    in->meas_valid = 0u;
+    in->meas_um = 0;
+    if (d1 != 0u && ms5837_compensate(prom, d1, d2, r) != MS5837_E_ADC_ZERO) {
+        in->meas_valid = 1u;
+        in->meas_um = ms5837_depth_um(&io_selftest_state.depth_cfg, r->p_dmbar, 0);
+    }
+    in->acc_valid = 1u;
+    in->acc_raw = acc;
+    est_step(&io_selftest_state.est_cfg, &io_selftest_state.est, in, eo);
+    thr_map(&io_selftest_state.thr_cfg, (eo->depth_um - 30000000) * 4 + eo->velocity_um_s, to);
+}
+
 int main(void)
 {
     static const uint16_t prom[7] = {0x9340u, 34982u, 36352u, 20328u, 22354u, 26646u, 26146u};
@@ -103,24 +124,21 @@ int main(void)
     /* 20 s at 500 Hz: a D1 ramp with noise every 10th step, an accelerometer word each step,
      * the estimate's depth error driving a force through the thrust map */
     for (k = 0u; k < 10000u; k++) {
-        bool sat = false;
-        in.meas_valid = (k % 10u == 0u) ? 1u : 0u;
-        in.meas_um = 0;
-        if (in.meas_valid != 0u) {
-            uint32_t d1 = 4958179u + k * 3u + (rnd() & 0xffu);
-            uint32_t d2 = 6815414u + (rnd() & 0x3fu);
-            (void)ms5837_compensate(prom, d1, d2, &r);
-            in.meas_um = ms5837_depth_um(&io_selftest_state.depth_cfg, r.p_dmbar, &sat);
+        uint32_t d1 = 0u, d2 = 0u;
+        int32_t acc;
+        if (k % 10u == 0u) {
+            d1 = 4958179u + k * 3u + (rnd() & 0xffu);
+            d2 = 6815414u + (rnd() & 0x3fu);
+        }
+        acc = -16384 + (int32_t)(rnd() & 0x7fu) - 64;
+        io_selftest_step(prom, d1, d2, acc, &r, &in, &eo, &to);
+        if (d1 != 0u) {
             hash_u32((uint32_t)r.p_dmbar);
             hash_u32((uint32_t)r.temp_cdeg);
             hash_u32((uint32_t)in.meas_um);
         }
-        in.acc_valid = 1u;
-        in.acc_raw = -16384 + (int32_t)(rnd() & 0x7fu) - 64;
-        est_step(&io_selftest_state.est_cfg, &io_selftest_state.est, &in, &eo);
         hash_u32((uint32_t)eo.depth_um);
         hash_u32((uint32_t)eo.velocity_um_s);
-        thr_map(&io_selftest_state.thr_cfg, (eo.depth_um - 30000000) * 4 + eo.velocity_um_s, &to);
         hash_u32(to.esc_us);
     }
     check(io_selftest_state.est.sat_events[EST_SAT_PRODUCT] == 0u, "estimator saturated");
