@@ -81,3 +81,18 @@ def test_afsmc_laws_writes_its_table_json_and_figure(tmp_path):
     md = (out / "laws.md").read_text()
     assert "| AFSMC | fixed |" in md and "| PID | float |" in md
     assert (out / "laws.png").stat().st_size > 10_000
+
+
+def test_afsmc_compare_t200_bar30_meets_its_closed_loop_goals(tmp_path):
+    # the goal on the bundled scenario: closed-loop rms_error_rel_diff <= 1 %, no
+    # saturation (measured 0.35 % over the full 100 s; 30 s here)
+    out = tmp_path / "cmp"
+    r = subprocess.run([sys.executable, "-m", "afsmc.cli", "compare", "t200-bar30", "--duration", "30",
+                        "--out", str(out), "--no-figures"], cwd=ROOT, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr + r.stdout
+    c = json.loads((out / "compare.json").read_text())
+    assert c["mode"] == "sensor"
+    assert c["closed_loop"]["rms_error_rel_diff"] <= 0.01, c["closed_loop"]
+    assert c["saturation_events"] == 0
+    assert all(g["met"] for g in c["goals"].values()), c["goals"]
