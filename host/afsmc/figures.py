@@ -88,7 +88,29 @@ def fault_error(trace: Trace, path: Path, faults: dict, title: str = "Tracking e
     """The error plot with the fault windows shaded (outage, bus-off), board resets and the
     host's events (FAILSAFE seen, re-armed) marked, and the recovery threshold (2x the
     fault-free late max error)."""
-    fig, ax = plt.subplots(figsize=(9, 4.2))
+    windows = faults.get("windows", [])
+    fig, axes = plt.subplots(2 if windows else 1, 1, figsize=(9, 7 if windows else 4.2),
+                             squeeze=False)
+    ax = axes[0][0]
+    _fault_panel(ax, trace, faults, phi_over_lambda)
+    ax.set_title(title)
+    ax.legend(loc="upper right", framealpha=0.9, fontsize=8)
+    if windows:  # the first window up close: the trip, the hold, the re-arm
+        w = windows[0]
+        zx = axes[1][0]
+        lo, hi = w["start_s"] - 0.2, max(w["end_s"], w["start_s"]) + 1.0
+        _fault_panel(zx, trace, faults, phi_over_lambda)
+        zx.set_xlim(lo, hi)
+        sel = (trace.t >= lo) & (trace.t <= hi)
+        if sel.any():
+            e = trace.error[sel] * 1e3
+            pad = 0.2 * (float(e.max() - e.min()) or 1.0)
+            zx.set_ylim(float(e.min()) - pad, float(e.max()) + pad)
+        zx.set_title(f"{w['kind'].replace('_', ' ')} at {w['start_s']:g} s, up close")
+    return _save(fig, path)
+
+
+def _fault_panel(ax, trace: Trace, faults: dict, phi_over_lambda: float | None) -> None:
     ax.plot(trace.t, trace.error * 1e3, lw=0.8, color="C0", label="error with faults")
     colours = {"outage": "C3", "bus_off": "C1"}
     seen: set[str] = set()
@@ -117,7 +139,5 @@ def fault_error(trace: Trace, path: Path, faults: dict, title: str = "Tracking e
         for sgn in (1, -1):
             ax.axhline(sgn * phi_over_lambda * 1e3, color="k", ls="--", lw=0.6, alpha=0.5,
                        label="$\\phi/\\lambda$" if sgn > 0 else None)
-    ax.set(xlabel="time [s]", ylabel="error $\\tilde z$ [mm]", title=title)
+    ax.set(xlabel="time [s]", ylabel="error $\\tilde z$ [mm]")
     ax.grid(alpha=0.3)
-    ax.legend(loc="upper right", framealpha=0.9, fontsize=8)
-    return _save(fig, path)
