@@ -59,3 +59,13 @@ def test_bus_off_is_link_loss_and_the_policy_rearms_after_the_restart(vcan0, art
     assert m["board"]["mode_at_end"] == "ARMED" and m["board"]["faults"]["bus_off"] is False
     ev = [e["event"] for e in f["events"]]
     assert ev.index("bus_off") < ev.index("bus_restarted") < ev.index("failsafe_seen") < ev.index("rearmed")
+
+
+def test_a_board_reset_over_vcan_is_noticed_reconfigured_and_rearmed(vcan0, artifacts):
+    m = afsmc_sil(artifacts / "reset", "--fault", "board_reset=1.5", "--fault",
+                  "rearm=after_link_s:0.05")
+    f = m["faults"]
+    assert (f["board_resets"], f["disarmed_seen"], f["reconfigures"], f["rearms"]) == (1, 1, 1, 1)
+    assert m["board"]["mode_at_end"] == "ARMED"
+    # the new process counted only what came after it started: the steps since its arm
+    assert 0 < f["board_counted"]["steps"] < 1500 - 0.5 * 500
