@@ -144,3 +144,13 @@ def test_faults_in_realtime_are_refused_with_the_reason(built, tmp_path):
 def test_bus_off_on_a_link_without_a_bus_is_refused(built, tmp_path):
     r = _sil(tmp_path, "--fault", "bus_off=1:0.1", ok=False)
     assert "a CAN fault" in r["stderr"]
+
+
+def test_a_faulted_run_draws_the_error_plot_with_its_fault_windows(built, tmp_path):
+    r = subprocess.run([PY, "-m", "afsmc.cli", "sil", "paper-known", "--transport", "mavlink-udp",
+                        "--duration", "3", "--out", str(tmp_path), "--fault", "outage=1:0.1"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    png = tmp_path / "error_faults.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert (tmp_path / "error.png").exists()

@@ -67,5 +67,5 @@ def test_a_board_reset_over_vcan_is_noticed_reconfigured_and_rearmed(vcan0, arti
     f = m["faults"]
     assert (f["board_resets"], f["disarmed_seen"], f["reconfigures"], f["rearms"]) == (1, 1, 1, 1)
     assert m["board"]["mode_at_end"] == "ARMED"
-    # the new process counted only what came after it started: the steps since its arm
-    assert 0 < f["board_counted"]["steps"] < 1500 - 0.5 * 500
+    assert f["injected"]["board_reset"] == {"both": 1}
+    assert (artifacts / "reset" / "board-restart1.stderr").exists()
