@@ -70,6 +70,19 @@ MODULES = {
         "tests": [PYTEST + ["tests/test_board_edges.py", "tests/test_board_proto.py",
                             "tests/test_board_layer.py", "tests/test_mavlink_inproc_messages.py"]],
     },
+    # the board's sensor-mode modules (issue 11): their C tests against hand-worked values,
+    # then the host's tests of them through libafsmc_io.so
+    "io": {
+        "sources": ["firmware/sensor/ms5837.c", "firmware/estimator/depth_est.c",
+                    "firmware/thrust/thrust_map.c"],
+        "build": ["build/host/libafsmc_io.so", "build/host/tests/test_ms5837",
+                  "build/host/tests/test_depth_est", "build/host/tests/test_thrust_map"],
+        "old": [],
+        "tests": [["build/host/tests/test_ms5837"], ["build/host/tests/test_depth_est"],
+                  ["build/host/tests/test_thrust_map"],
+                  PYTEST + ["tests/test_ms5837.py", "tests/test_estimator.py",
+                            "tests/test_thrust_map.py"]],
+    },
     "mavlink": {
         "sources": ["firmware/mavlink/mav_link.c", "firmware/mavlink/mav_board.c",
                     "firmware/mavlink/f32_fixed.c"],
@@ -85,7 +98,7 @@ MODULES = {
                             "tests/test_mavlink_asan.py"]],
     },
 }
-DEFAULT_SAMPLE = {"core": 60, "board": 50, "mavlink": 50}
+DEFAULT_SAMPLE = {"core": 60, "board": 50, "io": 50, "mavlink": 50}
 TEST_TIMEOUT_S = 240
 
 
