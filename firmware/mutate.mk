@@ -1,8 +1,7 @@
 # mutate.mk - `make mutate`: mutation testing as a benchmark (issue 16), not part of `make
 # test`. Prints the mutation score per module as JSON:
-#   firmware/core, firmware/board, firmware/io,      tools/mutate_c.py (operator mutations,
-#   firmware/mavlink
-#                                                    rebuild, the module's tests with -x)
+#   firmware/core, firmware/board,                  tools/mutate_c.py (operator mutations,
+#   firmware/io, firmware/mavlink                    rebuild, the module's tests with -x)
 #   host/afsmc                                       tools/mutate_host.py (cosmic-ray)
 # Everything runs in a copy of the repository (build/mutate/tree); the report with every
 # survivor is build/mutate/report.json. Survivors reviewed as equivalent or accepted are

@@ -1,7 +1,8 @@
 """`make mutate`: the mutation score per module, as JSON on stdout (the full report, with
 every survivor, in build/mutate/report.json). Runs tools/mutate_c.py for firmware/core,
-firmware/board, firmware/io (the sensor-mode modules) and firmware/mavlink and tools/mutate_host.py (cosmic-ray) for host/afsmc,
-all in one copy of the repository (build/mutate/tree).
+firmware/board, firmware/io (the sensor-mode modules) and firmware/mavlink, and
+tools/mutate_host.py (cosmic-ray) for host/afsmc, all in one copy of the repository
+(build/mutate/tree).
 
     python tools/mutate.py [--only core|board|mavlink|host]... [--quiet]
 """
