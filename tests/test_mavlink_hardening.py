@@ -105,6 +105,12 @@ class Flood:
         sent, got = (int(x) for x in out.split())
         return sent, got
 
+    def kill(self) -> None:
+        """Stops it now; communicate() closes its pipe (left open, it would warn later, in
+        whichever test the garbage collector then runs)."""
+        self.proc.kill()
+        self.proc.communicate(timeout=60)
+
 
 def thrust_rate(link: MavlinkUdpLink, seconds: float, warm_up_s: float = 0.4) -> float:
     """AFSMC_THRUST per second that reach this host (signature checked when the link has a
@@ -380,8 +386,7 @@ def test_lockstep_under_an_unlimited_flood_at_higher_priority_finishes_identical
                         "--duration", "1", "--no-figures", "--out", str(tmp_path / "sil")],
                        capture_output=True, text=True, timeout=300, cwd=ROOT)
     wall = time.monotonic() - t0
-    flood.proc.kill()
-    flood.proc.wait()
+    flood.kill()
     if r.returncode == 0:
         import json
 
