@@ -95,6 +95,7 @@ $(MCU_HOST_RUNNER): $(MCU_CORE_SRCS) $(MCU_DIR)/runner.c $(MCU_DIR)/io_host.c $(
 # The size report of all targets in one file (table, then JSON).
 $(BUILD)/mcu-size.txt: $(MCU_SIZES) $(MCU_DIR)/size_report.py
 	python3 $(MCU_DIR)/size_report.py $(MCU_SIZES) > $@
+	$(PIL_SIZE_CMD)
 
 FIRMWARE_TARGETS += $(MCU_ELVES) $(MCU_SIZES) $(BUILD)/mcu-size.txt $(MCU_HOST_RUNNER)
 BENCH_TARGETS += bench-mcu

@@ -138,5 +138,27 @@
       <field type="char[16]" name="param_id">Name of the parameter, as in the request.</field>
       <field type="uint8_t" name="reason" enum="AFSMC_PARAM_REFUSAL">Why it was refused.</field>
     </message>
+    <message id="54110" name="AFSMC_TARGET_STATUS">
+      <description>Processor in the loop (firmware/hal/cortexm): what the MCU image measures on itself, in ticks of its SysTick. Sent at 1 Hz of SysTick time and at once when the board leaves ARMED. Under QEMU -icount shift=0 a tick is 1e9 / tick_hz instructions exactly (instructions, never cycles).</description>
+      <field type="uint64_t" name="step_ticks_sum">Sum over timed steps of the ticks from a sample frame handed to the MAVLink adapter until its AFSMC_THRUST is written to the UART.</field>
+      <field type="uint64_t" name="core_ticks_sum">Sum over calls of the ticks inside afsmc_step (the core alone).</field>
+      <field type="uint32_t" name="tick_hz" units="Hz">SysTick clock.</field>
+      <field type="uint32_t" name="steps_timed">Control steps timed.</field>
+      <field type="uint32_t" name="step_ticks_max">Longest step.</field>
+      <field type="uint32_t" name="step_ticks_min">Shortest step.</field>
+      <field type="uint32_t" name="core_calls">afsmc_step calls timed.</field>
+      <field type="uint32_t" name="core_ticks_max">Longest afsmc_step.</field>
+      <field type="uint32_t" name="hist_bin_ticks">Width of a step_hist bin.</field>
+      <field type="uint16_t[16]" name="step_hist">Steps per bin of step ticks (bin i: [i, i+1) times hist_bin_ticks; the last bin also holds longer steps; saturates at 65535).</field>
+      <field type="uint32_t" name="stack_hwm_bytes" units="bytes">Stack high-water mark: bytes of the painted stack ever used since reset.</field>
+      <field type="uint32_t" name="stack_size_bytes" units="bytes">Stack size (RAM above .bss).</field>
+      <field type="uint32_t" name="uart_rx_bytes">Bytes received by the UART.</field>
+      <field type="uint32_t" name="uart_tx_bytes">Bytes sent by the UART.</field>
+      <field type="uint32_t" name="uart_rx_overruns">Receive overruns flagged by the UART (a byte lost in the hardware).</field>
+      <field type="uint32_t" name="uart_ring_drops">Bytes lost because the receive ring was full.</field>
+      <field type="uint32_t" name="resyncs">Candidate frames the link refused (bad CRC, bad header), after which the stream framer looked for the next start byte inside them.</field>
+      <field type="uint32_t" name="uptime_ms" units="ms">SysTick time since reset.</field>
+      <field type="char[16]" name="target">Target name (cortex-m0plus, cortex-m3, cortex-m4).</field>
+    </message>
   </messages>
 </mavlink>

@@ -27,7 +27,7 @@ from afsmc import paths
 
 DIALECT_NAME = "afsmc_board"
 #: The dialect's own message IDs (documented in protocol/MAVLINK.md).
-DIALECT_MESSAGE_IDS = (54100, 54101, 54102, 54103, 54104)
+DIALECT_MESSAGE_IDS = (54100, 54101, 54102, 54103, 54104, 54110)
 
 _loaded: ModuleType | None = None
 

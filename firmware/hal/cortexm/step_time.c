@@ -1,0 +1,64 @@
+/* See step_time.h. */
+#include "step_time.h"
+
+#include "afsmc/afsmc.h"
+#include "systick.h"
+
+static tick_stats_t g_core;
+
+void tick_stats_init(tick_stats_t *s, uint32_t bin_ticks)
+{
+    uint32_t i;
+    s->sum_ticks = 0u;
+    s->count = 0u;
+    s->max_ticks = 0u;
+    s->min_ticks = 0xffffffffu;
+    s->bin_ticks = bin_ticks == 0u ? 1u : bin_ticks;
+    for (i = 0u; i < TICK_HIST_BINS; i++) {
+        s->hist[i] = 0u;
+    }
+}
+
+void tick_stats_add(tick_stats_t *s, uint32_t ticks)
+{
+    uint32_t bin = ticks / s->bin_ticks; /* 32-bit division: not on the step's path */
+    if (bin >= TICK_HIST_BINS) {
+        bin = TICK_HIST_BINS - 1u;
+    }
+    if (s->hist[bin] != 0xffffu) {
+        s->hist[bin]++;
+    }
+    if (s->count != 0xffffffffu) {
+        s->count++;
+        s->sum_ticks += ticks; /* < 2^64 for any count below 2^32 */
+    }
+    if (ticks > s->max_ticks) {
+        s->max_ticks = ticks;
+    }
+    if (ticks < s->min_ticks) {
+        s->min_ticks = ticks;
+    }
+}
+
+void step_time_init(uint32_t core_bin_ticks)
+{
+    tick_stats_init(&g_core, core_bin_ticks);
+}
+
+const tick_stats_t *step_time_core(void)
+{
+    return &g_core;
+}
+
+void __real_afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
+                       afsmc_output_t *out);
+void __wrap_afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
+                       afsmc_output_t *out);
+
+void __wrap_afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
+                       afsmc_output_t *out)
+{
+    const uint32_t t0 = systick_ticks();
+    __real_afsmc_step(cfg, state, in, out);
+    tick_stats_add(&g_core, systick_ticks() - t0); /* modulo 2^32: a difference of readings */
+}

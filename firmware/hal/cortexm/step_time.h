@@ -1,0 +1,30 @@
+/* Timing of the control step on the target, in SysTick ticks (systick.h; under QEMU
+ * -icount shift=0 a tick is a fixed number of instructions): count, sum, min, max and a
+ * histogram of 16 bins. Two series: the whole step (a sample frame in, its thrust reply
+ * out, pil_main.c) and the core alone (afsmc_step, timed by linking with
+ * -Wl,--wrap=afsmc_step: the board layer calls __wrap_afsmc_step, which calls the real one;
+ * the board's sources are not changed). */
+#ifndef AFSMC_HAL_CORTEXM_STEP_TIME_H
+#define AFSMC_HAL_CORTEXM_STEP_TIME_H
+
+#include <stdint.h>
+
+#define TICK_HIST_BINS 16u
+
+typedef struct {
+    uint64_t sum_ticks;
+    uint32_t count;
+    uint32_t max_ticks;
+    uint32_t min_ticks;
+    uint32_t bin_ticks;
+    uint16_t hist[TICK_HIST_BINS]; /* saturating */
+} tick_stats_t;
+
+void tick_stats_init(tick_stats_t *s, uint32_t bin_ticks);
+void tick_stats_add(tick_stats_t *s, uint32_t ticks);
+
+/* The core's series (filled by __wrap_afsmc_step). */
+const tick_stats_t *step_time_core(void);
+void step_time_init(uint32_t core_bin_ticks);
+
+#endif
