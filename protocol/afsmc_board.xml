@@ -139,7 +139,7 @@
       <field type="uint8_t" name="reason" enum="AFSMC_PARAM_REFUSAL">Why it was refused.</field>
     </message>
     <message id="54110" name="AFSMC_TARGET_STATUS">
-      <description>Processor in the loop (firmware/hal/cortexm): what the MCU image measures on itself, in ticks of its SysTick. Sent at 1 Hz of SysTick time and at once when the board leaves ARMED. Under QEMU -icount shift=0 a tick is 1e9 / tick_hz instructions exactly (instructions, never cycles).</description>
+      <description>Processor in the loop (firmware/hal/cortexm): what the MCU image measures on itself, in ticks of its SysTick. Sent at 1 Hz of SysTick time and at once at every change of the board mode (at ARM: the figures before a run; at DISARM: after it). Under QEMU -icount shift=0 a tick is 1e9 / tick_hz instructions exactly (instructions, never cycles).</description>
       <field type="uint64_t" name="step_ticks_sum">Sum over timed steps of the ticks from a sample frame handed to the MAVLink adapter until its AFSMC_THRUST is written to the UART.</field>
       <field type="uint64_t" name="core_ticks_sum">Sum over calls of the ticks inside afsmc_step (the core alone).</field>
       <field type="uint32_t" name="tick_hz" units="Hz">SysTick clock.</field>

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from afsmc import log, paths
 from afsmc.errors import UserError
 
-COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil")
+COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil", "pil")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,8 +10,8 @@
  * are written to the UART (polled). Housekeeping (heartbeat, status, telemetry) runs on
  * SysTick milliseconds, as Linux runs it on its monotonic clock.
  *
- * Measured on the target (AFSMC_TARGET_STATUS, pil_report.h, at 1 Hz and when the board
- * leaves ARMED): each step's SysTick ticks from its frame handed to the adapter until its
+ * Measured on the target (AFSMC_TARGET_STATUS, pil_report.h, at 1 Hz and at every change of
+ * the board's mode): each step's SysTick ticks from its frame handed to the adapter until its
  * reply is written, afsmc_step's own ticks, the stack's high-water mark, the UART's bytes
  * both ways, receive overruns and ring drops. The main loop sleeps (WFI) when nothing came. */
 #include <stdbool.h>
@@ -89,8 +89,8 @@ static bool deliver(void *ctx, const uint8_t *buf, size_t len)
     if (board_counters(&g_board)->steps != steps) {
         tick_stats_add(&g_step, t1 - t0); /* modulo 2^32: a difference of readings */
     }
-    if (mode == BOARD_ARMED && board_mode(&g_board) != BOARD_ARMED) {
-        report(); /* the run's figures, final, at once */
+    if (board_mode(&g_board) != mode) {
+        report(); /* at ARM: the figures before the run; leaving ARMED: the run's, final */
     }
     return c->rx_bad_crc + c->rx_garbage == refused;
 }

@@ -1,0 +1,121 @@
+"""Processor in the loop (issue 13): the board's Cortex-M image itself, under QEMU, closes the
+loop over its UART. Each target gives the in-process fixed-point run's thrust words bit for
+bit; the image reports what it measured on itself (instructions per step, stack high-water
+mark, UART bytes); bad bytes on the UART are dropped and counted and change no thrust word.
+Short cases (0.4-1 s of simulated time): QEMU's UART costs about 0.1 ms of wall time per
+received byte here, so a step takes several milliseconds of wall time."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from afsmc import qemu
+from afsmc.commands.pil import run_pil
+from afsmc.commands.sil import _reference_sha
+from afsmc.scenario import load_scenario
+from afsmc.transport.mavlink_tcp import MavlinkTcpLink, frame_length
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def images():
+    if shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None:
+        pytest.skip("arm-none-eabi-gcc or qemu-system-arm missing (scripts/install-system-deps.sh)")
+    subprocess.run(["make", "-s", "pil"], cwd=ROOT, check=True)
+    return True
+
+
+def _case(duration_s: float):
+    return load_scenario("paper-known", [], duration_s)
+
+
+@pytest.mark.parametrize("target", ["cortex-m4", "cortex-m3", "cortex-m0plus"])
+def test_pil_lockstep_gives_the_in_process_fixed_point_thrust_words(images, target, tmp_path):
+    sc = _case(0.6 if target != "cortex-m4" else 1.0)
+    m = run_pil(sc, qemu.target(target), tmp_path, figures=False)["metrics"]
+    assert m["transport"] == "pil-uart" and m["target"] == target
+    assert m["u_sha256"] == _reference_sha(sc, progress=False)
+    assert m["qemu"]["exit_status"] in (0, -15)  # stopped by SIGTERM, not by a fault (3)
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    assert on_disk["u_sha256"] == m["u_sha256"] and "target_metrics" in on_disk
+    assert (tmp_path / "link.tlog").stat().st_size > 0
+    assert (tmp_path / "qemu.stderr").exists()
+
+
+def test_target_metrics_count_instructions_stack_and_uart_bytes_per_step(images, tmp_path):
+    sc = _case(0.4)
+    m = run_pil(sc, qemu.target("cortex-m4"), tmp_path, figures=False)["metrics"]
+    tm = m["target_metrics"]
+    steps = m["board"]["counters"]["steps"]
+    assert steps == 200
+    assert tm["instructions_per_tick"] == 40  # 25 MHz SysTick, 1 ns per instruction
+    assert tm["step_instructions"]["count"] == steps
+    assert tm["core_instructions"]["count"] == steps
+    # the core alone: what make bench-mcu counts on M4 (-O2, about 300-400 per step)
+    assert 200 < tm["core_instructions"]["mean"] < 500
+    # a whole step (parse, CRC, board layer, core, pack, transmit) costs far more
+    assert tm["step_instructions"]["mean"] > 5 * tm["core_instructions"]["mean"]
+    assert tm["step_instructions"]["max"] >= tm["step_instructions"]["mean"] >= tm["step_instructions"]["min"]
+    assert sum(b[2] for b in tm["step_instructions_histogram"]["bins"]) == steps
+    assert 256 < tm["stack_hwm_bytes"] < tm["stack_size_bytes"]
+    # at least one AFSMC_STATE_SAMPLE in and one AFSMC_THRUST out per step
+    assert tm["uart_bytes_per_step"]["rx"] >= 12 + 30
+    assert tm["uart_bytes_per_step"]["tx"] >= 12 + 30
+    assert tm["uart_rx_overruns"] == 0 and tm["uart_ring_drops"] == 0
+
+
+def test_bad_uart_bytes_are_dropped_and_counted_and_change_no_thrust_word(images, tmp_path):
+    from afsmc.transport import mavlink_dialect as md
+
+    d = md.load()
+    mav = d.MAVLink(None, srcSystem=255, srcComponent=190)
+    heartbeat = d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)
+    corrupt = bytearray(heartbeat)
+    corrupt[-1] ^= 0xFF  # a whole frame with a bad CRC
+    garbage = bytes(range(0x20, 0x60))  # 64 bytes, no start byte among them
+    truncated = heartbeat[:15]  # cut: its length runs into the first sample's frame
+    sc = _case(0.4)
+    m = run_pil(sc, qemu.target("cortex-m4"), tmp_path, figures=False,
+                bad_bytes=garbage + bytes(corrupt) + truncated)["metrics"]
+    assert m["u_sha256"] == _reference_sha(sc, progress=False)
+    c = m["board"]["counters"]
+    assert c["link_rx_garbage"] >= len(garbage)
+    assert c["link_rx_bad_crc"] >= 2            # the corrupt frame, the truncated one
+    assert m["target_metrics"]["stream_resyncs"] >= 2
+    assert c["steps"] == 200
+    # the sample after the truncated frame was found in the stream, not resent after a silence
+    assert m["board"]["samples_sent"] == 200
+
+
+def test_host_cuts_the_uart_stream_into_frames_and_skips_garbage():
+    from afsmc.transport import mavlink_dialect as md
+
+    d = md.load()
+    mav = d.MAVLink(None, srcSystem=1, srcComponent=1)
+    a = d.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(mav)
+    b = d.MAVLink_param_request_list_message(1, 1).pack(mav)
+    link = MavlinkTcpLink("tcp:127.0.0.1:5760")
+    link._rx += b"\x01\x02" + a + b[:5]
+    assert link._cut_frame() == a
+    assert link._cut_frame() is None  # b's header is incomplete
+    link._rx += b[5:]
+    assert link._cut_frame() == b
+    assert link.stream_garbage_bytes == 2
+    assert frame_length(a) == len(a)
+
+
+def test_pil_refuses_an_unknown_target_and_a_bad_endpoint_by_name():
+    r = subprocess.run([sys.executable, "-m", "afsmc.cli", "pil", "paper-known", "--target",
+                        "cortex-m7"], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2 and "cortex-m7" in r.stderr
+    from afsmc.transport.base import LinkError
+
+    with pytest.raises(LinkError, match="tcp:HOST:PORT"):
+        MavlinkTcpLink("tcp:127.0.0.1:notaport")
