@@ -106,4 +106,4 @@ $(BUILD)/mcu-size.txt: $(PIL_SIZES) firmware/hal/cortexm/pil_size.py
 PIL_SIZE_CMD = python3 firmware/hal/cortexm/pil_size.py $(PIL_SIZES) >> $@
 
 .PHONY: pil
-pil: $(PIL_ELVES) $(PIL_SIZES)
+pil: $(PIL_ELVES) $(PIL_SIZES) $(MAV_PY_STAMP)

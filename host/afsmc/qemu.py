@@ -66,7 +66,7 @@ def qemu_binary() -> str:
 class QemuBoard:
     """One QEMU process running a PIL image; `port` is its UART's TCP port once started."""
 
-    def __init__(self, t: Target, out_dir: Path, icount: bool = True,
+    def __init__(self, t: Target, out_dir: Path, icount: bool = True, realtime: bool = False,
                  start_timeout_s: float = 15.0) -> None:
         self.target = t
         self.elf = image_path(t)
@@ -74,7 +74,8 @@ class QemuBoard:
         self.stderr_path = out_dir / "qemu.stderr"
         self.stdout_path = out_dir / "qemu.stdout"
         self.argv = [qemu_binary(), "-M", t.machine, "-nographic", "-monitor", "none",
-                     "-semihosting-config", "enable=on,target=native",
+                     "-semihosting-config", "enable=on,target=native,arg=pil_board"
+                     + (",arg=realtime" if realtime else ""),
                      *(["-icount", "shift=0,align=off"] if icount else []),
                      "-serial", "tcp:127.0.0.1:0,server=on,wait=on,nodelay=on",
                      "-kernel", str(self.elf)]

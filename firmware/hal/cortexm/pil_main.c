@@ -13,7 +13,14 @@
  * Measured on the target (AFSMC_TARGET_STATUS, pil_report.h, at 1 Hz and at every change of
  * the board's mode): each step's SysTick ticks from its frame handed to the adapter until its
  * reply is written, afsmc_step's own ticks, the stack's high-water mark, the UART's bytes
- * both ways, receive overruns and ring drops. The main loop sleeps (WFI) when nothing came. */
+ * both ways, receive overruns and ring drops. The main loop sleeps (WFI) when nothing came.
+ *
+ * Realtime (the semihosting command line holds "realtime": `afsmc pil --realtime`, QEMU
+ * without -icount, paced by the host's clock): as Linux's main.c, the board's clock is the
+ * local one (SysTick microseconds), a 500 Hz deadline (the period parameter) steps the latest
+ * sample and sends an AFSMC_THRUST each period while armed; the wake-up lateness, the step's
+ * execution time and the periods missed go into the board's timing (AFSMC_BOARD_STATUS).
+ * SysTick interrupts every millisecond wake the loop, so a deadline is seen within one. */
 #include <stdbool.h>
 #include <stddef.h>
 #include <stdint.h>
@@ -24,6 +31,7 @@
 #include "pil_hal.h"
 #include "pil_report.h"
 #include "rx_ring.h"
+#include "semihost.h"
 #include "stack.h"
 #include "step_time.h"
 #include "systick.h"
@@ -60,6 +68,7 @@ static void report(void)
     r.step = &g_step;
     r.core = step_time_core();
     r.tick_hz = systick_hz();
+    r.timer_overhead_ticks_x256 = step_time_overhead_ticks_x256();
     r.stack_hwm_bytes = stack_hwm_bytes();
     r.stack_size_bytes = stack_size_bytes();
     r.uart_rx_bytes = g_rx.bytes;
@@ -95,25 +104,77 @@ static bool deliver(void *ctx, const uint8_t *buf, size_t len)
     return c->rx_bad_crc + c->rx_garbage == refused;
 }
 
+/* "realtime" anywhere in the semihosting command line (QEMU -semihosting-config arg=...). */
+static bool realtime_requested(void)
+{
+    static const char word[] = "realtime";
+    char cmd[128];
+    size_t i, k;
+    if (sh_get_cmdline(cmd, sizeof cmd) != 0) {
+        return false;
+    }
+    for (i = 0u; cmd[i] != '\0'; i++) {
+        for (k = 0u; word[k] != '\0' && cmd[i + k] == word[k]; k++) {
+        }
+        if (word[k] == '\0') {
+            return true;
+        }
+    }
+    return false;
+}
+
+/* Realtime: the step when its deadline has passed; returns the next deadline. */
+static uint32_t realtime_poll(uint32_t deadline_us)
+{
+    const uint32_t now = systick_us();
+    uint32_t period = board_period_us(&g_board);
+    uint32_t late, missed;
+    board_tick(&g_board, now);
+    if ((int32_t)(now - deadline_us) < 0) {
+        return deadline_us;
+    }
+    late = now - deadline_us;
+    missed = late / period; /* whole periods slept through */
+    if (board_mode(&g_board) == BOARD_ARMED) {
+        const uint32_t t0 = systick_ticks();
+        uint32_t dt;
+        mav_board_step(&afsmc_pil_board);
+        dt = systick_ticks() - t0; /* modulo 2^32: a difference of readings */
+        tick_stats_add(&g_step, dt);
+        board_record_timing(&g_board, late, dt / (systick_hz() / 1000000u), missed);
+    }
+    period = board_period_us(&g_board);
+    return deadline_us + (missed + 1u) * period;
+}
+
 int main(void)
 {
     uint32_t next_report_ms;
+    uint32_t deadline_us;
+    const bool lockstep = !realtime_requested();
     systick_init(hal_systick_hz());
-    board_init(&g_board, BOARD_CLOCK_SIM, 8u);
+    board_init(&g_board, lockstep ? BOARD_CLOCK_SIM : BOARD_CLOCK_LOCAL, 8u);
     board_set_seq_bits(&g_board, 32u); /* MAVLink carries the full 32-bit counter */
-    mav_board_init(&afsmc_pil_board, &g_board, true, uart_send, NULL);
+    if (!lockstep) {
+        board_tick(&g_board, systick_us());
+    }
+    mav_board_init(&afsmc_pil_board, &g_board, lockstep, uart_send, NULL);
     mav_stream_init(&g_stream);
     tick_stats_init(&g_step, PIL_STEP_BIN_TICKS);
     step_time_init(PIL_CORE_BIN_TICKS);
     hal_uart_init();
     mav_board_poll(&afsmc_pil_board, systick_ms()); /* boot heartbeat */
     next_report_ms = systick_ms() + PIL_REPORT_PERIOD_MS;
+    deadline_us = systick_us() + board_period_us(&g_board);
     for (;;) {
         uint8_t chunk[PIL_RX_CHUNK];
         const size_t n = rx_ring_take(&g_rx, chunk, sizeof chunk);
         uint32_t now;
         if (n != 0u) {
             mav_stream_feed(&g_stream, chunk, n, deliver, NULL);
+        }
+        if (!lockstep) {
+            deadline_us = realtime_poll(deadline_us);
         }
         now = systick_ms();
         mav_board_poll(&afsmc_pil_board, now);

@@ -5,6 +5,7 @@
 #include "systick.h"
 
 static tick_stats_t g_core;
+static uint32_t g_overhead_x256;
 
 void tick_stats_init(tick_stats_t *s, uint32_t bin_ticks)
 {
@@ -42,7 +43,18 @@ void tick_stats_add(tick_stats_t *s, uint32_t ticks)
 
 void step_time_init(uint32_t core_bin_ticks)
 {
+    uint32_t i, sum = 0u;
     tick_stats_init(&g_core, core_bin_ticks);
+    for (i = 0u; i < STEP_TIME_CALIBRATIONS; i++) {
+        const uint32_t t0 = systick_ticks();
+        sum += systick_ticks() - t0; /* a few ticks each: no overflow */
+    }
+    g_overhead_x256 = sum;
+}
+
+uint32_t step_time_overhead_ticks_x256(void)
+{
+    return g_overhead_x256;
 }
 
 const tick_stats_t *step_time_core(void)

@@ -26,5 +26,10 @@ void tick_stats_add(tick_stats_t *s, uint32_t ticks);
 /* The core's series (filled by __wrap_afsmc_step). */
 const tick_stats_t *step_time_core(void);
 void step_time_init(uint32_t core_bin_ticks);
+/* The cost of the timing itself: the sum of STEP_TIME_CALIBRATIONS differences of two
+ * back-to-back systick_ticks() readings (measured by step_time_init). A timed span includes
+ * about one such difference; its mean is this sum / STEP_TIME_CALIBRATIONS. */
+#define STEP_TIME_CALIBRATIONS 256u
+uint32_t step_time_overhead_ticks_x256(void);
 
 #endif

@@ -7,10 +7,13 @@
 #define SYST_CSR_ENABLE 1u
 #define SYST_CSR_TICKINT 2u
 #define SYST_CSR_CLKSOURCE_CORE 4u
+#define SCB_ICSR (*(volatile uint32_t *)0xE000ED04u)
+#define ICSR_PENDSTSET (1u << 26u)
 
 static volatile uint32_t g_ms;
 static uint32_t g_ticks_per_ms;
 static uint32_t g_hz;
+static uint32_t g_ticks_per_us;
 
 void SysTick_Handler(void);
 
@@ -23,6 +26,7 @@ void systick_init(uint32_t core_hz)
 {
     g_hz = core_hz;
     g_ticks_per_ms = core_hz / 1000u; /* 25 MHz: 25000, 16 MHz: 16000 (<= 2^24) */
+    g_ticks_per_us = core_hz / 1000000u; /* 25, 16: whole numbers on every machine used */
     SYST_CSR = 0u;
     SYST_RVR = g_ticks_per_ms - 1u;
     SYST_CVR = 0u;
@@ -39,12 +43,36 @@ uint32_t systick_ms(void)
     return g_ms;
 }
 
+/* Milliseconds and the counter's value, consistent: a reload whose interrupt is still
+ * pending (the counter wrapped, g_ms not yet incremented: the handler comes a few
+ * instructions late, or later where QEMU takes interrupts only between translation blocks)
+ * counts as the next millisecond when the value read is from after the wrap (high: the
+ * counter counts down from the reload). Without this a reading could go back by 1 ms. */
+static void read_ms_val(uint32_t *ms_out, uint32_t *val_out)
+{
+    uint32_t ms, val, pending;
+    do {
+        ms = g_ms;
+        val = SYST_CVR;
+        pending = SCB_ICSR & ICSR_PENDSTSET;
+    } while (ms != g_ms);
+    if (pending != 0u && val > g_ticks_per_ms / 2u) {
+        ms += 1u;
+    }
+    *ms_out = ms;
+    *val_out = val;
+}
+
 uint32_t systick_ticks(void)
 {
     uint32_t ms, val;
-    do { /* a reload between the two reads of g_ms is taken at once and shows as a change */
-        ms = g_ms;
-        val = SYST_CVR;
-    } while (ms != g_ms);
+    read_ms_val(&ms, &val);
     return ms * g_ticks_per_ms + (g_ticks_per_ms - 1u - val); /* modulo 2^32 by design */
+}
+
+uint32_t systick_us(void)
+{
+    uint32_t ms, val;
+    read_ms_val(&ms, &val);
+    return ms * 1000u + (g_ticks_per_ms - 1u - val) / g_ticks_per_us; /* modulo 2^32 by design */
 }

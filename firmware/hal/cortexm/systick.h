@@ -11,6 +11,8 @@
 void systick_init(uint32_t core_hz);
 uint32_t systick_ms(void);
 uint32_t systick_ticks(void);
+/* Microseconds since systick_init, modulo 2^32 (wraps after 71 minutes). */
+uint32_t systick_us(void);
 uint32_t systick_hz(void);
 
 #endif

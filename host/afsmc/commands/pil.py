@@ -3,7 +3,7 @@ pil_board.elf, the ELF that would be flashed) runs under qemu-system-arm and clo
 with the host's plant over the image's UART.
 
     afsmc pil SCENARIO --target cortex-m4|cortex-m3|cortex-m0plus [--set KEY=VALUE ...]
-              [--duration S] [--out DIR] [--no-figures] [--no-reference]
+              [--duration S] [--out DIR] [--no-figures] [--no-reference] [--realtime]
 
 Starts QEMU (afsmc.qemu: the UART on a local TCP socket, -icount shift=0), connects with
 pymavlink (afsmc.transport.mavlink_tcp), configures the board with the parameter protocol,
@@ -11,7 +11,12 @@ arms it, runs the scenario in lockstep and writes what `afsmc sil` writes: metri
 (transport "pil-uart", target, u_sha256, and target_metrics: what the image measured on
 itself), trace.csv, the figures and link.tlog; QEMU's stdout and stderr stay in the folder.
 Unless --no-reference, the in-process fixed-point run of the same scenario gives the digest
-the PIL run must equal (exit status 1 if it differs)."""
+the PIL run must equal (exit status 1 if it differs).
+
+--realtime: QEMU without -icount, so guest time is the host's clock; the image's SysTick runs
+the board's 500 Hz loop on the latest sample (firmware/hal/cortexm/pil_main.c) and the host
+paces the plant to the wall clock. The board's step-timer lateness is in metrics.json
+(board.timing). That is the timing of an emulation on a shared host, not of silicon."""
 
 from __future__ import annotations
 
@@ -29,7 +34,8 @@ from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.params import board_params_from_raw
 from afsmc.sim import run_closed_loop
-from afsmc.transport.base import LinkController, LinkError, configure_and_arm, lockstep_scheduling
+from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, LinkController, LinkError,
+                                  configure_and_arm, lockstep_scheduling, telemetry_divider)
 from afsmc.transport.mavlink_tcp import MavlinkTcpLink
 
 TRANSPORT = "pil-uart"
@@ -45,6 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-figures", action="store_true", help="write metrics and trace only")
     p.add_argument("--no-reference", action="store_true",
                    help="do not run the in-process fixed-point reference for the u_sha256 check")
+    p.add_argument("--realtime", action="store_true",
+                   help="QEMU without icount; the image's SysTick runs the 500 Hz loop; paced "
+                        "to the wall clock (emulation timing, not silicon timing)")
     p.add_argument("--no-pin", action="store_true",
                    help="do not pin this process and QEMU to one CPU")
     p.set_defaults(func=run)
@@ -55,8 +64,9 @@ def run(args: argparse.Namespace) -> int:
     t = qemu.target(args.target)
     qemu.image_path(t)  # a missing image is named before anything starts
     out = Path(args.out).resolve()
-    expected = None if args.no_reference else _reference_sha(scenario)
-    result = run_pil(scenario, t, out, figures=not args.no_figures, pin=not args.no_pin)
+    expected = None if args.no_reference or args.realtime else _reference_sha(scenario)
+    result = run_pil(scenario, t, out, figures=not args.no_figures, pin=not args.no_pin,
+                     realtime=args.realtime)
     m = result["metrics"]
     if expected is not None:
         m["u_sha256_in_process"] = expected
@@ -87,9 +97,12 @@ def target_metrics(before, after, board_steps: int) -> dict:
     and after DISARM (after). Ticks are SysTick ticks of the core clock; under QEMU
     -icount shift=0 each instruction takes 1 ns, so a tick is 1e9 / tick_hz instructions."""
     ipt = 1e9 / after.tick_hz
+    overhead = after.timer_overhead_ticks_x256 / 256 * ipt
 
     def series(sum_ticks: int, n: int, max_ticks: int) -> dict:
-        return {"mean": (sum_ticks * ipt / n) if n else None, "max": max_ticks * ipt, "count": n}
+        mean = (sum_ticks * ipt / n) if n else None
+        return {"mean": mean, "max": max_ticks * ipt, "count": n,
+                "mean_minus_timer": None if mean is None else mean - overhead}
 
     steps = after.steps_timed - before.steps_timed
     step = series(after.step_ticks_sum - before.step_ticks_sum, steps, after.step_ticks_max)
@@ -112,6 +125,7 @@ def target_metrics(before, after, board_steps: int) -> dict:
                         "not cycles"),
         "tick_hz": after.tick_hz,
         "instructions_per_tick": ipt,
+        "timer_overhead_instructions": overhead,
         "step_instructions": step,
         "step_instructions_histogram": {
             "bin_instructions": bin_insn,
@@ -136,13 +150,16 @@ def target_metrics(before, after, board_steps: int) -> dict:
 
 
 def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool = True,
-            bad_bytes: bytes | None = None) -> dict:
+            bad_bytes: bytes | None = None, realtime: bool = False) -> dict:
     """The PIL run. bad_bytes (tests): written to the UART after arming, before the run."""
     out.mkdir(parents=True, exist_ok=True)
     raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
     values = board_params_from_raw(raw)
-    with lockstep_scheduling(pin_cpu=pin):
-        board = qemu.QemuBoard(t, out)
+    mode = "realtime" if realtime else "lockstep"
+    if realtime:  # as afsmc sil: telemetry every 5th period, thrust every period
+        values = {**values, telemetry_divider(): REALTIME_TELEMETRY_EVERY}
+    with lockstep_scheduling(pin_cpu=pin and not realtime):
+        board = qemu.QemuBoard(t, out, icount=not realtime, realtime=realtime)
         link = MavlinkTcpLink(board.endpoint, log_path=out / MavlinkTcpLink.log_name)
         try:
             link.open()
@@ -151,10 +168,10 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
             before = link.target_status()
             if bad_bytes:
                 link.send_bytes(bad_bytes)
-            ctrl = LinkController(link, "lockstep", control_dt_s=scenario.sim.control_dt_s)
+            ctrl = LinkController(link, mode, control_dt_s=scenario.sim.control_dt_s)
             t0 = time.perf_counter()
             trace = run_closed_loop(scenario, ctrl, progress=True,
-                                    label=f"{scenario.name} on {t.name} (QEMU {t.machine}) over its UART")
+                                    label=f"{scenario.name} on {t.name} (QEMU {t.machine}) over its UART ({mode})")
             wall = time.perf_counter() - t0
             link._inbox = [m for m in link._inbox if m.get_type() != "AFSMC_TARGET_STATUS"]
             link.command("DISARM", 5.0)
@@ -171,7 +188,7 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
             link.close()
             qemu_rc = board.stop()
     metrics = compute_metrics(trace, scenario, "fixed", TRANSPORT, wall)
-    metrics["sil_mode"] = "lockstep"
+    metrics["sil_mode"] = mode
     metrics["target"] = t.name
     metrics["qemu"] = {"machine": t.machine, "cpu": t.cpu, "uart": t.uart, "argv": board.argv,
                        "exit_status": qemu_rc, "stderr": board.stderr_path.name}
@@ -183,7 +200,12 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
         "late_replies": ctrl.late_replies,
         "samples_sent": link.samples_sent,   # resends included: equal to the steps when none was lost
         "setpoint_stale_steps": ctrl.stale_setpoints,
+        "timing": report_end.timing,
     }
+    if realtime:
+        metrics["board"]["timing_note"] = (
+            "the board's own step-timer lateness and step time (SysTick microseconds) under "
+            "QEMU without icount on a shared host: emulation timing, not silicon timing")
     metrics["target_metrics"] = target_metrics(before, after, report_end.counters.get("steps", 0))
     metrics["log"] = MavlinkTcpLink.log_name
     c = scenario.controller
