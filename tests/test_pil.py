@@ -122,3 +122,17 @@ def test_pil_refuses_an_unknown_target_and_a_bad_endpoint_by_name():
 
     with pytest.raises(LinkError, match="tcp:HOST:PORT"):
         MavlinkTcpLink("tcp:127.0.0.1:notaport")
+
+
+def test_pil_realtime_board_steps_on_its_own_systick_and_reports_its_lateness(images, tmp_path):
+    """--realtime: QEMU without icount; the image's SysTick loop steps the latest sample every
+    period whether or not a new one came (emulation timing: only the mechanism is checked)."""
+    sc = _case(1.0)
+    m = run_pil(sc, qemu.target("cortex-m0plus"), tmp_path, figures=False, realtime=True)["metrics"]
+    assert m["sil_mode"] == "realtime"
+    assert "-icount" not in m["qemu"]["argv"]
+    steps = m["board"]["counters"]["steps"]
+    assert steps > 50                       # stepped by its timer (500 per second of it)
+    assert m["board"]["timing"]["jitter_max_s"] > 0
+    assert m["target_metrics"]["core_time_us"]["count"] == steps
+    assert "step_instructions" not in m["target_metrics"]

@@ -43,12 +43,15 @@ uint32_t systick_ms(void)
     return g_ms;
 }
 
-/* Milliseconds and the counter's value, consistent: a reload whose interrupt is still
- * pending (the counter wrapped, g_ms not yet incremented: the handler comes a few
- * instructions late, or later where QEMU takes interrupts only between translation blocks)
- * counts as the next millisecond when the value read is from after the wrap (high: the
- * counter counts down from the reload). Without this a reading could go back by 1 ms. */
-static void read_ms_val(uint32_t *ms_out, uint32_t *val_out)
+/* Milliseconds and the ticks elapsed in the current one (0 .. ticks_per_ms - 1), consistent
+ * across a reload. The counter counts RVR, RVR - 1, ..., 1, 0, then RVR again; the interrupt
+ * comes when it reaches 0 (the period's last tick), and its handler a few instructions later
+ * (later still where QEMU takes interrupts only between translation blocks). So:
+ * - 0 with the interrupt pending: the last tick of millisecond g_ms;
+ * - 0 with the handler done: the last tick of millisecond g_ms - 1 (g_ms is already the next);
+ * - a high value with the interrupt still pending: reloaded, millisecond g_ms + 1.
+ * Without this a reading could go back (or jump ahead) by one millisecond. */
+static void read_ms_elapsed(uint32_t *ms_out, uint32_t *elapsed_out)
 {
     uint32_t ms, val, pending;
     do {
@@ -56,23 +59,28 @@ static void read_ms_val(uint32_t *ms_out, uint32_t *val_out)
         val = SYST_CVR;
         pending = SCB_ICSR & ICSR_PENDSTSET;
     } while (ms != g_ms);
+    if (val == 0u) {
+        *ms_out = pending != 0u ? ms : ms - 1u; /* modulo 2^32 by design */
+        *elapsed_out = g_ticks_per_ms - 1u;
+        return;
+    }
     if (pending != 0u && val > g_ticks_per_ms / 2u) {
         ms += 1u;
     }
     *ms_out = ms;
-    *val_out = val;
+    *elapsed_out = g_ticks_per_ms - 1u - val;
 }
 
 uint32_t systick_ticks(void)
 {
-    uint32_t ms, val;
-    read_ms_val(&ms, &val);
-    return ms * g_ticks_per_ms + (g_ticks_per_ms - 1u - val); /* modulo 2^32 by design */
+    uint32_t ms, e;
+    read_ms_elapsed(&ms, &e);
+    return ms * g_ticks_per_ms + e; /* modulo 2^32 by design */
 }
 
 uint32_t systick_us(void)
 {
-    uint32_t ms, val;
-    read_ms_val(&ms, &val);
-    return ms * 1000u + (g_ticks_per_ms - 1u - val) / g_ticks_per_us; /* modulo 2^32 by design */
+    uint32_t ms, e;
+    read_ms_elapsed(&ms, &e);
+    return ms * 1000u + e / g_ticks_per_us; /* modulo 2^32 by design */
 }

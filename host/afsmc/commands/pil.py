@@ -75,15 +75,21 @@ def run(args: argparse.Namespace) -> int:
 
         write_metrics(out / "metrics.json", m)
     tm = m["target_metrics"]
-    print(json.dumps({"scenario": m["scenario"], "transport": m["transport"], "target": m["target"],
-                      "rms_error_m": m["rms_error_m"], "realtime_factor": m["realtime_factor"],
-                      "u_sha256": m["u_sha256"],
-                      "u_sha256_matches_in_process": m.get("u_sha256_matches_in_process"),
-                      "step_instructions_mean": tm["step_instructions"]["mean"],
-                      "step_instructions_max": tm["step_instructions"]["max"],
-                      "core_instructions_mean": tm["core_instructions"]["mean"],
-                      "stack_hwm_bytes": tm["stack_hwm_bytes"],
-                      "uart_bytes_per_step": tm["uart_bytes_per_step"]}))
+    line = {"scenario": m["scenario"], "transport": m["transport"], "target": m["target"],
+            "sil_mode": m["sil_mode"], "rms_error_m": m["rms_error_m"],
+            "realtime_factor": m["realtime_factor"], "u_sha256": m["u_sha256"],
+            "u_sha256_matches_in_process": m.get("u_sha256_matches_in_process")}
+    if args.realtime:
+        line.update({"jitter_max_s": m["board"]["timing"].get("jitter_max_s"),
+                     "overruns": m["board"]["timing"].get("overruns"),
+                     "late_replies": m["board"]["late_replies"]})
+    else:
+        line.update({"step_instructions_mean": tm["step_instructions"]["mean"],
+                     "step_instructions_max": tm["step_instructions"]["max"],
+                     "core_instructions_mean": tm["core_instructions"]["mean_minus_timer"]})
+    line.update({"stack_hwm_bytes": tm["stack_hwm_bytes"],
+                 "uart_bytes_per_step": tm["uart_bytes_per_step"]})
+    print(json.dumps(line))
     print(f"wrote {out}/metrics.json, trace.csv, link.tlog, qemu.stderr"
           f"{'' if args.no_figures else ' and figures'}")
     if expected is not None and not m["u_sha256_matches_in_process"]:
@@ -92,10 +98,25 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def target_metrics(before, after, board_steps: int) -> dict:
+def target_metrics(before, after, board_steps: int, realtime: bool = False) -> dict:
     """target_metrics of metrics.json from the image's AFSMC_TARGET_STATUS at ARM (before)
     and after DISARM (after). Ticks are SysTick ticks of the core clock; under QEMU
-    -icount shift=0 each instruction takes 1 ns, so a tick is 1e9 / tick_hz instructions."""
+    -icount shift=0 each instruction takes 1 ns, so a tick is 1e9 / tick_hz instructions.
+    Realtime (no icount): a tick is 1 / tick_hz of emulated time, paced by the host's clock;
+    the spans are then given in microseconds, and no instruction count can be had."""
+    if realtime:
+        tm = target_metrics(before, after, board_steps)
+        us = 1e6 / after.tick_hz / tm["instructions_per_tick"]  # instructions -> us
+        for key in ("step_instructions", "core_instructions"):
+            tm[key.replace("instructions", "time_us")] = {
+                k: (v * us if isinstance(v, float) and k != "count" else v)
+                for k, v in tm.pop(key).items()}
+        tm.pop("step_instructions_histogram")
+        tm["measured_by"] = ("the image's SysTick under QEMU without icount: emulated time "
+                             "paced to the host's clock, not instructions and not silicon time")
+        for k in ("instructions_per_tick", "timer_overhead_instructions"):
+            tm.pop(k)
+        return tm
     ipt = 1e9 / after.tick_hz
     overhead = after.timer_overhead_ticks_x256 / 256 * ipt
 
@@ -176,7 +197,12 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
             link._inbox = [m for m in link._inbox if m.get_type() != "AFSMC_TARGET_STATUS"]
             link.command("DISARM", 5.0)
             after = link.target_status()
-            report_end = link.report(5.0)
+            # the board's report from after its last step (realtime: an older periodic one
+            # can still be on its way behind the UART's backlog)
+            for _ in range(5):
+                report_end = link.report(5.0)
+                if report_end.counters.get("steps", 0) >= after.core_calls - before.core_calls:
+                    break
         except (LinkError, OSError) as exc:
             if not board.alive() or board.fault_report():
                 board.stop()
@@ -206,7 +232,8 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
         metrics["board"]["timing_note"] = (
             "the board's own step-timer lateness and step time (SysTick microseconds) under "
             "QEMU without icount on a shared host: emulation timing, not silicon timing")
-    metrics["target_metrics"] = target_metrics(before, after, report_end.counters.get("steps", 0))
+    metrics["target_metrics"] = target_metrics(before, after, report_end.counters.get("steps", 0),
+                                               realtime)
     metrics["log"] = MavlinkTcpLink.log_name
     c = scenario.controller
     write_run(out, trace, metrics, c.phi / c.lambda_, with_figures=figures)
