@@ -66,6 +66,7 @@ def test_target_metrics_count_instructions_stack_and_uart_bytes_per_step(images,
     # no reading goes back or jumps by a SysTick period (1 ms = 1e6 instructions here)
     assert tm["core_instructions"]["max"] < 1000 and tm["step_instructions"]["max"] < 100_000
     assert 0 < tm["timer_overhead_instructions"] < 40
+    assert tm["timer_backsteps_at_reset"] == 0  # monotonic across SysTick reloads
     assert sum(b[2] for b in tm["step_instructions_histogram"]["bins"]) == steps
     assert 256 < tm["stack_hwm_bytes"] < tm["stack_size_bytes"]
     # at least one AFSMC_STATE_SAMPLE in and one AFSMC_THRUST out per step

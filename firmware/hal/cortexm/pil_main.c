@@ -69,6 +69,7 @@ static void report(void)
     r.core = step_time_core();
     r.tick_hz = systick_hz();
     r.timer_overhead_ticks_x256 = step_time_overhead_ticks_x256();
+    r.timer_backsteps = step_time_timer_backsteps();
     r.stack_hwm_bytes = stack_hwm_bytes();
     r.stack_size_bytes = stack_size_bytes();
     r.uart_rx_bytes = g_rx.bytes;

@@ -25,6 +25,7 @@ void pil_report_send(mav_board_t *mb, const pil_report_t *r)
     mav_put_u32(p, OFF(core_ticks_max), r->core->max_ticks);
     mav_put_u32(p, OFF(hist_bin_ticks), r->step->bin_ticks);
     mav_put_u32(p, OFF(timer_overhead_ticks_x256), r->timer_overhead_ticks_x256);
+    mav_put_u32(p, OFF(timer_backsteps), r->timer_backsteps);
     for (i = 0u; i < TICK_HIST_BINS; i++) {
         mav_put_u16(p, OFF(step_hist) + 2u * i, r->step->hist[i]);
     }

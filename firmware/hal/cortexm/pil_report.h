@@ -13,6 +13,7 @@ typedef struct {
     const tick_stats_t *core;
     uint32_t tick_hz;
     uint32_t timer_overhead_ticks_x256;
+    uint32_t timer_backsteps;
     uint32_t stack_hwm_bytes;
     uint32_t stack_size_bytes;
     uint32_t uart_rx_bytes;

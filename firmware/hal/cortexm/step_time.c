@@ -6,6 +6,26 @@
 
 static tick_stats_t g_core;
 static uint32_t g_overhead_x256;
+static uint32_t g_backsteps;
+
+/* Reads the timer back to back until 4 reloads have passed (every tick is seen: a reading
+ * takes fewer instructions than two ticks), counting readings that go back or jump. */
+static uint32_t timer_self_check(void)
+{
+    const uint32_t per_ms = systick_hz() / 1000u;
+    const uint32_t start = systick_ms();
+    uint32_t bad = 0u;
+    uint32_t prev = systick_ticks();
+    while (systick_ms() - start < 4u) {
+        const uint32_t now = systick_ticks();
+        const uint32_t d = now - prev; /* modulo 2^32: backwards shows as huge */
+        if (d >= per_ms) {
+            bad++;
+        }
+        prev = now;
+    }
+    return bad;
+}
 
 void tick_stats_init(tick_stats_t *s, uint32_t bin_ticks)
 {
@@ -50,6 +70,12 @@ void step_time_init(uint32_t core_bin_ticks)
         sum += systick_ticks() - t0; /* a few ticks each: no overflow */
     }
     g_overhead_x256 = sum;
+    g_backsteps = timer_self_check();
+}
+
+uint32_t step_time_timer_backsteps(void)
+{
+    return g_backsteps;
 }
 
 uint32_t step_time_overhead_ticks_x256(void)

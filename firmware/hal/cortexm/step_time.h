@@ -31,5 +31,8 @@ void step_time_init(uint32_t core_bin_ticks);
  * about one such difference; its mean is this sum / STEP_TIME_CALIBRATIONS. */
 #define STEP_TIME_CALIBRATIONS 256u
 uint32_t step_time_overhead_ticks_x256(void);
+/* Self-check of the timer (run by step_time_init): back-to-back readings over 4 reloads that
+ * went backwards or forward by a millisecond or more. 0 on a correct timer. */
+uint32_t step_time_timer_backsteps(void);
 
 #endif

@@ -147,6 +147,7 @@ def target_metrics(before, after, board_steps: int, realtime: bool = False) -> d
         "tick_hz": after.tick_hz,
         "instructions_per_tick": ipt,
         "timer_overhead_instructions": overhead,
+        "timer_backsteps_at_reset": after.timer_backsteps,
         "step_instructions": step,
         "step_instructions_histogram": {
             "bin_instructions": bin_insn,
