@@ -71,16 +71,33 @@ static void read_ms_elapsed(uint32_t *ms_out, uint32_t *elapsed_out)
     *elapsed_out = g_ticks_per_ms - 1u - val;
 }
 
+/* Never behind the last reading. Under -icount the cases above are exact; without it (QEMU
+ * paced by the host's clock) the counter can sit at 0 for as long as the host is late to run
+ * QEMU's reload, which reads like case 2 but is case 1: the reading is then held at the last
+ * one until the reload comes, rather than going back a millisecond. Thread mode only. */
+static uint32_t g_last_ticks;
+static uint32_t g_last_us;
+
 uint32_t systick_ticks(void)
 {
-    uint32_t ms, e;
+    uint32_t ms, e, t;
     read_ms_elapsed(&ms, &e);
-    return ms * g_ticks_per_ms + e; /* modulo 2^32 by design */
+    t = ms * g_ticks_per_ms + e; /* modulo 2^32 by design */
+    if ((int32_t)(t - g_last_ticks) < 0) {
+        t = g_last_ticks;
+    }
+    g_last_ticks = t;
+    return t;
 }
 
 uint32_t systick_us(void)
 {
-    uint32_t ms, e;
+    uint32_t ms, e, t;
     read_ms_elapsed(&ms, &e);
-    return ms * 1000u + e / g_ticks_per_us; /* modulo 2^32 by design */
+    t = ms * 1000u + e / g_ticks_per_us; /* modulo 2^32 by design */
+    if ((int32_t)(t - g_last_us) < 0) {
+        t = g_last_us;
+    }
+    g_last_us = t;
+    return t;
 }

@@ -39,6 +39,8 @@ from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, LinkController, Link
 from afsmc.transport.mavlink_tcp import MavlinkTcpLink
 
 TRANSPORT = "pil-uart"
+REALTIME_WATCHDOG_PARAM = "BRD_WDG_US"   # protocol/parameters.toml
+REALTIME_WATCHDOG_US = 250_000
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -180,6 +182,11 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
     mode = "realtime" if realtime else "lockstep"
     if realtime:  # as afsmc sil: telemetry every 5th period, thrust every period
         values = {**values, telemetry_divider(): REALTIME_TELEMETRY_EVERY}
+        # QEMU's UART costs 0.04-0.1 ms of wall time per received byte here: the ARM's
+        # answer and the status requests after it take longer than the board's 20 ms
+        # watchdog, which would trip before the first sample arrives
+        values[REALTIME_WATCHDOG_PARAM] = max(values.get(REALTIME_WATCHDOG_PARAM, 0),
+                                              REALTIME_WATCHDOG_US)
     with lockstep_scheduling(pin_cpu=pin and not realtime):
         board = qemu.QemuBoard(t, out, icount=not realtime, realtime=realtime)
         link = MavlinkTcpLink(board.endpoint, log_path=out / MavlinkTcpLink.log_name)
