@@ -137,3 +137,34 @@ def test_pil_realtime_board_steps_on_its_own_systick_and_reports_its_lateness(im
     assert m["board"]["timing"]["jitter_max_s"] > 0
     assert m["target_metrics"]["core_time_us"]["count"] == steps
     assert "step_instructions" not in m["target_metrics"]
+
+
+def test_a_fault_in_the_image_is_reported_with_its_pc_and_stops_qemu_with_status_3(images, tmp_path):
+    """The PIL images' fault handler (firmware/hal/cortexm/startup.c), in a small image whose
+    main reads from an address with no memory behind it."""
+    main = tmp_path / "fault_main.c"
+    main.write_text(
+        "#include <stdint.h>\n"
+        "void SysTick_Handler(void);\nvoid SysTick_Handler(void) {}\n"
+        "int main(void);\n"
+        "int main(void) { return (int)*(volatile uint32_t *)0xF0000000u; }\n")
+    elf = tmp_path / "fault.elf"
+    cm = ROOT / "firmware" / "hal" / "cortexm"
+    subprocess.run(["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=soft",
+                    "-std=c99", "-Os", "-ffreestanding", "-nostdlib", "-nostartfiles",
+                    "-Wall", "-Wextra", "-Werror", f"-I{cm}", f"-I{ROOT / 'firmware' / 'mcu'}",
+                    f"-L{ROOT / 'firmware' / 'mcu'}", "-T", "mem_mps2.ld",
+                    str(cm / "startup.c"), str(cm / "stack.c"),
+                    str(ROOT / "firmware" / "mcu" / "semihost.c"), str(main), "-o", str(elf)],
+                   check=True)
+    r = subprocess.run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none",
+                        "-serial", "none", "-semihosting-config", "enable=on,target=native",
+                        "-kernel", str(elf)], capture_output=True, text=True, timeout=60)
+    out = r.stdout + r.stderr
+    assert r.returncode == qemu.EXIT_FAULT, out
+    line = next(x for x in out.splitlines() if x.startswith("pil: fault"))
+    assert "exception 0x00000003" in line or "exception 0x00000005" in line  # HardFault/BusFault
+    pc = int(line.split(" pc ")[1].split()[0], 16)
+    nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True).stdout
+    main_addr = next(int(x.split()[0], 16) for x in nm.splitlines() if x.endswith(" main"))
+    assert main_addr <= pc < main_addr + 32  # the faulting load in main
