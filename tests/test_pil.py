@@ -125,6 +125,14 @@ def test_pil_refuses_an_unknown_target_and_a_bad_endpoint_by_name():
         MavlinkTcpLink("tcp:127.0.0.1:notaport")
 
 
+def test_pil_without_the_image_says_which_make_target_builds_it(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "afsmc.cli", "--build", str(tmp_path), "pil",
+                        "paper-known", "--target", "cortex-m3", "--no-reference",
+                        "--out", str(tmp_path / "out")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 2
+    assert "cortex-m3/pil_board.elf not found" in r.stderr and "make pil" in r.stderr
+
+
 def test_pil_realtime_board_steps_on_its_own_systick_and_reports_its_lateness(images, tmp_path):
     """--realtime: QEMU without icount; the image's SysTick loop steps the latest sample every
     period whether or not a new one came (emulation timing: only the mechanism is checked)."""
