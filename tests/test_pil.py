@@ -176,3 +176,26 @@ def test_a_fault_in_the_image_is_reported_with_its_pc_and_stops_qemu_with_status
     nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True).stdout
     main_addr = next(int(x.split()[0], 16) for x in nm.splitlines() if x.endswith(" main"))
     assert main_addr <= pc < main_addr + 32  # the faulting load in main
+
+
+def test_qemu_is_stopped_when_the_run_fails_midway(images, tmp_path, monkeypatch):
+    from afsmc.commands import pil as pil_cmd
+    from afsmc.transport.base import LinkError
+
+    started = []
+
+    class Recorded(qemu.QemuBoard):
+        def __init__(self, *a, **k):
+            super().__init__(*a, **k)
+            started.append(self)
+
+    def refuse(link, values, *a, **k):
+        raise LinkError("refused by the test")
+
+    monkeypatch.setattr(qemu, "QemuBoard", Recorded)
+    monkeypatch.setattr(pil_cmd, "configure_and_arm", refuse)
+    with pytest.raises(LinkError, match="refused by the test"):
+        run_pil(_case(0.1), qemu.target("cortex-m4"), tmp_path, figures=False)
+    assert len(started) == 1
+    assert started[0].proc.poll() is not None          # QEMU is gone
+    assert (tmp_path / "qemu.stderr").read_text()       # and its output is kept
