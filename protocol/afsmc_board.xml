@@ -148,10 +148,11 @@
       <field type="uint32_t" name="step_ticks_min">Shortest step.</field>
       <field type="uint32_t" name="core_calls">afsmc_step calls timed.</field>
       <field type="uint32_t" name="core_ticks_max">Longest afsmc_step.</field>
-      <field type="uint32_t" name="hist_bin_ticks">Width of a step_hist bin.</field>
+      <field type="uint32_t" name="hist_base_ticks">Lower edge of step_hist's first bin: half the first step timed.</field>
+      <field type="uint32_t" name="hist_bin_ticks">Width of a step_hist bin: a sixteenth of the first step timed (at least 1), so that the bins span 0.5 to 1.5 times it.</field>
       <field type="uint32_t" name="timer_backsteps">Self-check at reset: back-to-back timer readings over 4 SysTick reloads that went backwards or jumped by a period or more (0: the timer is monotonic across reloads).</field>
       <field type="uint32_t" name="timer_overhead_ticks_x256">The timer's own cost, measured at reset: the sum over 256 back-to-back readings of the ticks between them (its mean, times 256), to subtract from every timed span.</field>
-      <field type="uint16_t[16]" name="step_hist">Steps per bin of step ticks (bin i: [i, i+1) times hist_bin_ticks; the last bin also holds longer steps; saturates at 65535).</field>
+      <field type="uint16_t[16]" name="step_hist">Steps per bin of step ticks (bin i: hist_base_ticks + [i, i+1) times hist_bin_ticks; the first bin also holds shorter steps, the last longer ones; saturates at 65535).</field>
       <field type="uint32_t" name="stack_hwm_bytes" units="bytes">Stack high-water mark: bytes of the painted stack ever used since reset.</field>
       <field type="uint32_t" name="stack_size_bytes" units="bytes">Stack size (RAM above .bss).</field>
       <field type="uint32_t" name="uart_rx_bytes">Bytes received by the UART.</field>

@@ -36,9 +36,6 @@
 #include "step_time.h"
 #include "systick.h"
 
-/* Histogram bin widths, in ticks (25 MHz: 40 instructions a tick under -icount shift=0). */
-#define PIL_STEP_BIN_TICKS 64u
-#define PIL_CORE_BIN_TICKS 4u
 #define PIL_REPORT_PERIOD_MS 1000u
 #define PIL_RX_CHUNK 64u
 
@@ -161,8 +158,8 @@ int main(void)
     }
     mav_board_init(&afsmc_pil_board, &g_board, lockstep, uart_send, NULL);
     mav_stream_init(&g_stream);
-    tick_stats_init(&g_step, PIL_STEP_BIN_TICKS);
-    step_time_init(PIL_CORE_BIN_TICKS);
+    tick_stats_init(&g_step);
+    step_time_init();
     hal_uart_init();
     mav_board_poll(&afsmc_pil_board, systick_ms()); /* boot heartbeat */
     next_report_ms = systick_ms() + PIL_REPORT_PERIOD_MS;

@@ -23,6 +23,7 @@ void pil_report_send(mav_board_t *mb, const pil_report_t *r)
     mav_put_u32(p, OFF(step_ticks_min), r->step->count == 0u ? 0u : r->step->min_ticks);
     mav_put_u32(p, OFF(core_calls), r->core->count);
     mav_put_u32(p, OFF(core_ticks_max), r->core->max_ticks);
+    mav_put_u32(p, OFF(hist_base_ticks), r->step->base_ticks);
     mav_put_u32(p, OFF(hist_bin_ticks), r->step->bin_ticks);
     mav_put_u32(p, OFF(timer_overhead_ticks_x256), r->timer_overhead_ticks_x256);
     mav_put_u32(p, OFF(timer_backsteps), r->timer_backsteps);

@@ -27,14 +27,15 @@ static uint32_t timer_self_check(void)
     return bad;
 }
 
-void tick_stats_init(tick_stats_t *s, uint32_t bin_ticks)
+void tick_stats_init(tick_stats_t *s)
 {
     uint32_t i;
     s->sum_ticks = 0u;
     s->count = 0u;
     s->max_ticks = 0u;
     s->min_ticks = 0xffffffffu;
-    s->bin_ticks = bin_ticks == 0u ? 1u : bin_ticks;
+    s->base_ticks = 0u;
+    s->bin_ticks = 0u;
     for (i = 0u; i < TICK_HIST_BINS; i++) {
         s->hist[i] = 0u;
     }
@@ -42,7 +43,12 @@ void tick_stats_init(tick_stats_t *s, uint32_t bin_ticks)
 
 void tick_stats_add(tick_stats_t *s, uint32_t ticks)
 {
-    uint32_t bin = ticks / s->bin_ticks; /* 32-bit division: not on the step's path */
+    uint32_t bin;
+    if (s->bin_ticks == 0u) { /* the first span places the bins */
+        s->base_ticks = ticks / 2u;
+        s->bin_ticks = ticks / TICK_HIST_BINS != 0u ? ticks / TICK_HIST_BINS : 1u;
+    }
+    bin = ticks < s->base_ticks ? 0u : (ticks - s->base_ticks) / s->bin_ticks; /* 32-bit division: not on the step's path */
     if (bin >= TICK_HIST_BINS) {
         bin = TICK_HIST_BINS - 1u;
     }
@@ -61,10 +67,10 @@ void tick_stats_add(tick_stats_t *s, uint32_t ticks)
     }
 }
 
-void step_time_init(uint32_t core_bin_ticks)
+void step_time_init(void)
 {
     uint32_t i, sum = 0u;
-    tick_stats_init(&g_core, core_bin_ticks);
+    tick_stats_init(&g_core);
     for (i = 0u; i < STEP_TIME_CALIBRATIONS; i++) {
         const uint32_t t0 = systick_ticks();
         sum += systick_ticks() - t0; /* a few ticks each: no overflow */

@@ -136,6 +136,7 @@ def target_metrics(before, after, board_steps: int, realtime: bool = False) -> d
     tx = after.uart_tx_bytes - before.uart_tx_bytes
     n = max(board_steps, 1)
     bin_insn = after.hist_bin_ticks * ipt
+    base_insn = after.hist_base_ticks * ipt
     hist = [a - b for a, b in zip(after.step_hist, before.step_hist)]
     return {
         "measured_by": ("the image's SysTick (core clock, CLKSOURCE=1) read before and after: "
@@ -153,7 +154,9 @@ def target_metrics(before, after, board_steps: int, realtime: bool = False) -> d
         "step_instructions": step,
         "step_instructions_histogram": {
             "bin_instructions": bin_insn,
-            "bins": [[i * bin_insn, (i + 1) * bin_insn if i + 1 < len(hist) else None, c]
+            "note": "[from, to, steps]; from None: and below, to None: and above",
+            "bins": [[base_insn + i * bin_insn if i else None,
+                      base_insn + (i + 1) * bin_insn if i + 1 < len(hist) else None, c]
                      for i, c in enumerate(hist)],
         },
         "core_instructions": core,
