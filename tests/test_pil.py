@@ -199,3 +199,92 @@ def test_qemu_is_stopped_when_the_run_fails_midway(images, tmp_path, monkeypatch
     assert len(started) == 1
     assert started[0].proc.poll() is not None          # QEMU is gone
     assert (tmp_path / "qemu.stderr").read_text()       # and its output is kept
+
+
+def test_uart_receive_ring_drops_and_counts_what_finds_it_full_and_keeps_order(tmp_path):
+    """firmware/hal/cortexm/rx_ring.c on the host: a receive burst larger than the ring (an
+    interrupt outrunning the main loop; QEMU's UARTs back-pressure and never do) keeps the
+    first RX_RING_BYTES bytes in order and counts every other one as dropped."""
+    if shutil.which("cc") is None:
+        pytest.skip("no host C compiler")
+    harness = tmp_path / "ring_main.c"
+    harness.write_text(r'''
+#include <stdio.h>
+#include "rx_ring.h"
+static rx_ring_t r;
+int main(void) {
+    unsigned i, bad = 0; uint8_t out[1024]; size_t n;
+    for (i = 0; i < RX_RING_BYTES + 88u; i++) rx_ring_put(&r, (uint8_t)i);
+    n = rx_ring_take(&r, out, sizeof out);
+    for (i = 0; i < n; i++) bad += out[i] != (uint8_t)i;
+    rx_ring_put(&r, 7u);  /* room again after the take */
+    printf("%u %u %u %u %u\n", (unsigned)n, (unsigned)r.drops, (unsigned)r.bytes, bad,
+           (unsigned)rx_ring_used(&r));
+    return 0;
+}
+''')
+    exe = tmp_path / "ring"
+    cm = ROOT / "firmware" / "hal" / "cortexm"
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror", f"-I{cm}",
+                    str(cm / "rx_ring.c"), str(harness), "-o", str(exe)], check=True)
+    n, drops, seen, bad, used = map(int, subprocess.run([str(exe)], capture_output=True,
+                                                        text=True, check=True).stdout.split())
+    assert (n, drops, seen, bad, used) == (512, 88, 600 + 1, 0, 1)
+
+
+def test_stream_framer_finds_the_frame_after_a_truncated_one_and_passes_garbage_on(tmp_path):
+    """firmware/mavlink/mav_stream.c on the host: garbage is handed to the link as one run; a
+    truncated frame whose length runs into the next frame is refused by the link (here: the
+    harness refuses any candidate that is not one of the frames it sent) and the framer finds
+    the next frame inside the refused bytes; a frame split over two feeds is whole; MAVLink 1
+    frames are cut by their own header."""
+    if shutil.which("cc") is None:
+        pytest.skip("no host C compiler")
+    harness = tmp_path / "stream_main.c"
+    harness.write_text(r'''
+#include <stdio.h>
+#include <string.h>
+#include "mav_stream.h"
+/* A: v2, payload 3; B: v2 header saying payload 9, cut after 6 bytes; C: v2, payload 2;
+   D: v1, payload 2 */
+static const uint8_t A[] = {0xFD,3,0,0,1,1,1,0,0,0, 7,8,9, 0x11,0x22};
+static const uint8_t B[] = {0xFD,9,0,0,2,1,1,0,0,0};
+static const uint8_t C[] = {0xFD,2,0,0,3,1,1,0,0,0, 5,6, 0x33,0x44};
+static const uint8_t D[] = {0xFE,2,4,1,1,0, 1,2, 0x55,0x66};
+static int known(const uint8_t *b, size_t n, const uint8_t *f, size_t fn)
+{ return n == fn && memcmp(b, f, n) == 0; }
+static int deliver(void *ctx, const uint8_t *b, size_t n)
+{
+    (void)ctx;
+    if (b[0] != 0xFD && b[0] != 0xFE) { printf("garbage %u\n", (unsigned)n); return 0; }
+    if (known(b, n, A, sizeof A)) { printf("A\n"); return 1; }
+    if (known(b, n, C, sizeof C)) { printf("C\n"); return 1; }
+    if (known(b, n, D, sizeof D)) { printf("D\n"); return 1; }
+    printf("refused %u\n", (unsigned)n);
+    return 0;
+}
+static _Bool cb(void *ctx, const uint8_t *b, size_t n) { return deliver(ctx, b, n) != 0; }
+int main(void)
+{
+    static mav_stream_t s;
+    static const uint8_t junk[] = {'a', 'b', 'c'};
+    mav_stream_init(&s);
+    mav_stream_feed(&s, junk, sizeof junk, cb, NULL);
+    mav_stream_feed(&s, A, 5, cb, NULL);              /* A split over two feeds */
+    mav_stream_feed(&s, A + 5, sizeof A - 5, cb, NULL);
+    mav_stream_feed(&s, B, 6, cb, NULL);              /* B truncated */
+    mav_stream_feed(&s, C, sizeof C, cb, NULL);
+    mav_stream_feed(&s, D, sizeof D, cb, NULL);
+    printf("frames %u resyncs %u\n", (unsigned)s.frames, (unsigned)s.resyncs);
+    return 0;
+}
+''')
+    exe = tmp_path / "stream"
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror",
+                    f"-I{ROOT / 'firmware' / 'mavlink'}", str(ROOT / "firmware" / "mavlink" / "mav_stream.c"),
+                    str(harness), "-o", str(exe)], check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split("\n")
+    # B's header asks for 21 bytes: its 6 and C's first 15 (all of C, and D's first one), the
+    # link refuses them; C is found inside at its start byte, and D after it
+    assert out[:5] == ["garbage 3", "A", "refused 21", "C", "D"], out
+    assert out[5] == "frames 4 resyncs 1"  # candidates A, B+C, C, D; garbage is no frame
