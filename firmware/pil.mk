@@ -49,6 +49,8 @@ PIL_F32_SRC := firmware/mavlink/f32_fixed.c
 PIL_CM_C99_SRC := $(addprefix firmware/hal/cortexm/,startup.c systick.c stack.c rx_ring.c \
                   step_time.c pil_main.c)
 PIL_CM_GNU99_SRC := firmware/hal/cortexm/pil_report.c
+PIL_CAN_CM_SRC := $(addprefix firmware/hal/cortexm/,startup.c systick.c stack.c rx_ring.c \
+                  slcan.c pil_can.c)
 PIL_HDR := $(wildcard firmware/hal/cortexm/*.h firmware/mavlink/*.h firmware/board/*.h \
              firmware/include/afsmc/*.h firmware/mcu/*.h) $(GEN_C_HDR)
 
@@ -88,6 +90,20 @@ $(BUILD)/$(1)/pil_board.elf: $$(PIL_OBJ_$(1)) firmware/mcu/sections.ld firmware/
 	arm-none-eabi-gcc $(PIL_ARCH_$(1)) -nostdlib -nostartfiles -Wl,--gc-sections -Lfirmware/mcu \
 	  -Wl,--wrap=afsmc_step -T $(PIL_LDS_$(1)) -Wl,-Map=$$(@:.elf=.map) $$(filter %.o,$$^) -lgcc -o $$@
 
+# the CAN protocol over the same UART as SLCAN lines (afsmc pil --link slcan)
+PIL_CAN_OBJ_$(1) := $$(patsubst firmware/%.c,$(BUILD)/$(1)/pil/%.o,$(PIL_BOARD_SRC) \
+    firmware/board/board_can.c $(PIL_CORE_SRC) $(PIL_CAN_CM_SRC) firmware/mcu/semihost.c \
+    $(wildcard firmware/hal/$(PIL_HAL_$(1))/*.c))
+$(BUILD)/$(1)/pil_board_slcan.elf: $$(PIL_CAN_OBJ_$(1)) firmware/mcu/sections.ld firmware/mcu/$(PIL_LDS_$(1))
+	arm-none-eabi-gcc $(PIL_ARCH_$(1)) -nostdlib -nostartfiles -Wl,--gc-sections -Lfirmware/mcu \
+	  -T $(PIL_LDS_$(1)) -Wl,-Map=$$(@:.elf=.map) $$(filter %.o,$$^) -lgcc -o $$@
+$(BUILD)/$(1)/pil_board_slcan.json: $(BUILD)/$(1)/pil_board_slcan.elf firmware/mcu/check_image.py
+	@python3 firmware/mcu/check_image.py $$< --target $(1) --step afsmc_step \
+	  --api afsmc_configure,afsmc_reset --state-symbol afsmc_pil_can_board \
+	  --su $$(patsubst %.o,%.su,$$(filter %/core/fixed.o %/core/afsmc.o,$$(PIL_CAN_OBJ_$(1)))) \
+	  --json $$@.tmp >/dev/null
+	@mv $$@.tmp $$@
+
 $(BUILD)/$(1)/pil_board.json: $(BUILD)/$(1)/pil_board.elf firmware/mcu/check_image.py
 	@python3 firmware/mcu/check_image.py $$< --target $(1) --step afsmc_step \
 	  --api afsmc_configure,afsmc_reset --state-symbol afsmc_pil_board \
@@ -97,13 +113,14 @@ $(BUILD)/$(1)/pil_board.json: $(BUILD)/$(1)/pil_board.elf firmware/mcu/check_ima
 endef
 $(foreach t,$(PIL_TARGETS),$(eval $(call PIL_RULES,$(t))))
 
-PIL_ELVES := $(foreach t,$(PIL_TARGETS),$(BUILD)/$(t)/pil_board.elf)
+PIL_ELVES := $(foreach t,$(PIL_TARGETS),$(BUILD)/$(t)/pil_board.elf $(BUILD)/$(t)/pil_board_slcan.elf)
 PIL_SIZES := $(foreach t,$(PIL_TARGETS),$(BUILD)/$(t)/pil_board.json)
-FIRMWARE_TARGETS += $(PIL_ELVES) $(PIL_SIZES)
+PIL_SLCAN_SIZES := $(foreach t,$(PIL_TARGETS),$(BUILD)/$(t)/pil_board_slcan.json)
+FIRMWARE_TARGETS += $(PIL_ELVES) $(PIL_SIZES) $(PIL_SLCAN_SIZES)
 
 # build/mcu-size.txt (firmware/mcu.mk) gets a second table: the PIL board images
 $(BUILD)/mcu-size.txt: $(PIL_SIZES) firmware/hal/cortexm/pil_size.py
 PIL_SIZE_CMD = python3 firmware/hal/cortexm/pil_size.py $(PIL_SIZES) >> $@
 
 .PHONY: pil
-pil: $(PIL_ELVES) $(PIL_SIZES) $(MAV_PY_STAMP)
+pil: $(PIL_ELVES) $(PIL_SIZES) $(PIL_SLCAN_SIZES) $(MAV_PY_STAMP)

@@ -288,3 +288,74 @@ int main(void)
     # link refuses them; C is found inside at its start byte, and D after it
     assert out[:5] == ["garbage 3", "A", "refused 21", "C", "D"], out
     assert out[5] == "frames 4 resyncs 1"  # candidates A, B+C, C, D; garbage is no frame
+
+
+@pytest.mark.parametrize("target", ["cortex-m4", "cortex-m0plus"])
+def test_pil_over_slcan_gives_the_in_process_thrust_words_with_the_can_link_code(images, target,
+                                                                                 tmp_path):
+    """--link slcan: the DBC's frames as SLCAN lines on the same UART, the board's CAN adapter
+    on the image, python-can's slcan interface and the vcan link's code on the host."""
+    from afsmc.commands.pil import run_pil_slcan
+
+    sc = _case(0.4)
+    m = run_pil_slcan(sc, qemu.target(target), tmp_path, figures=False)["metrics"]
+    assert m["transport"] == "pil-slcan" and m["target"] == target
+    assert m["u_sha256"] == _reference_sha(sc, progress=False)
+    assert (tmp_path / "bus.log").stat().st_size > 0
+
+
+def test_slcan_lines_commands_frames_and_refusals(tmp_path):
+    """firmware/hal/cortexm/slcan.c on the host: commands answered '\\r', frames parsed only
+    while open and acknowledged 'z\\r', malformed and unknown lines refused with '\\a' and
+    counted, an overlong line refused whole; a board frame formatted as Lawicel writes it."""
+    if shutil.which("cc") is None:
+        pytest.skip("no host C compiler")
+    harness = tmp_path / "slcan_main.c"
+    harness.write_text(r'''
+#include <stdio.h>
+#include <string.h>
+#include "slcan.h"
+static void on_frame(void *ctx, const board_can_frame_t *f)
+{
+    unsigned i;
+    (void)ctx;
+    printf("[frame %03X %u", (unsigned)f->id, (unsigned)f->len);
+    for (i = 0; i < f->len; i++) printf(" %02X", f->data[i]);
+    printf("]");
+}
+static void wr(void *ctx, const uint8_t *b, size_t n)
+{
+    size_t i;
+    (void)ctx;
+    for (i = 0; i < n; i++) printf(b[i] == '\r' ? "<CR>" : b[i] == '\a' ? "<BEL>" : "%c", b[i]);
+}
+int main(void)
+{
+    static slcan_t s;
+    static const char in[] = "t1232AABB\rS6\rO\rt1232AABB\rt12\rq\rt12390\r"
+                             "t1238000102030405060708090A0B\rV\r";
+    board_can_frame_t f = {0x321u, 3u, false, false, false, {1, 2, 0xFE, 0, 0, 0, 0, 0}};
+    char line[SLCAN_LINE_MAX];
+    size_t n;
+    slcan_init(&s, on_frame, wr, NULL);
+    slcan_feed(&s, (const uint8_t *)in, sizeof in - 1u);
+    n = slcan_format(&f, line);
+    printf("\n%.*s|%u %u\n", (int)(n - 1u), line, (unsigned)s.frames, (unsigned)s.bad_lines);
+    return 0;
+}
+''')
+    exe = tmp_path / "slcan"
+    fw = ROOT / "firmware"
+    subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror",
+                    f"-I{fw / 'hal' / 'cortexm'}", f"-I{fw / 'board'}", f"-I{fw / 'include'}",
+                    f"-I{ROOT / 'build' / 'generated'}", str(fw / "hal" / "cortexm" / "slcan.c"),
+                    str(harness), "-o", str(exe)], check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    replies, summary = out.split("\n")[:2]
+    assert replies == ("<BEL>"                         # a frame before O: refused
+                       "<CR>" "<CR>"                   # S6, O
+                       "z<CR>[frame 123 2 AA BB]"      # acknowledged, handed over
+                       "<BEL>" "<BEL>" "<BEL>"         # t12 (short), q (unknown), t12390 (9 > 8)
+                       "<BEL>"                         # overlong
+                       "V1013<CR>")
+    assert summary == "t32130102FE|1 5"

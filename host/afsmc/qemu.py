@@ -51,8 +51,11 @@ def target(name: str) -> Target:
     return TARGETS[name]
 
 
-def image_path(t: Target) -> Path:
-    return paths.require(f"{t.name}/pil_board.elf", "pil")
+def image_path(t: Target, link: str = "mavlink") -> Path:
+    """The PIL image of a target: MAVLink on the UART (pil_board.elf) or the CAN frames as
+    SLCAN lines (pil_board_slcan.elf)."""
+    name = "pil_board.elf" if link == "mavlink" else "pil_board_slcan.elf"
+    return paths.require(f"{t.name}/{name}", "pil")
 
 
 def qemu_binary() -> str:
@@ -67,9 +70,9 @@ class QemuBoard:
     """One QEMU process running a PIL image; `port` is its UART's TCP port once started."""
 
     def __init__(self, t: Target, out_dir: Path, icount: bool = True, realtime: bool = False,
-                 start_timeout_s: float = 15.0) -> None:
+                 start_timeout_s: float = 15.0, link: str = "mavlink") -> None:
         self.target = t
-        self.elf = image_path(t)
+        self.elf = image_path(t, link)
         out_dir.mkdir(parents=True, exist_ok=True)
         self.stderr_path = out_dir / "qemu.stderr"
         self.stdout_path = out_dir / "qemu.stdout"

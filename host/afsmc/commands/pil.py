@@ -4,6 +4,7 @@ with the host's plant over the image's UART.
 
     afsmc pil SCENARIO --target cortex-m4|cortex-m3|cortex-m0plus [--set KEY=VALUE ...]
               [--duration S] [--out DIR] [--no-figures] [--no-reference] [--realtime]
+              [--link mavlink|slcan]
 
 Starts QEMU (afsmc.qemu: the UART on a local TCP socket, -icount shift=0), connects with
 pymavlink (afsmc.transport.mavlink_tcp), configures the board with the parameter protocol,
@@ -12,6 +13,11 @@ arms it, runs the scenario in lockstep and writes what `afsmc sil` writes: metri
 itself), trace.csv, the figures and link.tlog; QEMU's stdout and stderr stay in the folder.
 Unless --no-reference, the in-process fixed-point run of the same scenario gives the digest
 the PIL run must equal (exit status 1 if it differs).
+
+--link slcan: the CAN protocol instead, the DBC's frames as SLCAN lines on the same UART
+(build/<target>/pil_board_slcan.elf, the board's CAN adapter), driven by the vcan link's code
+through python-can's slcan interface (afsmc.transport.slcan_tcp): transport "pil-slcan",
+lockstep only; CAN has no frame for the image's own measurements (no target_metrics).
 
 --realtime: QEMU without -icount, so guest time is the host's clock; the image's SysTick runs
 the board's 500 Hz loop on the latest sample (firmware/hal/cortexm/pil_main.c) and the host
@@ -53,6 +59,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-figures", action="store_true", help="write metrics and trace only")
     p.add_argument("--no-reference", action="store_true",
                    help="do not run the in-process fixed-point reference for the u_sha256 check")
+    p.add_argument("--link", choices=("mavlink", "slcan"), default="mavlink",
+                   help="the protocol on the UART: MAVLink 2 (default) or the CAN frames as "
+                        "SLCAN lines")
     p.add_argument("--realtime", action="store_true",
                    help="QEMU without icount; the image's SysTick runs the 500 Hz loop; paced "
                         "to the wall clock (emulation timing, not silicon timing)")
@@ -64,11 +73,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     scenario = scenario_from_args(args)
     t = qemu.target(args.target)
-    qemu.image_path(t)  # a missing image is named before anything starts
+    if args.link == "slcan" and args.realtime:
+        raise UserError("--realtime: the SLCAN image runs lockstep only (use --link mavlink)")
+    qemu.image_path(t, args.link)  # a missing image is named before anything starts
     out = Path(args.out).resolve()
     expected = None if args.no_reference or args.realtime else _reference_sha(scenario)
-    result = run_pil(scenario, t, out, figures=not args.no_figures, pin=not args.no_pin,
-                     realtime=args.realtime)
+    if args.link == "slcan":
+        result = run_pil_slcan(scenario, t, out, figures=not args.no_figures, pin=not args.no_pin)
+    else:
+        result = run_pil(scenario, t, out, figures=not args.no_figures, pin=not args.no_pin,
+                         realtime=args.realtime)
     m = result["metrics"]
     if expected is not None:
         m["u_sha256_in_process"] = expected
@@ -76,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         from afsmc.output import write_metrics
 
         write_metrics(out / "metrics.json", m)
-    tm = m["target_metrics"]
+    tm = m.get("target_metrics") or {}
     line = {"scenario": m["scenario"], "transport": m["transport"], "target": m["target"],
             "sil_mode": m["sil_mode"], "rms_error_m": m["rms_error_m"],
             "realtime_factor": m["realtime_factor"], "u_sha256": m["u_sha256"],
@@ -85,14 +99,14 @@ def run(args: argparse.Namespace) -> int:
         line.update({"jitter_max_s": m["board"]["timing"].get("jitter_max_s"),
                      "overruns": m["board"]["timing"].get("overruns"),
                      "late_replies": m["board"]["late_replies"]})
-    else:
+    elif "step_instructions" in tm:
         line.update({"step_instructions_mean": tm["step_instructions"]["mean"],
                      "step_instructions_max": tm["step_instructions"]["max"],
                      "core_instructions_mean": tm["core_instructions"]["mean_minus_timer"]})
-    line.update({"stack_hwm_bytes": tm["stack_hwm_bytes"],
-                 "uart_bytes_per_step": tm["uart_bytes_per_step"]})
+    line.update({"stack_hwm_bytes": tm.get("stack_hwm_bytes"),
+                 "uart_bytes_per_step": tm.get("uart_bytes_per_step")})
     print(json.dumps(line))
-    print(f"wrote {out}/metrics.json, trace.csv, link.tlog, qemu.stderr"
+    print(f"wrote {out}/metrics.json, trace.csv, {m['log']}, qemu.stderr"
           f"{'' if args.no_figures else ' and figures'}")
     if expected is not None and not m["u_sha256_matches_in_process"]:
         print("afsmc: error: u_sha256 differs from the in-process fixed-point run")
@@ -246,6 +260,53 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
     metrics["target_metrics"] = target_metrics(before, after, report_end.counters.get("steps", 0),
                                                realtime)
     metrics["log"] = MavlinkTcpLink.log_name
+    c = scenario.controller
+    write_run(out, trace, metrics, c.phi / c.lambda_, with_figures=figures)
+    return {"metrics": metrics, "trace": trace}
+
+
+def run_pil_slcan(scenario, t: qemu.Target, out: Path, figures: bool = True,
+                  pin: bool = True) -> dict:
+    """The PIL run with the CAN protocol over the UART (SLCAN), lockstep."""
+    from afsmc.transport.slcan_tcp import SlcanTcpLink
+
+    out.mkdir(parents=True, exist_ok=True)
+    raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
+    values = board_params_from_raw(raw)
+    with lockstep_scheduling(pin_cpu=pin):
+        board = qemu.QemuBoard(t, out, link="slcan")
+        link = SlcanTcpLink(board.endpoint, log_path=out / SlcanTcpLink.log_name)
+        try:
+            link.open()
+            link.wait_ready(15.0)
+            configure_and_arm(link, values)
+            ctrl = LinkController(link, "lockstep", control_dt_s=scenario.sim.control_dt_s)
+            t0 = time.perf_counter()
+            trace = run_closed_loop(scenario, ctrl, progress=True,
+                                    label=f"{scenario.name} on {t.name} (QEMU {t.machine}) "
+                                          f"over SLCAN on its UART")
+            wall = time.perf_counter() - t0
+            link.command("DISARM", 5.0)
+            report_end = link.report(5.0)
+        except (LinkError, OSError) as exc:
+            if not board.alive() or board.fault_report():
+                board.stop()
+                why = board.fault_report() or board.stderr_text().strip()[-400:]
+                raise UserError(f"the {t.name} image under QEMU stopped (exit status "
+                                f"{board.exit_status}): {why}") from None
+            raise
+        finally:
+            link.close()
+            qemu_rc = board.stop()
+    metrics = compute_metrics(trace, scenario, "fixed", SlcanTcpLink.name, wall)
+    metrics["sil_mode"] = "lockstep"
+    metrics["target"] = t.name
+    metrics["qemu"] = {"machine": t.machine, "cpu": t.cpu, "uart": t.uart, "argv": board.argv,
+                       "exit_status": qemu_rc, "stderr": board.stderr_path.name}
+    metrics["board"] = {"image": str(board.elf), "mode_at_end": ctrl.last_mode,
+                        "faults": report_end.faults, "counters": report_end.counters,
+                        "late_replies": ctrl.late_replies}
+    metrics["log"] = SlcanTcpLink.log_name
     c = scenario.controller
     write_run(out, trace, metrics, c.phi / c.lambda_, with_figures=figures)
     return {"metrics": metrics, "trace": trace}
