@@ -119,8 +119,8 @@ PIL_SLCAN_SIZES := $(foreach t,$(PIL_TARGETS),$(BUILD)/$(t)/pil_board_slcan.json
 FIRMWARE_TARGETS += $(PIL_ELVES) $(PIL_SIZES) $(PIL_SLCAN_SIZES)
 
 # build/mcu-size.txt (firmware/mcu.mk) gets a second table: the PIL board images
-$(BUILD)/mcu-size.txt: $(PIL_SIZES) firmware/hal/cortexm/pil_size.py
-PIL_SIZE_CMD = python3 firmware/hal/cortexm/pil_size.py $(PIL_SIZES) >> $@
+$(BUILD)/mcu-size.txt: $(PIL_SIZES) $(PIL_SLCAN_SIZES) firmware/hal/cortexm/pil_size.py
+PIL_SIZE_CMD = python3 firmware/hal/cortexm/pil_size.py $(PIL_SIZES) $(PIL_SLCAN_SIZES) >> $@
 
 .PHONY: pil
 pil: $(PIL_ELVES) $(PIL_SIZES) $(PIL_SLCAN_SIZES) $(MAV_PY_STAMP)
