@@ -36,13 +36,15 @@ PIL_COMMON := -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns -g 
               -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Wdouble-promotion \
               -Wcast-align -Werror
 PIL_INCS := -Ifirmware/include -Ifirmware/board $(GEN_INC) -Ifirmware/mcu -Ifirmware/mavlink \
-            -Ifirmware/hal/cortexm
+            -Ifirmware/hal/cortexm -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust
 PIL_C99 := -std=c99 -Wpedantic $(PIL_COMMON) $(PIL_INCS)
 # sources that include the generated MAVLink headers (anonymous unions): gnu99, the headers
 # as system headers (firmware/mavlink.mk)
 PIL_GNU99 := -std=gnu99 $(PIL_COMMON) $(PIL_INCS) -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 
-PIL_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c
+# the board with its sensor-mode modules (firmware/board.mk's BOARD_IO_SRC)
+PIL_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c firmware/sensor/ms5837.c \
+                 firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
 PIL_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
 PIL_MAV_SRC := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/mav_stream.c
 PIL_F32_SRC := firmware/mavlink/f32_fixed.c
@@ -52,7 +54,8 @@ PIL_CM_GNU99_SRC := firmware/hal/cortexm/pil_report.c
 PIL_CAN_CM_SRC := $(addprefix firmware/hal/cortexm/,startup.c systick.c stack.c rx_ring.c \
                   slcan.c pil_can.c)
 PIL_HDR := $(wildcard firmware/hal/cortexm/*.h firmware/mavlink/*.h firmware/board/*.h \
-             firmware/include/afsmc/*.h firmware/mcu/*.h) $(GEN_C_HDR)
+             firmware/include/afsmc/*.h firmware/mcu/*.h firmware/sensor/*.h \
+             firmware/estimator/*.h firmware/thrust/*.h) $(GEN_C_HDR)
 
 define PIL_RULES
 PIL_DIR_$(1) := $(BUILD)/$(1)/pil
@@ -65,6 +68,15 @@ $(BUILD)/$(1)/pil/core/%.o: firmware/core/%.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CORE_OPT) -c $$< -o $$@
 $(BUILD)/$(1)/pil/board/%.o: firmware/board/%.c $(PIL_HDR) firmware/pil.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_OPT) -c $$< -o $$@
+$(BUILD)/$(1)/pil/sensor/%.o: firmware/sensor/%.c $(PIL_HDR) firmware/pil.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_OPT) -c $$< -o $$@
+$(BUILD)/$(1)/pil/estimator/%.o: firmware/estimator/%.c $(PIL_HDR) firmware/pil.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_OPT) -c $$< -o $$@
+$(BUILD)/$(1)/pil/thrust/%.o: firmware/thrust/%.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_OPT) -c $$< -o $$@
 $(BUILD)/$(1)/pil/mavlink/f32_fixed.o: firmware/mavlink/f32_fixed.c $(PIL_HDR) firmware/pil.mk

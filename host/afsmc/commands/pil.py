@@ -31,7 +31,7 @@ import json
 import time
 from pathlib import Path
 
-from afsmc import qemu
+from afsmc import params, qemu
 from afsmc.commands.common import add_scenario_args, scenario_from_args
 from afsmc.commands.sil import _reference_sha
 from afsmc.errors import UserError
@@ -45,8 +45,7 @@ from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, LinkController, Link
 from afsmc.transport.mavlink_tcp import MavlinkTcpLink
 
 TRANSPORT = "pil-uart"
-REALTIME_WATCHDOG_PARAM = "BRD_WDG_US"   # protocol/parameters.toml
-REALTIME_WATCHDOG_US = 250_000
+REALTIME_WATCHDOG_US = 250_000   # the watchdog parameter (host_role "watchdog_us") in realtime
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -202,8 +201,8 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
         # QEMU's UART costs 0.04-0.1 ms of wall time per received byte here: the ARM's
         # answer and the status requests after it take longer than the board's 20 ms
         # watchdog, which would trip before the first sample arrives
-        values[REALTIME_WATCHDOG_PARAM] = max(values.get(REALTIME_WATCHDOG_PARAM, 0),
-                                              REALTIME_WATCHDOG_US)
+        wdg = params.by_host_role("watchdog_us").name
+        values[wdg] = max(values.get(wdg, 0), REALTIME_WATCHDOG_US)
     with lockstep_scheduling(pin_cpu=pin and not realtime):
         board = qemu.QemuBoard(t, out, icount=not realtime, realtime=realtime)
         link = MavlinkTcpLink(board.endpoint, log_path=out / MavlinkTcpLink.log_name)
