@@ -348,6 +348,7 @@ int main(void)
     fw = ROOT / "firmware"
     subprocess.run(["cc", "-std=c99", "-Wall", "-Wextra", "-Wconversion", "-Werror",
                     f"-I{fw / 'hal' / 'cortexm'}", f"-I{fw / 'board'}", f"-I{fw / 'include'}",
+                    f"-I{fw / 'sensor'}", f"-I{fw / 'estimator'}", f"-I{fw / 'thrust'}",
                     f"-I{ROOT / 'build' / 'generated'}", str(fw / "hal" / "cortexm" / "slcan.c"),
                     str(harness), "-o", str(exe)], check=True)
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
