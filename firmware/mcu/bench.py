@@ -54,6 +54,33 @@ def vector_steps(path: pathlib.Path) -> int:
     return n
 
 
+def trace_counts(cmd: list[str], step: int) -> tuple[list[int], str, int]:
+    """Runs QEMU with `-singlestep -d exec` on stdout (one Trace line per instruction, the
+    filter keeping only the functions measured) and counts the instructions from each entry
+    of the function at address `step` to the next. Returns the counts, the console (stderr)
+    and the exit status."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            bufsize=1 << 20)
+    counts: list[int] = []
+    cur = -1
+    # Log line: "Trace 0: 0x7f.. [00800408/000000a8/00000110/ff000201] symbol"
+    key = f"/{step:08x}/"
+    assert proc.stdout is not None and proc.stderr is not None
+    for line in proc.stdout:
+        if not line.startswith("Trace"):
+            continue
+        if key in line:
+            if cur >= 0:
+                counts.append(cur)
+            cur = 0
+        if cur >= 0:
+            cur += 1
+    if cur >= 0:
+        counts.append(cur)
+    console = proc.stderr.read()
+    return counts, console, proc.wait()
+
+
 def count_steps(target: str, elf: pathlib.Path, vectors: pathlib.Path) -> list[int]:
     """Instructions executed by each afsmc_step call while the runner processes `vectors`."""
     syms = nm_symbols(elf)
@@ -64,27 +91,7 @@ def count_steps(target: str, elf: pathlib.Path, vectors: pathlib.Path) -> list[i
                f"enable=on,target=native,arg=runner,arg={vectors.resolve()},arg={tmp}/out.bin",
                "-kernel", str(elf), "-singlestep", "-d", "exec,nochain",
                "-dfilter", f"{lo:#x}..{hi - 1:#x}", "-D", "/dev/stdout"]
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                bufsize=1 << 20)
-        counts: list[int] = []
-        cur = -1
-        # Log line: "Trace 0: 0x7f.. [00800408/000000a8/00000110/ff000201] symbol"
-        key = f"/{step:08x}/"
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            if not line.startswith("Trace"):
-                continue
-            if key in line:
-                if cur >= 0:
-                    counts.append(cur)
-                cur = 0
-            if cur >= 0:
-                cur += 1
-        if cur >= 0:
-            counts.append(cur)
-        assert proc.stderr is not None
-        console = proc.stderr.read()
-        rc = proc.wait()
+        counts, console, rc = trace_counts(cmd, step)
     if rc != 0:
         raise SystemExit(f"bench: {target}: runner exited with {rc} on {vectors}: {console}")
     expected = vector_steps(vectors)
@@ -121,26 +128,8 @@ def count_io_steps(target: str, elf: pathlib.Path) -> list[int]:
            "-serial", "none", "-semihosting-config", "enable=on,target=native",
            "-kernel", str(elf), "-singlestep", "-d", "exec,nochain", "-dfilter", filt,
            "-D", "/dev/stdout"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            bufsize=1 << 20)
-    counts: list[int] = []
-    cur = -1
-    key = f"/{step:08x}/"
-    assert proc.stdout is not None
-    for line in proc.stdout:
-        if not line.startswith("Trace"):
-            continue
-        if key in line:
-            if cur >= 0:
-                counts.append(cur)
-            cur = 0
-        if cur >= 0:
-            cur += 1
-    if cur >= 0:
-        counts.append(cur)
-    assert proc.stderr is not None
-    console = proc.stderr.read()
-    if proc.wait() != 0:
+    counts, console, rc = trace_counts(cmd, step)
+    if rc != 0:
         raise SystemExit(f"bench: {target}: io self-test failed: {console}")
     if len(counts) != 10000:
         raise SystemExit(f"bench: {target}: counted {len(counts)} io steps, expected 10000")

@@ -48,6 +48,16 @@ TRANSPORT = "pil-uart"
 REALTIME_WATCHDOG_US = 250_000   # the watchdog parameter (host_role "watchdog_us") in realtime
 
 
+
+def _raise_if_the_image_stopped(board, target) -> None:
+    """A link error while the image has stopped (or reported a fault) is the image's failure:
+    raised as one line with its exit status and its report, QEMU stopped."""
+    if not board.alive() or board.fault_report():
+        board.stop()
+        why = board.fault_report() or board.stderr_text().strip()[-400:]
+        raise UserError(f"the {target.name} image under QEMU stopped (exit status "
+                        f"{board.exit_status}): {why}") from None
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("pil", help="run a scenario against the board's Cortex-M image under QEMU, "
                                    "over its UART (processor in the loop)")
@@ -227,12 +237,8 @@ def run_pil(scenario, t: qemu.Target, out: Path, figures: bool = True, pin: bool
                 report_end = link.report(5.0)
                 if report_end.counters.get("steps", 0) >= after.core_calls - before.core_calls:
                     break
-        except (LinkError, OSError) as exc:
-            if not board.alive() or board.fault_report():
-                board.stop()
-                why = board.fault_report() or board.stderr_text().strip()[-400:]
-                raise UserError(f"the {t.name} image under QEMU stopped (exit status "
-                                f"{board.exit_status}): {why}") from None
+        except (LinkError, OSError):
+            _raise_if_the_image_stopped(board, t)
             raise
         finally:
             link.close()
@@ -287,12 +293,8 @@ def run_pil_slcan(scenario, t: qemu.Target, out: Path, figures: bool = True,
             wall = time.perf_counter() - t0
             link.command("DISARM", 5.0)
             report_end = link.report(5.0)
-        except (LinkError, OSError) as exc:
-            if not board.alive() or board.fault_report():
-                board.stop()
-                why = board.fault_report() or board.stderr_text().strip()[-400:]
-                raise UserError(f"the {t.name} image under QEMU stopped (exit status "
-                                f"{board.exit_status}): {why}") from None
+        except (LinkError, OSError):
+            _raise_if_the_image_stopped(board, t)
             raise
         finally:
             link.close()
