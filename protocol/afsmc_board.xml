@@ -142,7 +142,7 @@
       <field type="uint8_t" name="clock_sim">1: lockstep (sample time is the clock), 0: realtime.</field>
     </message>
     <message id="54105" name="AFSMC_SENSOR_SAMPLE">
-      <description>Sensor mode (BRD_MODE = 1): one control period's raw sensor words and setpoint, instead of AFSMC_STATE_SAMPLE (each mode drops the other's sample, counted as drop_unknown_id). In lockstep it triggers one step (MS5837 compensation, estimator, AFSMC, thrust map), answered by AFSMC_THRUST and AFSMC_ESC with the same seq.</description>
+      <description>Sensor mode (the board's mode parameter = 1, PARAMETERS.md): one control period's raw sensor words and setpoint, instead of AFSMC_STATE_SAMPLE (each mode drops the other's sample, counted as drop_unknown_id). In lockstep it triggers one step (MS5837 compensation, estimator, AFSMC, thrust map), answered by AFSMC_THRUST and AFSMC_ESC with the same seq.</description>
       <field type="uint64_t" name="time_us" units="us">Simulation (lockstep) or sender time of the sample.</field>
       <field type="uint32_t" name="seq">Sample sequence counter, echoed by AFSMC_THRUST and AFSMC_ESC.</field>
       <field type="uint32_t" name="d1">MS5837-30BA D1 (pressure) 24-bit ADC word; 0 with d2 = 0: no conversion ended in this period.</field>
@@ -150,7 +150,7 @@
       <field type="int32_t" name="z_d_um" units="um">Desired depth z_d.</field>
       <field type="int32_t" name="z_d_dot_um_s" units="um/s">Desired depth rate z_d'.</field>
       <field type="int32_t" name="z_d_ddot_um_s2" units="um/s/s">Desired depth acceleration z_d''.</field>
-      <field type="int16_t" name="acc_z">Accelerometer z (down) specific force in counts of EST_ACC_LSB.</field>
+      <field type="int16_t" name="acc_z">Accelerometer z (down) specific force in counts of the estimator's accelerometer LSB parameter.</field>
       <field type="uint8_t" name="flags" enum="AFSMC_SENSOR_FLAGS" display="bitmask">Which words are present.</field>
       <field type="uint8_t" name="target_system">System ID of the board.</field>
       <field type="uint8_t" name="target_component">Component ID of the board.</field>

@@ -67,12 +67,17 @@ def mavlink_seeds() -> dict[str, bytes]:
     def sim_time(t_us: int) -> bytes:
         return bytes([0x44]) + fill(struct.pack("<QBB", t_us, 1, 1))
 
+    from afsmc import params
+
+    # names from the table (the tool writes none itself): mu, and the watchdog time
+    mu = params.by_core_field()["mu_q16"].name
+    watchdog = params.by_host_role("watchdog_us").name
     steps = b"".join(sample(k, 200_000 + 50 * k) for k in range(10))
     seeds = {}
     for signed in (0, 1):
         seeds[f"steps_{signed}"] = bytes([signed]) + steps
-        seeds[f"config_{signed}"] = (bytes([signed]) + command(0, 0.0) + param_set("CTL_MU", 1.25)
-                                     + param_set("BRD_WDG_US", 0.05) + command(0, 1.0) + steps)
+        seeds[f"config_{signed}"] = (bytes([signed]) + command(0, 0.0) + param_set(mu, 1.25)
+                                     + param_set(watchdog, 0.05) + command(0, 1.0) + steps)
         seeds[f"watchdog_{signed}"] = (bytes([signed]) + steps[:40] + sim_time(10_000_000)
                                        + bytes([6, 20]) + command(1, 0.0) + steps)
     return seeds
