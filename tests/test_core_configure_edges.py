@@ -110,6 +110,7 @@ def test_each_derived_constant_at_and_beyond_its_range(changes, want):
 
 
 def test_gamma_dt_inputs_of_the_edge_cases_give_the_stated_words():
+    assert rnd(1954687337 * 72000, 1 << 16) == I32_MAX     # the m-mu-at-int32-max case below
     assert rnd(8397005 * 999000 * 256, 10**6) == I32_MAX
     assert rnd(8397006 * 999000 * 256, 10**6) > I32_MAX
     assert (1 << 16) * I32_MAX + rnd((1 << 16) * 15, 16) == (1 << 47) - 4096
@@ -129,7 +130,10 @@ def ratio(d: int) -> tuple[int, int, int]:
                         eta_q4=7777777, delta_uN=1234567, gamma_q16=5, period_us=999_999,
                         phi_q4=3, centres_q4=(-5, -3, -2, 0, 1, 40, 1 << 20),
                         thrust_limit_uN=7),
-], ids=["paper-known", "paper-uncertain", "odd"])
+    # m^ mu = round(1954687337 * 72000 / 2^16) = INT32_MAX exactly: the last m^ mu whose
+    # m^ mu eta term is computed (one more and configure refuses the range)
+    dataclasses.replace(PAPER, mass_hat_q16=1954687337, mu_q16=72000, eta_q4=16),
+], ids=["paper-known", "paper-uncertain", "odd", "m-mu-at-int32-max"])
 def test_derived_constants_are_the_documented_formulas(p):
     c = config(p)
     m_mu = rnd(p.mass_hat_q16 * p.mu_q16, 1 << 16)
