@@ -118,3 +118,15 @@ def test_firmware_refuses_bad_estimator_parameters_with_their_code(field, value,
     setattr(p, field, value)
     with pytest.raises(ValueError, match=code):
         io_lib.Estimator(p)
+
+
+def test_reset_clears_the_state_and_every_saturation_counter_whatever_it_held():
+    """est_reset on a state whose bytes are all 0xFF (a board that ran, clamped and is
+    re-armed): estimate zero, not initialised, every one of its saturation counters zero."""
+    import ctypes
+
+    lib = io_lib.load()
+    st = io_lib.EstState.from_buffer_copy(b"\xff" * ctypes.sizeof(io_lib.EstState))
+    lib.est_reset(ctypes.byref(st))
+    assert (st.z_q16, st.v_q16, st.initialised) == (0, 0, 0)
+    assert list(st.sat_events) == [0] * len(st.sat_events)

@@ -56,6 +56,16 @@ def test_hand_worked_widths():
     assert fw(103_000_001) == (1900, 1)
 
 
+def test_each_map_says_afresh_whether_it_saturated():
+    """thr_map writes its whole output: after a saturated command (the caller's output
+    struct, reused, holds saturated = 1), a command in the curve, at zero and in the dead band
+    reads saturated = 0 again."""
+    fw = board_map()
+    for u_uN in (15_446_000, 0, 1, -1, -20_000_000):
+        assert fw(103_000_001) == (1900, 1)
+        assert fw(u_uN)[1] == 0, u_uN
+
+
 def test_the_map_inverts_the_true_curve_to_half_a_microsecond():
     fw = board_map()
     for f in np.linspace(-80.0, 103.0, 3001):
