@@ -40,6 +40,29 @@ def _rms(x: np.ndarray) -> float:
     return float(np.sqrt(np.mean(np.square(x)))) if x.size else 0.0
 
 
+def _open_loop_result(trace: Trace, fix, u, s, d, extra: dict[str, float] | None = None) -> dict[str, Any]:
+    """The open-loop figures of (float, fixed) series of u, s and d^ on the trace's times;
+    `extra` adds mode-specific metrics after the shared ones."""
+    (u_f, u_x), (s_f, s_x), (d_f, d_x) = u, s, d
+    du = u_x - u_f
+    sig, noise = float(np.sum(np.square(u_f))), float(np.sum(np.square(du)))
+    snr = math.inf if noise == 0.0 else 10.0 * math.log10(sig / noise) if sig > 0 else -math.inf
+    metrics = {
+        "max_abs_du_N": float(np.max(np.abs(du))),
+        "rms_du_N": _rms(du),
+        "snr_u_dB": snr,
+        "max_abs_ds": float(np.max(np.abs(s_x - s_f))),
+        "max_abs_ddhat_N": float(np.max(np.abs(d_x - d_f))),
+        **(extra or {}),
+        "worst_du_t_s": float(trace.t[int(np.argmax(np.abs(du)))]),
+    }
+    return {
+        "metrics": metrics,
+        "sat_events": fix.sat_events(),
+        "series": {"t": trace.t, "u_float": u_f, "u_fixed": u_x, "d_float": d_f, "d_fixed": d_x},
+    }
+
+
 def open_loop_sensor(scenario: Scenario, trace: Trace) -> dict[str, Any]:
     """Sensor mode: both controllers (the board's modules in process, their float64
     references) on the same raw sensor words, those of the float run. The differences are the
@@ -56,22 +79,8 @@ def open_loop_sensor(scenario: Scenario, trace: Trace) -> dict[str, Any]:
         u_f[k], u_x[k], s_f[k], s_x[k], d_f[k], d_x[k] = (a.u_N, b.u_N, a.s_m_s, b.s_m_s,
                                                           a.d_hat_N, b.d_hat_N)
         e_f[k], e_x[k] = a.esc_us, b.esc_us
-    du = u_x - u_f
-    sig, noise = float(np.sum(np.square(u_f))), float(np.sum(np.square(du)))
-    snr = math.inf if noise == 0.0 else 10.0 * math.log10(sig / noise) if sig > 0 else -math.inf
-    return {
-        "metrics": {
-            "max_abs_du_N": float(np.max(np.abs(du))),
-            "rms_du_N": _rms(du),
-            "snr_u_dB": snr,
-            "max_abs_ds": float(np.max(np.abs(s_x - s_f))),
-            "max_abs_ddhat_N": float(np.max(np.abs(d_x - d_f))),
-            "max_abs_desc_us": float(np.max(np.abs(e_x - e_f))),
-            "worst_du_t_s": float(trace.t[int(np.argmax(np.abs(du)))]),
-        },
-        "sat_events": fix.sat_events(),
-        "series": {"t": trace.t, "u_float": u_f, "u_fixed": u_x, "d_float": d_f, "d_fixed": d_x},
-    }
+    return _open_loop_result(trace, fix, (u_f, u_x), (s_f, s_x), (d_f, d_x),
+                             {"max_abs_desc_us": float(np.max(np.abs(e_x - e_f)))})
 
 
 def open_loop(scenario: Scenario, trace: Trace) -> dict[str, Any]:
@@ -91,22 +100,7 @@ def open_loop(scenario: Scenario, trace: Trace) -> dict[str, Any]:
         b = fix.step(q)
         u_f[k], u_x[k], s_f[k], s_x[k], d_f[k], d_x[k] = (a.u_N, b.u_N, a.s_m_s, b.s_m_s,
                                                           a.d_hat_N, b.d_hat_N)
-    du = u_x - u_f
-    sig = float(np.sum(np.square(u_f)))
-    noise = float(np.sum(np.square(du)))
-    snr = math.inf if noise == 0.0 else 10.0 * math.log10(sig / noise) if sig > 0 else -math.inf
-    return {
-        "metrics": {
-            "max_abs_du_N": float(np.max(np.abs(du))),
-            "rms_du_N": _rms(du),
-            "snr_u_dB": snr,
-            "max_abs_ds": float(np.max(np.abs(s_x - s_f))),
-            "max_abs_ddhat_N": float(np.max(np.abs(d_x - d_f))),
-            "worst_du_t_s": float(trace.t[int(np.argmax(np.abs(du)))]),
-        },
-        "sat_events": fix.sat_events(),
-        "series": {"t": trace.t, "u_float": u_f, "u_fixed": u_x, "d_float": d_f, "d_fixed": d_x},
-    }
+    return _open_loop_result(trace, fix, (u_f, u_x), (s_f, s_x), (d_f, d_x))
 
 
 def closed_loop(scenario: Scenario, float_trace: Trace) -> dict[str, Any]:

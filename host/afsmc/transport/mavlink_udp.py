@@ -661,6 +661,17 @@ class MavlinkUdpLink(BoardLink):
         return out
 
     def fault_recv(self, timeout_s: float):
+        return self._recv_thrust(timeout_s)
+
+    def fault_corrupt_reply(self, raw, bits: list[int]) -> bool:
+        return self.decode_thrust(self._flip(raw, bits)) is None
+
+    def recv_reply(self, timeout_s: float) -> StepReply | None:
+        got = self._recv_thrust(timeout_s)
+        return None if got is None else got[0]
+
+    def _recv_thrust(self, timeout_s: float) -> tuple[StepReply, bytes] | None:
+        """The next AFSMC_THRUST within timeout_s, with its datagram."""
         deadline = time.monotonic() + timeout_s
         while True:
             data = self._recv_datagram(deadline - time.monotonic())
@@ -669,21 +680,6 @@ class MavlinkUdpLink(BoardLink):
             reply = self.decode_thrust(data)
             if reply is not None:
                 return reply, data
-            if time.monotonic() >= deadline:
-                return None
-
-    def fault_corrupt_reply(self, raw, bits: list[int]) -> bool:
-        return self.decode_thrust(self._flip(raw, bits)) is None
-
-    def recv_reply(self, timeout_s: float) -> StepReply | None:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            data = self._recv_datagram(deadline - time.monotonic())
-            if data is None:
-                return None
-            reply = self.decode_thrust(data)
-            if reply is not None:
-                return reply
             # heartbeat, status, telemetry: in link.tlog, not decoded on the hot path
             if time.monotonic() >= deadline:
                 return None
