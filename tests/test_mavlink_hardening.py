@@ -241,15 +241,36 @@ def test_an_unsigned_heartbeat_is_dropped_when_signing_is_on(board_bin, tmp_path
 # ---------------------------------------------------------------- finding 3: starvation
 
 
-def test_realtime_thrust_keeps_its_rate_under_a_garbage_flood(realtime_board, tmp_path):
+def test_realtime_board_keeps_its_500hz_loop_and_its_thrust_stream_under_a_garbage_flood(
+        realtime_board, tmp_path):
+    """The board's own loop is judged by the board's own books: steps made per second of
+    board time, and the periods it counted as missed. The thrust stream as this host
+    receives it is judged only for starvation: this Python process runs at normal priority
+    beside an unpaced flood on two cores, and when the scheduler holds it back its replies
+    wait or overflow in its own socket (measured on CI: 497/s -> 385/s while the board kept
+    its loop), which is the machine, not the board. A loop that drained its socket until empty
+    would never reach its timer under this flood: both figures would fall near zero."""
     link = realtime_board
     normal = thrust_rate(link, 1.5)
+    before = link.report(2.0)
     flood = Flood(tmp_path, link.port, garbage(32), 2.1)
     flooded = thrust_rate(link, 1.5)
+    after = link.report(2.0)
     sent, _ = flood.finish()
-    print(f"THRUST under a garbage flood of {sent / 2.1:.0f} datagrams/s: {normal:.0f}/s -> "
-          f"{flooded:.0f}/s")
-    assert flooded >= 0.9 * normal
+    board_s = after.board_time_s - before.board_time_s
+    steps = after.counters["steps"] - before.counters["steps"]
+    missed = after.timing["overruns"] - before.timing["overruns"]
+    period_s = 1.0 / 500
+    print(f"under a garbage flood of {sent / 2.1:.0f} datagrams/s: the board made {steps} steps "
+          f"in {board_s:.3f} s of its time ({steps / board_s:.0f}/s), missed {missed} periods; "
+          f"THRUST received here {normal:.0f}/s -> {flooded:.0f}/s")
+    # at least 10 datagrams a control period (unloaded, it sends 60-150k/s; on a loaded
+    # machine the flooder gets less CPU, and the board's 64-a-wake-up budget is what is tested)
+    assert sent > 5_000 * 2.1, f"the flood sent only {sent / 2.1:.0f}/s: nothing was tested"
+    assert board_s > 1.5
+    assert steps / board_s >= 0.9 / period_s
+    assert missed <= 0.1 * board_s / period_s
+    assert flooded >= 0.5 * normal
 
 
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
