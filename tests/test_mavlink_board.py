@@ -279,17 +279,28 @@ def test_telemetry_named_values_and_actuator_output_while_stepping(board, client
     assert act and act[-1].active == 1 and act[-1].actuator[0] == pytest.approx(r.thrust_uN * 1e-6, rel=1e-6)
 
 
-def test_realtime_mode_steps_at_500hz_and_reports_jitter(board_bin, tmp_path):
+def test_realtime_mode_steps_at_500hz_by_its_own_books_and_reports_jitter(board_bin, tmp_path):
+    """Judged by the board's own books, which no load can bend: between two reports, every
+    expiry of its 2 ms timer is either a step or a period it counted as missed, so steps +
+    overruns equals the board time elapsed over the period (+-2 at the edges). A board that
+    stepped at another rate, skipped steps uncounted, or double-stepped breaks it. What this
+    host receives only shows the stream flows: a loaded machine delays this process, not the
+    board's loop."""
     link = MavlinkUdpLink(board_bin=board_bin)
     proc = BoardProcess(board_bin, [*link.firmware_args(), "--realtime"], stderr_path=tmp_path / "e")
     link.open()
     try:
         link.wait_ready(5.0)
+        # the watchdog at its maximum: a stall of this process is not what this tests
+        assert link.param_write("BRD_WDG_US", 1_000_000).status == "OK"
         arm(link)
+        link.send_sample(_sample(0))
+        assert link.recv_reply(1.0) is not None
+        before = link.report()
         t0 = time.monotonic()
         replies = []
-        i = 0
-        while time.monotonic() - t0 < 0.5:  # a sample every 2 ms keeps the watchdog fed
+        i = 1
+        while time.monotonic() - t0 < 0.5:  # a sample every 2 ms, as a sensor would send
             link.send_sample(_sample(i))
             i += 1
             until = t0 + 0.002 * i
@@ -297,14 +308,22 @@ def test_realtime_mode_steps_at_500hz_and_reports_jitter(board_bin, tmp_path):
                 r = link.recv_reply(left)
                 if r is not None:
                     replies.append(r)
-        rep = link.report()
+        after = link.report()
     finally:
         link.close()
         assert proc.stop() == 0
-    # 250 expected in 0.5 s; periods a loaded machine made the board miss are counted
-    assert 100 <= len(replies) + rep.timing["overruns"] and len(replies) <= 300, len(replies)
-    assert rep.mode in ("ARMED", "FAILSAFE")
-    assert rep.timing["jitter_max_s"] > 0
+    elapsed_s = after.board_time_s - before.board_time_s
+    steps = after.counters["steps"] - before.counters["steps"]
+    missed = after.timing["overruns"] - before.timing["overruns"]
+    print(f"{elapsed_s:.4f} s of board time: {steps} steps + {missed} missed periods; "
+          f"{len(replies)} THRUST received here")
+    assert after.mode == "ARMED"
+    assert elapsed_s >= 0.45
+    assert abs(steps + missed - elapsed_s / 0.002) <= 2
+    # at normal priority a loaded machine makes it miss some (measured: up to 12 % at load 5)
+    assert missed <= steps
+    assert 0 < len(replies) <= steps + 1  # one THRUST per step at most
+    assert after.timing["jitter_max_s"] > 0
 
 
 def test_failsafe_is_reported_and_heartbeat_and_parameters_work_in_it(board_bin, tmp_path):
