@@ -202,6 +202,49 @@ CASE(bad_gains_and_periods_are_refused_each_with_its_code)
     CHECK(est_configure(0, &p) == EST_E_NULL && est_configure(&c, 0) == EST_E_NULL, "null");
 }
 
+CASE(every_bound_of_the_configuration_is_itself_accepted)
+{
+    est_params_t p;
+    est_config_t c;
+    /* dt and T at their least: beta/T at its greatest, 131071 1e6 / 100 = 1310710000 exactly */
+    p = base(); p.dt_us = 100u; p.meas_period_us = 100u; p.alpha_q16 = 1; p.beta_q16 = 131071;
+    CHECK(est_configure(&c, &p) == EST_OK, "dt = T = 100 us");
+    CHECK(c.kv_q16 == 1310710000, "kv %d", (int)c.kv_q16);
+    /* 100 us: 1e-4 2^31 = 214748.3648 -> 214748 */
+    CHECK(c.dt_q31 == 214748, "dt %d", (int)c.dt_q31);
+    p = base(); p.dt_us = 500000u; p.meas_period_us = 500000u;
+    CHECK(est_configure(&c, &p) == EST_OK, "dt = T = 0.5 s");
+    CHECK(c.dt_q31 == 1073741824, "dt %d", (int)c.dt_q31); /* 0.5 2^31 exactly */
+    p = base(); p.meas_period_us = 10000000u;
+    CHECK(est_configure(&c, &p) == EST_OK, "T = 10 s");
+    /* 6554 1e6 / 1e7 = 655.4 -> 655 */
+    CHECK(c.kv_q16 == 655, "kv %d", (int)c.kv_q16);
+    p = base(); p.alpha_q16 = 65536; CHECK(est_configure(&c, &p) == EST_OK, "alpha = 1");
+    p = base(); p.beta_q16 = 0;      CHECK(est_configure(&c, &p) == EST_OK, "beta = 0");
+    p = base(); p.acc_lsb_q16 = 1;   CHECK(est_configure(&c, &p) == EST_OK, "lsb = 1");
+}
+
+CASE(depth_clamps_at_exactly_the_least_int32_um_and_counts_once)
+{
+    est_params_t p = base();
+    est_config_t c;
+    est_state_t s;
+    est_output_t o;
+    est_input_t in = none();
+    (void)est_configure(&c, &p);
+    est_reset(&s);
+    /* at the least depth, sinking at 1 mm/s: the prediction (-2 um) is clamped back to
+     * INT32_MIN um exactly, Q16, and counted once; the rate is within range */
+    s.initialised = 1u;
+    s.z_q16 = (int64_t)INT32_MIN * 65536;
+    s.v_q16 = -1000 * 65536;
+    est_step(&c, &s, &in, &o);
+    CHECK(s.z_q16 == (int64_t)INT32_MIN * 65536, "z_q16 %lld", (long long)s.z_q16);
+    CHECK(o.depth_um == INT32_MIN && o.velocity_um_s == -1000, "%d %d", (int)o.depth_um, (int)o.velocity_um_s);
+    CHECK(s.sat_events[EST_SAT_Z] == 1u && s.sat_events[EST_SAT_V] == 0u, "counts %u %u",
+          (unsigned)s.sat_events[EST_SAT_Z], (unsigned)s.sat_events[EST_SAT_V]);
+}
+
 int main(void)
 {
     RUN(configure_forms_dt_in_q31_and_beta_over_t_in_q16);
@@ -212,5 +255,7 @@ int main(void)
     RUN(a_ramp_is_tracked_with_no_lag_once_settled);
     RUN(depth_clamps_at_the_int32_range_and_counts);
     RUN(bad_gains_and_periods_are_refused_each_with_its_code);
+    RUN(every_bound_of_the_configuration_is_itself_accepted);
+    RUN(depth_clamps_at_exactly_the_least_int32_um_and_counts_once);
     return ctest_summary();
 }

@@ -31,6 +31,24 @@ CASE(zero_force_is_neutral_and_any_other_force_jumps_the_dead_band)
     CHECK(map(&c, -1) == 1464u, "-1 uN -> %u", (unsigned)map(&c, -1));
 }
 
+CASE(neutral_says_side_0_whatever_the_output_held)
+{
+    thr_params_t p = t200();
+    thr_config_t c;
+    thr_output_t o;
+    p.f_min_uN = 1000;
+    CHECK(thr_configure(&c, &p, 0) == THR_OK, "configure");
+    o.esc_us = 1900u; o.saturated = 1u; o.side = 1;
+    thr_map(&c, 0, &o);
+    CHECK(o.esc_us == 1500u && o.side == 0 && o.saturated == 0u, "zero: %u %d %u",
+          (unsigned)o.esc_us, (int)o.side, (unsigned)o.saturated);
+    o.side = -1;
+    thr_map(&c, -999, &o); /* inside the dead zone */
+    CHECK(o.esc_us == 1500u && o.side == 0, "dead zone: %u %d", (unsigned)o.esc_us, (int)o.side);
+    thr_map(&c, 1000, &o); /* at it: forward */
+    CHECK(o.esc_us == 1532u && o.side == 1, "edge: %u %d", (unsigned)o.esc_us, (int)o.side);
+}
+
 CASE(a_force_on_a_curve_point_gives_its_width_for_the_thruster_count)
 {
     /* two thrusters: point 2 forward is 2 x 11.991 N = 23.982 N -> 1680; reverse point 3 is
@@ -144,6 +162,7 @@ CASE(bad_curves_are_refused_naming_the_point)
 int main(void)
 {
     RUN(zero_force_is_neutral_and_any_other_force_jumps_the_dead_band);
+    RUN(neutral_says_side_0_whatever_the_output_held);
     RUN(a_force_on_a_curve_point_gives_its_width_for_the_thruster_count);
     RUN(between_points_the_width_is_interpolated_and_rounded);
     RUN(beyond_the_curve_the_command_stops_at_its_end_and_says_so);
