@@ -3,6 +3,7 @@
 # prerequisite below names its files).
 #
 #   firmware/sensor/ms5837.c       MS5837-30BA (Bar30) compensation, PROM CRC-4, depth
+#   firmware/sensor/sensor_health.c the depth sensor's plausibility and liveness checks
 #   firmware/estimator/depth_est.c alpha-beta depth / depth-rate estimator
 #   firmware/thrust/thrust_map.c   force -> ESC pulse width through the inverse thrust curve
 #
@@ -15,8 +16,8 @@
 #                                    division reachable from the per-step functions)
 #   make io-mcu                      runs both images under QEMU
 
-IO_SRC  := firmware/sensor/ms5837.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
-IO_HDR  := firmware/sensor/ms5837.h firmware/estimator/depth_est.h firmware/thrust/thrust_map.h \
+IO_SRC  := firmware/sensor/ms5837.c firmware/sensor/sensor_health.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
+IO_HDR  := firmware/sensor/ms5837.h firmware/sensor/sensor_health.h firmware/estimator/depth_est.h firmware/thrust/thrust_map.h \
            $(wildcard firmware/include/afsmc/*.h)
 IO_INC  := -Ifirmware/include -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust
 IO_CORE := firmware/core/fixed.c

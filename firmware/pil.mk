@@ -43,7 +43,7 @@ PIL_C99 := -std=c99 -Wpedantic $(PIL_COMMON) $(PIL_INCS)
 PIL_GNU99 := -std=gnu99 $(PIL_COMMON) $(PIL_INCS) -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 
 # the board with its sensor-mode modules (firmware/board.mk's BOARD_IO_SRC)
-PIL_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c firmware/sensor/ms5837.c \
+PIL_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c firmware/sensor/ms5837.c firmware/sensor/sensor_health.c \
                  firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
 PIL_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
 PIL_MAV_SRC := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/mav_stream.c

@@ -37,6 +37,7 @@
       <entry value="2" name="AFSMC_BOARD_FAULT_CONFIG"><description>The last ARM was refused for the configuration (last_config_status says why).</description></entry>
       <entry value="4" name="AFSMC_BOARD_FAULT_TX"><description>A message could not be sent.</description></entry>
       <entry value="8" name="AFSMC_BOARD_FAULT_RX_OVERFLOW"><description>The receive queue overflowed.</description></entry>
+      <entry value="32" name="AFSMC_BOARD_FAULT_SENSOR"><description>Sensor mode: the depth sensor gave no usable conversion for SNS_TMO_US (FAILSAFE); cleared by ARM and DISARM. (Bit 16 is CAN's bus-off.)</description></entry>
     </enum>
     <enum name="AFSMC_SENSOR_FLAGS" bitmask="true">
       <description>AFSMC_SENSOR_SAMPLE.flags.</description>
@@ -140,6 +141,11 @@
       <field type="uint8_t" name="faults" enum="AFSMC_BOARD_FAULT" display="bitmask">Faults set.</field>
       <field type="uint8_t" name="last_config_status">afsmc_status_t of the last refused ARM (0: none).</field>
       <field type="uint8_t" name="clock_sim">1: lockstep (sample time is the clock), 0: realtime.</field>
+      <extensions/>
+      <field type="uint32_t" name="baro_rejected">Sensor mode: depth conversions the compensation refused.</field>
+      <field type="uint32_t" name="baro_stuck">Sensor mode: depth conversions refused because the pressure word was stuck.</field>
+      <field type="uint32_t" name="baro_implausible">Sensor mode: depth conversions refused beyond the gate from the estimate.</field>
+      <field type="uint32_t" name="sensor_lost">Sensor mode: ARMED -> FAILSAFE for a lost depth sensor.</field>
     </message>
     <message id="54105" name="AFSMC_SENSOR_SAMPLE">
       <description>Sensor mode (the board's mode parameter = 1, PARAMETERS.md): one control period's raw sensor words and setpoint, instead of AFSMC_STATE_SAMPLE (each mode drops the other's sample, counted as drop_unknown_id). In lockstep it triggers one step (MS5837 compensation, estimator, AFSMC, thrust map), answered by AFSMC_THRUST and AFSMC_ESC with the same seq.</description>

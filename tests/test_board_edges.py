@@ -43,8 +43,11 @@ def documented_params() -> list[tuple[str, int, int, int]]:
         if len(cells) < 8 or not re.match(r"^\d+$", cells[0]):
             continue
         lo, hi = (_num(x) for x in cells[5].split(".."))
-        rows.append((cells[1], lo, hi, _num(cells[6].split("=")[0])))
-    return rows
+        rows.append((int(cells[0]), cells[1], lo, hi, _num(cells[6].split("=")[0])))
+    # grouped by group for a reader; by the index it states for the board (and its links)
+    rows.sort()
+    assert [r[0] for r in rows] == list(range(len(rows))), "PARAMETERS.md: indices not 0..N-1"
+    return [r[1:] for r in rows]
 
 
 PARAMS = documented_params()

@@ -112,7 +112,7 @@ BOARD_MSGS = {
                "fault_tx": "fault_tx", "fault_rx_overflow": "fault_rx_overflow",
                "clock_sim": "clock_sim", "proto_version": "proto_version",
                "last_seq": "last_seq", "board_time_us": "board_time",
-               "fault_bus_off": "fault_bus_off"},
+               "fault_bus_off": "fault_bus_off", "fault_sensor": "fault_sensor"},
     "TIMING": {"jitter_max_us": "jitter_max", "jitter_mean_us": "jitter_mean",
                "exec_max_us": "exec_max", "overruns": "overruns"},
 }

@@ -102,17 +102,18 @@ def test_the_generator_refuses_a_broken_table_naming_the_entry(tmp_path, edit, m
 
 
 def test_a_new_parameter_in_the_source_reaches_every_generated_file(tmp_path):
-    extra = ('\n[[param]]\nname = "BRD_TEST_ONLY"\nindex = 65\ngroup = "board"\nunit = "s"\n'
+    n = TOML.read_text().count("[[param]]")   # the next index
+    extra = (f'\n[[param]]\nname = "BRD_TEST_ONLY"\nindex = {n}\ngroup = "board"\nunit = "s"\n'
              'format = "ms"\nscale = { mult = 1000, div = 1, exp2 = 0 }\nmin = 1\nmax = 9\n'
              'default = 3\ndescription = "A parameter added in one place."\n')
     src = _write(tmp_path, lambda t: t + extra)
     files = gen.outputs(src, DBC_IN)
-    assert "BOARD_P_TEST_ONLY = 65," in files["board_params.h"]
-    assert "BOARD_NPARAMS = 66" in files["board_params.h"]
+    assert f"BOARD_P_TEST_ONLY = {n}," in files["board_params.h"]
+    assert f"BOARD_NPARAMS = {n + 1}" in files["board_params.h"]
     assert '{"BRD_TEST_ONLY", "s", 1, 9, 3, 1000u, 1u, 0},' in files["board_params_table.h"]
-    assert files["thruster_board.dbc"].count('65 "BRD_TEST_ONLY"') == 3
+    assert files["thruster_board.dbc"].count(f'{n} "BRD_TEST_ONLY"') == 3
     assert '"name": "BRD_TEST_ONLY"' in files["parameters.json"]
-    assert "| 65 | BRD_TEST_ONLY |" in files["PARAMETERS.md"]
+    assert f"| {n} | BRD_TEST_ONLY |" in files["PARAMETERS.md"]
 
 
 def test_the_host_finds_the_parameters_it_needs_by_role_not_by_name():

@@ -44,6 +44,7 @@ LSB = {"CTL_MASS_HAT": Fraction(1, 2**16), "CTL_DRAG_HAT": Fraction(10**6, 2**36
        # the sensor mode's (issue 11)
        **{f"SNS_PROM{k}": Fraction(1) for k in range(7)},
        "SNS_DENSITY": Fraction(1, 1000), "SNS_SURFACE": Fraction(10),
+       "SNS_TMO_US": Fraction(1, 10**6), "SNS_GATE_UM": Fraction(1, 10**6), "SNS_STUCK_N": Fraction(1),
        "EST_ALPHA": Fraction(1, 2**16), "EST_BETA": Fraction(1, 2**16),
        "EST_SNS_PERIOD": Fraction(1, 10**6), "EST_ACC_LSB": Fraction(1, 10**6 * 2**8),
        "EST_ACC_OFS": Fraction(1, 10**6), "THR_COUNT": Fraction(1), "THR_FMIN": Fraction(1, 10**6),

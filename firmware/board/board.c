@@ -229,10 +229,17 @@ board_cmd_status_t board_arm(board_t *b, uint8_t *detail)
             return BOARD_CMD_REFUSED_CONFIG;
         }
         est_reset(&b->est);
+        b->sh_par.timeout_us = (uint32_t)b->param[BOARD_P_TMO_US];   /* 0..1e7 (table) */
+        b->sh_par.gate_um = (uint32_t)b->param[BOARD_P_GATE_UM];     /* 0..1e8 */
+        b->sh_par.stuck_n = (uint32_t)b->param[BOARD_P_STUCK_N];     /* 0..1e4 */
+        b->sh_fresh = true;
+        b->est_valid = false;
+        b->est_depth_um = 0;
     }
     afsmc_reset(&b->core);
     b->fault_config = false;
     b->fault_watchdog = false;
+    b->fault_sensor = false;
     b->last_config_status = 0u;
     b->have_sample = false;
     b->have_setpoint = false;
@@ -257,6 +264,7 @@ board_cmd_status_t board_disarm(board_t *b)
 {
     set_mode(b, BOARD_DISARMED);
     b->fault_watchdog = false;
+    b->fault_sensor = false;
     return BOARD_CMD_OK;
 }
 
@@ -486,16 +494,46 @@ void board_step(board_t *b, board_output_t *o)
         ei.meas_um = 0;
         ei.acc_valid = b->sensor.acc_valid ? 1u : 0u;
         ei.acc_raw = b->sensor.acc_raw;
+        if (b->sh_fresh) {
+            sh_reset(&b->sh, b->now_us);
+            b->sh_fresh = false;
+        }
         if (b->sensor.d1 != 0u || b->sensor.d2 != 0u) {
             if (ms5837_compensate(b->prom, b->sensor.d1, b->sensor.d2, &r) == MS5837_OK) {
-                ei.meas_valid = 1u;
-                ei.meas_um = ms5837_depth_um(&b->depth_cfg, r.p_dmbar, NULL);
-                o->baro_used = true;
+                int32_t z_um = ms5837_depth_um(&b->depth_cfg, r.p_dmbar, NULL);
+                switch (sh_check(&b->sh, &b->sh_par, b->sensor.d1, z_um, b->est_valid, b->est_depth_um)) {
+                case SH_USE:
+                    ei.meas_valid = 1u;
+                    ei.meas_um = z_um;
+                    o->baro_used = true;
+                    break;
+                case SH_STUCK:
+                    inc(&b->cnt.baro_stuck);
+                    break;
+                case SH_IMPLAUSIBLE:
+                    inc(&b->cnt.baro_implausible);
+                    break;
+                case SH_HELD:
+                default:
+                    break; /* the first after ARM: it confirms the next */
+                }
             } else {
                 inc(&b->cnt.baro_rejected);
             }
         }
+        if (sh_lost(&b->sh, &b->sh_par, o->baro_used, b->now_us)) {
+            /* never a depth the sensor did not give: FAILSAFE, thrust zero, the ESC neutral */
+            b->fault_sensor = true;
+            inc(&b->cnt.sensor_lost);
+            set_mode(b, BOARD_FAILSAFE);
+            o->mode = (uint8_t)b->mode;
+            o->baro_used = false;
+            o->forced_zero = true;
+            return;
+        }
         est_step(&b->est_cfg, &b->est, &ei, &eo);
+        b->est_valid = eo.valid != 0u;
+        b->est_depth_um = eo.depth_um;
         o->depth_est_um = eo.depth_um;
         o->velocity_est_um_s = eo.velocity_um_s;
         if (eo.valid == 0u) {
@@ -633,6 +671,7 @@ void board_get_status(const board_t *b, board_status_t *st)
     st->last_seq = b->sample.seq;
     st->now_us = b->now_us;
     st->fault_bus_off = b->fault_bus_off;
+    st->fault_sensor = b->fault_sensor;
 }
 
 const board_counters_t *board_counters(const board_t *b)

@@ -19,8 +19,11 @@
  *   (board_on_sensor: the Bar30's D1/D2, the accelerometer's z word) and runs, per step,
  *   ms5837_compensate -> ms5837_depth_um -> est_step -> afsmc_step -> the board's limits ->
  *   thr_map, answering the thrust word and the ESC command. A conversion the compensation
- *   refuses is no measurement (counted: baro_rejected); before the estimator's first
- *   measurement the thrust is zero and the ESC neutral. Each mode drops the other's input.
+ *   refuses is no measurement (counted: baro_rejected), nor is one sensor_health.h refuses
+ *   (stuck: baro_stuck; beyond the gate from the estimate: baro_implausible); before the
+ *   estimator's first measurement the thrust is zero and the ESC neutral. No usable
+ *   conversion for SNS_TMO_US of board time: the sensor is lost (sensor_lost, fault_sensor),
+ *   FAILSAFE, thrust zero. Each mode drops the other's input.
  * Sequence counters: each stream (state, setpoint) is checked against the last accepted
  *   value, modulo 2^seq_bits: equal -> REPEATED, behind by less than half the range ->
  *   STALE; ahead -> accepted (a gap is lost frames). The first frame after ARM is accepted.
@@ -35,6 +38,7 @@
 #include "board_params.h"
 #include "depth_est.h"
 #include "ms5837.h"
+#include "sensor_health.h"
 #include "thrust_map.h"
 
 #ifdef __cplusplus
@@ -70,6 +74,9 @@ typedef struct {
     uint32_t limit_events;       /* steps the board's thrust limits clamped u (since arm) */
     uint32_t sat_events;         /* sum of the core's saturation events (since arm) */
     uint32_t baro_rejected;      /* sensor mode: conversions the compensation refused */
+    uint32_t baro_stuck;         /* sensor mode: conversions refused as stuck (sensor_health.h) */
+    uint32_t baro_implausible;   /* sensor mode: conversions refused beyond the gate */
+    uint32_t sensor_lost;        /* ARMED -> FAILSAFE because the depth sensor was lost */
     uint32_t bus_errors;         /* error frames the bus controller reported (CAN) */
     uint32_t bus_off;            /* times the bus controller went bus-off (CAN) */
     uint32_t link_lost;          /* ARMED -> FAILSAFE because the link was lost (bus-off) */
@@ -172,12 +179,18 @@ typedef struct {
     est_config_t est_cfg;
     est_state_t est;
     thr_config_t thr_cfg;
+    sh_params_t sh_par;
+    sh_state_t sh;
+    bool sh_fresh;               /* sh_reset due at the first step after ARM (time valid) */
+    int32_t est_depth_um;        /* the estimator's depth after the last step (est_valid) */
+    bool est_valid;
     board_sensor_t sensor;
     board_counters_t cnt;
     board_timing_t timing;
     bool fault_watchdog, fault_config, fault_tx, fault_rx_overflow;
     uint8_t last_config_status;  /* afsmc_status_t of the last refused ARM */
     bool fault_bus_off;          /* the bus controller is bus-off (until it restarts) */
+    bool fault_sensor;           /* the depth sensor was lost (FAILSAFE); cleared by ARM, DISARM */
     /* time */
     uint32_t now_us;
     bool time_valid;
@@ -263,6 +276,7 @@ typedef struct {
     uint32_t last_seq;           /* seq of the last accepted state sample */
     uint32_t now_us;             /* board time */
     bool fault_bus_off;          /* the bus controller is bus-off */
+    bool fault_sensor;           /* the depth sensor was lost (sensor mode) */
 } board_status_t;
 
 board_mode_t board_mode(const board_t *b);

@@ -35,6 +35,7 @@ static void publish_status(board_can_t *c)
     s.last_seq = (uint8_t)(b.last_seq & 0xFFu);
     s.board_time_us = b.now_us;
     s.fault_bus_off = b.fault_bus_off;
+    s.fault_sensor = b.fault_sensor;
     n = tb_pack_status(&s, d);
     send_frame(c, TB_ID_STATUS, d, n);
 }
@@ -43,7 +44,7 @@ void board_can_publish_report(board_can_t *c)
 {
     const board_counters_t *k = board_counters(c->board);
     const board_timing_t *t = board_timing(c->board);
-    tb_counters_t a, bb, cc, dd;
+    tb_counters_t a, bb, cc, dd, ee;
     tb_timing_t tm;
     uint8_t d[8];
     uint8_t n;
@@ -75,9 +76,15 @@ void board_can_publish_report(board_can_t *c)
     dd.v[0] = tb_sat_u16(k->bus_errors);
     dd.v[1] = tb_sat_u16(k->bus_off);
     dd.v[2] = tb_sat_u16(k->link_lost);
-    dd.v[3] = 0u;
+    dd.v[3] = tb_sat_u16(k->sensor_lost);
     n = tb_pack_counters(&dd, d);
     send_frame(c, TB_ID_COUNTERS_D, d, n);
+    ee.v[0] = tb_sat_u16(k->baro_rejected);
+    ee.v[1] = tb_sat_u16(k->baro_stuck);
+    ee.v[2] = tb_sat_u16(k->baro_implausible);
+    ee.v[3] = 0u;
+    n = tb_pack_counters(&ee, d);
+    send_frame(c, TB_ID_COUNTERS_E, d, n);
 }
 
 void board_can_service(board_can_t *c)

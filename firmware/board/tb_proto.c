@@ -296,7 +296,8 @@ uint8_t tb_pack_status(const tb_status_t *m, uint8_t *data)
     data[0] = m->mode > 2u ? (uint8_t)2u : m->mode;
     data[1] = (uint8_t)((m->fault_watchdog ? 0x01u : 0u) | (m->fault_config ? 0x02u : 0u) |
                         (m->fault_tx ? 0x04u : 0u) | (m->fault_rx_overflow ? 0x08u : 0u) |
-                        (m->fault_bus_off ? 0x10u : 0u) | (m->clock_sim ? 0x80u : 0u));
+                        (m->fault_bus_off ? 0x10u : 0u) | (m->fault_sensor ? 0x20u : 0u) |
+                        (m->clock_sim ? 0x80u : 0u));
     data[2] = m->proto_version;
     data[3] = m->last_seq;
     put_u32(&data[4], m->board_time_us);

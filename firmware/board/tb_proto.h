@@ -50,6 +50,7 @@ extern "C" {
 #define TB_ID_COUNTERS_C   0x1F3u
 #define TB_ID_TIMING       0x1F4u
 #define TB_ID_COUNTERS_D   0x1F5u
+#define TB_ID_COUNTERS_E   0x1F6u
 
 /* Payload lengths (DLC), exactly as in the DBC. */
 #define TB_LEN_BOARD_CMD    1u
@@ -139,6 +140,7 @@ typedef struct {
     uint8_t last_seq;        /* seq of the last accepted state sample */
     uint32_t board_time_us;
     bool fault_bus_off;      /* the bus controller is bus-off */
+    bool fault_sensor;       /* the depth sensor was lost (sensor mode) */
 } tb_status_t;
 typedef struct { uint16_t v[4]; } tb_counters_t; /* COUNTERS_A/B/C: four 16-bit counters */
 typedef struct { uint16_t jitter_max_us, jitter_mean_us, exec_max_us, overruns; } tb_timing_t;

@@ -204,6 +204,9 @@ static void send_board_status(mav_board_t *mb)
     if (b.fault_rx_overflow) {
         faults |= AFSMC_BOARD_FAULT_RX_OVERFLOW;
     }
+    if (b.fault_sensor) {
+        faults |= AFSMC_BOARD_FAULT_SENSOR;
+    }
     zero(p, sizeof p);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, board_time_us), b.now_us);
     mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, drop_unknown_id), c->drop[BOARD_DROP_UNKNOWN_ID]);
@@ -230,6 +233,10 @@ static void send_board_status(mav_board_t *mb)
     p[OFF(mavlink_afsmc_board_status_t, faults)] = faults;
     p[OFF(mavlink_afsmc_board_status_t, last_config_status)] = b.last_config_status;
     p[OFF(mavlink_afsmc_board_status_t, clock_sim)] = b.clock_sim ? 1u : 0u;
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, baro_rejected), c->baro_rejected);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, baro_stuck), c->baro_stuck);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, baro_implausible), c->baro_implausible);
+    mav_put_u32(p, OFF(mavlink_afsmc_board_status_t, sensor_lost), c->sensor_lost);
     send_msg(mb, MAVLINK_MSG_ID_AFSMC_BOARD_STATUS, p, (uint8_t)sizeof p);
 }
 

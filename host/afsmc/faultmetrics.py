@@ -22,6 +22,8 @@ def fault_windows(cfg: FaultConfig) -> list[dict[str, Any]]:
     out = [{"kind": "outage", "start_s": w.start_s, "end_s": w.end_s} for w in cfg.outage]
     out += [{"kind": "bus_off", "start_s": w.start_s, "end_s": w.end_s} for w in cfg.bus_off]
     out += [{"kind": "board_reset", "start_s": at, "end_s": at} for at in cfg.board_reset]
+    out += [{"kind": f.kind, "start_s": f.window.start_s, "end_s": f.window.end_s}
+            for f in cfg.sensor]
     return sorted(out, key=lambda w: w["start_s"])
 
 
@@ -95,4 +97,54 @@ def faults_object(cfg: FaultConfig, ctrl, trace, fault_free: dict[str, Any],
         "fault_free": {k: fault_free.get(k) for k in ("rms_error_m", "max_error_late_m", "u_sha256")},
         "rms_error_ratio": rms / fault_free["rms_error_m"] if fault_free.get("rms_error_m") else None,
         "events": st.events[:200],
+    }
+
+
+# the board's counters that sensor faults move (both links report them under these names)
+SENSOR_COUNTERS = ("baro_rejected", "baro_stuck", "baro_implausible", "sensor_lost",
+                   "watchdog_trips", "steps")
+
+
+def failsafe_spans(changes: list[tuple[float, str]], run_end_s: float) -> list[tuple[float, float]]:
+    """[start, end) of each stretch the board answered FAILSAFE, from the mode changes the host
+    saw ((t, mode), in order); one still open at the end closes at run_end_s."""
+    spans, start = [], None
+    for t, mode in changes:
+        if mode == "FAILSAFE" and start is None:
+            start = t
+        elif mode != "FAILSAFE" and start is not None:
+            spans.append((start, t))
+            start = None
+    if start is not None:
+        spans.append((start, run_end_s))
+    return spans
+
+
+def sensor_faults_object(cfg: FaultConfig, ctrl, trace, fault_free: dict[str, Any],
+                         report_end) -> dict[str, Any]:
+    """The `faults` object of a run with sensor faults only (the link is perfect): what the
+    sensor was made to do, what the board refused and when it gave up (FAILSAFE)."""
+    dt = float(trace.t[1] - trace.t[0]) if trace.t.size > 1 else 0.0
+    end = float(trace.t[-1]) + dt if trace.t.size else 0.0
+    threshold = 2.0 * fault_free["max_error_late_m"]
+    counters = report_end.counters if report_end is not None else {}
+    spans = failsafe_spans(ctrl.mode_changes, end)
+    rms = float(np.sqrt(np.mean(np.square(trace.error)))) if trace.t.size else 0.0
+    return {
+        "config": cfg.describe(),
+        "injected": {"sensor": {k: v for k, v in (trace.sensor_faults_injected or {}).items() if v}},
+        "board_counted": {k: int(counters[k]) for k in SENSOR_COUNTERS if k in counters},
+        "board_counted_note": "the board's counters at the end of the run",
+        "failsafe": {
+            "entries_seen": len(spans),
+            "time_s": sum(b - a for a, b in spans),
+            "at_s": [a for a, _ in spans],
+        },
+        "rearms": len(ctrl.rearms),
+        "rearm_at_s": list(ctrl.rearms),
+        "rearm": cfg.rearm,
+        "windows": window_costs(trace.t, trace.error, fault_windows(cfg), threshold, end - dt),
+        "recover_threshold_m": threshold,
+        "fault_free": {k: fault_free.get(k) for k in ("rms_error_m", "max_error_late_m", "u_sha256")},
+        "rms_error_ratio": rms / fault_free["rms_error_m"] if fault_free.get("rms_error_m") else None,
     }

@@ -19,6 +19,16 @@ ScenarioError naming `faults.<key>` and what is wrong; nothing is guessed.
     board_reset = 30.0                    # AT_S: the board process killed and restarted (or a list)
     rearm = "after_link_s:0.1"            # "never" | "after_link_s:X" (default after_link_s:0.1)
     esc_hold_s = 0.02                     # the ESC holds the last command this long, then neutral
+
+The sensor faults (the sensor mode: they act on the Bar30's conversions, before any link, in
+the PX4 failure-injection style; each over a window START_S:LENGTH_S, or a list of them):
+    sensor_off = "20:1"                   # no conversion ends: D1 = D2 = 0 (a dead bus)
+    sensor_stuck = "20:1"                 # every conversion repeats the last good one's words
+    sensor_garbage = "20:1"               # every conversion is random 24-bit words
+    sensor_delayed = "0.2:20:10"          # S:START_S:LENGTH_S: conversions of the depth S late
+    sensor_intermittent = "0.3:20:10"     # P:START_S:LENGTH_S: each conversion lost with P
+    sensor_delayed = { s = 0.2, window = "20:10" }       # (the same, as tables)
+    sensor_intermittent = { p = 0.3, window = "20:10" }
 """
 
 from __future__ import annotations
@@ -29,9 +39,13 @@ from typing import Any, Callable
 
 DIRECTIONS = ("to_board", "from_board", "both")
 PROB_KINDS = ("loss", "duplicate", "reorder", "corrupt")
-KINDS = ("loss", "burst_loss", "delay", "duplicate", "reorder", "corrupt", "outage", "bus_off",
-         "board_reset")
+LINK_KINDS = ("loss", "burst_loss", "delay", "duplicate", "reorder", "corrupt", "outage", "bus_off",
+              "board_reset")
+SENSOR_KINDS = ("sensor_off", "sensor_stuck", "sensor_garbage", "sensor_delayed",
+                "sensor_intermittent")
+KINDS = LINK_KINDS + SENSOR_KINDS
 KEYS = KINDS + ("seed", "rearm", "esc_hold_s")
+MAX_SENSOR_DELAY_S = 1.0   # the sensor emulator keeps >= 2 s of depth history
 MAX_SEED = 2**64 - 1
 MAX_DELAY_PERIODS = 1000
 DEFAULT_REARM = "after_link_s:0.1"
@@ -72,6 +86,16 @@ class Window:
 
 
 @dataclass(frozen=True, slots=True)
+class SensorFault:
+    """A sensor fault over a window: value is the delay in s (sensor_delayed) or the
+    probability of losing a conversion (sensor_intermittent), else 0."""
+
+    kind: str
+    window: Window
+    value: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
 class FaultConfig:
     seed: int = 0
     loss: Prob | None = None
@@ -83,14 +107,25 @@ class FaultConfig:
     outage: tuple[Window, ...] = ()
     bus_off: tuple[Window, ...] = ()
     board_reset: tuple[float, ...] = ()
+    sensor: tuple[SensorFault, ...] = ()    # sorted by start
     rearm_after_s: float | None = 0.1       # None: never
     esc_hold_s: float = DEFAULT_ESC_HOLD_S
     given: tuple[str, ...] = field(default=())  # the keys the table set
 
     @property
+    def link_active(self) -> bool:
+        """True if a fault acts on the link (the run then goes through the fault injector)."""
+        return any(getattr(self, k) for k in LINK_KINDS)
+
+    @property
+    def sensor_active(self) -> bool:
+        """True if a sensor fault acts on the Bar30's conversions (sensor mode)."""
+        return bool(self.sensor)
+
+    @property
     def active(self) -> bool:
-        """True if any fault is injected (else the run takes the plain lockstep path)."""
-        return any(getattr(self, k) for k in KINDS)
+        """True if any fault is injected, on the link or on the sensor."""
+        return self.link_active or self.sensor_active
 
     @property
     def rearm(self) -> str:
@@ -109,6 +144,13 @@ class FaultConfig:
             out["bus_off"] = [[w.start_s, w.length_s] for w in self.bus_off]
         if self.board_reset:
             out["board_reset"] = list(self.board_reset)
+        for f in self.sensor:
+            row: dict[str, Any] = {"start_s": f.window.start_s, "length_s": f.window.length_s}
+            if f.kind == "sensor_delayed":
+                row["s"] = f.value
+            elif f.kind == "sensor_intermittent":
+                row["p"] = f.value
+            out.setdefault(f.kind, []).append(row)
         return out
 
 
@@ -234,6 +276,42 @@ def _parse_window(fail: Fail, key: str, v: Any, duration_s: float) -> Window:
     return w
 
 
+def _parse_sensor(fail: Fail, kind: str, key: str, v: Any, duration_s: float) -> SensorFault:
+    """One sensor fault: "START:LENGTH" (off, stuck, garbage), "X:START:LENGTH" (delayed: X
+    in s; intermittent: X a probability), or a table {window, s | p}."""
+    need = {"sensor_delayed": "s", "sensor_intermittent": "p"}.get(kind)
+    if isinstance(v, dict):
+        allowed = {"window"} | ({need} if need else set())
+        for k in v:
+            if k not in allowed:
+                raise fail(f"{key}.{k}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+        for k in sorted(allowed):
+            if k not in v:
+                raise fail(f"{key}.{k}", "missing required key")
+        window, x = v["window"], v.get(need) if need else None
+        wkey, xkey = f"{key}.window", f"{key}.{need}"
+    else:
+        if not isinstance(v, str):
+            raise fail(key, f"expected a string or a table, got {type(v).__name__} {v!r}")
+        parts = v.split(":")
+        want = 3 if need else 2
+        if len(parts) != want:
+            form = f"\"{need.upper()}:START_S:LENGTH_S\"" if need else "\"START_S:LENGTH_S\""
+            raise fail(key, f"expected {form}, got {v!r}")
+        x = parts[0] if need else None
+        window = ":".join(parts[-2:])
+        wkey = xkey = key
+    w = _parse_window(fail, wkey, window, duration_s)
+    value = 0.0
+    if kind == "sensor_delayed":
+        value = _number(fail, f"{xkey} (delay)", x)
+        if not 0 < value <= MAX_SENSOR_DELAY_S:
+            raise fail(xkey, f"the delay must be in (0, {MAX_SENSOR_DELAY_S:g}] s, got {value:g}")
+    elif kind == "sensor_intermittent":
+        value = _prob(fail, f"{xkey} (probability)", x)
+    return SensorFault(kind, w, value)
+
+
 def _listed(v: Any) -> list[Any]:
     return list(v) if isinstance(v, list) else [v]
 
@@ -260,6 +338,10 @@ def parse_faults(value: Any, fail: Fail, duration_s: float) -> FaultConfig:
             ws = tuple(_parse_window(fail, f"{key}[{i}]" if isinstance(v, list) else key, x,
                                      duration_s) for i, x in enumerate(_listed(v)))
             out[k] = tuple(sorted(ws, key=lambda w: w.start_s))
+        elif k in SENSOR_KINDS:
+            out.setdefault("sensor", [])
+            out["sensor"] += [_parse_sensor(fail, k, f"{key}[{i}]" if isinstance(v, list) else key,
+                                            x, duration_s) for i, x in enumerate(_listed(v))]
         elif k == "board_reset":
             ats = []
             for i, x in enumerate(_listed(v)):
@@ -284,7 +366,15 @@ def parse_faults(value: Any, fail: Fail, duration_s: float) -> FaultConfig:
             if x < 0:
                 raise fail(key, f"must be >= 0 s, got {x:g}")
             out[k] = x
+    if "sensor" in out:
+        out["sensor"] = tuple(sorted(out["sensor"], key=lambda f: (f.window.start_s, f.kind)))
     cfg = FaultConfig(**out)
+    for a_ in cfg.sensor:
+        for b_ in cfg.sensor:
+            if a_ is not b_ and a_.window.start_s <= b_.window.start_s < a_.window.end_s:
+                raise fail(f"faults.{b_.kind}", f"window {b_.window.start_s:g}:{b_.window.length_s:g} "
+                                               f"overlaps {a_.kind}'s {a_.window.start_s:g}:"
+                                               f"{a_.window.length_s:g} (one sensor fault at a time)")
     for a in cfg.outage + cfg.bus_off:
         for b in cfg.outage + cfg.bus_off:
             if a is not b and a.start_s <= b.start_s < a.end_s:

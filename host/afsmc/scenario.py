@@ -142,6 +142,13 @@ class SensorParams:
     accel_noise_m_s2: float
     accel_bias_m_s2: float
     accel_lsb_m_s2: float
+    # the board's checks of its depth sensor (firmware/sensor/sensor_health.h): lost after
+    # lost_timeout_s without a usable conversion (0: never), a conversion further than gate_m
+    # from the estimate refused (0: no gate), the pressure word repeated stuck_repeats times
+    # refused (0: never)
+    lost_timeout_s: float = 0.2
+    gate_m: float = 0.5
+    stuck_repeats: int = 24
 
     @property
     def conversion_latency_s(self) -> float:
@@ -272,7 +279,8 @@ _SENSOR_SCHEMA: dict[str, tuple[str, bool]] = {
     "surface_pressure_mbar": (_NUM, False), "temperature_c": (_NUM, False),
     "prom": (_INTLIST, False), "seed": (_INT, False), "accel": (_BOOL, False),
     "accel_noise_m_s2": (_NUM, False), "accel_bias_m_s2": (_NUM, False),
-    "accel_lsb_m_s2": (_NUM, False),
+    "accel_lsb_m_s2": (_NUM, False), "lost_timeout_s": (_NUM, False), "gate_m": (_NUM, False),
+    "stuck_repeats": (_INT, False),
 }
 _ESTIMATOR_SCHEMA: dict[str, tuple[str, bool]] = {"alpha": (_NUM, False), "beta": (_NUM, False)}
 _THRUSTER_SCHEMA: dict[str, tuple[str, bool]] = {
@@ -484,6 +492,9 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     initial = InitialState(**i)
     sensor, estimator, thruster = _parse_sensor_mode(chk, data, sim)
     faults = parse_faults(data["faults"], chk.fail, sim.duration_s) if "faults" in data else FaultConfig()
+    if faults.sensor and sensor is None:
+        raise chk.fail(f"faults.{faults.sensor[0].kind}", "a sensor fault acts on the Bar30's "
+                       "conversions: it needs the sensor mode (a [sensor] table)")
     pdef = {"kp_pos": 3.0, "kp_vel": 6.0, "ki_vel": 3.0, "i_max_m_s2": 0.5, "u_max_N": 100.0}
     pf = _fields(chk, "pid", data.get("pid", {}), _PID_SCHEMA, pdef)
     for key in ("kp_pos", "kp_vel", "i_max_m_s2", "u_max_N"):
@@ -519,7 +530,8 @@ def _parse_sensor_mode(chk: _Checker, data: Mapping[str, Any], sim: SimParams):
                 "drift_mbar_per_s": 0.0, "latency_s": None, "water_density_kg_m3": 1025.0,
                 "surface_pressure_mbar": 1013.25, "temperature_c": 15.0,
                 "prom": ms5837.DEFAULT_PROM, "seed": 1, "accel": False, "accel_noise_m_s2": 0.0,
-                "accel_bias_m_s2": 0.0, "accel_lsb_m_s2": 9.80665 / 16384}
+                "accel_bias_m_s2": 0.0, "accel_lsb_m_s2": 9.80665 / 16384,
+                "lost_timeout_s": 0.2, "gate_m": 0.5, "stuck_repeats": 24}
     f = _fields(chk, "sensor", stab, _SENSOR_SCHEMA, defaults)
     rate = f["rate_hz"]
     chk.positive("sensor.rate_hz", rate)
@@ -570,6 +582,12 @@ def _parse_sensor_mode(chk: _Checker, data: Mapping[str, Any], sim: SimParams):
     if not 1e-6 <= f["accel_lsb_m_s2"] <= 0.1:
         raise chk.fail("sensor.accel_lsb_m_s2", f"must be within 1e-6 .. 0.1 m/s^2 per count, got "
                        f"{f['accel_lsb_m_s2']:g}")
+    for key, hi, unit in (("lost_timeout_s", 10.0, "s"), ("gate_m", 100.0, "m")):
+        if not 0.0 <= f[key] <= hi:
+            raise chk.fail(f"sensor.{key}", f"must be within 0 .. {hi:g} {unit} (0: off), got {f[key]:g}")
+    if not 0 <= f["stuck_repeats"] <= 10000:
+        raise chk.fail("sensor.stuck_repeats", f"must be an integer 0 .. 10000 (0: off), got "
+                       f"{f['stuck_repeats']}")
     sensor = SensorParams(**f)
 
     etab = data.get("estimator", {})

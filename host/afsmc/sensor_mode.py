@@ -30,6 +30,7 @@ from afsmc.estimator import G, AlphaBeta
 from afsmc.plant import HeavePlant
 from afsmc.scenario import Scenario, reference_at
 from afsmc.sensors import ms5837
+from afsmc.sensors.faults import BaroFaults
 from afsmc.thruster import Thruster, ThrustCurve, VehicleWithThrusters, inverse_us
 
 
@@ -92,6 +93,48 @@ def compensate_float(prom, d1: float, d2: float) -> float:
     return p / 10.0
 
 
+class HealthRules:
+    """The board's checks of its depth sensor, written from protocol/FAULTS.md (the float
+    reference's copy; firmware/sensor/sensor_health.c is the board's): a pressure word that
+    repeated the one before it stuck_n times is refused; with a gate, the first conversion
+    is held to confirm the next, and one further than the gate from the estimate (or, before
+    it has one, from the conversion before) is refused; lost, for good, after more than
+    timeout_s without a used conversion."""
+
+    def __init__(self, timeout_s: float, gate_m: float, stuck_n: int, dt_s: float) -> None:
+        self.timeout_s, self.gate_m, self.stuck_n, self.dt_s = timeout_s, gate_m, stuck_n, dt_s
+        self.prev: tuple[int, float] | None = None   # the last conversion not stuck
+        self.last_d1: int | None = None
+        self.repeats = 0
+        self.k = 0              # control periods since the start (the board's clock)
+        self.last_used_k = 0
+        self.is_lost = False
+
+    def use(self, d1: int, z_m: float, est_valid: bool, est_z_m: float) -> bool:
+        prev = self.prev
+        self.repeats = self.repeats + 1 if self.last_d1 == d1 else 0
+        self.last_d1 = d1
+        if self.stuck_n and self.repeats >= self.stuck_n:
+            return False       # a stuck word confirms nothing
+        self.prev = (d1, z_m)
+        if not self.gate_m:
+            return True
+        if est_valid:
+            return abs(z_m - est_z_m) <= self.gate_m
+        return prev is not None and abs(z_m - prev[1]) <= self.gate_m
+
+    def lost(self, used: bool) -> bool:
+        """Once per control period (the board's clock advances one period a step)."""
+        k, self.k = self.k, self.k + 1
+        if self.is_lost:
+            return True
+        if used:
+            self.last_used_k = k
+        elif self.timeout_s and (k - self.last_used_k) * self.dt_s > self.timeout_s + 1e-9:
+            self.is_lost = True
+        return self.is_lost
+
+
 class SensorFloatController:
     """The float64 reference of the sensor-mode board. Its constants are the SI values of the
     board's parameter words (afsmc.firmware.convert.sensor_mode_words: the surface pressure
@@ -122,11 +165,17 @@ class SensorFloatController:
                                  us_rev=w.us_rev, n_rev=tuple(n / 1000.0 for n in w.thrust_rev_mN))
         self.count = w.thr_count
         self.f_min = w.f_min_uN * 1e-6
+        self.health = HealthRules(w.health_timeout_us * 1e-6, w.health_gate_um * 1e-6,
+                                  w.health_stuck_n, w.dt_us * 1e-6)
 
     def step_sensor(self, inp: SensorInput) -> SensorOutput:
         meas = None
         if inp.d1 != 0 and inp.d2 != 0:
-            meas = (compensate_float(self.prom, inp.d1, inp.d2) - self.p0) * 100.0 / self.rho_g
+            z_m = (compensate_float(self.prom, inp.d1, inp.d2) - self.p0) * 100.0 / self.rho_g
+            if self.health.use(inp.d1, z_m, self.filter.initialised, self.filter.z_m):
+                meas = z_m
+        if self.health.lost(meas is not None):
+            return SensorOutput(0.0, 1500.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         z, v, ok = self.filter.step(meas, inp.acc_raw)
         if not ok:
             return SensorOutput(0.0, 1500.0, 0.0, 0.0, 0.0, 0.0, 0.0)
@@ -175,7 +224,12 @@ class SensorFixedController:
         self.map = io_lib.ThrustMap(io_lib.thrust_params(w.us_fwd, w.thrust_fwd_mN, w.us_rev,
                                                          w.thrust_rev_mN, w.thr_count, w.f_min_uN))
         self.core = FixedController(scenario)
+        self.health = io_lib.SensorHealth(w.health_timeout_us, w.health_gate_um, w.health_stuck_n)
         self.baro_rejected = 0
+        self.refused = {"stuck": 0, "implausible": 0}
+        self.lost = False
+        self._est_valid, self._est_depth_um = False, 0
+        self._t_us = 0
         self._res = io_lib.Ms5837Result()
 
     def step_raw(self, d1: int, d2: int, acc_raw: int | None, z_d_um: int, z_d_dot_um_s: int,
@@ -183,13 +237,26 @@ class SensorFixedController:
         """(thrust_uN, esc_us, depth_um, velocity_um_s, core output or None)."""
         ct = self._ct
         meas = None
-        if d1 != 0 and d2 != 0:
+        now_us = self._t_us
+        self._t_us += self.words.dt_us
+        if self.lost:          # the board's FAILSAFE; in process no host re-arms it
+            return 0, 1500, 0, 0, None
+        if d1 != 0 or d2 != 0:
             rc = self.lib.ms5837_compensate(self.prom, d1, d2, ct.byref(self._res))
             if rc == 0:
-                meas = self.lib.ms5837_depth_um(ct.byref(self.depth_cfg), self._res.p_dmbar, None)
+                z = self.lib.ms5837_depth_um(ct.byref(self.depth_cfg), self._res.p_dmbar, None)
+                verdict = self.health.check(d1, z, self._est_valid, self._est_depth_um)
+                if verdict == "use":
+                    meas = z
+                elif verdict in self.refused:
+                    self.refused[verdict] += 1
             else:
                 self.baro_rejected += 1
+        if self.health.lost(meas is not None, now_us):
+            self.lost = True
+            return 0, 1500, 0, 0, None
         z_um, v_um, ok = self.est.step(meas, acc_raw)
+        self._est_valid, self._est_depth_um = bool(ok), z_um
         if not ok:
             return 0, 1500, 0, 0, None
         o = self.core.step_raw(self._convert.RawInput(z_um, v_um, z_d_um, z_d_dot_um_s, z_d_ddot_um_s2))
@@ -219,9 +286,10 @@ class SensorFixedController:
 # ------------------------------------------------------------------ the loop
 
 class SensorEmulator:
-    """The board's sensors, from the plant's truth: `words(k, t, plant, force_N)`."""
+    """The board's sensors, from the plant's truth. With with_faults, the scenario's sensor
+    faults act on the Bar30's conversions (afsmc.sensors.faults)."""
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, with_faults: bool = False) -> None:
         sn = scenario.sensor
         self.sn = sn
         self.model = ms5837.Ms5837Model(prom=sn.prom, osr=sn.osr, noise_mbar=sn.noise_mbar,
@@ -236,6 +304,8 @@ class SensorEmulator:
         self.latency = sn.conversion_latency_s
         self.hist_t: list[float] = []
         self.hist_z: list[float] = []
+        f = scenario.faults
+        self.faults = BaroFaults(f.sensor, f.seed) if with_faults and f.sensor else None
 
     def record(self, t: float, z: float) -> None:
         self.hist_t.append(t)
@@ -256,6 +326,10 @@ class SensorEmulator:
     def baro(self, k: int, t: float) -> tuple[int, int]:
         if k % self.every != 0:
             return 0, 0
+        if self.faults is not None:
+            return self.faults.convert(
+                t, lambda: self.model.words(t, self.depth_at(t - self.latency), self.rng_baro),
+                lambda s: self.model.words(t, self.depth_at(t - self.latency - s), self.rng_baro))
         return self.model.words(t, self.depth_at(t - self.latency), self.rng_baro)
 
     def accel(self, true_acc_m_s2: float) -> int | None:
@@ -273,8 +347,11 @@ def make_thruster(scenario: Scenario) -> Thruster:
                     yoerger_c=th.yoerger_c, curve=curve_of(scenario), curve_error=th.curve_error)
 
 
-def run_sensor_loop(scenario: Scenario, controller, progress=False, label=None):
-    """The closed loop in sensor mode; returns a Trace with the sensor-mode columns."""
+def run_sensor_loop(scenario: Scenario, controller, progress=False, label=None,
+                    sensor_faults: bool = False):
+    """The closed loop in sensor mode; returns a Trace with the sensor-mode columns. With
+    sensor_faults, the scenario's sensor faults act on the conversions (a SIL run: the board
+    is there to judge them), counted in trace.sensor_faults_injected."""
     from afsmc.sim import Progress, Trace, _check_bounded
 
     sim = scenario.sim
@@ -285,7 +362,7 @@ def run_sensor_loop(scenario: Scenario, controller, progress=False, label=None):
                        z_m=scenario.initial.depth_m, v_m_s=scenario.initial.velocity_m_s)
     thruster = make_thruster(scenario)
     vehicle = VehicleWithThrusters(plant, thruster)
-    sensors = SensorEmulator(scenario)
+    sensors = SensorEmulator(scenario, with_faults=sensor_faults)
     sensors.record(0.0, plant.z_m)
     names = ("t", "z", "z_d", "error", "velocity", "u", "s", "d_hat", "d", "K", "z_d_dot",
              "z_d_ddot", "depth_est", "velocity_est", "esc_us", "u_delivered", "d1", "d2", "acc_raw")
@@ -330,6 +407,8 @@ def run_sensor_loop(scenario: Scenario, controller, progress=False, label=None):
     trace = Trace(**cols, u_raw=u_raw, wall_s=wall)
     trace.sensor = extra
     trace.esc_raw = esc_raw
+    if sensors.faults is not None:
+        trace.sensor_faults_injected = dict(sensors.faults.injected)
     return trace
 
 

@@ -43,6 +43,8 @@ class Trace:
     # sensor mode only (afsmc.sensor_mode): depth_est, velocity_est, esc_us, u_delivered
     sensor: dict | None = None
     esc_raw: list[int] = field(default_factory=list)
+    # sensor faults (SIL): conversions each kind acted on (afsmc.sensors.faults)
+    sensor_faults_injected: dict[str, int] | None = None
 
     @property
     def error_dot(self) -> np.ndarray:
@@ -117,7 +119,7 @@ def _check_bounded(scenario: Scenario, t: float, error_m: float, v_m_s: float, u
 
 
 def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool | None = False,
-                    label: str | None = None) -> Trace:
+                    label: str | None = None, sensor_faults: bool = False) -> Trace:
     """Runs the scenario for its duration with `controller` in the loop. `progress`: False is
     silent, True or None reports on stderr (see Progress); `label` names the run there.
     A sensor-mode scenario runs afsmc.sensor_mode's loop (its controller answers raw sensor
@@ -125,7 +127,7 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
     if scenario.sensor_mode:
         from afsmc.sensor_mode import run_sensor_loop
 
-        return run_sensor_loop(scenario, controller, progress, label)
+        return run_sensor_loop(scenario, controller, progress, label, sensor_faults)
     sim = scenario.sim
     n = sim.control_steps
     h = sim.plant_dt_s

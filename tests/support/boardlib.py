@@ -67,7 +67,7 @@ class TbStatus(ctypes.Structure):
     _fields_ = [("mode", u8), ("fault_watchdog", cbool), ("fault_config", cbool),
                 ("fault_tx", cbool), ("fault_rx_overflow", cbool), ("clock_sim", cbool),
                 ("proto_version", u8), ("last_seq", u8), ("board_time_us", u32),
-                ("fault_bus_off", cbool)]
+                ("fault_bus_off", cbool), ("fault_sensor", cbool)]
 
 
 class TbCounters(ctypes.Structure):

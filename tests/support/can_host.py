@@ -35,10 +35,10 @@ class CanHost:
         return self.decode(self.b.rx(ID["BOARD_CMD"], bytes([code])), "CMD_ACK")[0]
 
     def counters(self):
-        """COUNTERS_A..C and the mode, from one STATUS_REQUEST."""
+        """COUNTERS_A..E and the mode, from one STATUS_REQUEST."""
         fr = self.b.rx(ID["BOARD_CMD"], bytes([CMD["STATUS_REQUEST"]]))
         out = {}
-        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D"):
+        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D", "COUNTERS_E"):
             out.update(self.decode(fr, n)[0])
         out["mode"] = self.decode(fr, "STATUS")[0]["mode"]
         return out

@@ -99,9 +99,9 @@ def _vm_argv(args: argparse.Namespace, out: Path, scenarios: list[str]) -> list[
 
 def _reference_metrics(scenario) -> dict:
     """The metrics of the in-process fixed-point run of the scenario without its faults."""
-    from afsmc.firmware import FixedController
+    from afsmc.commands.common import make_controller
 
-    ctrl = FixedController(scenario)
+    ctrl = make_controller("fixed", scenario)
     try:
         trace = run_closed_loop(scenario, ctrl, progress=False)
     finally:
@@ -178,7 +178,7 @@ class _HostWork:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afsmc.faultspec import cli_overrides
+    from afsmc.faultspec import LINK_KINDS, cli_overrides
 
     args.overrides = [*args.overrides, *cli_overrides(getattr(args, "fault", []) or [],
                                                       getattr(args, "seed", None))]
@@ -193,6 +193,11 @@ def run(args: argparse.Namespace) -> int:
         if sc.faults.active and args.mode != "lockstep":
             raise UserError(f"{sc.name}: faults are injected in lockstep only (the injector "
                             f"decides every loss itself there); drop --realtime")
+        if sc.faults.link_active and sc.sensor_mode:
+            kinds = [k for k in sc.faults.given if k in LINK_KINDS]
+            raise UserError(f"{sc.name}: link faults ({', '.join(kinds)}) are not injected in "
+                            f"the sensor mode yet (the injector speaks the state sample); the "
+                            f"sensor faults are (protocol/FAULTS.md)")
     out = Path(args.out).resolve()
     many = len(names) > 1
     outs = {sc.name: (out / sc.name if many else out) for sc in scenarios}
@@ -250,9 +255,9 @@ def run(args: argparse.Namespace) -> int:
                                                 "max_error_late_m", "realtime_factor", "u_sha256")}))
         if m.get("faults"):
             f = m["faults"]
-            print(json.dumps({"faults": {k: f[k] for k in ("injected", "failsafe", "rearms",
-                                                           "reconfigures", "windows",
-                                                           "rms_error_ratio")}}))
+            print(json.dumps({"faults": {k: f[k] for k in ("injected", "board_counted", "failsafe",
+                                                           "rearms", "reconfigures", "windows",
+                                                           "rms_error_ratio") if k in f}}))
         print(f"wrote {case_out}/metrics.json, trace.csv, {link_cls.log_name}"
               f"{'' if args.no_figures else ' and figures'}")
     if args.no_summary:  # in the VM: the host compares the digests and prints the table
@@ -348,7 +353,7 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
                out: Path) -> dict:
     proc = start_board(link, binary, args.mode, out / "board.stderr", 15.0)
     report_end = None
-    faults = scenario.faults if scenario.faults.active else None
+    faults = scenario.faults if scenario.faults.link_active else None
     holder = {"proc": proc, "n": 0}
 
     def restart() -> None:
@@ -378,9 +383,12 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
                                         restart=restart)
         else:
             ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
+            if scenario.faults.sensor_active:
+                ctrl.rearm_after_s = scenario.faults.rearm_after_s
         t0 = time.perf_counter()
         trace = run_closed_loop(scenario, ctrl, progress=True,
-                                label=f"{scenario.name} fixed over {link.name} ({args.mode})")
+                                label=f"{scenario.name} fixed over {link.name} ({args.mode})",
+                                sensor_faults=scenario.faults.sensor_active)
         wall = time.perf_counter() - t0
         link.command("DISARM", 5.0)   # ends a realtime stream; counters and timing stay
         if hasattr(link, "drain"):
@@ -414,6 +422,11 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
 
         metrics["faults"] = faults_object(faults, ctrl, trace, _reference_metrics(scenario),
                                           report_end, scenario.sim.control_dt_s)
+    elif scenario.faults.sensor_active:
+        from afsmc.faultmetrics import sensor_faults_object
+
+        metrics["faults"] = sensor_faults_object(scenario.faults, ctrl, trace,
+                                                 _reference_metrics(scenario), report_end)
     c = scenario.controller
     write_run(out, trace, metrics, c.phi / c.lambda_, with_figures=not args.no_figures)
     return {"metrics": metrics, "trace": trace}

@@ -212,6 +212,9 @@ class SensorModeWords:
     thrust_rev_mN: tuple[int, ...]
     thr_count: int
     f_min_uN: int
+    health_timeout_us: int        # firmware/sensor/sensor_health.h
+    health_gate_um: int
+    health_stuck_n: int
 
 
 def sensor_mode_words(scenario) -> SensorModeWords:
@@ -236,6 +239,9 @@ def sensor_mode_words(scenario) -> SensorModeWords:
         thrust_rev_mN=tuple(round_half_away(-n[i] * 1000.0) for i in rev),
         thr_count=th.count,
         f_min_uN=round_half_away(th.f_min_N * UM),
+        health_timeout_us=round_half_away(sn.lost_timeout_s * 1e6),
+        health_gate_um=round_half_away(sn.gate_m * UM),
+        health_stuck_n=sn.stuck_repeats,
     )
 
 

@@ -1,5 +1,6 @@
 """ctypes binding to the sensor-mode modules built for the host: build/host/libafsmc_io.so
-(firmware/sensor/ms5837.c, firmware/estimator/depth_est.c, firmware/thrust/thrust_map.c).
+(firmware/sensor/ms5837.c, firmware/sensor/sensor_health.c, firmware/estimator/depth_est.c,
+firmware/thrust/thrust_map.c).
 The struct mirrors must match the headers; the tests exercise every field."""
 
 from __future__ import annotations
@@ -66,6 +67,18 @@ class ThrConfig(ctypes.Structure):
                 ("slope_q32", (u32 * (THR_NPTS - 1)) * 2), ("f_min_uN", i32)]
 
 
+class ShParams(ctypes.Structure):
+    _fields_ = [("timeout_us", u32), ("gate_um", u32), ("stuck_n", u32)]
+
+
+class ShState(ctypes.Structure):
+    _fields_ = [("last_d1", u32), ("repeats", u32), ("have_d1", c_bool), ("last_depth_um", i32),
+                ("have_prev", c_bool), ("last_used_us", u32), ("lost", c_bool)]
+
+
+SH_VERDICT = {0: "use", 1: "stuck", 2: "implausible", 3: "held"}
+
+
 class ThrOutput(ctypes.Structure):
     _fields_ = [("esc_us", u16), ("saturated", u16), ("side", i32)]
 
@@ -90,6 +103,9 @@ def load() -> ctypes.CDLL:
         "est_step": ([P(EstConfig), P(EstState), P(EstInput), P(EstOutput)], None),
         "thr_configure": ([P(ThrConfig), P(ThrParams), P(i32)], ctypes.c_int),
         "thr_map": ([P(ThrConfig), i32, P(ThrOutput)], None),
+        "sh_reset": ([P(ShState), u32], None),
+        "sh_check": ([P(ShState), P(ShParams), u32, i32, c_bool, i32], ctypes.c_int),
+        "sh_lost": ([P(ShState), P(ShParams), c_bool, u32], c_bool),
     }
     for name, (args, res) in sigs.items():
         fn = getattr(lib, name)
@@ -151,3 +167,21 @@ class ThrustMap:
     def __call__(self, u_uN: int) -> tuple[int, int]:
         self.lib.thr_map(ctypes.byref(self.cfg), u_uN, ctypes.byref(self._out))
         return self._out.esc_us, self._out.saturated
+
+
+class SensorHealth:
+    """The firmware's checks of the depth sensor (sensor_health.h), as board.c runs them."""
+
+    def __init__(self, timeout_us: int, gate_um: int, stuck_n: int, now_us: int = 0) -> None:
+        self.lib = load()
+        self.params = ShParams(timeout_us, gate_um, stuck_n)
+        self.state = ShState()
+        self.lib.sh_reset(ctypes.byref(self.state), now_us % (1 << 32))
+
+    def check(self, d1: int, depth_um: int, est_valid: bool, est_depth_um: int) -> str:
+        return SH_VERDICT[self.lib.sh_check(ctypes.byref(self.state), ctypes.byref(self.params), d1,
+                                            depth_um, est_valid, est_depth_um)]
+
+    def lost(self, used: bool, now_us: int) -> bool:
+        return bool(self.lib.sh_lost(ctypes.byref(self.state), ctypes.byref(self.params), used,
+                                     now_us % (1 << 32)))

@@ -484,6 +484,12 @@ class LinkController:
         self._last: StepReply | None = None
         self._tel = (0, 0, 0)
         self.last_mode: str | None = None
+        self.mode_changes: list[tuple[float, str]] = []   # sensor mode: (t_s, mode) as seen
+        # sensor faults (faults.rearm): ARM again this long after FAILSAFE is seen (the link is
+        # perfect then: FAILSAFE is the board's verdict on its sensor); None: never
+        self.rearm_after_s: float | None = None
+        self.rearms: list[float] = []
+        self._failsafe_t: float | None = None
 
     def _sample(self, inp: ControlInput) -> Sample:
         raw = convert.quantise_input(inp)
@@ -551,7 +557,15 @@ class LinkController:
                         sensor=SensorWords(inp.d1, inp.d2, inp.acc_raw))
         reply = self.link.exchange(sample, self.reply_timeout_s)
         self.seq += 1
+        if reply.mode != self.last_mode:
+            self.mode_changes.append((inp.t_s, str(reply.mode)))
+            self._failsafe_t = inp.t_s if reply.mode == BoardMode.FAILSAFE else None
         self.last_mode = reply.mode
+        if (self._failsafe_t is not None and self.rearm_after_s is not None
+                and inp.t_s - self._failsafe_t >= self.rearm_after_s - 1e-9):
+            arm(self.link)          # the board re-initialises its estimator from the next
+            self.rearms.append(inp.t_s)   # conversion; without one it gives up again
+            self._failsafe_t = None
         if reply.esc_us is None:
             raise LinkError(f"{self.link.name}: the board answered sample seq {sample.seq} "
                             f"without an ESC command: is {params.by_host_role('board_mode').name} "

@@ -477,7 +477,8 @@ class MavlinkUdpLink(BoardLink):
             "drop_unknown_id", "drop_bad_length", "drop_out_of_range", "drop_stale_seq",
             "drop_repeated_seq", "drop_unpaired", "drop_rx_overflow", "param_rejected",
             "cmd_rejected", "watchdog_trips", "setpoint_stale", "tx_failed", "rx_ok", "steps",
-            "limit_events", "sat_events")}
+            "limit_events", "sat_events", "baro_rejected", "baro_stuck", "baro_implausible",
+            "sensor_lost")}
         link = self.link_status(timeout_s)
         counters.update({f"link_{k}": v for k, v in link.items()})
         f = int(d["faults"])

@@ -416,7 +416,8 @@ class VcanLink(BoardLink):
                           detail=int(d["detail"]))
 
     def report(self, timeout_s: float = 1.0) -> BoardReport:
-        want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D", "TIMING"}
+        want = {"STATUS", "COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D", "COUNTERS_E",
+                "TIMING"}
         ids = {self.msgs[n].frame_id for n in want}
         self._inbox = [m for m in self._inbox if m.arbitration_id not in ids]  # no stale parts
         self.command_code(self.commands["STATUS_REQUEST"], timeout_s, keep_others=True)
@@ -428,7 +429,7 @@ class VcanLink(BoardLink):
             parts[got[0]] = got[1]
         st = parts["STATUS"]
         counters: dict[str, int] = {}
-        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D"):
+        for n in ("COUNTERS_A", "COUNTERS_B", "COUNTERS_C", "COUNTERS_D", "COUNTERS_E"):
             counters.update({k: int(v) for k, v in parts[n].items() if k != "reserved"})
         t = parts["TIMING"]
         faults = {k[len("fault_"):]: bool(v) for k, v in st.items() if k.startswith("fault_")}
