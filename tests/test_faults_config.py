@@ -88,3 +88,70 @@ def test_the_fault_option_replaces_the_tables_key_and_seed_sets_the_seed(tmp_pat
 def test_a_bad_fault_option_is_refused_with_the_problem(text, words):
     with pytest.raises(UserError, match=words):
         cli_overrides([text], None)
+
+
+# ---------------------------------------------------------------- sensor faults
+
+def _sensor_faults(*sets: str):
+    return load_scenario("t200-bar30", list(sets)).faults
+
+
+def test_every_sensor_fault_parses_in_its_compact_and_table_forms():
+    f = _sensor_faults('faults.sensor_off=["30:1", "10:0.5"]', "faults.sensor_stuck=20:1",
+                       "faults.sensor_garbage=40:2", "faults.sensor_delayed=0.2:50:5",
+                       'faults.sensor_intermittent={p = 0.3, window = "60:10"}')
+    got = [(s.kind, s.window.start_s, s.window.length_s, s.value) for s in f.sensor]
+    assert got == [("sensor_off", 10.0, 0.5, 0.0), ("sensor_stuck", 20.0, 1.0, 0.0),
+                   ("sensor_off", 30.0, 1.0, 0.0), ("sensor_garbage", 40.0, 2.0, 0.0),
+                   ("sensor_delayed", 50.0, 5.0, 0.2), ("sensor_intermittent", 60.0, 10.0, 0.3)]
+    assert f.sensor_active and not f.link_active and f.active
+    assert f.describe()["sensor_delayed"] == [{"start_s": 50.0, "length_s": 5.0, "s": 0.2}]
+
+
+@pytest.mark.parametrize("setting, key, words", [
+    ("faults.sensor_off=20", "faults.sensor_off", "\"START_S:LENGTH_S\""),
+    ("faults.sensor_stuck=0.2:20:1", "faults.sensor_stuck", "\"START_S:LENGTH_S\""),
+    ("faults.sensor_delayed=20:1", "faults.sensor_delayed", "\"S:START_S:LENGTH_S\""),
+    ("faults.sensor_delayed=2:20:1", "faults.sensor_delayed", "the delay must be in (0, 1] s"),
+    ("faults.sensor_delayed=0:20:1", "faults.sensor_delayed", "the delay must be in (0, 1] s"),
+    ("faults.sensor_intermittent=1.5:20:1", "faults.sensor_intermittent (probability)",
+     "probability must be in 0..1"),
+    ("faults.sensor_garbage=200:1", "faults.sensor_garbage", "after the run's end"),
+    ("faults.sensor_off={window = \"1:1\", p = 0.1}", "faults.sensor_off.p", "unknown key"),
+    ("faults.sensor_delayed={window = \"1:1\"}", "faults.sensor_delayed.s", "missing required key"),
+    ("faults.sensor_off=true", "faults.sensor_off", "\"START_S:LENGTH_S\" or a table, got bool"),
+])
+def test_bad_sensor_faults_are_refused_naming_the_key(setting, key, words):
+    with pytest.raises(ScenarioError) as e:
+        load_scenario("t200-bar30", [setting])
+    assert e.value.key == key and words in e.value.problem
+
+
+def test_two_sensor_faults_at_once_are_refused():
+    with pytest.raises(ScenarioError, match="one sensor fault at a time"):
+        _sensor_faults("faults.sensor_off=10:2", "faults.sensor_stuck=11:1")
+
+
+def test_a_sensor_fault_without_the_sensor_mode_is_refused_naming_it():
+    with pytest.raises(ScenarioError) as e:
+        load_scenario("paper-known", ["faults.sensor_stuck=10:1"])
+    assert e.value.key == "faults.sensor_stuck" and "needs the sensor mode" in e.value.problem
+
+
+@pytest.mark.parametrize("setting, key", [("sensor.lost_timeout_s=-1", "sensor.lost_timeout_s"),
+                                          ("sensor.gate_m=101", "sensor.gate_m"),
+                                          ("sensor.stuck_repeats=10001", "sensor.stuck_repeats")])
+def test_the_boards_sensor_checks_are_refused_out_of_their_range(setting, key):
+    with pytest.raises(ScenarioError) as e:
+        load_scenario("t200-bar30", [setting])
+    assert e.value.key == key
+
+
+def test_the_scenarios_sensor_check_defaults_are_the_boards_parameter_defaults():
+    from afsmc import params
+    from afsmc.firmware import convert
+
+    values = convert.sensor_mode_param_values(convert.sensor_mode_words(load_scenario("t200-bar30")))
+    for field in ("health_timeout_us", "health_gate_um", "health_stuck_n"):
+        p = params.by_host_role(f"sensor_words.{field}")
+        assert values[p.name] == p.default, field

@@ -68,12 +68,15 @@ MODULES = {
         "old": ["build/host/thruster-board", "build/host/libthruster_board-ubsan.so"],
         # the parameter table's scales are seen only through MAVLink's SI values
         "tests": [PYTEST + ["tests/test_board_edges.py", "tests/test_board_proto.py",
-                            "tests/test_board_layer.py", "tests/test_mavlink_inproc_messages.py"]],
+                            "tests/test_board_layer.py", "tests/test_board_faults.py",
+                            "tests/test_board_sensor_mode.py", "tests/test_board_sensor_health.py",
+                            "tests/test_mavlink_inproc_messages.py"]],
     },
     # the board's sensor-mode modules (issue 11): their C tests against hand-worked values,
     # then the host's tests of them through libafsmc_io.so
     "io": {
-        "sources": ["firmware/sensor/ms5837.c", "firmware/estimator/depth_est.c",
+        "sources": ["firmware/sensor/ms5837.c", "firmware/sensor/sensor_health.c",
+                    "firmware/estimator/depth_est.c",
                     "firmware/thrust/thrust_map.c"],
         "build": ["build/host/libafsmc_io.so", "build/host/tests/test_ms5837",
                   "build/host/tests/test_depth_est", "build/host/tests/test_thrust_map"],
@@ -81,7 +84,8 @@ MODULES = {
         "tests": [["build/host/tests/test_ms5837"], ["build/host/tests/test_depth_est"],
                   ["build/host/tests/test_thrust_map"],
                   PYTEST + ["tests/test_ms5837.py", "tests/test_estimator.py",
-                            "tests/test_thrust_map.py"]],
+                            "tests/test_thrust_map.py", "tests/test_sensor_health.py",
+                            "tests/test_board_sensor_health.py"]],
     },
     "mavlink": {
         "sources": ["firmware/mavlink/mav_link.c", "firmware/mavlink/mav_board.c",

@@ -291,13 +291,10 @@ def _parse_sensor(fail: Fail, kind: str, key: str, v: Any, duration_s: float) ->
         window, x = v["window"], v.get(need) if need else None
         wkey, xkey = f"{key}.window", f"{key}.{need}"
     else:
-        if not isinstance(v, str):
-            raise fail(key, f"expected a string or a table, got {type(v).__name__} {v!r}")
-        parts = v.split(":")
-        want = 3 if need else 2
-        if len(parts) != want:
-            form = f"\"{need.upper()}:START_S:LENGTH_S\"" if need else "\"START_S:LENGTH_S\""
-            raise fail(key, f"expected {form}, got {v!r}")
+        form = f"\"{need.upper()}:START_S:LENGTH_S\"" if need else "\"START_S:LENGTH_S\""
+        parts = v.split(":") if isinstance(v, str) else []
+        if len(parts) != (3 if need else 2):
+            raise fail(key, f"expected {form} or a table, got {type(v).__name__} {v!r}")
         x = parts[0] if need else None
         window = ":".join(parts[-2:])
         wkey = xkey = key
