@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from afsmc.commands.common import CONTROLLERS, add_scenario_args, make_controller, scenario_from_args
 from afsmc.metrics import compute_metrics
@@ -21,6 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     scenario = scenario_from_args(args)
+    if scenario.faults.active:
+        print(f"afsmc sim: {scenario.name}: its [faults] ({', '.join(scenario.faults.given)}) are "
+              f"not injected in process: they act on the link and on the board's sensor "
+              f"(afsmc sil)", file=sys.stderr)
     args.out.mkdir(parents=True, exist_ok=True)  # fail on an unwritable --out before the run
     controller = make_controller(args.controller, scenario)
     try:
