@@ -70,3 +70,15 @@ def test_a_stuck_sensor_is_refused_after_its_repeats_and_never_rearms_into_its_s
 def test_link_faults_are_refused_in_the_sensor_mode_with_the_reason(tmp_path):
     r = _sil(tmp_path, "--fault", "loss=0.01", ok=False)
     assert "link faults (loss) are not injected in the sensor mode" in r["stderr"]
+
+
+def test_garbage_words_cost_exactly_what_a_dead_sensor_costs(built, tmp_path):
+    """Every garbled conversion is refused (by the compensation, the gate, or held for a
+    confirmation that never comes), so the thrust words are those of a sensor that gave
+    nothing in the window: no garbage reached the controller."""
+    g = _sil(tmp_path / "g", "--fault", "sensor_garbage=1:0.5")
+    off = _sil(tmp_path / "off", "--fault", "sensor_off=1:0.5")
+    c = g["faults"]["board_counted"]
+    assert c["baro_rejected"] + c["baro_implausible"] > 0 and c["baro_stuck"] == 0
+    assert g["faults"]["failsafe"]["at_s"] == off["faults"]["failsafe"]["at_s"]
+    assert g["u_sha256"] == off["u_sha256"]
