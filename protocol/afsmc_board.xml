@@ -101,7 +101,7 @@
       <field type="uint32_t" name="rx_ok">Messages accepted.</field>
       <field type="uint32_t" name="rx_bad_crc">Frames with a bad checksum.</field>
       <field type="uint32_t" name="rx_garbage">Bytes outside any frame (garbage, truncated frames).</field>
-      <field type="uint32_t" name="rx_unknown_id">Frames with a message ID unknown to the dialect, or known but not handled by the board.</field>
+      <field type="uint32_t" name="rx_unknown_id">Frames with a message ID the board does not handle (its table: firmware/mavlink/mavlink_cfg.h): their CRC cannot be checked.</field>
       <field type="uint32_t" name="rx_other_target">Messages addressed to another system or component.</field>
       <field type="uint32_t" name="rx_unsigned">Unsigned messages refused because signing is required.</field>
       <field type="uint32_t" name="rx_bad_signature">Signed messages with a wrong signature.</field>

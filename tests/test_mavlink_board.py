@@ -283,7 +283,8 @@ def test_realtime_mode_steps_at_500hz_by_its_own_books_and_reports_jitter(board_
     """Judged by the board's own books, which no load can bend: between two reports, every
     expiry of its 2 ms timer is either a step or a period it counted as missed, so steps +
     overruns equals the board time elapsed over the period (+-2 at the edges). A board that
-    stepped at another rate, skipped steps uncounted, or double-stepped breaks it. What this
+    stepped at another rate, skipped steps uncounted, or double-stepped breaks it (to within the
+    lag of a report behind the timer, bounded by the board's own worst lateness). What this
     host receives only shows the stream flows: a loaded machine delays this process, not the
     board's loop."""
     link = MavlinkUdpLink(board_bin=board_bin)
@@ -319,7 +320,11 @@ def test_realtime_mode_steps_at_500hz_by_its_own_books_and_reports_jitter(board_
           f"{len(replies)} THRUST received here")
     assert after.mode == "ARMED"
     assert elapsed_s >= 0.45
-    assert abs(steps + missed - elapsed_s / 0.002) <= 2
+    # a report is answered when the request arrives, before the timer expiries pending in
+    # that same wake-up are read: at each end the books may lag the board's clock by the
+    # board's worst lateness (jitter_max) in periods
+    lag = math.ceil(after.timing["jitter_max_s"] / 0.002)
+    assert abs(steps + missed - elapsed_s / 0.002) <= 2 + 2 * lag
     # at normal priority a loaded machine makes it miss some (measured: up to 12 % at load 5)
     assert missed <= steps
     assert 0 < len(replies) <= steps + 1  # one THRUST per step at most
