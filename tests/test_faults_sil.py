@@ -6,13 +6,14 @@ repeats, delayed signed frames as replays). The fault-free path stays the plain 
 
 from __future__ import annotations
 
-import json
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from support.sil_run import mavlink_sil
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
@@ -24,14 +25,7 @@ def built():
 
 
 def _sil(out: Path, *args: str, duration: str = "4", ok: bool = True) -> dict:
-    r = subprocess.run([PY, "-m", "afsmc.cli", "sil", "paper-known", "--transport", "mavlink-udp",
-                        "--duration", duration, "--no-figures", "--out", str(out), *args],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
-    if not ok:
-        assert r.returncode != 0
-        return {"stderr": r.stderr}
-    assert r.returncode == 0, r.stderr[-2000:] + r.stdout[-2000:]
-    return json.loads((out / "metrics.json").read_text())
+    return mavlink_sil(out, "paper-known", *args, duration=duration, ok=ok)
 
 
 def _trace(out: Path) -> np.ndarray:

@@ -5,15 +5,14 @@ re-armed it. Deterministic: the same scenario gives the same thrust words."""
 
 from __future__ import annotations
 
-import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from support.sil_run import mavlink_sil
+
 ROOT = Path(__file__).resolve().parents[1]
-PY = sys.executable
 
 
 @pytest.fixture(scope="module")
@@ -22,14 +21,7 @@ def built():
 
 
 def _sil(out: Path, *args: str, ok: bool = True) -> dict:
-    r = subprocess.run([PY, "-m", "afsmc.cli", "sil", "t200-bar30", "--transport", "mavlink-udp",
-                        "--duration", "3", "--no-figures", "--out", str(out), *args],
-                       cwd=ROOT, capture_output=True, text=True, timeout=300)
-    if not ok:
-        assert r.returncode != 0
-        return {"stderr": r.stderr}
-    assert r.returncode == 0, r.stderr[-2000:] + r.stdout[-2000:]
-    return json.loads((out / "metrics.json").read_text())
+    return mavlink_sil(out, "t200-bar30", *args, duration="3", ok=ok)
 
 
 def test_a_dead_sensor_fails_the_board_safe_on_time_and_the_host_rearms_it(built, tmp_path):
