@@ -64,7 +64,7 @@ MODULES = {
                     "firmware/board/tb_proto.c"],
         # libafsmc.so: the tests' reference (the package no longer builds it on load)
         "build": ["build/host/libthruster_board.so", "build/host/libafsmc_mav_inproc.so",
-                  "build/host/libafsmc.so"],
+                  "build/host/libafsmc.so", "build/host/libafsmc_io.so"],
         "old": ["build/host/thruster-board", "build/host/libthruster_board-ubsan.so"],
         # the parameter table's scales are seen only through MAVLink's SI values
         "tests": [PYTEST + ["tests/test_board_edges.py", "tests/test_board_proto.py",
