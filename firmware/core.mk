@@ -1,7 +1,8 @@
 # core.mk - the AFSMC firmware core on the host: static and shared library, C unit tests
 # (normal and -fsanitize=undefined,address builds). Included by the top Makefile.
 
-CORE_SRC      := firmware/core/fixed.c firmware/core/afsmc.c
+# afsmc_batch.c (afsmc_step_n) is host-only: the MCU images and the board link the other two.
+CORE_SRC      := firmware/core/fixed.c firmware/core/afsmc.c firmware/core/afsmc_batch.c
 CORE_HDR      := $(wildcard firmware/include/afsmc/*.h)
 CORE_TEST_SRC := $(wildcard firmware/tests/test_*.c)
 CORE_HOST     := $(BUILD)/host

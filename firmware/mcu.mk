@@ -33,7 +33,8 @@ MCU_CFLAGS := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-pat
               -Ifirmware/include -I$(MCU_DIR)
 MCU_LDFLAGS := -nostdlib -nostartfiles -Wl,--gc-sections -L$(MCU_DIR)
 
-MCU_CORE_SRCS := $(wildcard firmware/core/*.c)
+# afsmc_batch.c (afsmc_step_n, host campaigns) is not part of the board: not in the images.
+MCU_CORE_SRCS := $(filter-out firmware/core/afsmc_batch.c,$(wildcard firmware/core/*.c))
 # MCU_UNITY=1 compiles the core as one translation unit (a generated file that #includes every
 # firmware/core/*.c), so gcc can inline the fx_* helpers into afsmc_step: fewer instructions,
 # more flash. Default 0: one object per core source, as the host build does.

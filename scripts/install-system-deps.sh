@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the system packages the project needs (compilers, User-mode Linux for the vcan VM,
-# QEMU and a kernel image for the VM where UML cannot run, can-utils). Called by the Makefile when something is missing; safe to re-run.
+# QEMU and a kernel image for the VM where UML cannot run, can-utils, Chromium for the
+# headless check of the campaign report). Called by the Makefile when something is missing; safe to re-run.
 # Only Debian packages: nothing is downloaded from anywhere else.
 set -euo pipefail
 
@@ -14,6 +15,7 @@ PACKAGES=(
   qemu-user
   can-utils iproute2 kmod
   clang libclang-rt-14-dev
+  chromium fonts-dejavu-core
 )
 
 missing=()

@@ -177,6 +177,15 @@ void afsmc_reset(afsmc_state_t *state);
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
                 afsmc_output_t *out);
 
+/* n independent controllers in one call (firmware/core/afsmc_batch.c, host campaigns):
+ * element i is afsmc_step(&cfg[i], &state[i], &in[i], &out[i]), i = 0 .. n-1 in order, so
+ * each element's words are those of the same controller stepped alone. Overflow contract:
+ * afsmc_step's, per element (no arithmetic is shared between elements); n = 0 does nothing.
+ * Each array holds n elements; every cfg[i] must be one that afsmc_configure accepted; the
+ * arrays must not overlap (state and out are written). */
+void afsmc_step_n(const afsmc_config_t *cfg, afsmc_state_t *state, const afsmc_input_t *in,
+                  afsmc_output_t *out, uint32_t n);
+
 /* The fuzzy partition alone (used by the step; exposed for tests): s in um/s Q4 ->
  * index i in 0..5 and w in [0, 2^30] with Psi_i = 2^30 - w, Psi_{i+1} = w. */
 void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, int32_t *w_q30);

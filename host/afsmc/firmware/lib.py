@@ -104,6 +104,11 @@ def load() -> ctypes.CDLL:
     lib.afsmc_step.argtypes = [ctypes.POINTER(Config), ctypes.POINTER(State),
                                ctypes.POINTER(Input), ctypes.POINTER(Output)]
     lib.afsmc_step.restype = None
+    # N controllers per call (campaigns, afsmc.campaign.batch): arrays of n elements each,
+    # passed as raw addresses (numpy buffers and ctypes arrays alike)
+    lib.afsmc_step_n.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p,
+                                 ctypes.c_void_p, u32]
+    lib.afsmc_step_n.restype = None
     lib.afsmc_partition.argtypes = [ctypes.POINTER(Config), i32, ctypes.POINTER(i32),
                                     ctypes.POINTER(i32)]
     lib.afsmc_partition.restype = None
