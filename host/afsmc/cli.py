@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from afsmc import log, paths
 from afsmc.errors import UserError
 
-COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil", "laws", "pil")
+COMMANDS: tuple[str, ...] = ("sim", "paper", "compare", "sil", "laws", "pil", "campaign")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -760,9 +760,85 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return key.split("."), value
 
 
+def key_parts(key: str) -> list[str | int]:
+    """`disturbance.components[0].amplitude_N` -> ["disturbance", "components", 0,
+    "amplitude_N"]: dotted names, each optionally followed by [index]s. ValueError if it is
+    not that shape."""
+    parts: list[str | int] = []
+    for name in key.split("."):
+        head, _, rest = name.partition("[")
+        if not head:
+            raise ValueError(f"bad key {key!r}")
+        parts.append(head)
+        while rest:
+            num, sep, rest = rest.partition("]")
+            if not sep or not num.isdigit() or (rest and not rest.startswith("[")):
+                raise ValueError(f"bad key {key!r}")
+            parts.append(int(num))
+            rest = rest[1:]
+    return parts
+
+
+def set_key(data: dict[str, Any], key: str, value: Any) -> None:
+    """Sets a dotted key (with [index] into lists) in a scenario's TOML data; a missing table
+    is created, a missing list element is an error (UserError naming the key)."""
+    try:
+        path = key_parts(key)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    node: Any = data
+    for depth, part in enumerate(path[:-1]):
+        where = _render(path[:depth + 1])
+        if isinstance(part, int):
+            if not isinstance(node, list) or part >= len(node):
+                raise UserError(f"{key}: {where} does not exist")
+            node = node[part]
+        else:
+            if not isinstance(node, dict):
+                raise UserError(f"{key}: {_render(path[:depth])!r} is not a table")
+            if isinstance(path[depth + 1], int):
+                node = node.get(part)
+            else:
+                node = node.setdefault(part, {})
+    last = path[-1]
+    if isinstance(last, int):
+        if not isinstance(node, list) or last >= len(node):
+            raise UserError(f"{key}: {_render(path)} does not exist")
+        node[last] = value
+    else:
+        if not isinstance(node, dict):
+            raise UserError(f"{key}: {_render(path[:-1])!r} is not a table")
+        node[last] = value
+
+
+def get_key(data: Mapping[str, Any], key: str) -> Any:
+    """The value at a dotted key (KeyError if there is none)."""
+    node: Any = data
+    for part in key_parts(key):
+        try:
+            node = node[part]
+        except (KeyError, IndexError, TypeError):
+            raise KeyError(key) from None
+    return node
+
+
+def _render(path: list[str | int]) -> str:
+    out = ""
+    for p in path:
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else p)
+    return out
+
+
 def apply_overrides(data: dict[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
     for text in overrides:
         path, value = parse_override(text)
+        if any("[" in part for part in path):
+            # an element of a list: disturbance.components[0].amplitude_N=3
+            try:
+                set_key(data, ".".join(path), value)
+            except UserError as exc:
+                raise UserError(f"--set {text!r}: {exc}") from None
+            continue
         node: Any = data
         for part in path[:-1]:
             if not isinstance(node, dict):
