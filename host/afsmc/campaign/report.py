@@ -118,6 +118,10 @@ def headline(data: _Data) -> dict[str, Any]:
     return out
 
 
+def _short(key: str) -> str:
+    return key.replace("disturbance.components", "dist")
+
+
 def _fmt(x: Any) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "-"
@@ -162,20 +166,25 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
                  f"{meta.get('workers')} workers ({html.escape(str(meta.get('scheduler')))})</p>"
                  f"<h2>Headline</h2><ul>{''.join(hl) or '<li>no AFSMC/SMC pairs</li>'}</ul>")
 
-    # 1. distributions
+    # 1. distributions: one panel per metric
     parts.append("<h2>Distribution of each metric per controller</h2>")
-    for m in metrics:
-        fig, ax = plt.subplots(figsize=(6, 3))
+    ncol = 3
+    nrow = -(-len(metrics) // ncol)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 2.8 * nrow), squeeze=False)
+    for ax, m in zip(axes.flat, metrics):
         vals = [data.cols[m][(data.label == lab) & data.ok] for lab in labels]
         vals = [v[np.isfinite(v)] for v in vals]
         ax.boxplot([v if v.size else np.array([np.nan]) for v in vals], showfliers=True)
-        ax.set_xticks(range(1, len(labels) + 1), labels)
+        ax.set_xticks(range(1, len(labels) + 1), labels, fontsize=7)
         pos = np.concatenate([v for v in vals if v.size]) if any(v.size for v in vals) else np.array([])
         if pos.size and (pos > 0).all() and pos.max() / pos.min() > 30:
             ax.set_yscale("log")
-        ax.set_ylabel(m)
+        ax.set_title(m, fontsize=9)
         ax.grid(alpha=0.3)
-        parts.append(_img(_png(fig), f"{m} per controller"))
+    for ax in list(axes.flat)[len(metrics):]:
+        ax.set_visible(False)
+    fig.tight_layout()
+    parts.append(_img(_png(fig), "each metric per controller (box: quartiles, whiskers 1.5 IQR)"))
     stats = [[lab, m, float(np.nanmedian(v)) if v.size else None,
               float(np.nanpercentile(v, 95)) if v.size else None, float(np.nanmax(v)) if v.size else None]
              for m in metrics for lab in labels
@@ -185,21 +194,24 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
     # 2. paired AFSMC vs SMC
     parts.append("<h2>AFSMC against SMC on the same samples</h2>")
     prow = []
-    for impl in spec.impls:
-        ps = [p for p in (paired(data, impl, m) for m in PAIR_METRICS if m in data.cols) if p]
-        if not ps:
-            continue
-        fig, axes = plt.subplots(1, len(ps), figsize=(5 * len(ps), 3), squeeze=False)
-        for ax, p in zip(axes[0], ps):
-            r = p["ratio"][p["ratio"] > 0]
-            ax.hist(np.log10(r) if r.size else [0.0], bins=40, color="tab:blue")
-            ax.axvline(0.0, color="k", lw=1)
-            ax.set_xlabel(f"log10(AFSMC / SMC), {p['metric']}")
-            ax.set_ylabel("runs")
-            ax.set_title(f"{impl}: AFSMC wins {_fmt(100 * (p['afsmc_win_rate'] or 0))} %")
-            prow.append([impl, p["metric"], p["pairs"], p["afsmc_win_rate"],
-                         p["median_ratio_afsmc_over_smc"]])
-        parts.append(_img(_png(fig), f"AFSMC / SMC ratio, {impl}"))
+    pairs = [(impl, [p for p in (paired(data, impl, m) for m in PAIR_METRICS if m in data.cols) if p])
+             for impl in spec.impls]
+    pairs = [(impl, ps) for impl, ps in pairs if ps]
+    if pairs:
+        width = max(len(ps) for _, ps in pairs)
+        fig, axes = plt.subplots(len(pairs), width, figsize=(5 * width, 3 * len(pairs)), squeeze=False)
+        for row_axes, (impl, ps) in zip(axes, pairs):
+            for ax, p in zip(row_axes, ps):
+                r = p["ratio"][p["ratio"] > 0]
+                ax.hist(np.log10(r) if r.size else [0.0], bins=40, color="tab:blue")
+                ax.axvline(0.0, color="k", lw=1)
+                ax.set_xlabel(f"log10(AFSMC / SMC), {p['metric']}")
+                ax.set_ylabel("runs")
+                ax.set_title(f"{impl}: AFSMC wins {_fmt(100 * (p['afsmc_win_rate'] or 0))} %", fontsize=9)
+                prow.append([impl, p["metric"], p["pairs"], p["afsmc_win_rate"],
+                             p["median_ratio_afsmc_over_smc"]])
+        fig.tight_layout()
+        parts.append(_img(_png(fig), "AFSMC / SMC per run (left of 0: AFSMC better)"))
     parts.append(_table(["controller", "metric", "pairs", "AFSMC win rate", "median ratio AFSMC/SMC"], prow)
                  if prow else "<p>No AFSMC/SMC pairs in this campaign.</p>")
 
@@ -208,24 +220,24 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
     srows = []
     top: list[tuple[float, str, str]] = []
     if keys:
-        for lab in labels:
+        fig, axes = plt.subplots(1, len(labels), figsize=(1.1 * len(keys) * len(labels) + 4,
+                                                          0.4 * len(metrics) + 2), squeeze=False)
+        for ax, lab in zip(axes[0], labels):
             sel = (data.label == lab) & data.ok
             mat = np.array([[spearman(data.cols[k][sel], data.cols[m][sel]) for k in keys] for m in metrics])
-            fig, ax = plt.subplots(figsize=(1.2 * len(keys) + 3, 0.45 * len(metrics) + 1.5))
-            im = ax.imshow(np.nan_to_num(mat), cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
-            ax.set_xticks(range(len(keys)), [k.replace("disturbance.components", "d") for k in keys],
-                          rotation=30, ha="right")
-            ax.set_yticks(range(len(metrics)), metrics)
+            ax.imshow(np.nan_to_num(mat), cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
+            ax.set_xticks(range(len(keys)), [_short(k) for k in keys], rotation=40, ha="right", fontsize=7)
+            ax.set_yticks(range(len(metrics)), metrics if ax is axes[0][0] else [""] * len(metrics), fontsize=7)
             for (a, b), v in np.ndenumerate(mat):
-                ax.text(b, a, _fmt(v), ha="center", va="center", fontsize=7)
-            fig.colorbar(im, ax=ax)
-            ax.set_title(lab)
-            parts.append(_img(_png(fig), f"Spearman correlation, {lab}"))
+                ax.text(b, a, f"{v:.2f}" if math.isfinite(v) else "-", ha="center", va="center", fontsize=6)
+            ax.set_title(lab, fontsize=9)
             for a, m in enumerate(metrics):
                 for b, k in enumerate(keys):
                     srows.append([lab, m, k, mat[a, b]])
                     if math.isfinite(mat[a, b]):
                         top.append((abs(mat[a, b]), k, m))
+        fig.tight_layout()
+        parts.append(_img(_png(fig), "Spearman rank correlation (red: the metric rises with the key)"))
         parts.append(_table(["controller", "metric", "varied key", "Spearman rho"], srows))
         # partial dependence of the strongest (key, metric) pairs: the metric's mean in
         # quantile bins of the key, every controller
@@ -238,25 +250,27 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
             if len(best) == 3:
                 break
         parts.append("<h3>Partial dependence of the strongest pairs</h3>")
-        for k, m in best:
-            fig, ax = plt.subplots(figsize=(6, 3))
-            for lab in labels:
-                sel = (data.label == lab) & data.ok & np.isfinite(data.cols[m])
-                x, y = data.cols[k][sel], data.cols[m][sel]
-                if x.size < 2:
-                    continue
-                edges = np.unique(np.quantile(x, np.linspace(0, 1, 11)))
-                if edges.size < 2:
-                    continue
-                idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
-                mids = [(edges[i] + edges[i + 1]) / 2 for i in range(edges.size - 1) if (idx == i).any()]
-                means = [y[idx == i].mean() for i in range(edges.size - 1) if (idx == i).any()]
-                ax.plot(mids, means, marker="o", label=lab)
-            ax.set_xlabel(k)
-            ax.set_ylabel(f"mean {m}")
-            ax.legend(fontsize=7)
-            ax.grid(alpha=0.3)
-            parts.append(_img(_png(fig), f"partial dependence of {m} on {k}"))
+        if best:
+            fig, axes = plt.subplots(1, len(best), figsize=(4.5 * len(best), 3), squeeze=False)
+            for ax, (k, m) in zip(axes[0], best):
+                for lab in labels:
+                    sel = (data.label == lab) & data.ok & np.isfinite(data.cols[m])
+                    x, y = data.cols[k][sel], data.cols[m][sel]
+                    if x.size < 2:
+                        continue
+                    edges = np.unique(np.quantile(x, np.linspace(0, 1, 11)))
+                    if edges.size < 2:
+                        continue
+                    idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, edges.size - 2)
+                    used = [i for i in range(edges.size - 1) if (idx == i).any()]
+                    ax.plot([(edges[i] + edges[i + 1]) / 2 for i in used],
+                            [y[idx == i].mean() for i in used], marker="o", label=lab)
+                ax.set_xlabel(_short(k))
+                ax.set_ylabel(f"mean {m}")
+                ax.legend(fontsize=6)
+                ax.grid(alpha=0.3)
+            fig.tight_layout()
+            parts.append(_img(_png(fig), "partial dependence: the metric's mean in deciles of the key"))
     else:
         parts.append("<p>No varied numeric key.</p>")
 
@@ -264,28 +278,30 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
     parts.append("<h2>Fixed point against float, run by run</h2>")
     frows = []
     if "fixed" in spec.impls and "float" in spec.impls:
-        for law in spec.laws:
-            fm = [m for m in PAIR_METRICS if m in data.cols]
-            if not fm:
-                continue
-            fig, axes = plt.subplots(1, len(fm), figsize=(5 * len(fm), 3.4), squeeze=False)
-            for ax, m in zip(axes[0], fm):
-                a, b = data.by_run(f"{law}-float", m), data.by_run(f"{law}-fixed", m)
-                runs = sorted(set(a) & set(b))
-                if not runs:
-                    continue
-                x = np.array([a[r] for r in runs])
-                y = np.array([b[r] for r in runs])
-                ax.scatter(x, y, s=4)
-                lo, hi = float(np.nanmin([x.min(), y.min()])), float(np.nanmax([x.max(), y.max()]))
-                ax.plot([lo, hi], [lo, hi], "k-", lw=0.8)
-                ax.set_xlabel(f"{m}, float")
-                ax.set_ylabel(f"{m}, fixed")
-                ax.set_title(law)
-                rel = np.abs(y - x) / np.maximum(np.abs(x), 1e-300)
-                worst = int(np.argmax(rel))
-                frows.append([law, m, len(runs), float(np.median(rel)), float(rel[worst]), runs[worst]])
-            parts.append(_img(_png(fig), f"fixed against float, {law}"))
+        fm = [m for m in PAIR_METRICS if m in data.cols]
+        laws = [law for law in spec.laws if law != "pid"]
+        if fm and laws:
+            fig, axes = plt.subplots(len(laws), len(fm), figsize=(4.5 * len(fm), 3.4 * len(laws)),
+                                     squeeze=False)
+            for row_axes, law in zip(axes, laws):
+                for ax, m in zip(row_axes, fm):
+                    a, b = data.by_run(f"{law}-float", m), data.by_run(f"{law}-fixed", m)
+                    runs = sorted(set(a) & set(b))
+                    if not runs:
+                        continue
+                    x = np.array([a[r] for r in runs])
+                    y = np.array([b[r] for r in runs])
+                    ax.scatter(x, y, s=4)
+                    lo, hi = float(min(x.min(), y.min())), float(max(x.max(), y.max()))
+                    ax.plot([lo, hi], [lo, hi], "k-", lw=0.8)
+                    ax.set_xlabel(f"{m}, float")
+                    ax.set_ylabel(f"{m}, fixed")
+                    ax.set_title(law, fontsize=9)
+                    rel = np.abs(y - x) / np.maximum(np.abs(x), 1e-300)
+                    worst = int(np.argmax(rel))
+                    frows.append([law, m, len(runs), float(np.median(rel)), float(rel[worst]), runs[worst]])
+            fig.tight_layout()
+            parts.append(_img(_png(fig), "fixed point against float, run by run (line: equal)"))
         parts.append(_table(["law", "metric", "runs", "median |fixed-float|/float",
                              "max |fixed-float|/float", "at run"], frows))
     else:
