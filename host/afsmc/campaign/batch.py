@@ -449,8 +449,11 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             uniq, inv = np.unique(times, return_inverse=True)
             d_u = dist.at(uniq)
             m = rows * sub
-            dc = d_u[inv[:rows]][:, col]
-            d0, dm, d1 = (d_u[inv[rows + j * m: rows + (j + 1) * m]][:, col] for j in range(3))
+            # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx] would
+            # give a strided layout, several times slower to read row by row)
+            dc = np.ascontiguousarray(d_u[inv[:rows]].take(col, axis=1))
+            d0, dm, d1 = (np.ascontiguousarray(d_u[inv[rows + j * m: rows + (j + 1) * m]].take(col, axis=1))
+                          for j in range(3))
             zbuf = np.empty((rows + 1, n))
             vbuf = np.empty((rows + 1, n))
             zbuf[0], vbuf[0] = X[0], X[1]
