@@ -471,6 +471,46 @@ CASE(step_uses_s_exact_to_q24_for_the_q4_output_sat_and_partition)
     }
 }
 
+CASE(step_n_gives_each_controller_the_words_of_its_own_step)
+{
+    /* three controllers with different gains and inputs stepped together, against the same
+     * three stepped alone: every output word and every state word equal, in every step */
+    enum { N = 3 };
+    afsmc_params_t p[N];
+    afsmc_config_t cfg[N];
+    afsmc_state_t st[N], alone[N];
+    afsmc_input_t in[N];
+    afsmc_output_t out[N], one;
+    int i, k;
+    for (i = 0; i < N; ++i) {
+        p[i] = paper();
+        p[i].lambda_q24 += (int32_t)i * 1000000;
+        p[i].gamma_q16 = i == 2 ? 0 : p[i].gamma_q16;   /* one SMC among them */
+        CHECK(afsmc_configure(&cfg[i], &p[i]) == AFSMC_OK, "configure %d", i);
+        afsmc_reset(&st[i]);
+        afsmc_reset(&alone[i]);
+    }
+    for (k = 0; k < 20000 && !ctest_failed_now; ++k) {
+        for (i = 0; i < N; ++i) {
+            in[i] = input((int32_t)(rnd64() % 40001) - 20000, (int32_t)(rnd64() % 20001) - 10000,
+                          0, (int32_t)(rnd64() % 201) - 100, (int32_t)(rnd64() % 2001) - 1000);
+        }
+        afsmc_step_n(cfg, st, in, out, N);
+        for (i = 0; i < N; ++i) {
+            afsmc_step(&cfg[i], &alone[i], &in[i], &one);
+            CHECK(memcmp(&one, &out[i], sizeof one) == 0, "output of controller %d, step %d", i, k);
+            /* field by field: the struct's tail padding is not part of the state */
+            CHECK(memcmp(alone[i].d_hat_q32, st[i].d_hat_q32, sizeof st[i].d_hat_q32) == 0 &&
+                      memcmp(alone[i].sat_events, st[i].sat_events, sizeof st[i].sat_events) == 0 &&
+                      alone[i].steps == st[i].steps,
+                  "state of controller %d", i);
+        }
+    }
+    afsmc_step_n(cfg, st, in, out, 0u);                  /* n = 0 touches nothing */
+    CHECK(alone[0].steps == st[0].steps && alone[0].d_hat_q32[3] == st[0].d_hat_q32[3],
+          "n = 0 changed a state");
+}
+
 CASE(state_is_smaller_than_128_bytes)
 {
     CHECK(sizeof(afsmc_state_t) < 128, "sizeof state %u", (unsigned)sizeof(afsmc_state_t));
@@ -493,6 +533,7 @@ int main(void)
     RUN(saturation_counters_count_each_clamped_variable);
     RUN(random_extreme_inputs_keep_invariants);
     RUN(step_uses_s_exact_to_q24_for_the_q4_output_sat_and_partition);
+    RUN(step_n_gives_each_controller_the_words_of_its_own_step);
     RUN(state_is_smaller_than_128_bytes);
     return ctest_summary();
 }

@@ -22,6 +22,7 @@ class CampaignProgress:
         self._t0 = time.perf_counter()
         self._last = self._t0
         self._next_pct = 10
+        self._done = False
 
     def text(self, done: int, failed: int, sim_s: float, wall: float) -> str:
         rtf = sim_s / wall if wall > 0 else 0.0
@@ -38,13 +39,19 @@ class CampaignProgress:
         wall = now - self._t0
         pct = 100 * done // self.total
         if self.tty:
+            if self._done and done >= self.total:
+                return
+            self._done = done >= self.total
             bar = "#" * (pct // 4)
             self.stream.write(f"\r[{bar:<25}] {self.text(done, failed, sim_s, wall)}\x1b[K")
             if done >= self.total:
                 self.stream.write("\n")
             self.stream.flush()
             return
+        if self._done:
+            return
         if pct >= self._next_pct or now - self._last >= self.every_s or done >= self.total:
+            self._done = done >= self.total
             while self._next_pct <= pct:
                 self._next_pct += 10
             self._last = now

@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -77,7 +78,8 @@ def run_campaign(spec: CampaignSpec, out: Path, engine: Engine, resume: bool = F
     lib = paths.build_path(paths.CORE_LIB)
     combos = len(spec.combos)
     bar = CampaignProgress(f"campaign {spec.name}", sum(len(t.runs) for t in todo) * combos, progress)
-    state = {"rows": 0, "failed": 0, "sim_s": 0.0, "lost": []}
+    state: dict[str, Any] = {"rows": 0, "failed": 0, "sim_s": 0.0, "lost": []}
+    lock = threading.Lock()
     t0 = time.perf_counter()
 
     def on_result(t: Task, res: dict[str, Any] | None, exc: BaseException | None) -> None:
@@ -92,9 +94,25 @@ def run_campaign(spec: CampaignSpec, out: Path, engine: Engine, resume: bool = F
             state["rows"] += len(res["rows"])
             state["failed"] += sum(1 for r in res["rows"] if r["error"] is not None)
             state["sim_s"] += res["sim_s"]
-        bar.update(state["rows"], state["failed"], state["sim_s"])
+        with lock:
+            bar.update(state["rows"], state["failed"], state["sim_s"])
 
-    engine.run(spec, todo, str(lib) if lib.exists() else None, on_result)
+    # tasks end seconds or minutes apart: a ticker keeps the wall time and the last counts on
+    # the screen (on a terminal the bar, elsewhere a line at least every 10 s)
+    stop = threading.Event()
+
+    def tick() -> None:
+        while not stop.wait(1.0):
+            with lock:
+                bar.update(state["rows"], state["failed"], state["sim_s"])
+
+    ticker = threading.Thread(target=tick, daemon=True)
+    if progress:
+        ticker.start()
+    try:
+        engine.run(spec, todo, str(lib) if lib.exists() else None, on_result)
+    finally:
+        stop.set()
     wall = time.perf_counter() - t0
     rows = failed = 0
     sim_s = 0.0
