@@ -32,6 +32,9 @@ def _random_scenarios(n: int, duration_s: float, seed: int) -> list:
                 f"controller.lambda={rng.uniform(0.4, 3.0)!r}", f"controller.phi={rng.uniform(0.005, 0.05)!r}",
                 f"controller.gamma={rng.uniform(10, 200)!r}",
                 f"controller.law={'smc' if i % 3 == 2 else 'afsmc'}"]
+        if i % 4 == 3:
+            # other fuzzy sets than their neighbours': the batch's per-run partition
+            sets.append("controller.centers=[-7.5e-3, -1.5e-3, -0.75e-3, 0.0, 0.75e-3, 1.5e-3, 7.5e-3]")
         comps = [f"{{ kind = \"sine\", amplitude_N = {rng.uniform(1, 10)!r}, frequency_hz = "
                  f"{rng.uniform(0.02, 0.3)!r}, phase_rad = {rng.uniform(0, 6.28)!r} }}"]
         if i % 2:
@@ -52,6 +55,7 @@ def _single(scenario, impl: str) -> dict:
 
 def test_random_scenarios_in_one_batch_give_the_single_runs_thrust_words_and_float_metrics():
     # step and constant components only in odd runs: a batch needs one layout, so two batches
+    # (the even ones share their fuzzy sets, two odd ones have their own)
     scs = _random_scenarios(8, 3.0, seed=14)
     for layout in (scs[0::2], scs[1::2]):
         jobs = [(s, "float") for s in layout] + [(s, "fixed") for s in layout]

@@ -134,7 +134,13 @@ class _FloatBatch:
         self.dt = scenarios[0].sim.control_dt_s
         self.centers = np.array([p.centers for p in ps], dtype=float)
         n, m = self.centers.shape
+        # the usual campaign shares one set of centres: one searchsorted instead of an
+        # (N, sets) comparison
+        self.shared = bool((self.centers == self.centers[0]).all())
+        self.c1 = self.centers[0].copy()
         self.D = np.zeros((n, m))
+        self.Dflat = self.D.reshape(-1)          # a view: D^ of run i, set r at i * m + r
+        self.base = np.arange(n) * m
         self.rows = np.arange(n)
         self.last = m - 1
 
@@ -145,29 +151,49 @@ class _FloatBatch:
         s = e_dot + self.lam * e
         # memberships (reference.memberships): at most two sets, r and r + 1, are non-zero
         # and every other term of D^ . Psi and of the update is an exact zero
-        c = self.centers
-        r = np.count_nonzero(s[:, None] >= c, axis=1) - 1
-        np.clip(r, 0, self.last - 1, out=r)
-        lo = c[self.rows, r]
-        hi = c[self.rows, r + 1]
+        if self.shared:
+            c = self.c1
+            r = np.searchsorted(c, s, side="right")        # the number of centres <= s
+            r -= 1
+            np.maximum(r, 0, out=r)
+            np.minimum(r, self.last - 1, out=r)
+            lo = c.take(r)
+            hi = c.take(r + 1)
+            left = s <= c[0]
+            right = s >= c[self.last]
+        else:
+            c = self.centers
+            r = np.count_nonzero(s[:, None] >= c, axis=1) - 1
+            np.maximum(r, 0, out=r)
+            np.minimum(r, self.last - 1, out=r)
+            lo = c[self.rows, r]
+            hi = c[self.rows, r + 1]
+            left = s <= c[:, 0]
+            right = s >= c[:, self.last]
         w_lo = (hi - s) / (hi - lo)
         w_hi = 1.0 - w_lo
-        left = s <= c[:, 0]
-        right = s >= c[:, self.last]
-        w_lo = np.where(left, 1.0, np.where(right, 0.0, w_lo))
-        w_hi = np.where(left, 0.0, np.where(right, 1.0, w_hi))
-        d_lo = self.D[self.rows, r]
-        d_hi = self.D[self.rows, r + 1]
+        # the shoulders: (1, 0) left of the first centre, (0, 1) right of the last
+        np.copyto(w_lo, 1.0, where=left)
+        np.copyto(w_lo, 0.0, where=right)
+        np.copyto(w_hi, 0.0, where=left)
+        np.copyto(w_hi, 1.0, where=right)
+        i_lo = self.base + r
+        i_hi = i_lo + 1
+        d_lo = self.Dflat.take(i_lo)
+        d_hi = self.Dflat.take(i_hi)
         d_hat = d_lo * w_lo + d_hi * w_hi
         a_r = zd_ddot - self.lam * e_dot
         K = (self.k0 + self.drag_bound * v * v + self.delta + np.abs(d_hat)
              + self.m_mu1 * np.abs(a_r))
-        sat = np.clip(s / self.phi, -1.0, 1.0)
+        # sat = max(-1, min(1, s / phi))
+        sat = s / self.phi
+        np.minimum(sat, 1.0, out=sat)
+        np.maximum(sat, -1.0, out=sat)
         u = self.drag_hat * v * np.abs(v) + d_hat + self.m_hat * a_r - K * sat
         # gamma = 0 (SMC): g = 0 and D^ - 0 = D^ exactly, as the single run's skipped update
         g = self.gamma * s * self.dt
-        self.D[self.rows, r] = d_lo - g * w_lo
-        self.D[self.rows, r + 1] = d_hi - g * w_hi
+        self.Dflat.put(i_lo, d_lo - g * w_lo)
+        self.Dflat.put(i_hi, d_hi - g * w_hi)
         return u, d_hat
 
 

@@ -158,7 +158,7 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
                       f"of {h['pairs']} paired runs; median ratio AFSMC/SMC "
                       f"{_fmt(h['median_ratio_afsmc_over_smc'])}</li>")
     parts.append(f"<h1>Campaign {html.escape(spec.name)}</h1>"
-                 f"<p>{html.escape(str(spec.base_data.get('description', '')))}</p>"
+                 f"<p>{html.escape(spec.description)}</p>"
                  f"<p>base <code>{html.escape(spec.base)}</code>, {spec.total_runs} runs x "
                  f"{len(spec.combos)} controllers; {meta.get('rows_done')} rows done, "
                  f"{meta.get('rows_failed')} failed; wall {_fmt(meta.get('wall_s'))} s, aggregate "
@@ -333,7 +333,7 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
     css = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
            "table{border-collapse:collapse;font-size:12px;margin:1em 0}"
            "td,th{border:1px solid #ccc;padding:2px 6px;text-align:left}"
-           "figure{display:inline-block;margin:0.5em}figcaption{font-size:11px;color:#555}")
+           "img{max-width:100%}figure{display:inline-block;margin:0.5em;max-width:100%}figcaption{font-size:11px;color:#555}")
     page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>Campaign "
             f"{html.escape(spec.name)}</title><style>{css}</style></head><body>"
             + "\n".join(parts) + _CHECK_SCRIPT + "</body></html>")

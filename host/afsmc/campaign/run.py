@@ -22,9 +22,11 @@ MIN_TASK_RUNS, MAX_TASK_RUNS = 100, 1000
 
 
 def task_size(total: int, workers: int) -> int:
-    """Runs per task: two tasks per worker where the campaign is big enough, within 100..1000
-    (a batch of fewer runs wastes numpy's per-call cost; more leaves workers idle)."""
-    per = -(-total // (2 * max(1, workers)))
+    """Runs per task: one task per worker where that stays within 100..1000 runs, else tasks
+    of 1000. The batch's cost per control step is mostly numpy's per-call cost, the same for
+    10 runs as for 1000, so the bigger the batch the higher the real-time factor; above 1000
+    runs a worker's arrays outgrow its caches and progress would come too rarely."""
+    per = -(-total // max(1, workers))
     return max(1, min(total, max(MIN_TASK_RUNS, min(MAX_TASK_RUNS, per))))
 
 

@@ -124,6 +124,7 @@ class CampaignSpec:
     vary: tuple[Vary, ...]
     seed_keys: tuple[str, ...] = field(default=())
     sets: tuple[tuple[str, Any], ...] = field(default=())   # [set], already in base_data
+    description: str = ""
 
     @property
     def sha256(self) -> str:
@@ -397,7 +398,8 @@ def load_spec(name_or_path: str, runs: int | None = None) -> CampaignSpec:
     spec = CampaignSpec(name=str(data.get("name", Path(source.split(" ")[0]).stem)),
                         source=source, text=text, base=base, base_data=base_data,
                         runs=n_runs, seed=seed, impls=impls, laws=laws,
-                        metrics=tuple(metrics), vary=vary, sets=tuple(base_sets))
+                        metrics=tuple(metrics), vary=vary, sets=tuple(base_sets),
+                        description=str(data.get("description", "")))
     if not spec.combos:
         raise fail("controllers", "the PID law runs in float only: add \"float\"")
     spec.seed_keys = tuple(k for k in _seed_keys(base_data) if k not in {v.key for v in vary})

@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output folder (default: results/campaign/<name>)")
     p.add_argument("--resume", action="store_true", help="skip the tasks already written in --out")
     p.add_argument("--task-runs", type=int, default=None, metavar="N",
-                   help="runs per task (default: 2 tasks per worker, within 100..1000)")
+                   help="runs per task (default: one task per worker, within 100..1000)")
     p.add_argument("--no-report", action="store_true", help="write the results, not report.html")
     p.set_defaults(func=run)
 
