@@ -60,8 +60,9 @@ def cluster(tmp_path):
                     pytest.fail(f"the scheduler did not start: {(tmp_path / 'scheduler.log').read_text()}")
                 time.sleep(0.2)
         for k in (1, 2):
+            # --no-nanny: one process per worker, so terminating it ends the worker
             procs.append(subprocess.Popen([str(DASK), "worker", address, "--nthreads", "1",
-                                           "--host", "127.0.0.1", "--no-dashboard",
+                                           "--host", "127.0.0.1", "--no-dashboard", "--no-nanny",
                                            "--name", f"w{k}"],
                                           stdout=logs[k], stderr=subprocess.STDOUT, env=env))
         with Client(address, timeout="30s") as c:

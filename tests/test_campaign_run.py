@@ -168,3 +168,16 @@ def test_report_html_renders_every_figure_in_headless_chromium(campaign, tmp_pat
     broken = tmp_path / "broken.html"
     broken.write_text(text.replace("base64,iVBOR", "base64,AAAAR", 1))
     assert _rendered(broken) == (n_img, n_img - 1)
+
+
+def test_the_pid_baseline_runs_in_float_only_through_the_single_run_loop(tmp_path):
+    (tmp_path / "pid.toml").write_text(
+        'base = "paper-known"\nruns = 2\nseed = 1\ncontrollers = ["pid", "afsmc", "float", "fixed"]\n'
+        '[set]\n"sim.duration_s" = 0.5\n[vary]\n"plant.mass_kg" = { dist = "uniform", low = 45, high = 55 }\n')
+    spec = load_spec(str(tmp_path / "pid.toml"))
+    assert spec.combos == [("pid", "float"), ("afsmc", "float"), ("afsmc", "fixed")]
+    run_campaign(spec, tmp_path / "out", InlineEngine(), progress=False)
+    rows = store.read_all(tmp_path / "out").to_pylist()
+    assert [(r["law"], r["controller"], r["batch_size"]) for r in rows if r["run"] == 0] == [
+        ("afsmc", "fixed", 4), ("afsmc", "float", 4), ("pid", "float", 1)]
+    assert all(r["error"] is None for r in rows)
