@@ -4,7 +4,8 @@ For each implementation (fixed, then float): the paper-robustness samples with t
 only, N runs of the base's 100 s, on a local Dask cluster of one worker per core (the same
 path as `afsmc campaign`); prints the wall time, the aggregate real-time factor (simulated
 seconds / wall seconds) and the time per run, then one batch of the same runs in this
-process alone (no Dask), which gives the figure per core. The goal of issue 14 is 10^4x for
+process alone (no Dask, up to 500 runs), which gives the figure per core, also per second of
+CPU the process got (on a shared machine the wall-clock figures scale with what is free). The goal of issue 14 is 10^4x for
 the fixed controller: 1000 runs of 100 s in 10 s."""
 
 from __future__ import annotations
@@ -64,11 +65,11 @@ def main(argv: list[str] | None = None) -> int:
                 t0 = time.perf_counter()
                 meta = run_campaign(spec, tmp / impl, engine, task_runs=per, progress=False)
                 wall = time.perf_counter() - t0
-                n_one = min(spec.total_runs, 250)
+                n_one = min(spec.total_runs, 500)
                 scs = [spec.scenario(spec.run(i), "afsmc") for i in range(n_one)]
-                t1 = time.perf_counter()
+                t1, c1 = time.perf_counter(), time.process_time()
                 run_batch(scs, impl)
-                one = time.perf_counter() - t1
+                one, cpu = time.perf_counter() - t1, time.process_time() - c1
                 sim_one = sum(s.sim.duration_s for s in scs)
                 report[impl] = {
                     "runs": spec.total_runs, "duration_s": scs[0].sim.duration_s,
@@ -79,11 +80,15 @@ def main(argv: list[str] | None = None) -> int:
                     "rows_failed": meta["rows_failed"],
                     "one_process_batch_runs": n_one,
                     "one_process_realtime_factor": round(sim_one / one, 1),
+                    # per second of CPU this process got: what an idle core would give
+                    "one_process_realtime_factor_per_cpu_s": round(sim_one / cpu, 1),
+                    "one_process_cpu_share": round(cpu / one, 2),
                 }
                 print(f"{impl:5s}: {spec.total_runs} runs x {scs[0].sim.duration_s:g} s on "
                       f"{engine.workers} workers: wall {wall:.2f} s, aggregate real-time factor "
                       f"{meta['simulated_s'] / wall:.0f}x ({1e3 * wall / spec.total_runs:.2f} ms a "
-                      f"run); one batch of {n_one} in one process: {sim_one / one:.0f}x",
+                      f"run); one batch of {n_one} in one process: {sim_one / one:.0f}x "
+                      f"({sim_one / cpu:.0f}x per CPU second; it got {cpu / one:.0%} of a core)",
                       flush=True)
         finally:
             engine.close()

@@ -569,6 +569,10 @@ def run_single(scenario: Scenario, impl: str) -> RunResult:
             controller.close()
     except UserError as exc:
         return RunResult(base, " ".join(str(exc).split()))
+    except (ArithmeticError, ValueError, RuntimeWarning) as exc:
+        # a numerical failure of the run itself (the CLI's loop says "the run diverged")
+        return RunResult(base, f"{scenario.source}: numerical failure "
+                               f"({' '.join(str(exc).split())}): the run diverged")
     m = compute_metrics(trace, scenario, impl, "inprocess")
     for k in ("transport", "wall_s", "realtime_factor"):
         m.pop(k, None)
