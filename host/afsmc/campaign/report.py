@@ -70,7 +70,9 @@ def _img(b64: str, alt: str) -> str:
     return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{b64}"><figcaption>{html.escape(alt)}</figcaption></figure>'
 
 
-class _Data:
+class Results:
+    """A campaign's rows as numpy columns, with each row's controller label (law-impl)."""
+
     def __init__(self, out: Path) -> None:
         t = store.read_all(out)
         self.cols: dict[str, np.ndarray] = {}
@@ -92,7 +94,7 @@ class _Data:
         return dict(zip(self.cols["run"][sel].astype(int).tolist(), self.cols[metric][sel].tolist()))
 
 
-def paired(data: _Data, impl: str, metric: str) -> dict[str, Any] | None:
+def paired(data: Results, impl: str, metric: str) -> dict[str, Any] | None:
     """AFSMC against SMC on the same runs: ratio afsmc / smc per run, win rate (AFSMC
     strictly smaller), median ratio."""
     a, s = data.by_run(f"afsmc-{impl}", metric), data.by_run(f"smc-{impl}", metric)
@@ -109,7 +111,7 @@ def paired(data: _Data, impl: str, metric: str) -> dict[str, Any] | None:
             "ratio": ratio}
 
 
-def headline(data: _Data) -> dict[str, Any]:
+def headline(data: Results) -> dict[str, Any]:
     out: dict[str, Any] = {"metric": HEADLINE_METRIC}
     for impl in ("float", "fixed"):
         p = paired(data, impl, HEADLINE_METRIC)
@@ -143,7 +145,7 @@ def write_report(out: Path, spec: CampaignSpec, meta: dict[str, Any]) -> dict[st
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    data = _Data(out)
+    data = Results(out)
     labels = data.labels()
     metrics = [m for m in spec.metrics if m in data.cols]
     keys = [v.key for v in spec.vary if v.key in data.cols and np.isfinite(data.cols[v.key]).any()]

@@ -47,14 +47,13 @@ def run(args: argparse.Namespace) -> int:
         meta = run_campaign(spec, out, engine, args.resume, args.task_runs)
     finally:
         engine.close()
-    if not args.no_report:
-        from afsmc.campaign.report import write_report
+    from afsmc.campaign import report, store
 
-        headline = write_report(out, spec, meta)
-        meta["headline"] = headline
-        from afsmc.campaign.store import write_json
-
-        write_json(out / "campaign.json", meta)
+    if store.done_tasks(out):
+        # the headline always goes into campaign.json; the figures only without --no-report
+        meta["headline"] = (report.headline(report.Results(out)) if args.no_report
+                            else report.write_report(out, spec, meta))
+        store.write_json(out / "campaign.json", meta)
     print(json.dumps({k: meta.get(k) for k in ("name", "runs_done", "rows_done", "rows_failed",
                                                 "wall_s", "aggregate_realtime_factor",
                                                 "headline")}))

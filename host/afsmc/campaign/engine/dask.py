@@ -32,9 +32,10 @@ class DaskEngine:
         self._cluster = None
         if scheduler is not None:
             try:
-                self.client = Client(scheduler, timeout="20s")
-            except (OSError, TimeoutError) as exc:
-                raise UserError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+                self.client = Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise UserError(f"--scheduler {scheduler}: cannot connect "
+                                f"({' '.join(str(exc).split())[:200]})") from None
             info = self.client.scheduler_info()
             self.workers = max(1, len(info.get("workers", {})))
             if not info.get("workers"):
