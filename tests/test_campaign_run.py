@@ -181,3 +181,25 @@ def test_the_pid_baseline_runs_in_float_only_through_the_single_run_loop(tmp_pat
     assert [(r["law"], r["controller"], r["batch_size"]) for r in rows if r["run"] == 0] == [
         ("afsmc", "fixed", 4), ("afsmc", "float", 4), ("pid", "float", 1)]
     assert all(r["error"] is None for r in rows)
+
+
+def test_a_rows_afsmc_sim_command_reproduces_its_thrust_words_and_metrics(campaign, tmp_path):
+    import json
+    import shlex
+    import sys
+
+    spec, out, _ = campaign
+    rows = [r for r in store.read_all(out).to_pylist() if r["error"] is None]
+    for row in (next(r for r in rows if r["controller"] == "fixed" and r["law"] == "smc"),
+                next(r for r in rows if r["controller"] == "float" and r["law"] == "afsmc")):
+        words = shlex.split(spec.sim_command(spec.run(row["run"]), row["law"], row["controller"]))
+        assert words[:2] == ["afsmc", "sim"]
+        res = subprocess.run([sys.executable, "-m", "afsmc.cli", *words[1:], "--no-figures",
+                              "--out", str(tmp_path / row["controller"])],
+                             capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr
+        m = json.loads((tmp_path / row["controller"] / "metrics.json").read_text())
+        if row["controller"] == "fixed":
+            assert m["u_sha256"] == row["u_sha256"]        # bit for bit
+        assert m["rms_error_m"] == pytest.approx(row["rms_error_m"], rel=1e-12)
+        assert m["max_error_late_m"] == pytest.approx(row["max_error_late_m"], rel=1e-12)

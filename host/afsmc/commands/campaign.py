@@ -57,6 +57,11 @@ def run(args: argparse.Namespace) -> int:
     print(json.dumps({k: meta.get(k) for k in ("name", "runs_done", "rows_done", "rows_failed",
                                                 "wall_s", "aggregate_realtime_factor",
                                                 "headline")}))
+    for impl, h in (meta.get("headline") or {}).items():
+        if isinstance(h, dict) and h.get("afsmc_win_rate") is not None:
+            print(f"{impl}: AFSMC beats SMC on {meta['headline']['metric']} in "
+                  f"{100 * h['afsmc_win_rate']:.1f} % of {h['pairs']} paired runs, median ratio "
+                  f"AFSMC/SMC {h['median_ratio_afsmc_over_smc']:.3f}")
     print(f"wrote {out}/campaign.json, part-*.parquet"
           + ("" if args.no_report else " and report.html"), file=sys.stdout)
     return 0
