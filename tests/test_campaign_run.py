@@ -176,10 +176,12 @@ def test_the_pid_baseline_runs_in_float_only_through_the_single_run_loop(tmp_pat
         '[set]\n"sim.duration_s" = 0.5\n[vary]\n"plant.mass_kg" = { dist = "uniform", low = 45, high = 55 }\n')
     spec = load_spec(str(tmp_path / "pid.toml"))
     assert spec.combos == [("pid", "float"), ("afsmc", "float"), ("afsmc", "fixed")]
-    run_campaign(spec, tmp_path / "out", InlineEngine(), progress=False)
+    meta = run_campaign(spec, tmp_path / "out", InlineEngine(), progress=False)
+    assert meta["rows_single_run"] == {"the PID law is not vectorised": 2}
     rows = store.read_all(tmp_path / "out").to_pylist()
-    assert [(r["law"], r["controller"], r["batch_size"]) for r in rows if r["run"] == 0] == [
-        ("afsmc", "fixed", 4), ("afsmc", "float", 4), ("pid", "float", 1)]
+    assert [(r["law"], r["controller"], r["batch_size"], r["engine"]) for r in rows if r["run"] == 0] == [
+        ("afsmc", "fixed", 4, "batch"), ("afsmc", "float", 4, "batch"),
+        ("pid", "float", 1, "single run: the PID law is not vectorised")]
     assert all(r["error"] is None for r in rows)
 
 

@@ -78,7 +78,7 @@ class Results:
         self.cols: dict[str, np.ndarray] = {}
         for name in t.column_names:
             vals = t.column(name).to_pylist()
-            if name in ("law", "controller", "u_sha256", "error"):
+            if name in ("law", "controller", "u_sha256", "error", "engine"):
                 self.cols[name] = np.array(vals, dtype=object)
             else:
                 self.cols[name] = np.array([np.nan if v is None else v for v in vals], dtype=float)

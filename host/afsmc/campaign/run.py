@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import platform
 import threading
 import time
@@ -19,6 +20,7 @@ from afsmc.campaign.task import Task, split
 from afsmc.errors import UserError
 
 MIN_TASK_RUNS, MAX_TASK_RUNS = 100, 1000
+log = logging.getLogger("afsmc")
 
 
 def task_size(total: int, workers: int) -> int:
@@ -118,11 +120,16 @@ def run_campaign(spec: CampaignSpec, out: Path, engine: Engine, resume: bool = F
     wall = time.perf_counter() - t0
     rows = failed = 0
     sim_s = 0.0
+    single: list[str] = []
     if store.done_tasks(out):
         table = store.read_all(out)
         rows = table.num_rows
         errors = table.column("error").to_pylist()
         failed = sum(1 for e in errors if e is not None)
+        single = [e for e in table.column("engine").to_pylist() if e != "batch"]
+        for why in sorted(set(single)):
+            log.warning("afsmc: %d rows not vectorised (%s): they ran one by one",
+                        single.count(why), why[len("single run: "):])
         durs = table.column("duration_s").to_pylist()
         sim_s = float(sum(d for d, e in zip(durs, errors) if e is None and d is not None))
     wall_total = wall + float(previous.get("wall_s", 0.0))
@@ -130,7 +137,10 @@ def run_campaign(spec: CampaignSpec, out: Path, engine: Engine, resume: bool = F
         "name": spec.name, "spec_source": spec.source, "spec_sha256": spec.sha256,
         "spec": spec.text, "base": spec.base, "total_runs": total,
         "controllers": [f"{law}-{impl}" for law, impl in spec.combos],
-        "rows_expected": total * combos, "rows_done": rows - failed, "rows_failed": failed,
+        "rows_expected": total * combos,
+        "rows_done": rows - failed, "rows_failed": failed,
+        # rows the batch engine does not vectorise, by reason (they ran one by one)
+        "rows_single_run": {w[len("single run: "):]: single.count(w) for w in sorted(set(single))},
         "runs_done": (rows - failed) // max(1, combos), "tasks": len(tasks), "task_runs": per,
         "tasks_lost": state["lost"], "workers": engine.workers, "scheduler": engine.address,
         "wall_s": wall_total, "wall_s_this_invocation": wall, "simulated_s": sim_s,

@@ -34,7 +34,7 @@ def schema(spec: CampaignSpec) -> pa.Schema:
     for m in spec.metrics:
         fields.append(pa.field(m, pa.int64() if m in INT_METRICS else pa.float64()))
     fields += [pa.field("u_sha256", pa.string()), pa.field("duration_s", pa.float64()),
-               pa.field("batch_size", pa.int64()),
+               pa.field("batch_size", pa.int64()), pa.field("engine", pa.string()),
                pa.field("error", pa.string())]
     return pa.schema(fields)
 

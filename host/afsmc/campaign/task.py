@@ -9,7 +9,7 @@ import time
 from dataclasses import dataclass
 from typing import Any
 
-from afsmc.campaign.batch import RunResult, run_many
+from afsmc.campaign.batch import RunResult, run_many, supports
 from afsmc.campaign.spec import CampaignSpec
 
 
@@ -29,7 +29,8 @@ def split(total: int, per_task: int) -> list[Task]:
             for k, a in enumerate(range(0, total, per_task))]
 
 
-def row(spec: CampaignSpec, run, law: str, impl: str, result: RunResult) -> dict[str, Any]:
+def row(spec: CampaignSpec, run, law: str, impl: str, result: RunResult,
+        engine: str = "batch") -> dict[str, Any]:
     """One Parquet row: what identifies the run, every varied value, the kept metrics, the
     firmware's digest (fixed) and the error (a run that failed)."""
     out: dict[str, Any] = {"run": run.index, "sample": run.sample, "grid": run.grid,
@@ -42,6 +43,7 @@ def row(spec: CampaignSpec, run, law: str, impl: str, result: RunResult) -> dict
     out["u_sha256"] = m.get("u_sha256") if impl == "fixed" else None
     out["duration_s"] = m.get("duration_s")
     out["batch_size"] = m.get("batch_size")
+    out["engine"] = engine
     out["error"] = result.error
     return out
 
@@ -59,7 +61,11 @@ def run_task(spec: CampaignSpec, task: Task, lib_path: str | None = None) -> dic
             jobs.append((spec.scenario(run, law), impl))
             keys.append((run, law, impl))
     results = run_many(jobs)
-    rows = [row(spec, run, law, impl, r) for (run, law, impl), r in zip(keys, results)]
+    # what the batch does not vectorise ran alone: each row says so, and why
+    engines = [("batch" if why is None else f"single run: {why}")
+               for why in (supports(s, impl) for s, impl in jobs)]
+    rows = [row(spec, run, law, impl, r, e)
+            for (run, law, impl), r, e in zip(keys, results, engines)]
     sim_s = sum(s.sim.duration_s for (s, _), r in zip(jobs, results) if r.error is None)
     return {"task": task.index, "rows": rows, "sim_s": sim_s,
             "wall_s": time.perf_counter() - t0, "pid": os.getpid()}
