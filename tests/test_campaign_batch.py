@@ -10,7 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from afsmc.campaign.batch import _Accumulator, run_batch, run_many, run_single, supports
+from afsmc.campaign.batch import run_batch, run_many, run_single, supports
+from afsmc.campaign.streamed import StreamedMetrics
 from afsmc.firmware import FixedController
 from afsmc.metrics import compute_metrics, u_sha256
 from afsmc.scenario import load_scenario
@@ -98,7 +99,7 @@ def test_smc_has_no_estimate_so_its_estimate_error_is_the_disturbances_rms():
 
 def test_metrics_accumulated_over_chunks_equal_the_hand_computed_values():
     # one run, five steps in two chunks (3 + 2), duration 5 s: the late window is t >= 2.5
-    acc = _Accumulator(1, 5.0, np.array([1.0]), np.array([1.0]))
+    acc = StreamedMetrics(1, 5.0, np.array([1.0]), np.array([1.0]))
     t = np.arange(5.0)
     err = np.array([3.0, -4.0, 0.5, 2.0, 0.0])[:, None]
     edot = np.array([0.0, 0.0, 0.5, 0.0, 0.0])[:, None]

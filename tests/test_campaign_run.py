@@ -10,7 +10,6 @@ import shutil
 import subprocess
 from pathlib import Path
 
-import pyarrow.parquet as pq
 import pytest
 
 from afsmc.campaign import store
