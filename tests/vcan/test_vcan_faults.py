@@ -1,7 +1,8 @@
 """Faults over SocketCAN (issue 12): the injector on the vcan link is deterministic, a
 corrupted frame is an error frame on the bus that the board reads with its error mask and
 counts, a lost setpoint half is an unpaired drop, an outage trips the watchdog within its time
-of board time, and bus-off is link loss the re-arm policy recovers from."""
+of board time, and bus-off is link loss the re-arm policy recovers from; in the sensor mode a
+dead depth sensor is a FAILSAFE the board reports in its CAN frames (STATUS, COUNTERS_D)."""
 
 from __future__ import annotations
 
@@ -16,8 +17,8 @@ from support import REPO_ROOT
 DURATION = "3"
 
 
-def afsmc_sil(out, *extra):
-    cmd = [sys.executable, "-m", "afsmc.cli", "sil", "paper-known", "--transport", "vcan",
+def afsmc_sil(out, *extra, scenario="paper-known"):
+    cmd = [sys.executable, "-m", "afsmc.cli", "sil", scenario, "--transport", "vcan",
            "--duration", DURATION, "--out", str(out), "--no-figures", "--no-vm", *extra]
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=REPO_ROOT)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
@@ -69,3 +70,13 @@ def test_a_board_reset_over_vcan_is_noticed_reconfigured_and_rearmed(vcan0, arti
     assert m["board"]["mode_at_end"] == "ARMED"
     assert f["injected"]["board_reset"] == {"both": 1}
     assert (artifacts / "reset" / "board-restart1.stderr").exists()
+
+
+def test_a_dead_sensor_over_vcan_fails_safe_on_time_and_is_counted_in_the_can_frames(vcan0, artifacts):
+    m = afsmc_sil(artifacts / "sensor-off", "--fault", "sensor_off=1:0.5", scenario="t200-bar30")
+    f = m["faults"]
+    assert f["injected"] == {"sensor": {"sensor_off": 25}}
+    # the last conversion used at 0.98 s, lost on the first step more than 0.2 s after it
+    assert f["failsafe"]["at_s"][0] == pytest.approx(1.182, abs=1e-9)
+    assert f["board_counted"]["sensor_lost"] == f["failsafe"]["entries_seen"] == f["rearms"] >= 1
+    assert m["board"]["mode_at_end"] == "ARMED" and m["board"]["faults"]["sensor"] is False
