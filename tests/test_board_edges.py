@@ -278,6 +278,27 @@ def test_receive_overflow_alone_raises_the_overflow_fault(lib):
     assert h.counters()["drop_rx_overflow"] == 2
 
 
+def test_a_drop_of_no_reason_is_ignored_and_moves_no_counter(lib):
+    """board_count_drop with BOARD_DROP_COUNT (one past the last reason) counts nothing: not
+    the next counter in memory either."""
+    h = Host(lib)
+    before = h.counters()
+    lib.board_count_drop(h.b._board, 7)            # BOARD_DROP_COUNT
+    assert h.counters() == before
+    lib.board_count_drop(h.b._board, 6)            # RX_OVERFLOW: counted
+    assert h.counters()["drop_rx_overflow"] == before["drop_rx_overflow"] + 1
+
+
+def test_the_watchdog_counts_from_the_first_setpoint_after_arm_not_from_the_old_clock(lib):
+    """In lockstep ARM leaves the clock unset; the first setpoint sets it (a new time base) and
+    the watchdog's interval starts there, even before any state sample."""
+    h = Host(lib)
+    h.arm()
+    h.setpoint(0, t_us=5_000_000)                   # 5 s after the clock's last value (0)
+    fr = h.setpoint(1, t_us=5_002_000)              # 2 ms later, still no state sample
+    assert Host.decode(h.b.rx(ID["BOARD_CMD"], bytes([3])), "STATUS")[0]["mode"] == 1, fr
+
+
 def test_timing_report_gives_max_mean_and_overruns(lib):
     h = Host(lib)
     fr = h.b.rx(ID["BOARD_CMD"], bytes([3]))

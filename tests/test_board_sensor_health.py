@@ -30,10 +30,12 @@ class Board(CanHost):
     """A sensor-mode board at 500 Hz, stepped with a setpoint of 1 m; words from the
     scenario's noise-free Bar30 model at a given depth."""
 
-    def __init__(self, lib) -> None:
+    def __init__(self, lib, **params: int) -> None:
         super().__init__(lib)
         self.sc = scenario("sensor.noise_mbar=0.0")
         configure(self, self.sc)
+        for name, value in params.items():
+            assert self.write(name, value)["status"] == 0, name
         self.model = SensorEmulator(self.sc).model
         self.rng = np.random.default_rng(0)
         self.k = 0
@@ -110,3 +112,23 @@ def test_garbage_right_after_arm_never_initialises_the_depth(lib):
         th, esc = h.step(h.words(depth))
         assert (esc["baro_used"], th["thrust"], th["forced_zero"]) == (0, 0, 1)
     assert h.counters()["baro_implausible"] == 19
+
+
+def test_the_esc_frame_says_saturated_exactly_when_the_force_is_beyond_the_curves_end(lib):
+    # the default curve ends at 2 x 40.2 N in reverse; 1 m off the setpoint the core asks far
+    # more (the gate widened so that the 1 m step is taken)
+    h = Board(lib, SNS_GATE_UM=5_000_000)
+    h.step(h.words(1.0))
+    th, esc = h.step(h.words(1.0))                  # on the setpoint, at rest: inside
+    assert esc["saturated"] == 0 and th["thrust"] != 0 and 1100 < esc["esc"] < 1900
+    for _ in range(3):
+        h.step(h.words(0.0))
+    th, esc = h.step(h.words(0.0))                  # 1 m above it: beyond the reverse end
+    assert th["thrust"] < -2 * 40_200_000 and (esc["esc"], esc["saturated"]) == (1100, 1)
+
+
+def test_counters_e_reserved_word_is_zero(lib):
+    h = Board(lib)
+    fr = h.b.rx(0x080, bytes([3]))                   # STATUS_REQUEST
+    raw = [f.data for f in fr if f.id == 0x1F6]
+    assert len(raw) == 1 and bytes(raw[0][6:8]) == b"\x00\x00"

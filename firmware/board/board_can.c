@@ -44,7 +44,8 @@ void board_can_publish_report(board_can_t *c)
 {
     const board_counters_t *k = board_counters(c->board);
     const board_timing_t *t = board_timing(c->board);
-    tb_counters_t a, bb, cc, dd, ee;
+    tb_counters_t a, bb, cc, dd;
+    tb_counters_t ee = {{0u, 0u, 0u, 0u}}; /* v[3] reserved: 0 */
     tb_timing_t tm;
     uint8_t d[8];
     uint8_t n;
@@ -82,7 +83,6 @@ void board_can_publish_report(board_can_t *c)
     ee.v[0] = tb_sat_u16(k->baro_rejected);
     ee.v[1] = tb_sat_u16(k->baro_stuck);
     ee.v[2] = tb_sat_u16(k->baro_implausible);
-    ee.v[3] = 0u;
     n = tb_pack_counters(&ee, d);
     send_frame(c, TB_ID_COUNTERS_E, d, n);
 }
