@@ -117,6 +117,21 @@ def test_a_repeated_state_after_failsafe_gets_a_forced_zero_thrust_not_the_old_o
     assert h.decode(again, "TELEM_A") == []
 
 
+def test_a_refused_arm_keeps_the_lockstep_answer_to_a_repeated_state(lib):
+    """Only an ARM that succeeds forgets the last arming's output; a refused one leaves the
+    board as it was, and a resent STATE is answered as before (thrust zero in FAILSAFE)."""
+    h = Host(lib)
+    h.arm()
+    h.step(0, 1_000_000)
+    h.sim_time(1_030_000)                                      # watchdog: FAILSAFE
+    assert h.write("BRD_THR_MIN", 1)["status"] == 0            # min > max (0): ARM refused
+    assert h.write("BRD_THR_MAX", 0)["status"] == 0
+    ack = h.decode(h.b.rx(ID["BOARD_CMD"], bytes([1])), "CMD_ACK")[0]
+    assert ack["result"] == 1 and ack["mode"] == FAILSAFE
+    th = h.decode(h.send("STATE", depth=200_000, velocity=0, seq=0), "THRUST")
+    assert [(t["seq"], t["thrust"], t["forced_zero"], t["mode"]) for t in th] == [(0, 0, 1, FAILSAFE)]
+
+
 def test_a_repeated_state_while_armed_still_gets_the_same_thrust_again(lib):
     h = Host(lib)
     h.arm()

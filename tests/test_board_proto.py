@@ -134,6 +134,13 @@ def test_cantools_decodes_what_c_packs(lib, db, name):
         assert data == msg.encode({fields[f]: int(x) for f, x in v.items()}, scaling=False)
 
 
+@pytest.mark.parametrize("x, want", [(0, 0), (65534, 65534), (65535, 65535), (65536, 65535),
+                                     (2**32 - 1, 65535)])
+def test_a_32_bit_counter_is_sent_as_a_saturating_u16(lib, x, want):
+    lib.tb_sat_u16.restype = ctypes.c_uint16
+    assert lib.tb_sat_u16(ctypes.c_uint32(x)) == want
+
+
 def test_counters_frame_is_four_little_endian_u16(lib, db):
     msg = db.get_message_by_name("COUNTERS_A")
     data = boardlib.pack(lib, "COUNTERS_A", v=(ctypes.c_uint16 * 4)(1, 300, 65535, 7))

@@ -74,7 +74,9 @@ def test_a_sensor_that_stops_converting_is_lost_after_its_timeout_and_the_board_
     assert (th["mode"], th["forced_zero"], th["thrust"], esc["esc"]) == (FAILSAFE, 1, 0, 1500)
     st = h.status()
     assert (st["mode"], st["fault_sensor"], st["fault_watchdog"]) == (FAILSAFE, 1, 0)
-    assert h.counters()["sensor_lost"] == 1
+    c = h.counters()
+    # 100 periods with no conversion are no refused conversions
+    assert (c["sensor_lost"], c["baro_rejected"], c["baro_stuck"], c["baro_implausible"]) == (1, 0, 0, 0)
     th, esc = h.step(h.words(1.0))       # a conversion does not undo it: only ARM does
     assert (th["mode"], th["thrust"], esc["baro_used"]) == (FAILSAFE, 0, 0)
     assert h.cmd(1)["result"] == 0
