@@ -159,12 +159,50 @@ CASE(bad_curves_are_refused_naming_the_point)
     CHECK(thr_configure(0, &p, 0) == THR_E_NULL, "null");
 }
 
+CASE(inside_the_first_segment_the_width_rises_from_the_dead_bands_edge)
+{
+    /* forward point 0 is (1532 us, 0 N), point 1 (1600 us, 2 x 3.455 N = 6.91 N): half of
+     * 6.91 N is 1532 + 68 / 2 = 1566 us; all of it 1600; reverse: (1464, 0), (1400, 4.982 N) */
+    thr_params_t p = t200();
+    thr_config_t c;
+    (void)thr_configure(&c, &p, 0);
+    CHECK(map(&c, 3455000) == 1566u, "%u", (unsigned)map(&c, 3455000));
+    CHECK(map(&c, 6910000) == 1600u, "%u", (unsigned)map(&c, 6910000));
+    CHECK(map(&c, -2491000) == 1432u, "%u", (unsigned)map(&c, -2491000));
+}
+
+CASE(a_point_at_exactly_the_plausibility_bound_is_accepted)
+{
+    thr_params_t p = t200();
+    thr_config_t c;
+    p.thrust_fwd_mN[5] = THR_THRUST_MAX_MN;         /* 1 kN: the bound itself */
+    CHECK(thr_configure(&c, &p, 0) == THR_OK, "1 kN");
+    p.thrust_fwd_mN[5] = THR_THRUST_MAX_MN + 1;
+    CHECK(thr_configure(&c, &p, 0) == THR_E_THRUST_RANGE, "1 kN + 1 mN");
+}
+
+CASE(a_curve_that_starts_above_zero_thrust_jumps_to_its_first_width_up_to_that_thrust)
+{
+    /* forward point 0 at 2 x 0.5 N = 1 N: any force up to it gets 1532 us, the first width;
+     * beyond, the segment to (1600, 6.91 N): 1 N + half of 5.91 N -> 1532 + 34 = 1566 us */
+    thr_params_t p = t200();
+    thr_config_t c;
+    p.thrust_fwd_mN[0] = 500;
+    CHECK(thr_configure(&c, &p, 0) == THR_OK, "configure");
+    CHECK(map(&c, 1) == 1532u && map(&c, 999999) == 1532u && map(&c, 1000000) == 1532u, "%u %u",
+          (unsigned)map(&c, 999999), (unsigned)map(&c, 1000000));
+    CHECK(map(&c, 3955000) == 1566u, "%u", (unsigned)map(&c, 3955000));
+}
+
 int main(void)
 {
     RUN(zero_force_is_neutral_and_any_other_force_jumps_the_dead_band);
     RUN(neutral_says_side_0_whatever_the_output_held);
     RUN(a_force_on_a_curve_point_gives_its_width_for_the_thruster_count);
     RUN(between_points_the_width_is_interpolated_and_rounded);
+    RUN(inside_the_first_segment_the_width_rises_from_the_dead_bands_edge);
+    RUN(a_point_at_exactly_the_plausibility_bound_is_accepted);
+    RUN(a_curve_that_starts_above_zero_thrust_jumps_to_its_first_width_up_to_that_thrust);
     RUN(beyond_the_curve_the_command_stops_at_its_end_and_says_so);
     RUN(the_command_is_monotonic_in_the_force_and_never_inside_the_dead_band);
     RUN(a_demand_below_f_min_stays_neutral);
