@@ -185,7 +185,7 @@ static inline uint32_t sel(uint32_t m, uint32_t if_set, uint32_t if_clear)
  * X = 0 and 2^30 at x = d, e = 0 (the excess X (inv - 2^(31+b)/d) / 2^32 is below 1). */
 static inline uint32_t ratio_q30(uint32_t x, uint32_t efrac, const afsmc_ratio_t *rc)
 {
-    return (uint32_t)(((uint64_t)((x << rc->sh) + (efrac >> rc->k)) * rc->inv) >> 32);
+    return (uint32_t)(fx_umul((x << rc->sh) + (efrac >> rc->k), rc->inv) >> 32);
 }
 
 /* The partition on s (um/s Q8, floored) plus its residual e (um/s Q24, 0 <= e < 2^16): a
@@ -269,7 +269,7 @@ static inline int64_t clamp_d(int64_t x, uint32_t *fl)
  * (flagged as drag). */
 static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
 {
-    uint64_t p = (uint64_t)k * a + 0x80000u; /* k < 2^31, a <= 2^31: p < 2^62 */
+    uint64_t p = fx_umul(k, a) + 0x80000u; /* k < 2^31, a <= 2^31: p < 2^62 */
     uint32_t hi = (uint32_t)(p >> 32);       /* < 2^30 */
     uint32_t m = 0u - ((0x7ffffu - hi) >> 31); /* all ones when p >= 2^51 (result >= 2^31) */
     *fl |= m & BIT(AFSMC_SAT_DRAG);
@@ -326,7 +326,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * clamped to int32) and e (the dropped fraction, um/s Q24 in [0, 2^16), 0 when clamped):
      * s + e / 2^16 is exact, and sign(s + e / 2^16) = sign(s). The partition, sat, the
      * adaptation and the Q4 output use both. */
-    acc = (int64_t)cfg->lambda_q24 * zt + (int64_t)ztd * cfg->one_q24; /* one_q24 = 2^24 */
+    acc = fx_smul_p(zt, cfg->lambda_q24) + fx_smul_pow2(ztd, cfg->one_q24, 24u); /* one_q24 = 2^24 */
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
         uint32_t o = (uint32_t)(hi + 0x8000u > 0xffffu); /* s outside int32 */
@@ -344,7 +344,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     d_hi = dp[1];
     rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
     rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
-    dq30 = (int64_t)rlo * (AFSMC_ONE_Q30 - w) + (int64_t)rhi * w; /* uN Q30, |.| <= 2^60 */
+    dq30 = fx_smul_p(rlo, AFSMC_ONE_Q30 - w) + fx_smul_p(rhi, w); /* uN Q30, |.| <= 2^60 */
     dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
     out->d_hat_uN = dhat;
     out->psi_index = idx;
@@ -356,11 +356,11 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * as the float reference does.) */
     if (cfg->gdt_q24 != 0) {
         const int32_t g = cfg->gdt_q24;
-        int32_t sw = fx_shr_lo32((int64_t)s * w + ((int64_t)1 << 29), 30u);
-        int32_t ce = (int32_t)(((uint64_t)(uint32_t)g * (uint32_t)e) >> 16); /* [0, 2^31) */
-        int32_t cw = fx_shr_lo32((int64_t)ce * w + ((int64_t)1 << 29), 30u);
-        dp[0] = clamp_d(d_lo - ((int64_t)g * (s - sw) + (ce - cw)), &fl);
-        dp[1] = clamp_d(d_hi - ((int64_t)g * sw + cw), &fl);
+        int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
+        int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
+        int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
+        dp[0] = clamp_d(d_lo - (fx_smul_p(s - sw, g) + (ce - cw)), &fl);
+        dp[1] = clamp_d(d_hi - (fx_smul_p(sw, g) + cw), &fl);
     }
 
     /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
@@ -377,10 +377,10 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     }
 
     /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
-    f16 = clamp_f16((int64_t)cfg->mass_hat_q16 * zdd + (int64_t)cfg->neg_m_lambda_q16 * ztd, &fl,
+    f16 = clamp_f16(fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16), &fl,
                     BIT(AFSMC_SAT_AR));
     /* + c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z', clamped to +-2^47 */
-    f16 += clamp_f16((int64_t)fx_s32(coef_q16(cfg->drag_hat_q36, av, &fl)) * v, &fl,
+    f16 += clamp_f16(fx_smul_p(v, fx_s32(coef_q16(cfg->drag_hat_q36, av, &fl))), &fl,
                      BIT(AFSMC_SAT_DRAG));
 
     /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
@@ -389,13 +389,13 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     /* (computed whatever the parameters: mu = 1 or varsigma = 0 give 0, and every step
      * takes the same path) */
     {
-        int64_t m1a = (int64_t)cfg->m_mu1_q16 * zdd + (int64_t)cfg->neg_m_mu1_lambda_q16 * ztd;
+        int64_t m1a = fx_smul_p(zdd, cfg->m_mu1_q16) + fx_smul(ztd, cfg->neg_m_mu1_lambda_q16);
         k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
     }
-    k += (uint64_t)clamp_f16((int64_t)((uint64_t)coef_q16(cfg->drag_bound_q36, av, &fl) * av),
+    k += (uint64_t)clamp_f16((int64_t)fx_umul(coef_q16(cfg->drag_bound_q36, av, &fl), av),
                              &fl, BIT(AFSMC_SAT_DRAG));
     /* K += |d^|, rounded to uN (k0r holds the 1/2 uN), clamped to INT32_MAX */
-    k += (uint64_t)fx_abs_u32(dhat) * (uint32_t)cfg->one_q16; /* one_q16 = 2^16 */
+    k += fx_umul_pow2(fx_abs_u32(dhat), (uint32_t)cfg->one_q16, 16u); /* one_q16 = 2^16 */
     {
         uint32_t o = (uint32_t)((k >> 47) != 0u);
         uint32_t m = 0u - o;
@@ -407,7 +407,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * (drag + m^ a_r) 2^14 < 2^62, d^ < 2^60, K sat < 2^61: the sum fits int64. Rounded once
      * (the 1/2 is in the limits and added before the final shift). */
     u30 = fx_s64(((uint64_t)f16 << 14) +
-                 (uint64_t)(dq30 - (int64_t)fx_s32(k_uN) * sat));
+                 (uint64_t)(dq30 - fx_smul_p(sat, fx_s32(k_uN))));
     if (u30 >= cfg->thrust_hi_f30) {         /* round(u) > limit */
         fl |= BIT(AFSMC_SAT_THRUST);
         u = cfg->thrust_limit_uN;

@@ -104,6 +104,80 @@ static inline int32_t fx_shr_lo32(int64_t x, unsigned n)
     return fx_s32((uint32_t)((uint64_t)x >> n));
 }
 
+/* ---------------------------------------------------------------------------------------
+ * Exact 32x32->64 products. ARMv6-M (Cortex-M0/M0+) has no long multiply: gcc turns a
+ * (int64_t) product into a call to __aeabi_lmul, a full 64x64 product. There (FX_MUL16 = 1,
+ * chosen from the target unless defined by the build) the product is formed in portable C
+ * from four 16x16->32 products and 64-bit adds; elsewhere it is the plain C product (one
+ * UMULL/SMULL on ARMv7-M). Both are the exact mathematical product, so every target gives
+ * the same bits (firmware/tests/test_fx_mul.c checks the 16x16 form against the plain
+ * product on every edge pair and on random pairs, in both builds).
+ * --------------------------------------------------------------------------------------- */
+#ifndef FX_MUL16
+#if defined(__ARM_ARCH_6M__) || defined(__ARM_ARCH_8M_BASE__)
+#define FX_MUL16 1
+#else
+#define FX_MUL16 0
+#endif
+#endif
+
+#if FX_MUL16
+/* a * b, exact (< 2^64): (ah bh) 2^32 + (ah bl + al bh) 2^16 + al bl; each 16x16 product is
+ * below 2^32, and the two middle terms are added as 64-bit values (no carry lost). */
+static inline uint64_t fx_umul(uint32_t a, uint32_t b)
+{
+    uint32_t al = a & 0xffffu, ah = a >> 16, bl = b & 0xffffu, bh = b >> 16;
+    uint64_t r = ((uint64_t)(ah * bh) << 32) | (uint64_t)(al * bl);
+    r += (uint64_t)(ah * bl) << 16;
+    r += (uint64_t)(al * bh) << 16;
+    return r;
+}
+/* a * b for b >= 0 (the caller's contract), exact: the unsigned product of a's two's-
+ * complement bits, less b 2^32 when a < 0 (mod 2^64). */
+static inline int64_t fx_smul_p(int32_t a, int32_t b)
+{
+    uint32_t m = 0u - ((uint32_t)a >> 31);
+    return fx_s64(fx_umul((uint32_t)a, (uint32_t)b) - ((uint64_t)((uint32_t)b & m) << 32));
+}
+/* a * b, exact (|.| <= 2^62): the unsigned product, less b 2^32 when a < 0 and a 2^32 when
+ * b < 0 (mod 2^64). */
+static inline int64_t fx_smul(int32_t a, int32_t b)
+{
+    uint32_t ma = 0u - ((uint32_t)a >> 31), mb = 0u - ((uint32_t)b >> 31);
+    uint32_t c = ((uint32_t)b & ma) + ((uint32_t)a & mb);
+    return fx_s64(fx_umul((uint32_t)a, (uint32_t)b) - ((uint64_t)c << 32));
+}
+/* x 2^n for n in 0..32 when the result fits int64 (the caller's contract): a shift of the
+ * two's-complement bits (no multiply on ARMv6-M). */
+static inline int64_t fx_smul_pow2(int32_t x, int32_t pow2, unsigned n)
+{
+    (void)pow2;
+    return fx_s64((uint64_t)(int64_t)x << n);
+}
+/* x 2^n for n in 0..32, exact. */
+static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
+{
+    (void)pow2;
+    return (uint64_t)x << n;
+}
+#else
+static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
+static inline int64_t fx_smul_p(int32_t a, int32_t b) { return (int64_t)a * b; }
+static inline int64_t fx_smul(int32_t a, int32_t b) { return (int64_t)a * b; }
+/* x 2^n, with pow2 = 2^n held in a variable (a config word): one multiply(-accumulate)
+ * on ARMv7-M, where gcc would otherwise emit a 64-bit shift-and-add sequence. */
+static inline int64_t fx_smul_pow2(int32_t x, int32_t pow2, unsigned n)
+{
+    (void)n;
+    return (int64_t)x * pow2;
+}
+static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
+{
+    (void)n;
+    return (uint64_t)x * pow2;
+}
+#endif
+
 #ifdef __cplusplus
 }
 #endif

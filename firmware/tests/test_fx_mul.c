@@ -1,0 +1,84 @@
+/* test_fx_mul.c - the 32x32->64 products of afsmc/fixed.h in the form ARMv6-M uses
+ * (FX_MUL16 = 1: four 16x16->32 products and 64-bit adds) against the exact product in 128
+ * bits: every pair of an edge set (each 16-bit half at 0, 1, 0x7fff, 0x8000, 0xfffe, 0xffff
+ * and a few others, so every carry out of the middle terms and every sign correction is
+ * taken) and 2^22 random pairs, uniform and with biased halves. The host's own product is the
+ * other build (FX_MUL16 = 0) the golden vectors compare against, bit for bit, on every
+ * target. */
+#define FX_MUL16 1
+#include "ctest.h"
+
+#include "afsmc/fixed.h"
+
+static const uint32_t halves[] = {0x0000u, 0x0001u, 0x0002u, 0x00ffu, 0x7ffeu, 0x7fffu,
+                                  0x8000u, 0x8001u, 0xaaaau, 0x5555u, 0xfffeu, 0xffffu};
+#define NH (sizeof halves / sizeof halves[0])
+
+static int check_pair(uint32_t a, uint32_t b)
+{
+    int32_t sa = (int32_t)a, sb = (int32_t)b;
+    u128 eu = (u128)a * b;
+    i128 es = (i128)sa * sb;
+    if (fx_umul(a, b) != (uint64_t)eu) {
+        return 1;
+    }
+    if ((i128)fx_smul(sa, sb) != es) {
+        return 2;
+    }
+    if (sb >= 0 && (i128)fx_smul_p(sa, sb) != es) {
+        return 3;
+    }
+    return 0;
+}
+
+CASE(mul16_equals_the_exact_product_on_every_edge_pair)
+{
+    unsigned i, j, k, l;
+    for (i = 0; i < NH; i++) {
+        for (j = 0; j < NH; j++) {
+            uint32_t a = (halves[i] << 16) | halves[j];
+            for (k = 0; k < NH; k++) {
+                for (l = 0; l < NH; l++) {
+                    uint32_t b = (halves[k] << 16) | halves[l];
+                    int r = check_pair(a, b);
+                    CHECK(r == 0, "a = %#x, b = %#x: product %d wrong", (unsigned)a, (unsigned)b, r);
+                }
+            }
+        }
+    }
+}
+
+CASE(mul16_equals_the_exact_product_on_random_pairs)
+{
+    unsigned n;
+    for (n = 0; n < (1u << 22); n++) {
+        uint64_t r = rnd64();
+        uint32_t a = (uint32_t)r, b = (uint32_t)(r >> 32);
+        int e;
+        if ((n & 3u) == 1u) { /* a biased half: all ones or zero above or below */
+            a = (n & 4u) ? (a | 0xffff0000u) : (a & 0x0000ffffu);
+            b = (n & 8u) ? (b | 0x0000ffffu) : (b & 0xffff0000u);
+        }
+        e = check_pair(a, b);
+        CHECK(e == 0, "a = %#x, b = %#x: product %d wrong", (unsigned)a, (unsigned)b, e);
+    }
+}
+
+CASE(pow2_products_are_the_shifts)
+{
+    int32_t xs[] = {0, 1, -1, 12345, -12345, INT32_MAX, INT32_MIN};
+    unsigned i;
+    for (i = 0; i < sizeof xs / sizeof xs[0]; i++) {
+        CHECK(fx_smul_pow2(xs[i], 1 << 24, 24u) == (int64_t)xs[i] * (1 << 24), "s 2^24 of %d", (int)xs[i]);
+        CHECK(fx_umul_pow2((uint32_t)xs[i], 1u << 16, 16u) == (uint64_t)(uint32_t)xs[i] << 16,
+              "u 2^16 of %d", (int)xs[i]);
+    }
+}
+
+int main(void)
+{
+    RUN(mul16_equals_the_exact_product_on_every_edge_pair);
+    RUN(mul16_equals_the_exact_product_on_random_pairs);
+    RUN(pow2_products_are_the_shifts);
+    return ctest_summary();
+}
