@@ -344,7 +344,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     d_hi = dp[1];
     rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
     rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
-    dq30 = fx_smul_p(rlo, AFSMC_ONE_Q30 - w) + fx_smul_p(rhi, w); /* uN Q30, |.| <= 2^60 */
+    dq30 = fx_lerp_q30(rlo, rhi, w); /* uN Q30, |.| <= 2^60 */
     dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
     out->d_hat_uN = dhat;
     out->psi_index = idx;

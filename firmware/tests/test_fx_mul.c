@@ -75,10 +75,37 @@ CASE(pow2_products_are_the_shifts)
     }
 }
 
+CASE(lerp_q30_is_exact_at_the_ends_and_on_random_inputs)
+{
+    static const int32_t ends[] = {-(1 << 30), -(1 << 30) + 1, -1, 0, 1, (1 << 30) - 1, 1 << 30};
+    static const int32_t ws[] = {0, 1, 2, 1 << 29, (1 << 30) - 1, 1 << 30};
+    unsigned i, j, k, n;
+    for (i = 0; i < 7; i++) {
+        for (j = 0; j < 7; j++) {
+            for (k = 0; k < 6; k++) {
+                i128 e = (i128)ends[i] * ((1 << 30) - ws[k]) + (i128)ends[j] * ws[k];
+                CHECK((i128)fx_lerp_q30(ends[i], ends[j], ws[k]) == e, "lo %d hi %d w %d",
+                      (int)ends[i], (int)ends[j], (int)ws[k]);
+            }
+        }
+    }
+    for (n = 0; n < (1u << 20); n++) {
+        uint64_t r = rnd64();
+        int32_t lo = (int32_t)(r & 0x7fffffffu) - (1 << 30), hi = (int32_t)((r >> 31) & 0x7fffffffu) - (1 << 30);
+        int32_t w = (int32_t)((r >> 62) << 28) + (int32_t)(rnd64() & 0x3fffffffu);
+        if (w > (1 << 30)) {
+            w = 1 << 30;
+        }
+        CHECK((i128)fx_lerp_q30(lo, hi, w) == (i128)lo * ((1 << 30) - w) + (i128)hi * w,
+              "lo %d hi %d w %d", (int)lo, (int)hi, (int)w);
+    }
+}
+
 int main(void)
 {
     RUN(mul16_equals_the_exact_product_on_every_edge_pair);
     RUN(mul16_equals_the_exact_product_on_random_pairs);
     RUN(pow2_products_are_the_shifts);
+    RUN(lerp_q30_is_exact_at_the_ends_and_on_random_inputs);
     return ctest_summary();
 }

@@ -160,6 +160,15 @@ static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
     (void)pow2;
     return (uint64_t)x << n;
 }
+/* lo (2^30 - w) + hi w, exact, for |lo|, |hi| <= 2^30 and w in [0, 2^30] (the caller's
+ * contract; |result| <= 2^60), as lo 2^30 + (hi - lo) w with one product: hi - lo lies in
+ * [-2^31, 2^31], so its word mod 2^32 times w, less w 2^32 when hi < lo, is (hi - lo) w. */
+static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
+{
+    uint32_t m = 0u - (uint32_t)(hi < lo);
+    return fx_s64(((uint64_t)(int64_t)lo << 30) + fx_umul((uint32_t)hi - (uint32_t)lo, (uint32_t)w) -
+                  ((uint64_t)((uint32_t)w & m) << 32));
+}
 #else
 static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
 static inline int64_t fx_smul_p(int32_t a, int32_t b) { return (int64_t)a * b; }
@@ -175,6 +184,11 @@ static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
 {
     (void)n;
     return (uint64_t)x * pow2;
+}
+/* lo (2^30 - w) + hi w, exact (two multiply-accumulates on ARMv7-M). */
+static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
+{
+    return (int64_t)lo * (((int32_t)1 << 30) - w) + (int64_t)hi * w;
 }
 #endif
 
