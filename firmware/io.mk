@@ -53,7 +53,7 @@ IO_MCU_QEMU_cortex-m0plus := microbit
 IO_MCU_CFLAGS := -std=c99 -Wpedantic -ffreestanding -fno-builtin -O2 -g -ffunction-sections \
                  -fdata-sections -fstack-usage $(IO_WARN) -Wdouble-promotion -Wcast-align \
                  $(IO_INC) -Ifirmware/mcu
-IO_MCU_SRC := $(IO_SRC) $(IO_CORE) firmware/mcu/io_selftest.c firmware/mcu/startup.c firmware/mcu/semihost.c
+IO_MCU_SRC := $(IO_SRC) $(IO_CORE) firmware/core/afsmc.c firmware/mcu/io_selftest.c firmware/mcu/startup.c firmware/mcu/semihost.c
 # the per-step functions: none may reach a 64-bit division (check_image.py --step, one each)
 IO_MCU_STEPS := ms5837_compensate ms5837_depth_um est_step thr_map
 
@@ -91,7 +91,7 @@ FIRMWARE_TARGETS += $(IO_SO) $(IO_TEST_BINS) $(IO_MCU_JSON)
 
 # the same self-test on the host: the expected hash of the MCU runs
 IO_SELFTEST_HOST := $(BUILD)/host/io_selftest
-$(IO_SELFTEST_HOST): firmware/mcu/io_selftest.c $(IO_SRC) $(IO_CORE) $(IO_HDR) firmware/io.mk
+$(IO_SELFTEST_HOST): firmware/mcu/io_selftest.c $(IO_SRC) $(IO_CORE) firmware/core/afsmc.c $(IO_HDR) firmware/io.mk
 	@mkdir -p $(@D)
-	$(CC) -std=c99 $(IO_WARN) -O2 -g -DIO_SELFTEST_HOST $(IO_INC) -o $@ $< $(IO_SRC) $(IO_CORE)
+	$(CC) -std=c99 $(IO_WARN) -O2 -g -DIO_SELFTEST_HOST $(IO_INC) -o $@ $< $(IO_SRC) $(IO_CORE) firmware/core/afsmc.c
 FIRMWARE_TARGETS += $(IO_SELFTEST_HOST)

@@ -100,8 +100,38 @@ def count_steps(target: str, elf: pathlib.Path, vectors: pathlib.Path) -> list[i
     return counts
 
 
-IO_PREFIXES = ("io_selftest_step", "ms5837_", "est_", "thr_", "fx_", "__aeabi_", "__mul", "__ashl",
-               "__lshr", "__ashr", "__gnu_")
+IO_PREFIXES = ("io_selftest_step", "io_selftest_mark", "sensor_mode_step", "ms5837_", "est_", "thr_",
+               "afsmc_", "fx_", "__aeabi_", "__mul", "__ashl", "__lshr", "__ashr", "__gnu_")
+
+
+def trace_counts_by_entry(cmd: list[str], entries: dict[str, int], mark: int) -> tuple[dict[str, list[int]], str, int]:
+    """As trace_counts, for several measured functions in one run: a count runs from an entry
+    of one of `entries` (name -> address) to the next entry of any of them or of the marker
+    function at `mark`, which ends a count without starting one. Returns the counts per name,
+    the console and the exit status."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            bufsize=1 << 20)
+    counts: dict[str, list[int]] = {name: [] for name in entries}
+    keys = {f"/{addr:08x}/": name for name, addr in entries.items()}
+    mark_key = f"/{mark:08x}/"
+    cur_name: str | None = None
+    cur = 0
+    assert proc.stdout is not None and proc.stderr is not None
+    for line in proc.stdout:
+        if not line.startswith("Trace"):
+            continue
+        k = line[line.index("/"):line.index("/") + 10] if "/" in line else ""
+        if k in keys or k == mark_key:
+            if cur_name is not None:
+                counts[cur_name].append(cur)
+            cur_name = keys.get(k)
+            cur = 0
+        if cur_name is not None:
+            cur += 1
+    if cur_name is not None:
+        counts[cur_name].append(cur)
+    console = proc.stderr.read()
+    return counts, console, proc.wait()
 
 
 def function_ranges(elf: pathlib.Path, prefixes: tuple[str, ...]) -> list[tuple[int, int]]:
@@ -117,23 +147,26 @@ def function_ranges(elf: pathlib.Path, prefixes: tuple[str, ...]) -> list[tuple[
     return sorted(ranges)
 
 
-def count_io_steps(target: str, elf: pathlib.Path) -> list[int]:
+def count_io_steps(target: str, elf: pathlib.Path) -> tuple[list[int], list[int]]:
     """Sensor mode (issue 11): instructions of each io_selftest_step call in the io self-test
     image (firmware/mcu/io_selftest.c: MS5837 compensation and depth when a conversion ended,
-    estimator, thrust map, and every helper they call), counted as count_steps does."""
+    estimator, thrust map, and every helper they call), and of each sensor_mode_step call in
+    the same image (the whole sensor-mode step: those modules around afsmc_step, as the
+    board runs them), counted as count_steps does, in one QEMU run."""
     syms = nm_symbols(elf)
-    step = syms["io_selftest_step"] & ~1
+    entries = {"io": syms["io_selftest_step"] & ~1, "whole": syms["sensor_mode_step"] & ~1}
     filt = ",".join(f"{a:#x}..{b - 1:#x}" for a, b in function_ranges(elf, IO_PREFIXES))
     cmd = ["qemu-system-arm", "-M", MACHINE[target], "-nographic", "-monitor", "none",
            "-serial", "none", "-semihosting-config", "enable=on,target=native",
            "-kernel", str(elf), "-singlestep", "-d", "exec,nochain", "-dfilter", filt,
            "-D", "/dev/stdout"]
-    counts, console, rc = trace_counts(cmd, step)
+    counts, console, rc = trace_counts_by_entry(cmd, entries, syms["io_selftest_mark"] & ~1)
     if rc != 0:
         raise SystemExit(f"bench: {target}: io self-test failed: {console}")
-    if len(counts) != 10000:
-        raise SystemExit(f"bench: {target}: counted {len(counts)} io steps, expected 10000")
-    return counts
+    for name in entries:
+        if len(counts[name]) != 10000:
+            raise SystemExit(f"bench: {target}: counted {len(counts[name])} {name} steps, expected 10000")
+    return counts["io"], counts["whole"]
 
 
 def main() -> int:
@@ -170,20 +203,25 @@ def main() -> int:
                            "stack_path": size["stack_per_entry_point"]["afsmc_step"]["path"]}
         io_elf = build / target / "io_selftest.elf"
         if io_elf.exists():
-            io = count_io_steps(target, io_elf)
+            io, whole = count_io_steps(target, io_elf)
             with_baro = io[0::10]            # a conversion ends every 10th step (50 Hz)
+            whole_baro = whole[0::10]
             result[target].update({
                 "sensor_io_instructions_per_step_mean": round(sum(io) / len(io), 1),
                 "sensor_io_instructions_per_step_max": max(io),
                 "sensor_io_instructions_conversion_step_mean": round(sum(with_baro) / len(with_baro), 1),
-                # the whole sensor-mode step: the io modules' count plus the core's (measured
-                # in their two images: the board runs them one after the other)
-                "sensor_mode_step_instructions_mean": round(first["mean"] + sum(io) / len(io), 1),
-                "sensor_mode_step_instructions_max": result[target]["instructions_per_step_max"] + max(io),
+                # the whole sensor-mode step, traced in one image (io_selftest.c's
+                # sensor_mode_step: driver, estimator, afsmc_step, thrust map)
+                "sensor_mode_step_instructions_mean": round(sum(whole) / len(whole), 1),
+                "sensor_mode_step_instructions_max": max(whole),
+                "sensor_mode_step_instructions_conversion_step_mean": round(sum(whole_baro) / len(whole_baro), 1),
             })
             print(f"bench-mcu: {target} io_selftest: 10000 steps, mean {sum(io) / len(io):.1f}, "
                   f"max {max(io)} instructions (compensation, depth, estimator, thrust map)",
                   file=sys.stderr)
+            print(f"bench-mcu: {target} sensor_mode_step: 10000 steps, mean {sum(whole) / len(whole):.1f}, "
+                  f"max {max(whole)}, with a conversion {sum(whole_baro) / len(whole_baro):.1f} instructions "
+                  f"(the whole step: driver, estimator, AFSMC, thrust map, in one image)", file=sys.stderr)
         for name, f in per_file.items():
             print(f"bench-mcu: {target} {name}: {f['steps']} steps, mean {f['mean']:.1f}, "
                   f"min {f['min']}, max {f['max']} (step {f['worst_step_index']}) instructions",

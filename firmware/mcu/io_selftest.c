@@ -1,5 +1,6 @@
 /* io_selftest.c - the sensor-mode modules (MS5837 compensation and depth, alpha-beta
- * estimator, thrust map) on a Cortex-M (QEMU: mps2-an386 for M4, microbit for M0+) and,
+ * estimator, thrust map), alone and around the AFSMC core as the board runs them in its
+ * sensor mode (sensor_mode_step: the whole step in one image), on a Cortex-M (QEMU: mps2-an386 for M4, microbit for M0+) and,
  * built with -DIO_SELFTEST_HOST, on the host. It checks the datasheet's worked example, the
  * PROM CRC, then runs a fixed, deterministic sequence through all three modules and prints
  * an FNV-1a hash of every output word: equal hashes on host, M0+ and M4 = bit-exact.
@@ -7,6 +8,7 @@
  * helper, no heap (firmware/mcu/check_image.py). */
 #include <stdint.h>
 
+#include "afsmc/afsmc.h"
 #include "depth_est.h"
 #include "ms5837.h"
 #include "thrust_map.h"
@@ -25,6 +27,9 @@ struct {
     est_config_t est_cfg;
     thr_config_t thr_cfg;
     ms5837_depth_cfg_t depth_cfg;
+    est_state_t whole_est;
+    afsmc_config_t afsmc_cfg;
+    afsmc_state_t afsmc_st;
 } io_selftest_state;
 
 static uint32_t g_hash = 2166136261u;
@@ -91,6 +96,42 @@ void io_selftest_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t ac
     thr_map(&io_selftest_state.thr_cfg, (eo->depth_um - 30000000) * 4 + eo->velocity_um_s, to);
 }
 
+/* The whole sensor-mode step, as board.c's sensor path runs it (board_step): compensation
+ * and depth when a conversion ended, the estimator, the AFSMC core on the estimate, the
+ * thrust map of its force. firmware/mcu/bench.py counts it from entry to entry (and
+ * io_selftest_mark ends the last count). */
+void sensor_mode_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t acc,
+                      const afsmc_input_t *sp, ms5837_result_t *r, afsmc_output_t *co,
+                      est_output_t *eo, thr_output_t *to) __attribute__((noinline));
+void sensor_mode_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t acc,
+                      const afsmc_input_t *sp, ms5837_result_t *r, afsmc_output_t *co,
+                      est_output_t *eo, thr_output_t *to)
+{
+    est_input_t ei;
+    afsmc_input_t in;
+    ei.meas_valid = 0u;
+    ei.meas_um = 0;
+    ei.acc_valid = 1u;
+    ei.acc_raw = acc;
+    if (d1 != 0u && ms5837_compensate(prom, d1, d2, r) == MS5837_OK) {
+        ei.meas_valid = 1u;
+        ei.meas_um = ms5837_depth_um(&io_selftest_state.depth_cfg, r->p_dmbar, 0);
+    }
+    est_step(&io_selftest_state.est_cfg, &io_selftest_state.whole_est, &ei, eo);
+    in = *sp;
+    in.depth_um = eo->depth_um;
+    in.velocity_um_s = eo->velocity_um_s;
+    afsmc_step(&io_selftest_state.afsmc_cfg, &io_selftest_state.afsmc_st, &in, co);
+    thr_map(&io_selftest_state.thr_cfg, co->thrust_uN, to);
+}
+
+/* A marker between the measured loops (bench.py ends a count at its entry). */
+void io_selftest_mark(void) __attribute__((noinline));
+void io_selftest_mark(void)
+{
+    __asm__ volatile("" ::: "memory");
+}
+
 int main(void)
 {
     static const uint16_t prom[7] = {0x9340u, 34982u, 36352u, 20328u, 22354u, 26646u, 26146u};
@@ -142,6 +183,35 @@ int main(void)
         hash_u32(to.esc_us);
     }
     check(io_selftest_state.est.sat_events[EST_SAT_PRODUCT] == 0u, "estimator saturated");
+    io_selftest_mark();
+
+    /* 20 s of the whole sensor-mode step: the same sensor words, the t200-bar30 scenario's
+     * controller words (afsmc.firmware.convert.to_raw_params), holding 30 m */
+    {
+        static const afsmc_params_t ap = {
+            3276800, 17179869, 65536, 0, 5000000, 50331648, 1600000, 1280000, 524288, 2000u,
+            {-80000, -16000, -8000, 0, 8000, 16000, 80000}, 500000000, AFSMC_SMOOTHING_SAT};
+        afsmc_input_t sp = {0, 0, 30000000, 0, 0};
+        afsmc_output_t co;
+        check(afsmc_configure(&io_selftest_state.afsmc_cfg, &ap) == AFSMC_OK, "afsmc cfg");
+        afsmc_reset(&io_selftest_state.afsmc_st);
+        est_reset(&io_selftest_state.whole_est);
+        g_rng = 0x12345678u;
+        for (k = 0u; k < 10000u; k++) {
+            uint32_t d1 = 0u, d2 = 0u;
+            int32_t acc;
+            if (k % 10u == 0u) {
+                d1 = 4958179u + k * 3u + (rnd() & 0xffu);
+                d2 = 6815414u + (rnd() & 0x3fu);
+            }
+            acc = -16384 + (int32_t)(rnd() & 0x7fu) - 64;
+            sensor_mode_step(prom, d1, d2, acc, &sp, &r, &co, &eo, &to);
+            hash_u32((uint32_t)co.thrust_uN);
+            hash_u32((uint32_t)co.d_hat_uN);
+            hash_u32(to.esc_us);
+        }
+    }
+    io_selftest_mark();
 
     out_str(g_fail == 0u ? "io-mcu: OK" : "io-mcu: FAILED");
     out_str(" hash ");
