@@ -65,14 +65,14 @@ void est_step(const est_config_t *cfg, est_state_t *st, const est_input_t *in, e
         int64_t dv = 0, h;
         if (in->acc_valid != 0u) {
             /* a = raw lsb + offset, um/s^2 Q16; |raw lsb| < 2^15 2^31 */
-            int64_t a = fx_add_sat_s64(fx_mul_s32(in->acc_raw, cfg->acc_lsb_q16), cfg->acc_offset_q16, &sp);
-            dv = fx_mul_s64_s32_rshift(a, cfg->dt_q31, 31u, &sp);                /* um/s Q16 */
+            int64_t a = fx_add_sat_s64_i(fx_smul(in->acc_raw, cfg->acc_lsb_q16), cfg->acc_offset_q16, &sp);
+            dv = fx_mul_s64_s32_rshift_i(a, cfg->dt_q31, 31u, &sp);                /* um/s Q16 */
         }
         /* z += (v + dv/2) dt = (2 v + dv) dt / 2 */
-        h = fx_add_sat_s64(fx_add_sat_s64(st->v_q16, st->v_q16, &sp), dv, &sp);
-        st->z_q16 = fx_clamp_s64(fx_add_sat_s64(st->z_q16, fx_mul_s64_s32_rshift(h, cfg->dt_q31, 32u, &sp), &sp),
+        h = fx_add_sat_s64_i(fx_add_sat_s64_i(st->v_q16, st->v_q16, &sp), dv, &sp);
+        st->z_q16 = fx_clamp_s64_i(fx_add_sat_s64_i(st->z_q16, fx_mul_s64_s32_rshift_i(h, cfg->dt_q31, 32u, &sp), &sp),
                                  Z_MIN_Q16, Z_MAX_Q16, &sz);
-        st->v_q16 = fx_clamp_s64(fx_add_sat_s64(st->v_q16, dv, &sp), Z_MIN_Q16, Z_MAX_Q16, &sv);
+        st->v_q16 = fx_clamp_s64_i(fx_add_sat_s64_i(st->v_q16, dv, &sp), Z_MIN_Q16, Z_MAX_Q16, &sv);
     }
     if (in->meas_valid != 0u) {
         int64_t y = (int64_t)in->meas_um * 65536;
@@ -82,9 +82,9 @@ void est_step(const est_config_t *cfg, est_state_t *st, const est_input_t *in, e
             st->initialised = 1u;
         } else {
             int64_t r = y - st->z_q16;              /* |r| < 2^48: both in the int32 um range */
-            st->z_q16 = fx_clamp_s64(st->z_q16 + fx_mul_s64_s32_rshift(r, cfg->alpha_q16, 16u, &sp),
+            st->z_q16 = fx_clamp_s64_i(st->z_q16 + fx_mul_s64_s32_rshift_i(r, cfg->alpha_q16, 16u, &sp),
                                      Z_MIN_Q16, Z_MAX_Q16, &sz);
-            st->v_q16 = fx_clamp_s64(fx_add_sat_s64(st->v_q16, fx_mul_s64_s32_rshift(r, cfg->kv_q16, 16u, &sp), &sp),
+            st->v_q16 = fx_clamp_s64_i(fx_add_sat_s64_i(st->v_q16, fx_mul_s64_s32_rshift_i(r, cfg->kv_q16, 16u, &sp), &sp),
                                      Z_MIN_Q16, Z_MAX_Q16, &sv);
         }
     }
@@ -92,7 +92,7 @@ void est_step(const est_config_t *cfg, est_state_t *st, const est_input_t *in, e
     count(st, EST_SAT_Z, sz);
     count(st, EST_SAT_V, sv);
     /* round Q16 -> whole units; the clamps keep the results within int32 */
-    out->depth_um = fx_sat_s64_to_s32(fx_rshift_round_s64(st->z_q16, 16u), 0);
-    out->velocity_um_s = fx_sat_s64_to_s32(fx_rshift_round_s64(st->v_q16, 16u), 0);
+    out->depth_um = fx_sat_s64_to_s32_i(fx_rshift_round_s64_i(st->z_q16, 16u), 0);
+    out->velocity_um_s = fx_sat_s64_to_s32_i(fx_rshift_round_s64_i(st->v_q16, 16u), 0);
     out->valid = st->initialised;
 }

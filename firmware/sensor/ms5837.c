@@ -133,5 +133,5 @@ int32_t ms5837_depth_um(const ms5837_depth_cfg_t *cfg, int32_t p_dmbar, bool *sa
     /* |dP| <= 2^32, gain < 2^27: the product < 2^59, exact in int64 */
     int64_t dp = (int64_t)p_dmbar - (int64_t)cfg->surface_dmbar;
     int64_t prod = dp * (int64_t)cfg->gain_q16;
-    return fx_sat_s64_to_s32(fx_rshift_round_s64(prod, 16u), sat);
+    return fx_sat_s64_to_s32_i(fx_rshift_round_s64_i(prod, 16u), sat);
 }

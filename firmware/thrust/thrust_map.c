@@ -109,7 +109,7 @@ void thr_map(const thr_config_t *cfg, int32_t u_uN, thr_output_t *out)
     for (i = 0; i + 2 < THR_NPTS && (int64_t)mag > cfg->f_uN[s][i + 1]; i++) {
     }
     /* mag in (F[i], F[i+1]]: offset from us[i], rounded half up (away from neutral) */
-    off = (uint32_t)fx_mul_u64_u32_rshift((uint64_t)((int64_t)mag - cfg->f_uN[s][i]),
+    off = (uint32_t)fx_mul_u64_u32_rshift_i((uint64_t)((int64_t)mag - cfg->f_uN[s][i]),
                                           cfg->slope_q32[s][i], 32u, 0);
     {
         /* the slope's rounding can carry the offset past the segment by dF 2^-33 us: clamp */

@@ -192,6 +192,153 @@ static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
 }
 #endif
 
+/* ---------------------------------------------------------------------------------------
+ * The inline forms of the out-of-line functions above (fx_*_i: the same contract and the same
+ * result; fixed.c's functions are these). A caller with constant shift counts (the sensor
+ * modules' steps) takes them so that the compiler folds the counts' branches away.
+ * --------------------------------------------------------------------------------------- */
+#include <limits.h>
+#include <stddef.h>
+
+static inline void fx_flag_(bool *sat)
+{
+    if (sat != NULL) {
+        *sat = true;
+    }
+}
+
+/* |x| of an int64 as uint64 (|INT64_MIN| = 2^63). */
+static inline uint64_t fx_mag_u64_(int64_t x)
+{
+    uint64_t ux = (uint64_t)x;
+    return x < 0 ? (uint64_t)0 - ux : ux;
+}
+
+/* sign * m for m <= 2^63 (m == 2^63 only with neg). */
+static inline int64_t fx_from_mag_(uint64_t m, bool neg)
+{
+    if (neg) {
+        if (m == ((uint64_t)1 << 63)) {
+            return INT64_MIN;
+        }
+        return -(int64_t)m;
+    }
+    return (int64_t)m;
+}
+
+/* The sum of the two's-complement words (mod 2^64) is a + b unless a and b have the same
+ * sign and the sum's sign differs: then a + b is beyond the bound on a's side. */
+static inline int64_t fx_add_sat_s64_i(int64_t a, int64_t b, bool *sat)
+{
+    uint64_t ua = (uint64_t)a, ub = (uint64_t)b, r = ua + ub;
+    if ((((ua ^ r) & (ub ^ r)) >> 63) != 0u) {
+        fx_flag_(sat);
+        return (ua >> 63) != 0u ? INT64_MIN : INT64_MAX;
+    }
+    return fx_s64(r);
+}
+
+static inline int32_t fx_sat_s64_to_s32_i(int64_t x, bool *sat)
+{
+    if (x > (int64_t)INT32_MAX) {
+        fx_flag_(sat);
+        return INT32_MAX;
+    }
+    if (x < (int64_t)INT32_MIN) {
+        fx_flag_(sat);
+        return INT32_MIN;
+    }
+    return (int32_t)x;
+}
+
+static inline int64_t fx_clamp_s64_i(int64_t x, int64_t lo, int64_t hi, bool *sat)
+{
+    if (x > hi) {
+        fx_flag_(sat);
+        return hi;
+    }
+    if (x < lo) {
+        fx_flag_(sat);
+        return lo;
+    }
+    return x;
+}
+
+static inline uint64_t fx_rshift_round_u64_i(uint64_t x, unsigned n)
+{
+    if (n == 0u) {
+        return x;
+    }
+    if (n > 63u) {
+        n = 63u;
+    }
+    /* floor(x / 2^n) + the bit just below the cut: never overflows. */
+    return (x >> n) + ((x >> (n - 1u)) & 1u);
+}
+
+static inline int64_t fx_rshift_round_s64_i(int64_t x, unsigned n)
+{
+    if (n == 0u) {
+        return x;
+    }
+    return fx_from_mag_(fx_rshift_round_u64_i(fx_mag_u64_(x), n), x < 0);
+}
+
+
+static inline uint64_t fx_mul_u64_u32_rshift_i(uint64_t x, uint32_t y, unsigned n, bool *sat)
+{
+    /* x * y = mid * 2^32 + lo, mid < 2^64 (a <= (2^32-1)^2, (b >> 32) < 2^32 - 1) */
+    uint64_t a = fx_umul((uint32_t)(x >> 32), y);
+    uint64_t b = fx_umul((uint32_t)x, y);
+    uint64_t mid = a + (b >> 32);
+    uint64_t lo = b & 0xffffffffu;
+    uint64_t q;
+    uint64_t rb;
+    if (n > 63u) {
+        n = 63u;
+    }
+    if (n >= 32u) {
+        unsigned k = n - 32u;
+        q = mid >> k;
+        rb = k > 0u ? (mid >> (k - 1u)) & 1u : (lo >> 31) & 1u;
+    } else {
+        if (n > 0u && (mid >> (32u + n - 1u) >> 1) != 0u) {
+            fx_flag_(sat);
+            return UINT64_MAX;
+        }
+        if (n == 0u) {
+            if ((mid >> 32) != 0u) {
+                fx_flag_(sat);
+                return UINT64_MAX;
+            }
+            return (mid << 32) | lo;
+        }
+        q = (mid << (32u - n)) | (lo >> n);
+        rb = (lo >> (n - 1u)) & 1u;
+    }
+    if (rb != 0u) {
+        if (q == UINT64_MAX) {
+            fx_flag_(sat);
+            return UINT64_MAX;
+        }
+        q += 1u;
+    }
+    return q;
+}
+
+static inline int64_t fx_mul_s64_s32_rshift_i(int64_t x, int32_t y, unsigned n, bool *sat)
+{
+    bool neg = (x < 0) != (y < 0);
+    bool s2 = false;
+    uint64_t m = fx_mul_u64_u32_rshift_i(fx_mag_u64_(x), fx_abs_u32(y), n, &s2);
+    uint64_t lim = neg ? ((uint64_t)1 << 63) : (uint64_t)INT64_MAX;
+    if (s2 || m > lim) {
+        fx_flag_(sat);
+        return neg ? INT64_MIN : INT64_MAX;
+    }
+    return fx_from_mag_(m, neg && m != 0u);
+}
+
 #ifdef __cplusplus
 }
 #endif
