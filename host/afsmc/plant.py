@@ -42,3 +42,41 @@ class HeavePlant:
         self.z_m, self.v_m_s = rk4_step(f, self.t_s, self.z_m, self.v_m_s, h_s)
         self.steps += 1
         self.t_s = self.steps * h_s  # no drift from summing h over a long run
+
+    def advance(self, u_N: float, h_s: float, n: int) -> None:
+        """`n` calls of step(u_N, h_s), with the same floating-point operations in the same
+        order (the hot path of the closed loop): rk4_step and acceleration written out in
+        local variables. The stage z values, which f ignores, are not formed; d(t + h/2),
+        which the second and third stages both ask for, is evaluated once (d is a function
+        of t alone). On an exception the state is that after the last whole step, as with
+        step()."""
+        m = self.mass_kg
+        c = self.drag_coeff
+        dist = self.disturbance
+        u = u_N
+        h = h_s
+        hh = 0.5 * h
+        h6 = h / 6.0
+        z = self.z_m
+        v = self.v_m_s
+        t = self.t_s
+        steps = self.steps
+        try:
+            for _ in range(n):
+                k1v = (u - c * v * abs(v) - dist(t)) / m
+                dm = dist(t + hh)
+                v2 = v + hh * k1v
+                k2v = (u - c * v2 * abs(v2) - dm) / m
+                v3 = v + hh * k2v
+                k3v = (u - c * v3 * abs(v3) - dm) / m
+                v4 = v + h * k3v
+                k4v = (u - c * v4 * abs(v4) - dist(t + h)) / m
+                z, v = (z + h6 * (v + 2.0 * v2 + 2.0 * v3 + v4),
+                        v + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v))
+                steps += 1
+                t = steps * h
+        finally:
+            self.z_m = z
+            self.v_m_s = v
+            self.t_s = t
+            self.steps = steps

@@ -132,30 +132,48 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
     disturbance = Disturbance(scenario.disturbance, sim.duration_s, h)
     plant = HeavePlant(scenario.plant.mass_kg, scenario.plant.drag_coeff, disturbance,
                        z_m=scenario.initial.depth_m, v_m_s=scenario.initial.velocity_m_s)
-    cols = {c: np.empty(n) for c in TRACE_COLUMNS + ("z_d_dot", "z_d_ddot")}
+    names = TRACE_COLUMNS + ("z_d_dot", "z_d_ddot")
+    rows: list[tuple] = []
+    row_append = rows.append
     u_raw: list[int] = []
+    raw_append = u_raw.append
     bar = Progress(n, label or f"{scenario.name} {controller.name}", sim.control_dt_s,
                    enabled=progress is not False)
+    # The hot path: no per-step objects where the controller offers step_values() (a tuple
+    # in, a tuple out); the plant's substeps in one call (HeavePlant.advance).
+    step_values = getattr(controller, "step_values", None)
+    advance = plant.advance
+    ref = scenario.reference
+    dt = sim.control_dt_s
+    substeps = sim.substeps
+    isfinite = math.isfinite
     t0 = time.perf_counter()
     for k in range(n):
-        t = k * sim.control_dt_s
-        z_d, z_d_dot, z_d_ddot = reference_at(scenario.reference, t)
-        inp = ControlInput(t_s=t, z_m=plant.z_m, z_dot_m_s=plant.v_m_s, z_d_m=z_d,
-                           z_d_dot_m_s=z_d_dot, z_d_ddot_m_s2=z_d_ddot)
-        out = controller.step(inp)
-        row = (t, plant.z_m, z_d, plant.z_m - z_d, plant.v_m_s, out.u_N, out.s_m_s,
-               out.d_hat_N, disturbance(t), out.K_N, z_d_dot, z_d_ddot)
-        for name, value in zip(cols, row):
-            cols[name][k] = value
-        if out.u_raw is not None:
-            u_raw.append(out.u_raw)
+        t = k * dt
+        z_d, z_d_dot, z_d_ddot = reference_at(ref, t)
+        z = plant.z_m
+        v = plant.v_m_s
+        if step_values is not None:
+            u_N, s_m_s, d_hat_N, K_N, raw = step_values(t, z, v, z_d, z_d_dot, z_d_ddot)
+        else:
+            out = controller.step(ControlInput(t_s=t, z_m=z, z_dot_m_s=v, z_d_m=z_d,
+                                               z_d_dot_m_s=z_d_dot, z_d_ddot_m_s2=z_d_ddot))
+            u_N, s_m_s, d_hat_N, K_N, raw = out.u_N, out.s_m_s, out.d_hat_N, out.K_N, out.u_raw
+        row_append((t, z, z_d, z - z_d, v, u_N, s_m_s, d_hat_N, disturbance(t), K_N, z_d_dot,
+                    z_d_ddot))
+        if raw is not None:
+            raw_append(raw)
         try:
-            for _ in range(sim.substeps):
-                plant.step(out.u_N, h)
+            advance(u_N, h, substeps)
         except (OverflowError, ValueError, ZeroDivisionError):
             plant.v_m_s = math.nan
-        _check_bounded(scenario, t, plant.z_m - z_d, plant.v_m_s, out.u_N)
+        e = plant.z_m - z_d
+        v = plant.v_m_s
+        if not (abs(v) <= MAX_SPEED_M_S and abs(e) <= MAX_LENGTH_M and isfinite(u_N)):
+            _check_bounded(scenario, t, e, v, u_N)
         if k % 50 == 49 or k == n - 1:
             bar.update(k + 1)
     wall = time.perf_counter() - t0
+    table = np.array(rows, dtype=float).reshape(len(rows), len(names))
+    cols = {name: np.ascontiguousarray(table[:, i]) for i, name in enumerate(names)}
     return Trace(**cols, u_raw=u_raw, wall_s=wall)

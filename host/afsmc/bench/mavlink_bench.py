@@ -1,5 +1,7 @@
 """`make bench-sil`: the lockstep real-time factor of the paper scenario over MAVLink/UDP
-(simulated seconds per wall second) and where the time goes, per control step:
+(simulated seconds per wall second): the median and the minimum of 5 runs (--runs) with host
+and board pinned to one CPU and of 5 runs unpinned, the machine's load before and after, and
+where the time goes, per control step (of the median run):
 
     plant+loop   the closed loop outside the controller (plant RK4 substeps, reference,
                  disturbance, trace), measured by timing around controller.step()
@@ -42,9 +44,19 @@ class TimedController:
         self.t_step = 0.0
         self.n = 0
 
+        if hasattr(inner, "step_values"):
+            self.step_values = self._step_values
+
     def step(self, inp):
         t = time.perf_counter()
         out = self.inner.step(inp)
+        self.t_step += time.perf_counter() - t
+        self.n += 1
+        return out
+
+    def _step_values(self, *args):
+        t = time.perf_counter()
+        out = self.inner.step_values(*args)
         self.t_step += time.perf_counter() - t
         self.n += 1
         return out
@@ -74,6 +86,25 @@ class TimedLink(MavlinkUdpLink):
     def exchange(self, sample: Sample, timeout_s: float) -> StepReply:
         t = time.perf_counter()
         reply = super().exchange(sample, timeout_s)
+        TimedLink.t_exchange += time.perf_counter() - t
+        return reply
+
+    # the hot path LinkController.step_values takes (no per-step objects)
+    def pack_sample_words(self, seq, time_us, words):
+        t = time.perf_counter()
+        frame = super().pack_sample_words(seq, time_us, words)
+        TimedLink.t_encode += time.perf_counter() - t
+        return frame
+
+    def unpack_thrust(self, data):
+        t = time.perf_counter()
+        fields = super().unpack_thrust(data)
+        TimedLink.t_decode += time.perf_counter() - t
+        return fields
+
+    def exchange_words(self, seq, time_us, words, timeout_s):
+        t = time.perf_counter()
+        reply = super().exchange_words(seq, time_us, words, timeout_s)
         TimedLink.t_exchange += time.perf_counter() - t
         return reply
 
@@ -139,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="build/bench-sil")
     ap.add_argument("--board", default=None)
     ap.add_argument("--json", default=None, help="also write the figures here")
+    ap.add_argument("--runs", type=int, default=5, help="MAVLink/UDP runs, pinned and unpinned")
     args = ap.parse_args(argv)
     overrides = [f"sim.duration_s={args.duration}"] if args.duration else []
     scenario = load_scenario(args.scenario, overrides)
@@ -149,19 +181,44 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench-sil: {scenario.name}, {s.duration_s:g} s simulated, control {s.control_rate_hz:g} Hz, "
           f"plant {s.plant_rate_hz:g} Hz, lockstep over MAVLink/UDP on 127.0.0.1 "
           f"({os.cpu_count()} CPUs, load {os.getloadavg()[0]:.2f})")
+    runs = args.runs
     with lockstep_scheduling() as cpu:  # as `afsmc sil --lockstep` runs (see its docstring)
-        res = {"scenario": scenario.name, "in_process": run_inprocess(scenario),
-               "mavlink": run_mavlink(scenario, None, binary, out),
+        res = {"scenario": scenario.name, "load_before": os.getloadavg()[0],
+               "in_process": run_inprocess(scenario),
+               "mavlink_pinned": [run_mavlink(scenario, None, binary, out) for _ in range(runs)],
                "mavlink_signed": run_mavlink(scenario, parse_key("5a" * 32), binary, out),
                "pinned_cpu": cpu}
-    print(f"  host and board pinned to CPU {cpu}" if cpu is not None else "  not pinned")
-    for name, r in (("in-process fixed", res["in_process"]), ("MAVLink/UDP", res["mavlink"]),
-                    ("MAVLink/UDP signed", res["mavlink_signed"])):
-        print(f"  {name:20s} real-time factor {r['realtime_factor']:6.1f}x  ({r['wall_s']:.2f} s wall)")
+    with lockstep_scheduling(pin_cpu=False):
+        res["mavlink_unpinned"] = [run_mavlink(scenario, None, binary, out) for _ in range(runs)]
+    res["load_after"] = os.getloadavg()[0]
+    print(f"  host and board pinned to CPU {cpu} (the unpinned runs: not pinned)"
+          if cpu is not None else "  not pinned")
+
+    def show(name: str, r: dict) -> None:
+        print(f"  {name:24s} real-time factor {r['realtime_factor']:6.1f}x  ({r['wall_s']:.2f} s wall)")
         for k, v in r["per_step_us"].items():
             print(f"      {k:28s} {v:7.2f} us/step")
-    rtf = res["mavlink"]["realtime_factor"]
-    print(f"  goal >= 50x lockstep over MAVLink/UDP: {'met' if rtf >= 50 else 'not met'} ({rtf:.1f}x)")
+
+    def median_run(rs: list[dict]) -> dict:
+        return sorted(rs, key=lambda r: r["realtime_factor"])[len(rs) // 2]
+
+    show("in-process fixed", res["in_process"])
+    summary = {}
+    for key, label in (("mavlink_pinned", "MAVLink/UDP pinned"),
+                       ("mavlink_unpinned", "MAVLink/UDP unpinned")):
+        rs = res[key]
+        rtfs = sorted(r["realtime_factor"] for r in rs)
+        med = median_run(rs)
+        summary[key] = {"median": med["realtime_factor"], "min": rtfs[0], "all": rtfs}
+        show(f"{label} (median run)", med)
+        print(f"      {len(rs)} runs: median {med['realtime_factor']:.1f}x, minimum {rtfs[0]:.1f}x "
+              f"({', '.join(f'{x:.1f}' for x in rtfs)})")
+    show("MAVLink/UDP signed", res["mavlink_signed"])
+    res["summary"] = summary
+    print(f"  load (1 min) {res['load_before']:.2f} before, {res['load_after']:.2f} after")
+    worst = min(v["min"] for v in summary.values())
+    print(f"  goal: minimum of {runs} runs >= 50x over MAVLink/UDP, pinned and unpinned: "
+          f"{'met' if worst >= 50 else 'not met'} (worst minimum {worst:.1f}x)")
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2) + "\n")
     return 0

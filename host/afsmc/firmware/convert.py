@@ -53,6 +53,21 @@ def quantise(x: float, scale: float) -> int:
     return max(INT32_MIN, min(INT32_MAX, round_half_away(y)))
 
 
+def quantise_um(x: float) -> int:
+    """quantise(x, UM), written out for the per-step hot path (the same result for every x,
+    NaN included: tests/test_sil_hot_path.py)."""
+    y = x * UM
+    if y >= INT32_MAX:
+        return INT32_MAX
+    if y <= INT32_MIN:
+        return INT32_MIN
+    if y != y:
+        raise ValueError("cannot quantise NaN")
+    if y >= 0:
+        return math.floor(y + 0.5)
+    return -math.floor(-y + 0.5)
+
+
 @dataclass(frozen=True, slots=True)
 class RawInput:
     depth_um: int

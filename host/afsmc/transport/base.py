@@ -484,6 +484,8 @@ class LinkController:
         self._last: StepReply | None = None
         self._tel = (0, 0, 0)
         self.last_mode: str | None = None
+        # the lockstep hot path of a link that offers one (MavlinkUdpLink.exchange_words)
+        self._exchange_words = getattr(link, "exchange_words", None) if mode == "lockstep" else None
 
     def _sample(self, inp: ControlInput) -> Sample:
         raw = convert.quantise_input(inp)
@@ -505,6 +507,31 @@ class LinkController:
         return ControlOutput(u_N=convert.thrust_N(reply.thrust_uN), s_m_s=convert.s_m_s(s_q4),
                              d_hat_N=convert.force_N(d_hat), K_N=convert.force_N(k),
                              u_raw=int(reply.thrust_uN))
+
+    def step_values(self, t_s: float, z_m: float, z_dot_m_s: float, z_d_m: float,
+                    z_d_dot_m_s: float, z_d_ddot_m_s2: float) -> tuple:
+        """step() without its per-step objects (ControlInput, RawInput, Sample, StepReply,
+        ControlOutput), for the closed loop's hot path: the same words on the wire, the same
+        bookkeeping; returns (u_N, s_m_s, d_hat_N, K_N, u_raw). Falls back to step() where
+        the link has no such path or the run is not lockstep."""
+        fast = self._exchange_words
+        if fast is None:
+            out = self.step(ControlInput(t_s=t_s, z_m=z_m, z_dot_m_s=z_dot_m_s, z_d_m=z_d_m,
+                                         z_d_dot_m_s=z_d_dot_m_s, z_d_ddot_m_s2=z_d_ddot_m_s2))
+            return out.u_N, out.s_m_s, out.d_hat_N, out.K_N, out.u_raw
+        q = convert.quantise_um
+        thrust, mode, stale, s_q4, d_hat, k = fast(
+            self.seq, convert.round_half_away(t_s * 1e6),
+            (q(z_m), q(z_dot_m_s), q(z_d_m), q(z_d_dot_m_s), q(z_d_ddot_m_s2)), self.reply_timeout_s)
+        self.seq += 1
+        self.last_mode = mode
+        if stale:
+            self.stale_setpoints += 1
+        if s_q4 is not None:
+            self._tel = (s_q4, d_hat or 0, k or 0)
+        s_q4, d_hat, k = self._tel
+        return (thrust / convert.UM, s_q4 / convert.Q4_UM, d_hat / convert.UM, k / convert.UM,
+                int(thrust))
 
     def _step_realtime(self, sample: Sample, t_s: float) -> StepReply:
         now = time.perf_counter()

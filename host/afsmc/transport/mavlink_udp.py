@@ -30,6 +30,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from afsmc.firmware.convert import RawInput
 from afsmc.transport import mavlink_dialect as md
 from afsmc.transport.base import (BoardLink, BoardMode, BoardReport, CommandAck, CommandResult,
                                   LinkError, ParamAck, ParamStatus, Sample, StepReply, as_enum,
@@ -208,6 +209,8 @@ class MavlinkUdpLink(BoardLink):
         self._flag_stale = d.AFSMC_THRUST_FLAG_SETPOINT_STALE
         self._flag_zero = d.AFSMC_THRUST_FLAG_FORCED_ZERO
         self.last_tries = 0
+        self._sample_buf: bytearray | None = None   # pack_sample_words' frame, packed in place
+        assert BOARD_SYSID != 0 and BOARD_COMPID != 0
 
     # ---- command line ----
     @classmethod
@@ -606,6 +609,106 @@ class MavlinkUdpLink(BoardLink):
                 if sent >= tries:
                     raise self.no_reply_error(sample, timeout_s, tries)
                 self._send_sample_frame(sample)
+                sent += 1
+                deadline = time.monotonic() + interval
+
+    # ---- the lockstep hot path without per-step objects (LinkController.step_values) ----
+    def pack_sample_words(self, seq: int, time_us: int, words: tuple) -> bytes:
+        """encode_sample() of a state-mode Sample(seq, time_us, RawInput(*words)): the same
+        bytes (tests/test_sil_hot_path.py). Unsigned, the frame is packed in place into one
+        preallocated buffer (its payload ends in the target ids, BOARD_SYSID and BOARD_COMPID,
+        never zero, so MAVLink 2's trimming of trailing zeros never applies); signed, by
+        FrameCodec.pack."""
+        mav = self.mav
+        sig = mav.signing
+        if sig.sign_outgoing and sig.secret_key is not None:
+            return self.codec.pack(self._id_sample, self._crc_sample, self._sample_fmt.pack(
+                time_us & 0xFFFFFFFFFFFFFFFF, seq & 0xFFFFFFFF, *words, BOARD_SYSID, BOARD_COMPID))
+        buf = self._sample_buf
+        if buf is None:
+            n = self._sample_fmt.size
+            buf = self._sample_buf = bytearray(10 + n + 2)
+            self.codec._hdr.pack_into(buf, 0, STX, n, 0, 0, 0, mav.srcSystem, mav.srcComponent,
+                                      self._id_sample & 0xFFFF, self._id_sample >> 16)
+            self._sample_view = memoryview(buf)[1:10 + n + 1]
+        end = len(buf) - 2
+        buf[4] = mav.seq
+        mav.seq = (mav.seq + 1) % 256
+        self._sample_fmt.pack_into(buf, 10, time_us & 0xFFFFFFFFFFFFFFFF, seq & 0xFFFFFFFF, *words,
+                                   BOARD_SYSID, BOARD_COMPID)
+        buf[end] = self._crc_sample           # the CRC runs over header, payload, crc_extra
+        crc = crc_mcrf4xx(self._sample_view)
+        buf[end] = crc & 0xFF
+        buf[end + 1] = crc >> 8
+        return bytes(buf)
+
+    def unpack_thrust(self, data: bytes) -> tuple | None:
+        """decode_thrust()'s checks, the fields as a tuple: (time_us, seq, thrust, s_q4, d_hat,
+        k, step, mode, flags); None if it is not a good AFSMC_THRUST."""
+        if len(data) < 12 or data[7:10] != self._msgid_thrust_bytes:
+            return None
+        payload = check_frame(data, self._crc_thrust, self.key)
+        if payload is None:
+            self.bad_rx += 1
+            return None
+        if len(payload) < self._thrust_len:
+            payload = payload + bytes(self._thrust_len - len(payload))
+        return self._thrust_fmt.unpack_from(payload)
+
+    def exchange_words(self, seq: int, time_us: int, words: tuple,
+                       timeout_s: float) -> tuple:
+        """exchange() of a state-mode sample given as its five words: the same datagrams, the
+        same resends and the same log, with no Sample or StepReply object. Returns (thrust,
+        mode, setpoint_stale, s_q4, d_hat, k) of the AFSMC_THRUST echoing seq."""
+        sock = self.sock
+        assert sock is not None
+        log = self._log
+        frame = self.pack_sample_words(seq, time_us, words)
+        try:
+            sock.send(frame)
+        except ConnectionRefusedError:
+            sock.send(frame)
+        self.datagrams_tx += 1
+        if log is not None:
+            log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
+        tries = resend_tries(timeout_s)
+        interval = timeout_s / tries
+        if interval != self._timeout:
+            self._settimeout(interval)
+        sent = 1
+        want = seq & 0xFFFFFFFF
+        tid = self._msgid_thrust_bytes
+        deadline = None
+        while True:
+            try:
+                data = sock.recv(4096)
+            except (socket.timeout, BlockingIOError):
+                data = None
+            except ConnectionRefusedError:
+                data = b""
+            if data is None:  # silence for one interval: the sample or its reply was lost
+                if sent >= tries:
+                    raise self.no_reply_error(Sample(seq, time_us, RawInput(*words)), timeout_s, tries)
+                self._send_sample_frame(Sample(seq, time_us, RawInput(*words)))
+                sent += 1
+                deadline = time.monotonic() + interval
+                continue
+            if data:
+                self.datagrams_rx += 1
+                if log is not None:
+                    log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
+                if data[7:10] == tid:
+                    f = self.unpack_thrust(data)
+                    if f is not None and f[1] == want:
+                        mode = f[7]
+                        return (f[2], self._modes.get(mode) or f"?{mode}",
+                                bool(f[8] & self._flag_stale), f[3], f[4], f[5])
+            if deadline is None:
+                deadline = time.monotonic() + interval
+            elif time.monotonic() > deadline:
+                if sent >= tries:
+                    raise self.no_reply_error(Sample(seq, time_us, RawInput(*words)), timeout_s, tries)
+                self._send_sample_frame(Sample(seq, time_us, RawInput(*words)))
                 sent += 1
                 deadline = time.monotonic() + interval
 
