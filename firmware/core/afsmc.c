@@ -305,6 +305,11 @@ void afsmc_count_events_(uint32_t *ev, uint32_t fl)
 
 typedef char afsmc_sat_count_is_8_[(AFSMC_SAT_COUNT == 8) ? 1 : -1];
 
+/* AFSMC_HOT (a build option, off by default): gcc's hot attribute on the step, measured by
+ * `make bench-mcu MCU_OPT="-O2 -DAFSMC_HOT"` (firmware/RANGES.md, cost). */
+#if defined(AFSMC_HOT) && defined(__GNUC__)
+__attribute__((hot))
+#endif
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_t *in,
                 afsmc_output_t *out)
 {
