@@ -63,3 +63,23 @@ def test_in_place_sample_frame_is_encode_sample():
         seq, t_us = rng.randint(0, 2**40), rng.randint(0, 2**70)
         assert a.pack_sample_words(seq, t_us, w) == b.encode_sample(Sample(seq, t_us, RawInput(*w)))
     assert a.mav.seq == b.mav.seq
+
+
+def test_a_link_that_overrides_a_step_of_the_exchange_keeps_its_own_exchange():
+    """The hot path bypasses exchange() and its steps: a subclass that overrides one of them
+    (the PIL's TCP link, a lossy test link) must not get it; one that only times them may."""
+    from afsmc.bench.mavlink_bench import TimedLink
+    from afsmc.transport.base import LinkController
+    from afsmc.transport.mavlink_tcp import MavlinkTcpLink
+
+    class Lossy(MavlinkUdpLink):
+        def decode_thrust(self, data):
+            return super().decode_thrust(data)
+
+    assert MavlinkUdpLink().lockstep_words_path() is not None
+    assert TimedLink().lockstep_words_path() is not None
+    assert Lossy().lockstep_words_path() is None
+    tcp = MavlinkTcpLink.__new__(MavlinkTcpLink)
+    assert tcp.lockstep_words_path() is None
+    assert LinkController(tcp, "lockstep")._exchange_words is None
+    assert LinkController(MavlinkUdpLink(), "realtime")._exchange_words is None

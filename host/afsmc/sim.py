@@ -17,6 +17,7 @@ from afsmc.controller import ControlInput, Controller
 from afsmc.disturbance import Disturbance
 from afsmc.errors import UserError
 from afsmc.plant import HeavePlant
+from afsmc.plant import HeavePlant as _PlantBase
 from afsmc.scenario import MAX_LENGTH_M, MAX_SPEED_M_S, Scenario, reference_at
 
 TRACE_COLUMNS = ("t", "z", "z_d", "error", "velocity", "u", "s", "d_hat", "d", "K")
@@ -143,6 +144,10 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
     # in, a tuple out); the plant's substeps in one call (HeavePlant.advance).
     step_values = getattr(controller, "step_values", None)
     advance = plant.advance
+    if type(plant).step is not _PlantBase.step:  # a plant that redefines step(): its own steps
+        def advance(u: float, h_s: float, n: int) -> None:
+            for _ in range(n):
+                plant.step(u, h_s)
     ref = scenario.reference
     dt = sim.control_dt_s
     substeps = sim.substeps

@@ -70,6 +70,7 @@ class TimedLink(MavlinkUdpLink):
     (bench only); the round trip is the rest of the exchange."""
 
     t_exchange = t_encode = t_decode = 0.0
+    words_path_ok = True  # the overrides below only time the steps: the hot path stays
 
     def encode_sample(self, sample: Sample) -> bytes:
         t = time.perf_counter()

@@ -485,7 +485,8 @@ class LinkController:
         self._tel = (0, 0, 0)
         self.last_mode: str | None = None
         # the lockstep hot path of a link that offers one (MavlinkUdpLink.exchange_words)
-        self._exchange_words = getattr(link, "exchange_words", None) if mode == "lockstep" else None
+        path = getattr(link, "lockstep_words_path", None)
+        self._exchange_words = path() if path is not None and mode == "lockstep" else None
 
     def _sample(self, inp: ControlInput) -> Sample:
         raw = convert.quantise_input(inp)

@@ -613,6 +613,21 @@ class MavlinkUdpLink(BoardLink):
                 deadline = time.monotonic() + interval
 
     # ---- the lockstep hot path without per-step objects (LinkController.step_values) ----
+    # A subclass whose overrides of the exchange's steps keep exchange_words equivalent (the
+    # bench's timers) says so here; any other override (the PIL's TCP link, a test's lossy
+    # link) turns the hot path off, so that its own exchange() runs.
+    words_path_ok = False
+    _WORDS_PATH_STEPS = ("exchange", "_send_sample_frame", "encode_sample", "decode_thrust")
+
+    def lockstep_words_path(self):
+        """exchange_words, or None where a subclass overrides a step of exchange()."""
+        cls = type(self)
+        if not cls.__dict__.get("words_path_ok", False):
+            for name in self._WORDS_PATH_STEPS:
+                if getattr(cls, name) is not getattr(MavlinkUdpLink, name):
+                    return None
+        return self.exchange_words
+
     def pack_sample_words(self, seq: int, time_us: int, words: tuple) -> bytes:
         """encode_sample() of a state-mode Sample(seq, time_us, RawInput(*words)): the same
         bytes (tests/test_sil_hot_path.py). Unsigned, the frame is packed in place into one
