@@ -104,6 +104,241 @@ static inline int32_t fx_shr_lo32(int64_t x, unsigned n)
     return fx_s32((uint32_t)((uint64_t)x >> n));
 }
 
+/* ---------------------------------------------------------------------------------------
+ * Exact 32x32->64 products. ARMv6-M (Cortex-M0/M0+) has no long multiply: gcc turns a
+ * (int64_t) product into a call to __aeabi_lmul, a full 64x64 product. There (FX_MUL16 = 1,
+ * chosen from the target unless defined by the build) the product is formed in portable C
+ * from four 16x16->32 products and 64-bit adds; elsewhere it is the plain C product (one
+ * UMULL/SMULL on ARMv7-M). Both are the exact mathematical product, so every target gives
+ * the same bits (firmware/tests/test_fx_mul.c checks the 16x16 form against the plain
+ * product on every edge pair and on random pairs, in both builds).
+ * --------------------------------------------------------------------------------------- */
+#ifndef FX_MUL16
+#if defined(__ARM_ARCH_6M__) || defined(__ARM_ARCH_8M_BASE__)
+#define FX_MUL16 1
+#else
+#define FX_MUL16 0
+#endif
+#endif
+
+#if FX_MUL16
+/* a * b, exact (< 2^64): (ah bh) 2^32 + (ah bl + al bh) 2^16 + al bl; each 16x16 product is
+ * below 2^32, and the two middle terms are added as 64-bit values (no carry lost). */
+static inline uint64_t fx_umul(uint32_t a, uint32_t b)
+{
+    uint32_t al = a & 0xffffu, ah = a >> 16, bl = b & 0xffffu, bh = b >> 16;
+    uint64_t r = ((uint64_t)(ah * bh) << 32) | (uint64_t)(al * bl);
+    r += (uint64_t)(ah * bl) << 16;
+    r += (uint64_t)(al * bh) << 16;
+    return r;
+}
+/* a * b for b >= 0 (the caller's contract), exact: the unsigned product of a's two's-
+ * complement bits, less b 2^32 when a < 0 (mod 2^64). */
+static inline int64_t fx_smul_p(int32_t a, int32_t b)
+{
+    uint32_t m = 0u - ((uint32_t)a >> 31);
+    return fx_s64(fx_umul((uint32_t)a, (uint32_t)b) - ((uint64_t)((uint32_t)b & m) << 32));
+}
+/* a * b, exact (|.| <= 2^62): the unsigned product, less b 2^32 when a < 0 and a 2^32 when
+ * b < 0 (mod 2^64). */
+static inline int64_t fx_smul(int32_t a, int32_t b)
+{
+    uint32_t ma = 0u - ((uint32_t)a >> 31), mb = 0u - ((uint32_t)b >> 31);
+    uint32_t c = ((uint32_t)b & ma) + ((uint32_t)a & mb);
+    return fx_s64(fx_umul((uint32_t)a, (uint32_t)b) - ((uint64_t)c << 32));
+}
+/* x 2^n for n in 0..32 when the result fits int64 (the caller's contract): a shift of the
+ * two's-complement bits (no multiply on ARMv6-M). */
+static inline int64_t fx_smul_pow2(int32_t x, int32_t pow2, unsigned n)
+{
+    (void)pow2;
+    return fx_s64((uint64_t)(int64_t)x << n);
+}
+/* x 2^n for n in 0..32, exact. */
+static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
+{
+    (void)pow2;
+    return (uint64_t)x << n;
+}
+/* lo (2^30 - w) + hi w, exact, for |lo|, |hi| <= 2^30 and w in [0, 2^30] (the caller's
+ * contract; |result| <= 2^60), as lo 2^30 + (hi - lo) w with one product: hi - lo lies in
+ * [-2^31, 2^31], so its word mod 2^32 times w, less w 2^32 when hi < lo, is (hi - lo) w. */
+static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
+{
+    uint32_t m = 0u - (uint32_t)(hi < lo);
+    return fx_s64(((uint64_t)(int64_t)lo << 30) + fx_umul((uint32_t)hi - (uint32_t)lo, (uint32_t)w) -
+                  ((uint64_t)((uint32_t)w & m) << 32));
+}
+#else
+static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
+static inline int64_t fx_smul_p(int32_t a, int32_t b) { return (int64_t)a * b; }
+static inline int64_t fx_smul(int32_t a, int32_t b) { return (int64_t)a * b; }
+/* x 2^n, with pow2 = 2^n held in a variable (a config word): one multiply(-accumulate)
+ * on ARMv7-M, where gcc would otherwise emit a 64-bit shift-and-add sequence. */
+static inline int64_t fx_smul_pow2(int32_t x, int32_t pow2, unsigned n)
+{
+    (void)n;
+    return (int64_t)x * pow2;
+}
+static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
+{
+    (void)n;
+    return (uint64_t)x * pow2;
+}
+/* lo (2^30 - w) + hi w, exact (two multiply-accumulates on ARMv7-M). */
+static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
+{
+    return (int64_t)lo * (((int32_t)1 << 30) - w) + (int64_t)hi * w;
+}
+#endif
+
+/* ---------------------------------------------------------------------------------------
+ * The inline forms of the out-of-line functions above (fx_*_i: the same contract and the same
+ * result; fixed.c's functions are these). A caller with constant shift counts (the sensor
+ * modules' steps) takes them so that the compiler folds the counts' branches away.
+ * --------------------------------------------------------------------------------------- */
+#include <limits.h>
+#include <stddef.h>
+
+static inline void fx_flag_(bool *sat)
+{
+    if (sat != NULL) {
+        *sat = true;
+    }
+}
+
+/* |x| of an int64 as uint64 (|INT64_MIN| = 2^63). */
+static inline uint64_t fx_mag_u64_(int64_t x)
+{
+    uint64_t ux = (uint64_t)x;
+    return x < 0 ? (uint64_t)0 - ux : ux;
+}
+
+/* sign * m for m <= 2^63 (m == 2^63 only with neg). */
+static inline int64_t fx_from_mag_(uint64_t m, bool neg)
+{
+    if (neg) {
+        if (m == ((uint64_t)1 << 63)) {
+            return INT64_MIN;
+        }
+        return -(int64_t)m;
+    }
+    return (int64_t)m;
+}
+
+/* The sum of the two's-complement words (mod 2^64) is a + b unless a and b have the same
+ * sign and the sum's sign differs: then a + b is beyond the bound on a's side. */
+static inline int64_t fx_add_sat_s64_i(int64_t a, int64_t b, bool *sat)
+{
+    uint64_t ua = (uint64_t)a, ub = (uint64_t)b, r = ua + ub;
+    if ((((ua ^ r) & (ub ^ r)) >> 63) != 0u) {
+        fx_flag_(sat);
+        return (ua >> 63) != 0u ? INT64_MIN : INT64_MAX;
+    }
+    return fx_s64(r);
+}
+
+static inline int32_t fx_sat_s64_to_s32_i(int64_t x, bool *sat)
+{
+    if (x > (int64_t)INT32_MAX) {
+        fx_flag_(sat);
+        return INT32_MAX;
+    }
+    if (x < (int64_t)INT32_MIN) {
+        fx_flag_(sat);
+        return INT32_MIN;
+    }
+    return (int32_t)x;
+}
+
+static inline int64_t fx_clamp_s64_i(int64_t x, int64_t lo, int64_t hi, bool *sat)
+{
+    if (x > hi) {
+        fx_flag_(sat);
+        return hi;
+    }
+    if (x < lo) {
+        fx_flag_(sat);
+        return lo;
+    }
+    return x;
+}
+
+static inline uint64_t fx_rshift_round_u64_i(uint64_t x, unsigned n)
+{
+    if (n == 0u) {
+        return x;
+    }
+    if (n > 63u) {
+        n = 63u;
+    }
+    /* floor(x / 2^n) + the bit just below the cut: never overflows. */
+    return (x >> n) + ((x >> (n - 1u)) & 1u);
+}
+
+static inline int64_t fx_rshift_round_s64_i(int64_t x, unsigned n)
+{
+    if (n == 0u) {
+        return x;
+    }
+    return fx_from_mag_(fx_rshift_round_u64_i(fx_mag_u64_(x), n), x < 0);
+}
+
+
+static inline uint64_t fx_mul_u64_u32_rshift_i(uint64_t x, uint32_t y, unsigned n, bool *sat)
+{
+    /* x * y = mid * 2^32 + lo, mid < 2^64 (a <= (2^32-1)^2, (b >> 32) < 2^32 - 1) */
+    uint64_t a = fx_umul((uint32_t)(x >> 32), y);
+    uint64_t b = fx_umul((uint32_t)x, y);
+    uint64_t mid = a + (b >> 32);
+    uint64_t lo = b & 0xffffffffu;
+    uint64_t q;
+    uint64_t rb;
+    if (n > 63u) {
+        n = 63u;
+    }
+    if (n >= 32u) {
+        unsigned k = n - 32u;
+        q = mid >> k;
+        rb = k > 0u ? (mid >> (k - 1u)) & 1u : (lo >> 31) & 1u;
+    } else {
+        if (n > 0u && (mid >> (32u + n - 1u) >> 1) != 0u) {
+            fx_flag_(sat);
+            return UINT64_MAX;
+        }
+        if (n == 0u) {
+            if ((mid >> 32) != 0u) {
+                fx_flag_(sat);
+                return UINT64_MAX;
+            }
+            return (mid << 32) | lo;
+        }
+        q = (mid << (32u - n)) | (lo >> n);
+        rb = (lo >> (n - 1u)) & 1u;
+    }
+    if (rb != 0u) {
+        if (q == UINT64_MAX) {
+            fx_flag_(sat);
+            return UINT64_MAX;
+        }
+        q += 1u;
+    }
+    return q;
+}
+
+static inline int64_t fx_mul_s64_s32_rshift_i(int64_t x, int32_t y, unsigned n, bool *sat)
+{
+    bool neg = (x < 0) != (y < 0);
+    bool s2 = false;
+    uint64_t m = fx_mul_u64_u32_rshift_i(fx_mag_u64_(x), fx_abs_u32(y), n, &s2);
+    uint64_t lim = neg ? ((uint64_t)1 << 63) : (uint64_t)INT64_MAX;
+    if (s2 || m > lim) {
+        fx_flag_(sat);
+        return neg ? INT64_MIN : INT64_MAX;
+    }
+    return fx_from_mag_(m, neg && m != 0u);
+}
+
 #ifdef __cplusplus
 }
 #endif
