@@ -98,6 +98,7 @@ MODULES = {
         "tests": [PYTEST + ["tests/test_mavlink_inproc.py", "tests/test_mavlink_inproc_messages.py",
                             "tests/test_mavlink_f32.py", "tests/test_mavlink_board.py",
                             "tests/test_mavlink_signing.py", "tests/test_mavlink_bad_input.py",
+                            "tests/test_sensor_mode_sil.py",
                             # last: the in-process tests again under ASan and UBSan
                             "tests/test_mavlink_asan.py"]],
     },

@@ -46,12 +46,17 @@ MODULES = {
                     "tests/test_host_exact.py tests/test_bench_plant.py"),
     "scenario": ("host/afsmc/scenario.py",
                  # the in-process ones (the others run the CLI in a subprocess per case)
-                 "tests/test_host_exact.py tests/test_bench_scenario.py -k "
-                 "'bundled or overrides_a_dotted or initial_depth or host_exact'"),
+                 # (with the sensor mode's tables and the faults': issues 11, 12; -k also
+                 # matches a test's module name)
+                 "tests/test_host_exact.py tests/test_bench_scenario.py tests/test_sensor_mode.py "
+                 "tests/test_faults_config.py -k 'bundled or overrides_a_dotted or initial_depth "
+                 "or host_exact or test_sensor_mode or test_faults_config'"),
     "reference": ("host/afsmc/reference.py",
                   "tests/test_host_exact.py tests/test_bench_reference.py -k 'not tanh'"),
     "convert": ("host/afsmc/firmware/convert.py",
-                "tests/test_host_exact.py tests/test_core_binding.py tests/test_core_exact.py"),
+                "tests/test_host_exact.py tests/test_core_binding.py tests/test_core_exact.py "
+                # the sensor mode's words: the board's own tests take them (issue 11)
+                "tests/test_sensor_mode.py tests/test_board_sensor_mode.py tests/test_faults_config.py"),
 }
 DEFAULT_SAMPLE = 25
 TIMEOUT_S = 120.0
