@@ -48,7 +48,8 @@ PYTEST = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", 
 # not use are marked old (-o) so they are not rebuilt for every mutant.
 MODULES = {
     "core": {
-        "sources": ["firmware/core/afsmc.c", "firmware/core/fixed.c"],
+        # fixed.h: the helpers' bodies, inline since issue 15
+        "sources": ["firmware/core/afsmc.c", "firmware/core/fixed.c", "firmware/include/afsmc/fixed.h"],
         "build": ["build/host/libafsmc.so", "build/host/golden_runner",
                   "build/host/tests/test_afsmc", "build/host/tests/test_fixed",
                   "build/host/tests/test_fixed_edges"],
@@ -92,7 +93,7 @@ MODULES = {
                     "firmware/mavlink/f32_fixed.c"],
         "build": ["build/host/libafsmc_mav_inproc.so", "build/host/libafsmc_mavlink_f32.so",
                   "build/host/thruster-board", "build/host/libafsmc.so",
-                  "build/host/libafsmc_mav_inproc-asan.so"],
+                  "build/host/libafsmc_mav_inproc-asan.so", "build/host/libafsmc_io.so"],
         "old": [],
         # in process first (fast), then the board process over UDP
         "tests": [PYTEST + ["tests/test_mavlink_inproc.py", "tests/test_mavlink_inproc_messages.py",
