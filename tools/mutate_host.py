@@ -41,7 +41,9 @@ PYTEST = "python -m pytest -x -q -p no:cacheprovider --no-header"
 MODULES = {
     "metrics": ("host/afsmc/metrics.py", "tests/test_host_exact.py"),
     "sim": ("host/afsmc/sim.py", "tests/test_host_exact.py tests/test_progress.py"),
-    "plant": ("host/afsmc/plant.py", "tests/test_host_exact.py tests/test_bench_plant.py"),
+    # test_sil_hot_path: the RK4 in locals (issue 15) bit for bit against step()
+    "plant": ("host/afsmc/plant.py", "tests/test_host_exact.py tests/test_bench_plant.py "
+              "tests/test_sil_hot_path.py"),
     "disturbance": ("host/afsmc/disturbance.py",
                     "tests/test_host_exact.py tests/test_bench_plant.py"),
     "scenario": ("host/afsmc/scenario.py",
