@@ -134,3 +134,20 @@ def test_counters_e_reserved_word_is_zero(lib):
     fr = h.b.rx(0x080, bytes([3]))                   # STATUS_REQUEST
     raw = [f.data for f in fr if f.id == 0x1F6]
     assert len(raw) == 1 and bytes(raw[0][6:8]) == b"\x00\x00"
+
+
+def test_a_resent_sensor_sample_after_failsafe_gets_zero_thrust_and_a_neutral_esc(lib):
+    """Fuzzing finding (tests/fuzz/regressions/can/republished-sensor-thrust-after-sensor-loss):
+    the sensor sample's resend path answered a board no longer ARMED with its last ARMED
+    THRUST and ESC pulse, a thrust from a board in failsafe."""
+    h = Board(lib)
+    for _ in range(3):
+        th, esc = h.step(h.words(1.2))                  # 0.2 m below the setpoint: a thrust
+    assert th["mode"] == ARMED and th["thrust"] != 0 and esc["esc"] != 1500
+    seq = (h.k - 1) & 0xFF
+    h.send("SIM_TIME", time=(h.k - 1) * 2000 + 30_000)  # 30 ms without a sample: watchdog
+    assert h.status()["mode"] == FAILSAFE
+    fr = h.send("SENSOR_IMU", acc_z=0, seq=seq, acc_valid=0)   # the host resends that step
+    th, esc = h.decode(fr, "THRUST")[0], h.decode(fr, "ESC")[0]
+    assert (th["seq"], th["thrust"], th["forced_zero"], th["mode"]) == (seq, 0, 1, FAILSAFE)
+    assert (esc["esc"], esc["saturated"], esc["baro_used"]) == (1500, 0, 0)

@@ -600,6 +600,9 @@ void board_repeat_output(const board_t *b, board_output_t *o)
         o->d_hat_uN = 0;
         o->k_uN = 0;
         o->publish_telemetry = false;
+        o->esc_us = THR_US_NEUTRAL;   /* sensor mode: no pulse from a board not ARMED */
+        o->esc_saturated = false;
+        o->baro_used = false;
     }
 }
 

@@ -255,9 +255,10 @@ bool board_sensor_input(const board_t *b);
 void board_step(board_t *b, board_output_t *out);
 
 /* The answer to a repeated sample (lockstep: the host lost the THRUST): *o holds the last
- * step's output; a board no longer ARMED (watchdog, bus-off, disarm since) answers it with
- * thrust zero, forced_zero and its mode now, never the old thrust (found by fuzzing,
- * tests/fuzz/regressions/can). */
+ * step's output; a board no longer ARMED (watchdog, bus-off, a lost depth sensor, disarm
+ * since) answers it with thrust zero, forced_zero, the ESC neutral and its mode now, never
+ * the old thrust or pulse (found by fuzzing, tests/fuzz/regressions/can; the sensor sample's
+ * resend on both links now goes through it too). */
 void board_repeat_output(const board_t *b, board_output_t *o);
 
 /* Counters fed by links. */

@@ -304,7 +304,9 @@ static void on_sensor_imu(board_can_t *c, const board_can_frame_t *f)
         const board_t *b = c->board;
         if (c->lockstep && c->have_out && b->have_sample && c->last_out.seq == b->sample.seq &&
             b->sample.seq == (uint32_t)m.seq) {
-            publish_output(c, &c->last_out); /* the host lost the THRUST: the same one again */
+            board_output_t again = c->last_out; /* the host lost the THRUST: the same again */
+            board_repeat_output(c->board, &again);   /* (zero thrust, neutral ESC if not ARMED) */
+            publish_output(c, &again);
         }
         c->baro_valid = false;
         return;

@@ -745,8 +745,10 @@ static mav_rx_result_t on_sensor_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     }
     if (board_on_setpoint(mb->board, &sp) != BOARD_DROP_COUNT) {
         if (mb->lockstep && is_last_sensor(mb, &smp, &sp, t_us)) {
-            send_thrust(mb, &mb->last_out); /* the host lost our answer: the same one again */
-            send_esc(mb, &mb->last_out);
+            board_output_t again = mb->last_out; /* the host lost our answer: the same again */
+            board_repeat_output(mb->board, &again);  /* (zero thrust, neutral ESC if not ARMED) */
+            send_thrust(mb, &again);
+            send_esc(mb, &again);
             return MAV_RX_ACCEPTED;
         }
         return MAV_RX_BAD_VALUE;
