@@ -700,3 +700,79 @@ def test_an_override_value_may_itself_hold_an_equals_sign():
 
     assert parse_override("name=a=b") == (["name"], "a=b")
     assert parse_override("controller.gamma = 2") == (["controller", "gamma"], 2)
+
+
+# ---------------------------------------------------------------- the divergence bounds
+
+
+@pytest.mark.parametrize("edge,raises", [
+    ({"v": 1500.0}, False), ({"v": -1500.0}, False), ({"e": 1.0e5}, False), ({"e": -1.0e5}, False),
+    ({"v": math.nextafter(1500.0, math.inf)}, True), ({"e": math.nextafter(1.0e5, math.inf)}, True),
+])
+def test_a_state_at_exactly_the_speed_or_length_bound_runs_on_and_just_beyond_it_stops(
+        monkeypatch, edge, raises):
+    """The bounds are MAX_SPEED_M_S = 1500 m/s (sound in water) and MAX_LENGTH_M = 1e5 m of
+    error, both inclusive: the closed loop refuses only a state beyond them."""
+    import afsmc.sim as sim
+    from afsmc.errors import UserError
+
+    class AtTheEdge(sim.HeavePlant):
+        def step(self, u_N, h_s):
+            super().step(u_N, h_s)
+            if self.steps >= 4:                    # from the second control step on
+                self.v_m_s = edge.get("v", 0.0)
+                self.z_m = 0.25 + edge.get("e", 0.0)  # the reference is the constant 0.25 m
+
+    monkeypatch.setattr(sim, "HeavePlant", AtTheEdge)
+    if raises:
+        with pytest.raises(UserError, match="diverged at t = 0.002 s"):
+            run_closed_loop(_free_fall_scenario(n_steps=6), Scripted([0.0] * 6))
+    else:
+        tr = run_closed_loop(_free_fall_scenario(n_steps=6), Scripted([0.0] * 6))
+        assert tr.t.size == 6 and tr.velocity[-1] == edge.get("v", 0.0)
+        assert tr.error[-1] == edge.get("e", 0.0)
+
+
+# ---------------------------------------------------------------- sensor-mode metrics
+
+
+def test_sensor_mode_metrics_of_a_six_sample_trace():
+    """t200-bar30's curve: zero thrust from 1464 to 1532 us inclusive (the dead band's edges
+    have zero thrust), so the dead-band time counts those samples at 2 ms each."""
+    from afsmc.metrics import law_of, sensor_metrics
+    from afsmc.scenario import load_scenario
+
+    sc = load_scenario("t200-bar30", [], 0.012)          # late: t >= 6 ms
+    assert sc.sim.control_dt_s == 0.002
+    t = [0.0, 0.002, 0.004, 0.006, 0.008, 0.010]
+    z = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    tr = _trace(t=t, error=[0.0] * 6, u=[0.0, 1.0, 2.0, -1.0, 0.0, 4.0],
+                velocity=[0.0, 0.0, 0.0, 0.1, -0.1, 0.2])
+    tr.z = z
+    tr.sensor = {"depth_est": np.array([9.0, 9.0, 9.0, 1.003, 0.996, 1.0]),
+                 "velocity_est": np.array([5.0, 5.0, 5.0, 0.1, 0.1, 0.2]),
+                 "esc_us": np.array([1500.0, 1464.0, 1463.0, 1532.0, 1533.0, 1900.0]),
+                 "u_delivered": np.array([0.0, 0.0, 2.0, -1.0, 3.0, 4.0])}
+    tr.esc_raw = [1500, 1464, 1463, 1532, 1533, 1900]
+    m = sensor_metrics(tr, sc)
+    assert m["mode"] == "sensor"
+    assert m["rms_depth_estimate_error_m"] == pytest.approx(math.sqrt((9e-6 + 16e-6) / 3), rel=1e-9)
+    assert m["rms_velocity_estimate_error_m_s"] == pytest.approx(math.sqrt(0.04 / 3), rel=1e-9)
+    # |steps| 36 + 1 + 69 + 1 + 367 = 474 us over 0.012 s
+    assert m["esc_us_total_variation_per_s"] == pytest.approx(474 / 0.012, rel=1e-12)
+    assert m["time_in_deadband_s"] == pytest.approx(3 * 0.002, rel=1e-12)   # 1500, 1464, 1532
+    assert m["rms_thrust_tracking_error_N"] == pytest.approx(math.sqrt((1 + 9) / 6), rel=1e-12)
+    assert m["esc_sha256"] == hashlib.sha256(b"".join(
+        w.to_bytes(2, "little") for w in tr.esc_raw)).hexdigest()
+    full = compute_metrics(tr, sc, "fixed", "inprocess")
+    assert full["law"] == law_of(sc) == "afsmc" and full["time_in_deadband_s"] == m["time_in_deadband_s"]
+
+
+@pytest.mark.parametrize("changes,law", [
+    ({}, "afsmc"), ({"controller.law": "smc"}, "smc"), ({"controller.gamma": 0.0}, "smc"),
+    ({"controller.law": "smc", "controller.gamma": 5.0}, "smc"),
+])
+def test_the_law_that_ran_is_smc_by_name_or_by_a_zero_gamma(changes, law):
+    from afsmc.metrics import law_of
+
+    assert law_of(scenario(**changes)) == law
