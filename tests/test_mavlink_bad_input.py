@@ -179,3 +179,28 @@ def test_bad_input_interleaved_with_lockstep_does_not_change_the_thrust(board, a
     c = board.link_status()
     assert c["rx_garbage"] > 0 and c["rx_unknown_id"] > 0 and c["rx_other_target"] > 0
     assert c["rx_bad_crc"] > 0
+
+
+def test_a_configuration_request_never_answered_names_the_tries_and_a_flooded_or_gone_board():
+    """A port that takes datagrams and never answers (a board gone, or one whose kernel queue
+    a flood keeps full): the request is sent CONTROL_TRIES times, then one line says so."""
+    from afsmc.transport.mavlink_udp import CONTROL_TRIES
+
+    sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sink.bind(("127.0.0.1", 0))
+    link = MavlinkUdpLink(endpoint=f"udp:127.0.0.1:{sink.getsockname()[1]}")
+    link.open()
+    try:
+        with pytest.raises(LinkError) as e:
+            link.param_read("CTL_GAMMA", timeout_s=0.05)
+        assert str(e.value) == (f"no PARAM_VALUE for CTL_GAMMA within 0.05 s ({CONTROL_TRIES} tries): "
+                                "the board is gone or its receive queue is flooded")
+        with pytest.raises(LinkError, match=r"^no COMMAND_ACK for command 400 within 0.05 s "
+                                            rf"\({CONTROL_TRIES} tries\): the board is gone"):
+            link.command_long(400, 1.0, timeout_s=0.05)
+        sink.settimeout(1.0)
+        got = [sink.recv(4096) for _ in range(2 * CONTROL_TRIES)]   # every try was sent
+        assert len(got) == 2 * CONTROL_TRIES
+    finally:
+        link.close()
+        sink.close()

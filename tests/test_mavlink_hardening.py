@@ -424,4 +424,7 @@ def test_lockstep_under_an_unlimited_flood_at_higher_priority_finishes_identical
     else:
         lines = r.stderr.strip().splitlines()
         print(f"lockstep under a flood stopped after {wall:.1f} s: {lines[-1] if lines else ''}")
-        assert r.returncode == 2 and lines and "overflow" in lines[-1], r.stderr[-2000:]
+        # A clean stop that names the flood: the sample path reads the board's overflow
+        # counter; a configuration request lost to the full queue before the run names it too.
+        assert r.returncode == 2 and lines and ("overflow" in lines[-1] or "flooded" in lines[-1]), \
+            r.stderr[-2000:]

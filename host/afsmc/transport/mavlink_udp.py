@@ -62,6 +62,9 @@ MAV_RESULT = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPO
 MAV_PARAM_TYPE_REAL32 = 9
 _TLOG_TS = struct.Struct(">Q")
 CONTROL_TRIES = 3   # a configuration request is sent at most this many times (see _ask)
+# A request unanswered CONTROL_TRIES times: the board is gone, or its receive queue is flooded
+# (the kernel drops what arrives while it is full, the request with the rest).
+UNANSWERED = ": the board is gone or its receive queue is flooded"
 
 
 def parse_key(hex_key: str) -> bytes:
@@ -393,7 +396,7 @@ class MavlinkUdpLink(BoardLink):
             m = self._ask(msg, {"PARAM_VALUE"}, timeout_s, match=lambda m: m.param_id == name)
         if m is None:
             raise LinkError(f"no PARAM_VALUE for {name} within {timeout_s:g} s "
-                            f"({CONTROL_TRIES} tries)")
+                            f"({CONTROL_TRIES} tries){UNANSWERED}")
         return m
 
     def _raw_of(self, info, value: float) -> int:
@@ -434,7 +437,7 @@ class MavlinkUdpLink(BoardLink):
                         {"COMMAND_ACK"}, timeout_s, match=lambda a: a.command == command)
         if ack is None:
             raise LinkError(f"no COMMAND_ACK for command {command} within {timeout_s:g} s "
-                            f"({CONTROL_TRIES} tries)")
+                            f"({CONTROL_TRIES} tries){UNANSWERED}")
         return ack
 
     def command(self, command: str, timeout_s: float = 1.0) -> CommandAck:
