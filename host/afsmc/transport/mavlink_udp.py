@@ -563,19 +563,42 @@ class MavlinkUdpLink(BoardLink):
         back; other datagrams (heartbeat, status, telemetry) only go into link.tlog. A sample
         whose reply does not come within RESEND_INTERVAL_S is sent again (the same seq and
         words, a new signature), at most resend_tries(timeout_s) times in timeout_s."""
-        sock = self.sock
-        assert sock is not None
+        assert self.sock is not None
         self._send_sample_frame(sample)
-        log = self._log
-        tries = resend_tries(timeout_s)
-        interval = timeout_s / tries
-        self._settimeout(interval)  # constant: no system call per step after the first
-        sent = 1
         want = sample.seq & 0xFFFFFFFF
         tid = self._msgid_thrust_bytes
         eid = self._msgid_esc_bytes
-        sensor = sample.sensor is not None
         got: StepReply | None = None
+
+        def accept(data: bytes) -> StepReply | None:
+            nonlocal got
+            if data[7:10] == tid:
+                reply = self.decode_thrust(data)
+                if reply is not None and reply.seq == want:
+                    if sample.sensor is None:
+                        return reply
+                    got = reply      # the sensor mode's AFSMC_ESC follows it
+            elif got is not None and data[7:10] == eid:
+                e = self.decode_esc(data)
+                if e is not None and e[0] == want:
+                    return replace(got, esc_us=e[1])
+            return None
+
+        return self._await_reply(accept, lambda: sample, timeout_s)
+
+    def _await_reply(self, accept, sample_of, timeout_s: float):
+        """The receive-and-resend loop of both lockstep exchanges, after the sample's first
+        send: every datagram goes into link.tlog; accept(datagram) gives the answer or None.
+        Silence for one interval, or one interval of datagrams that are no answer (telemetry,
+        heartbeats, old replies: the board is alive), sends sample_of() again, at most
+        resend_tries(timeout_s) times in all; then no_reply_error."""
+        sock = self.sock
+        log = self._log
+        tries = resend_tries(timeout_s)
+        interval = timeout_s / tries
+        if interval != self._timeout:
+            self._settimeout(interval)  # constant: no system call per step after the first
+        sent = 1
         deadline = None
         while True:
             try:
@@ -584,36 +607,20 @@ class MavlinkUdpLink(BoardLink):
                 data = None
             except ConnectionRefusedError:
                 data = b""
-            if data is None:  # silence for one interval: the sample or its reply was lost
-                if sent >= tries:
-                    raise self.no_reply_error(sample, timeout_s, tries)
-                self._send_sample_frame(sample)
-                sent += 1
-                deadline = time.monotonic() + interval
-                continue
             if data:
                 self.datagrams_rx += 1
                 if log is not None:
                     log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
-                if data[7:10] == tid:
-                    reply = self.decode_thrust(data)
-                    if reply is not None and reply.seq == want:
-                        if not sensor:
-                            return reply
-                        got = reply      # the sensor mode's AFSMC_ESC follows it
-                elif sensor and got is not None and data[7:10] == eid:
-                    e = self.decode_esc(data)
-                    if e is not None and e[0] == want:
-                        return replace(got, esc_us=e[1])
-            # other datagrams (telemetry, heartbeats, old replies): they show the board alive
-            # but are no answer; after one interval of them, the sample is sent again
-            if deadline is None:
-                deadline = time.monotonic() + interval
-            elif time.monotonic() > deadline:
+                answer = accept(data)
+                if answer is not None:
+                    return answer
+            if data is None or (deadline is not None and time.monotonic() > deadline):
                 if sent >= tries:
-                    raise self.no_reply_error(sample, timeout_s, tries)
-                self._send_sample_frame(sample)
+                    raise self.no_reply_error(sample_of(), timeout_s, tries)
+                self._send_sample_frame(sample_of())
                 sent += 1
+                deadline = time.monotonic() + interval
+            elif deadline is None:
                 deadline = time.monotonic() + interval
 
     # ---- the lockstep hot path without per-step objects (LinkController.step_values) ----
@@ -681,55 +688,27 @@ class MavlinkUdpLink(BoardLink):
         mode, setpoint_stale, s_q4, d_hat, k) of the AFSMC_THRUST echoing seq."""
         sock = self.sock
         assert sock is not None
-        log = self._log
         frame = self.pack_sample_words(seq, time_us, words)
         try:
             sock.send(frame)
         except ConnectionRefusedError:
             sock.send(frame)
         self.datagrams_tx += 1
-        if log is not None:
-            log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
-        tries = resend_tries(timeout_s)
-        interval = timeout_s / tries
-        if interval != self._timeout:
-            self._settimeout(interval)
-        sent = 1
+        if self._log is not None:
+            self._log.write(_TLOG_TS.pack(time.time_ns() // 1000) + frame)
         want = seq & 0xFFFFFFFF
         tid = self._msgid_thrust_bytes
-        deadline = None
-        while True:
-            try:
-                data = sock.recv(4096)
-            except (socket.timeout, BlockingIOError):
-                data = None
-            except ConnectionRefusedError:
-                data = b""
-            if data is None:  # silence for one interval: the sample or its reply was lost
-                if sent >= tries:
-                    raise self.no_reply_error(Sample(seq, time_us, RawInput(*words)), timeout_s, tries)
-                self._send_sample_frame(Sample(seq, time_us, RawInput(*words)))
-                sent += 1
-                deadline = time.monotonic() + interval
-                continue
-            if data:
-                self.datagrams_rx += 1
-                if log is not None:
-                    log.write(_TLOG_TS.pack(time.time_ns() // 1000) + data)
-                if data[7:10] == tid:
-                    f = self.unpack_thrust(data)
-                    if f is not None and f[1] == want:
-                        mode = f[7]
-                        return (f[2], self._modes.get(mode) or f"?{mode}",
-                                bool(f[8] & self._flag_stale), f[3], f[4], f[5])
-            if deadline is None:
-                deadline = time.monotonic() + interval
-            elif time.monotonic() > deadline:
-                if sent >= tries:
-                    raise self.no_reply_error(Sample(seq, time_us, RawInput(*words)), timeout_s, tries)
-                self._send_sample_frame(Sample(seq, time_us, RawInput(*words)))
-                sent += 1
-                deadline = time.monotonic() + interval
+
+        def accept(data: bytes) -> tuple | None:
+            if data[7:10] == tid:
+                f = self.unpack_thrust(data)
+                if f is not None and f[1] == want:
+                    mode = f[7]
+                    return (f[2], self._modes.get(mode) or f"?{mode}",
+                            bool(f[8] & self._flag_stale), f[3], f[4], f[5])
+            return None
+
+        return self._await_reply(accept, lambda: Sample(seq, time_us, RawInput(*words)), timeout_s)
 
     # ---- the fault injector's access to the wire (afsmc.transport.faults) ----
     _board_ts = -1   # signing: the newest timestamp the board has accepted (as modelled)
