@@ -634,16 +634,81 @@ static bool in_range(int32_t v, long lo, long hi)
     return (long)v >= lo && (long)v <= hi;
 }
 
-/* The sample (seq and every word) is the one the last step answered. */
+/* The setpoint part of a sample, as both sample messages carry it: the same words at
+ * their own offsets. The board's clock wraps at 2^32 us. */
+static void get_setpoint(const uint8_t *p, size_t off_z_d, size_t off_z_d_dot, size_t off_z_d_ddot,
+                         uint32_t seq, uint64_t t_us, board_setpoint_t *sp)
+{
+    sp->seq = seq;
+    sp->z_d_um = mav_get_i32(p, off_z_d);
+    sp->z_d_dot_um_s = mav_get_i32(p, off_z_d_dot);
+    sp->z_d_ddot_um_s2 = mav_get_i32(p, off_z_d_ddot);
+    sp->time_us = (uint32_t)t_us;
+}
+
+static bool setpoint_in_range(const board_setpoint_t *sp)
+{
+    return in_range(sp->z_d_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) &&
+           in_range(sp->z_d_dot_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) &&
+           in_range(sp->z_d_ddot_um_s2, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2);
+}
+
+/* The setpoint and time of the sample the last step answered (the measurement's words are
+ * compared by the caller, per kind of sample). */
+static bool is_last_setpoint(const mav_board_t *mb, const board_setpoint_t *sp, uint64_t t_us)
+{
+    const board_t *b = mb->board;
+    return mb->have_out && b->have_sample && b->have_setpoint && mb->last_out.seq == sp->seq &&
+           b->setpoint.seq == sp->seq && b->setpoint.z_d_um == sp->z_d_um &&
+           b->setpoint.z_d_dot_um_s == sp->z_d_dot_um_s &&
+           b->setpoint.z_d_ddot_um_s2 == sp->z_d_ddot_um_s2 && mb->last_sample_time_us == t_us;
+}
+
+/* The sample (seq, setpoint and every measured word) is the one the last step answered. */
 static bool is_last_sample(const mav_board_t *mb, const board_sample_t *smp,
                            const board_setpoint_t *sp, uint64_t t_us)
 {
-    const board_t *b = mb->board;
-    return mb->have_out && b->have_sample && b->have_setpoint && mb->last_out.seq == smp->seq &&
-           b->sample.seq == smp->seq && b->sample.depth_um == smp->depth_um &&
-           b->sample.velocity_um_s == smp->velocity_um_s && b->setpoint.seq == sp->seq &&
-           b->setpoint.z_d_um == sp->z_d_um && b->setpoint.z_d_dot_um_s == sp->z_d_dot_um_s &&
-           b->setpoint.z_d_ddot_um_s2 == sp->z_d_ddot_um_s2 && mb->last_sample_time_us == t_us;
+    const board_sample_t *last = &mb->board->sample;
+    return is_last_setpoint(mb, sp, t_us) && last->seq == smp->seq &&
+           last->depth_um == smp->depth_um && last->velocity_um_s == smp->velocity_um_s;
+}
+
+static bool is_last_sensor(const mav_board_t *mb, const board_sensor_t *smp,
+                           const board_setpoint_t *sp, uint64_t t_us)
+{
+    const board_sensor_t *last = &mb->board->sensor;
+    return is_last_setpoint(mb, sp, t_us) && last->seq == smp->seq && last->d1 == smp->d1 &&
+           last->d2 == smp->d2 && last->acc_valid == smp->acc_valid &&
+           last->acc_raw == smp->acc_raw;
+}
+
+/* A sample whose setpoint the board refused (stale, repeated). In lockstep, the very sample
+ * the last step answered means the host lost our answer: the same again, through
+ * board_repeat_output (zero thrust and a neutral ESC on a board no longer ARMED), with the
+ * AFSMC_ESC too in sensor mode. Anything else is counted by the board and dropped. */
+static mav_rx_result_t on_refused_setpoint(mav_board_t *mb, bool same_as_last, bool sensor)
+{
+    board_output_t again;
+    if (!mb->lockstep || !same_as_last) {
+        return MAV_RX_BAD_VALUE;
+    }
+    again = mb->last_out;
+    board_repeat_output(mb->board, &again);
+    send_thrust(mb, &again);
+    if (sensor) {
+        send_esc(mb, &again);
+    }
+    return MAV_RX_ACCEPTED;
+}
+
+/* A sample the board took: in lockstep it is stepped at once. */
+static mav_rx_result_t on_taken_sample(mav_board_t *mb, uint64_t t_us)
+{
+    mb->last_sample_time_us = t_us;
+    if (mb->lockstep) {
+        mav_board_step(mb);
+    }
+    return MAV_RX_ACCEPTED;
 }
 
 static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
@@ -660,49 +725,22 @@ static mav_rx_result_t on_state_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     smp.seq = mav_get_u32(p, OFF(mavlink_afsmc_state_sample_t, seq));
     smp.depth_um = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, depth_um));
     smp.velocity_um_s = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, velocity_um_s));
-    sp.seq = smp.seq;
-    sp.z_d_um = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_um));
-    sp.z_d_dot_um_s = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_dot_um_s));
-    sp.z_d_ddot_um_s2 = mav_get_i32(p, OFF(mavlink_afsmc_state_sample_t, z_d_ddot_um_s2));
-    sp.time_us = (uint32_t)t_us; /* the board's clock wraps at 2^32 us */
+    get_setpoint(p, OFF(mavlink_afsmc_state_sample_t, z_d_um),
+                 OFF(mavlink_afsmc_state_sample_t, z_d_dot_um_s),
+                 OFF(mavlink_afsmc_state_sample_t, z_d_ddot_um_s2), smp.seq, t_us, &sp);
     if (!in_range(smp.depth_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
         !in_range(smp.velocity_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
-        !in_range(sp.z_d_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
-        !in_range(sp.z_d_dot_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
-        !in_range(sp.z_d_ddot_um_s2, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2)) {
+        !setpoint_in_range(&sp)) {
         board_count_drop(mb->board, BOARD_DROP_OUT_OF_RANGE);
         return MAV_RX_BAD_VALUE;
     }
     if (board_on_setpoint(mb->board, &sp) != BOARD_DROP_COUNT) {
-        if (mb->lockstep && is_last_sample(mb, &smp, &sp, t_us)) {
-            board_output_t again = mb->last_out; /* the host lost our answer: the same again */
-            board_repeat_output(mb->board, &again);
-            send_thrust(mb, &again);
-            return MAV_RX_ACCEPTED;
-        }
-        return MAV_RX_BAD_VALUE; /* counted by the board (stale, repeated) */
+        return on_refused_setpoint(mb, is_last_sample(mb, &smp, &sp, t_us), false);
     }
     if (board_on_sample(mb->board, &smp) != BOARD_DROP_COUNT) {
         return MAV_RX_BAD_VALUE;
     }
-    mb->last_sample_time_us = t_us;
-    if (mb->lockstep) {
-        mav_board_step(mb);
-    }
-    return MAV_RX_ACCEPTED;
-}
-
-/* Sensor mode: the sample is the one the last step answered. */
-static bool is_last_sensor(const mav_board_t *mb, const board_sensor_t *smp,
-                           const board_setpoint_t *sp, uint64_t t_us)
-{
-    const board_t *b = mb->board;
-    return mb->have_out && b->have_sample && b->have_setpoint && mb->last_out.seq == smp->seq &&
-           b->sensor.seq == smp->seq && b->sensor.d1 == smp->d1 && b->sensor.d2 == smp->d2 &&
-           b->sensor.acc_valid == smp->acc_valid && b->sensor.acc_raw == smp->acc_raw &&
-           b->setpoint.seq == sp->seq && b->setpoint.z_d_um == sp->z_d_um &&
-           b->setpoint.z_d_dot_um_s == sp->z_d_dot_um_s &&
-           b->setpoint.z_d_ddot_um_s2 == sp->z_d_ddot_um_s2 && mb->last_sample_time_us == t_us;
+    return on_taken_sample(mb, t_us);
 }
 
 static mav_rx_result_t on_sensor_sample(mav_board_t *mb, const mav_rx_msg_t *m)
@@ -712,6 +750,7 @@ static mav_rx_result_t on_sensor_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     board_sensor_t smp;
     uint64_t t_us;
     uint8_t flags;
+    uint16_t acc_word;
     if (p[OFF(mavlink_afsmc_sensor_sample_t, target_system)] != mb->link.sysid ||
         !for_us(mb, mb->link.sysid, p[OFF(mavlink_afsmc_sensor_sample_t, target_component)])) {
         return MAV_RX_OTHER_TARGET;
@@ -726,41 +765,23 @@ static mav_rx_result_t on_sensor_sample(mav_board_t *mb, const mav_rx_msg_t *m)
     smp.d1 = mav_get_u32(p, OFF(mavlink_afsmc_sensor_sample_t, d1));
     smp.d2 = mav_get_u32(p, OFF(mavlink_afsmc_sensor_sample_t, d2));
     smp.acc_valid = (flags & AFSMC_SENSOR_FLAG_ACC_VALID) != 0u;
-    {
-        uint16_t a = mav_get_u16(p, OFF(mavlink_afsmc_sensor_sample_t, acc_z));
-        smp.acc_raw = a <= 0x7FFFu ? (int32_t)a : (int32_t)a - 65536;
-    }
-    sp.seq = smp.seq;
-    sp.z_d_um = mav_get_i32(p, OFF(mavlink_afsmc_sensor_sample_t, z_d_um));
-    sp.z_d_dot_um_s = mav_get_i32(p, OFF(mavlink_afsmc_sensor_sample_t, z_d_dot_um_s));
-    sp.z_d_ddot_um_s2 = mav_get_i32(p, OFF(mavlink_afsmc_sensor_sample_t, z_d_ddot_um_s2));
-    sp.time_us = (uint32_t)t_us;
+    acc_word = mav_get_u16(p, OFF(mavlink_afsmc_sensor_sample_t, acc_z));
+    smp.acc_raw = acc_word <= 0x7FFFu ? (int32_t)acc_word : (int32_t)acc_word - 65536;
+    get_setpoint(p, OFF(mavlink_afsmc_sensor_sample_t, z_d_um),
+                 OFF(mavlink_afsmc_sensor_sample_t, z_d_dot_um_s),
+                 OFF(mavlink_afsmc_sensor_sample_t, z_d_ddot_um_s2), smp.seq, t_us, &sp);
     if ((flags & (uint8_t)~AFSMC_SENSOR_FLAG_ACC_VALID) != 0u || smp.d1 > MS5837_ADC_MAX ||
-        smp.d2 > MS5837_ADC_MAX ||
-        !in_range(sp.z_d_um, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
-        !in_range(sp.z_d_dot_um_s, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S) ||
-        !in_range(sp.z_d_ddot_um_s2, BOARD_ACC_MIN_UM_S2, BOARD_ACC_MAX_UM_S2)) {
+        smp.d2 > MS5837_ADC_MAX || !setpoint_in_range(&sp)) {
         board_count_drop(mb->board, BOARD_DROP_OUT_OF_RANGE);
         return MAV_RX_BAD_VALUE;
     }
     if (board_on_setpoint(mb->board, &sp) != BOARD_DROP_COUNT) {
-        if (mb->lockstep && is_last_sensor(mb, &smp, &sp, t_us)) {
-            board_output_t again = mb->last_out; /* the host lost our answer: the same again */
-            board_repeat_output(mb->board, &again);  /* (zero thrust, neutral ESC if not ARMED) */
-            send_thrust(mb, &again);
-            send_esc(mb, &again);
-            return MAV_RX_ACCEPTED;
-        }
-        return MAV_RX_BAD_VALUE;
+        return on_refused_setpoint(mb, is_last_sensor(mb, &smp, &sp, t_us), true);
     }
     if (board_on_sensor(mb->board, &smp) != BOARD_DROP_COUNT) {
         return MAV_RX_BAD_VALUE;
     }
-    mb->last_sample_time_us = t_us;
-    if (mb->lockstep) {
-        mav_board_step(mb);
-    }
-    return MAV_RX_ACCEPTED;
+    return on_taken_sample(mb, t_us);
 }
 
 static mav_rx_result_t on_sim_time(mav_board_t *mb, const mav_rx_msg_t *m)
