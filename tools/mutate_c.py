@@ -52,10 +52,12 @@ MODULES = {
         "sources": ["firmware/core/afsmc.c", "firmware/core/fixed.c", "firmware/include/afsmc/fixed.h"],
         "build": ["build/host/libafsmc.so", "build/host/golden_runner",
                   "build/host/tests/test_afsmc", "build/host/tests/test_fixed",
-                  "build/host/tests/test_fixed_edges"],
+                  "build/host/tests/test_fixed_edges", "build/host/tests/test_fx_mul"],
         "old": [],
+        # test_fx_mul: fixed.h's 16x16 product form (FX_MUL16 = 1, the M0+'s) built on the
+        # host, against the exact product: the only host build that compiles that branch
         "tests": [["build/host/tests/test_afsmc"], ["build/host/tests/test_fixed"],
-                  ["build/host/tests/test_fixed_edges"],
+                  ["build/host/tests/test_fixed_edges"], ["build/host/tests/test_fx_mul"],
                   PYTEST + ["tests/test_core_exact.py", "tests/test_core_configure_edges.py",
                             "tests/test_golden_outputs.py", "-k", "not closed_loop",
                             "tests/test_core_binding.py"]],

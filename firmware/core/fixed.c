@@ -6,8 +6,6 @@
 #include <limits.h>
 #include <stddef.h>
 
-#define AFSMC_FX_ONE_Q30_ ((int32_t)1 << 30)
-
 /* The out-of-line functions of fixed.h: each is its inline form (fx_*_i, in fixed.h), so a
  * caller may take either with the same result. */
 int64_t fx_add_sat_s64(int64_t a, int64_t b, bool *sat) { return fx_add_sat_s64_i(a, b, sat); }

@@ -80,6 +80,19 @@ CASE(udiv_round_at_its_edges)
     CHECK(fx_udiv_round_u64(7u, 0u) == UINT64_MAX, "d = 0");
 }
 
+CASE(signed_views_of_unsigned_words_are_their_twos_complement_at_every_edge)
+{
+    /* fx_s32/fx_s64 at their branch point INT_MAX and on both sides of it */
+    CHECK(fx_s32(0u) == 0 && fx_s32(1u) == 1, "0, 1");
+    CHECK(fx_s32(0x7fffffffu) == INT32_MAX, "INT32_MAX");
+    CHECK(fx_s32(0x80000000u) == INT32_MIN, "2^31 -> INT32_MIN");
+    CHECK(fx_s32(0xfffffffeu) == -2 && fx_s32(0xffffffffu) == -1, "-2, -1");
+    CHECK(fx_s64(0u) == 0 && fx_s64(1u) == 1, "0, 1 (64)");
+    CHECK(fx_s64(0x7fffffffffffffffu) == INT64_MAX, "INT64_MAX");
+    CHECK(fx_s64(0x8000000000000000u) == INT64_MIN, "2^63 -> INT64_MIN");
+    CHECK(fx_s64(UINT64_MAX - 1u) == -2 && fx_s64(UINT64_MAX) == -1, "-2, -1 (64)");
+}
+
 int main(void)
 {
     RUN(rshift_round_u64_shift_counts_beyond_63_are_63);
@@ -87,5 +100,6 @@ int main(void)
     RUN(add_sat_s64_at_one_past_each_end);
     RUN(clamp_s64_and_sat_s64_to_s32_at_the_bounds);
     RUN(udiv_round_at_its_edges);
+    RUN(signed_views_of_unsigned_words_are_their_twos_complement_at_every_edge);
     return ctest_summary();
 }
