@@ -27,7 +27,7 @@ FUZZ_CORE   := firmware/core/fixed.c firmware/core/afsmc.c
 FUZZ_BOARD  := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c $(FUZZ_IO_SRC)
 FUZZ_HDRS   := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/mavlink/*.h tests/fuzz/*.h \
                           firmware/sensor/*.h firmware/estimator/*.h firmware/thrust/*.h) $(GEN_C_HDR)
-FUZZ_TARGETS := can mavlink core params
+FUZZ_TARGETS := can mavlink core params sensor
 FUZZ_BINS   := $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS))
 
 HAVE_CLANG := $(shell command -v $(FUZZ_CC) >/dev/null 2>&1 && echo yes)
@@ -51,6 +51,11 @@ $(FUZZ_DIR)/fuzz_params: tests/fuzz/fuzz_params.c firmware/board/board.c firmwar
 $(FUZZ_DIR)/fuzz_mavlink: tests/fuzz/fuzz_mavlink.c $(FUZZ_MAV_SRC) firmware/board/board.c $(FUZZ_IO_SRC) $(FUZZ_CORE) $(FUZZ_HDRS) $(FUZZ_MAV_HDR) firmware/fuzz.mk
 	@mkdir -p $(@D)
 	$(FUZZ_CC) $(FUZZ_MAV) -o $@ tests/fuzz/fuzz_mavlink.c $(FUZZ_MAV_SRC) firmware/board/board.c $(FUZZ_IO_SRC) $(FUZZ_CORE)
+
+$(FUZZ_DIR)/fuzz_sensor: tests/fuzz/fuzz_sensor.c $(FUZZ_IO_SRC) firmware/core/fixed.c $(FUZZ_HDRS) firmware/fuzz.mk
+	@mkdir -p $(@D)
+	$(FUZZ_CC) $(FUZZ_C99) -o $@ tests/fuzz/fuzz_sensor.c firmware/sensor/ms5837.c firmware/sensor/sensor_health.c \
+	  firmware/estimator/depth_est.c firmware/core/fixed.c
 
 .PHONY: fuzz fuzz-build
 fuzz-build: $(FUZZ_BINS)

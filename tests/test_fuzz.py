@@ -15,7 +15,7 @@ import pytest
 
 from support import REPO_ROOT
 
-TARGETS = ("can", "mavlink", "core", "params")
+TARGETS = ("can", "mavlink", "core", "params", "sensor")
 BUILD = REPO_ROOT / "build" / "fuzz"
 FUZZ_TEST_S = int(os.environ.get("FUZZ_TEST_S", "10"))
 

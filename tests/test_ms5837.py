@@ -112,3 +112,18 @@ def test_encode_refuses_pressures_and_temperatures_outside_the_rating():
         m.encode(m.DEFAULT_PROM, 30001.0, 15.0)
     with pytest.raises(ValueError, match="-40..85"):
         m.encode(m.DEFAULT_PROM, 1000.0, 90.0)
+
+
+def test_second_order_pressure_reaches_its_documented_extreme_without_overflow():
+    # A finding of the sensor fuzz target (tests/fuzz/regressions/sensor/
+    # second-order-pressure-beyond-2-25): the second order's P2 goes beyond the 2^25 the
+    # overflow contract once claimed (PROM words 59881, D1 15329761, D2 1792: P2 -35991141).
+    # Its largest magnitude over every PROM and 24-bit word is -61721105 < 2^26 (ms5837.h),
+    # refused as out of range, and the firmware and the host model agree on it exactly.
+    cases = [((59881,) * 7, 15329761, 1792, -189467, -35991141),
+             ((0, 0, 65535, 65535, 0, 65535, 65535), m.ADC_MAX, 1, -227368, -61721105)]
+    for prom, d1, d2, temp2, p2 in cases:
+        rc, r = io_lib.compensate(prom, d1, d2)
+        assert (rc, r.temp_cdeg, r.p_dmbar) == (5, temp2, p2)
+        assert m.compensate(prom, d1, d2) == (temp2, p2)
+        assert abs(r.p_dmbar) < 2 ** 26 and abs(r.p1_dmbar) < 2 ** 23

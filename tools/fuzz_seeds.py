@@ -113,9 +113,46 @@ def params_seeds() -> dict[str, bytes]:
             "refusals": op(0, 21, 1) + op(0, 20, 0) + op(2, 0, 0) + op(0, 99, 5) + op(0, 9, 0)}
 
 
+def sensor_seeds() -> dict[str, bytes]:
+    """fuzz_sensor.c: [mode] [configuration] then 9-byte steps [op] [D1 3] [D2 3] [acc 2];
+    the words of the sensor model the sensor-mode tests use (a Bar30 at 50 Hz, stepped every
+    control period of 2 ms: op's ticks are 10 periods, bit 0 an accelerometer word)."""
+    import random
+
+    import numpy as np
+
+    from afsmc.sensors import ms5837
+
+    # level and still: a specific force of -g, -16384 counts at the default 1/16384 g LSB
+    still = 32768 - 16384
+
+    def step(d1: int, d2: int, op: int = (10 << 3) | 1, acc: int = still) -> bytes:
+        return bytes([op]) + d1.to_bytes(3, "little") + d2.to_bytes(3, "little") + acc.to_bytes(2, "little")
+
+    model = ms5837.Ms5837Model()
+    rng = np.random.default_rng(3)
+    dive = [model.words(0.02 * k, 0.2 + 0.002 * k, rng) for k in range(60)]
+    defaults = bytes([0, 7, 0, 0])            # the datasheet's PROM, no word replaced
+    example = step(4958179, 6815414)          # the datasheet's worked example (3999.8 mbar)
+    words = (bytes([1 | 2 | 4 | 8 | 16]) + b"".join(struct.pack("<H", w) for w in ms5837.DEFAULT_PROM)
+             + struct.pack("<iiIIii", 19661, 2621, 2000, 20000, 153229 * 256, 9_806_650)
+             + struct.pack("<III", 200_000, 500_000, 24) + struct.pack("<Ii", 1_025_000, 10133))
+    g = random.Random(5)
+    return {"dive": defaults + b"".join(step(*w) for w in dive),
+            "datasheet_example": defaults + example * 20,
+            "stuck": defaults + b"".join(step(*w) for w in dive[:10]) + step(*dive[10]) * 30,
+            "outage_rearm": (defaults + b"".join(step(*w) for w in dive[:10]) + step(0, 0) * 12
+                             + step(*dive[20], op=(10 << 3) | 3) + b"".join(step(*w) for w in dive[21:30])),
+            "garbage": (defaults + b"".join(step(*w) for w in dive[:10])
+                        + b"".join(step(g.randrange(1 << 24), g.randrange(1 << 24)) for _ in range(20))
+                        + b"".join(step(*w) for w in dive[30:40])),
+            "all_words": words + b"".join(step(*w) for w in dive[:30])}
+
+
 def main() -> None:
     for target, seeds in (("can", can_seeds()), ("mavlink", mavlink_seeds()),
-                          ("core", core_seeds()), ("params", params_seeds())):
+                          ("core", core_seeds()), ("params", params_seeds()),
+                          ("sensor", sensor_seeds())):
         d = OUT / target
         d.mkdir(parents=True, exist_ok=True)
         for name, data in seeds.items():

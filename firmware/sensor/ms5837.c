@@ -62,7 +62,8 @@ ms5837_status_t ms5837_compensate(const uint16_t prom[MS5837_PROM_WORDS], uint32
     if (d1 > MS5837_ADC_MAX || d2 > MS5837_ADC_MAX) {
         return MS5837_E_ADC_RANGE;
     }
-    /* first order: |dT| < 2^25; |dT C6| < 2^41; |C4 dT| < 2^41; |D1 SENS| < 2^24 2^34 */
+    /* first order: |dT| < 2^25; |dT C6| < 2^41; |C4 dT| < 2^41; |D1 SENS| < 2^24 2^34
+     * (the bounds of every term: ms5837.h, Overflow contract) */
     d_t = (int64_t)d2 - (int64_t)prom[5] * 256;
     temp = 2000 + fl(d_t * (int64_t)prom[6], 23u);
     off = (int64_t)prom[2] * 65536 + fl((int64_t)prom[4] * d_t, 7u);
@@ -70,7 +71,7 @@ ms5837_status_t ms5837_compensate(const uint16_t prom[MS5837_PROM_WORDS], uint32
     p1 = fl(fl((int64_t)d1 * sens, 21u) - off, 13u);
 
     /* second order (the 30BA's table): every term is a square, >= 0 */
-    dtemp = temp - 2000;                        /* |.| < 2^19: squares < 2^38 */
+    dtemp = temp - 2000;                        /* |.| < 2^18: squares < 2^36 */
     if (temp < 2000) {
         ti = fl(3 * d_t * d_t, 33u);            /* 3 dT^2 < 2^52 */
         offi = fl(3 * dtemp * dtemp, 1u);
@@ -86,7 +87,7 @@ ms5837_status_t ms5837_compensate(const uint16_t prom[MS5837_PROM_WORDS], uint32
         senst = 0;
     }
     off2 = off - offi;
-    sens2 = sens - senst;                       /* |SENS2| < 2^35 */
+    sens2 = sens - senst;                       /* |SENS2| < 2^38: |D1 SENS2| < 2^62 */
     p2 = fl(fl((int64_t)d1 * sens2, 21u) - off2, 13u);
 
     out->d_t = (int32_t)d_t;

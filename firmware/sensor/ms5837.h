@@ -19,10 +19,16 @@
  * datasheet: P = 39998 follows from either value).
  *
  * Overflow contract. For any D1, D2 in 0..2^24-1 and any C1..C6 in 0..65535 every
- * intermediate fits int64 with room to spare (|dT| < 2^25, |D1 SENS| < 2^59, the second-
- * order squares < 2^39), and P, TEMP fit int32 (|P| < 2^25, |TEMP| < 2^19): the functions
- * never overflow and never saturate. Values outside the rated range are reported, not
- * clipped (MS5837_E_RANGE), so a caller can tell a broken conversion from a deep dive.
+ * intermediate fits int64 (|dT| < 2^25, 3 dT^2 < 2^52; |TEMP - 2000| < 2^18, so the
+ * second-order terms are < 2^40 and |OFF2|, |SENS2| < 2^38; |D1 SENS2| < 2^62, the
+ * tightest), and the results
+ * fit int32: |P1| < 2^23, |TEMP|, |TEMP2| < 2^18, |P2| < 2^26. The second order's P2 can
+ * reach 2^26 where the first order's P cannot: its largest magnitude, -61721105 (TEMP2
+ * -227368), is at C1 = C4 = 0, C2 = C3 = C5 = C6 = 65535, D1 = 2^24 - 1, D2 = 1 (found by
+ * fuzzing, tests/fuzz/fuzz_sensor.c: an earlier version of this note said |P| < 2^25).
+ * The functions never overflow and never saturate. Values outside the rated range are
+ * reported, not clipped (MS5837_E_RANGE), so a caller can tell a broken conversion from a
+ * deep dive.
  */
 #ifndef AFSMC_MS5837_H
 #define AFSMC_MS5837_H
