@@ -1,7 +1,8 @@
 """Sensor faults in SIL over MAVLink/UDP (no VM needed): the Bar30's conversions are faulted
 before the link, the board judges them (protocol/FAULTS.md), and metrics.json's faults object
 says what was injected, what the board counted, when it failed safe and when the host
-re-armed it. Deterministic: the same scenario gives the same thrust words."""
+re-armed it. Deterministic: the same scenario gives the same thrust words. The link faults
+work in the sensor mode too, alone or with the sensor faults.""" 
 
 from __future__ import annotations
 
@@ -59,9 +60,82 @@ def test_a_stuck_sensor_is_refused_after_its_repeats_and_never_rearms_into_its_s
     assert f["windows"][0]["recover_s"] is not None
 
 
-def test_link_faults_are_refused_in_the_sensor_mode_with_the_reason(tmp_path):
-    r = _sil(tmp_path, "--fault", "loss=0.01", ok=False)
-    assert "link faults (loss) are not injected in the sensor mode" in r["stderr"]
+LINK = ("--fault", "loss=0.02", "--fault", "delay=1:1", "--fault", "duplicate=0.02",
+        "--fault", "reorder=0.02", "--fault", "corrupt=0.02", "--fault", "outage=1:0.1")
+
+
+def test_link_faults_in_the_sensor_mode_are_deterministic_for_a_seed(built, tmp_path):
+    """The injector speaks the sensor samples too (AFSMC_SENSOR_SAMPLE out, AFSMC_THRUST and
+    its AFSMC_ESC back as one reply): the same seed, the same faults and thrust words."""
+    a = _sil(tmp_path / "a", *LINK, "--seed", "7")
+    b = _sil(tmp_path / "b", *LINK, "--seed", "7")
+    c = _sil(tmp_path / "c", *LINK, "--seed", "8")
+    fa, fb = a["faults"], b["faults"]
+    assert a["u_sha256"] == b["u_sha256"] and c["u_sha256"] != a["u_sha256"]
+    assert fa["injected"] == fb["injected"] and fa["board_counted"] == fb["board_counted"]
+    assert fa["injected"] != c["faults"]["injected"]
+    assert set(fa["injected"]) == {"loss", "delay", "duplicate", "reorder", "corrupt", "outage"}
+    # the injector predicted every reply the board sent, and the host's CRC caught every
+    # corrupted one
+    assert fa["host"]["replies_unexpected"] == 0 and fa["host"]["corrupt_undetected"] == 0
+    assert fa["host"]["corrupt_caught_by_crc"] == fa["injected"]["corrupt"]["from_board"] > 0
+    # the outage: the board's watchdog, not its sensor check (0.2 s), trips 22 ms after the
+    # last sample that reached it (at the latest 0.998 s: with the delays and losses here it
+    # came at 0.996 s), at most 20 ms into it; the policy re-arms
+    assert fa["failsafe"]["after_last_sample_s"] == [pytest.approx(0.022, abs=1e-9)]
+    assert fa["failsafe"]["board_time_s"] == [pytest.approx(1.018, abs=1e-9)]
+    assert fa["board_counted"]["watchdog_trips"] == 1 and fa["board_counted"]["sensor_lost"] == 0
+    assert fa["rearms"] == 1 and a["board"]["mode_at_end"] == "ARMED"
+
+
+def test_the_board_counts_duplicated_sensor_samples_as_repeats_and_steps_once_each(built, tmp_path):
+    m = _sil(tmp_path, "--fault", "duplicate=0.05@to_board", "--seed", "4")
+    f = m["faults"]
+    dups = f["injected"]["duplicate"]["to_board"]
+    assert dups > 50
+    assert f["board_counted"]["drop_repeated_seq"] == dups
+    # one step per sample, but for the first 10 periods: forced zero until the estimator
+    # starts from the second conversion (20 ms), which agrees with the held first one
+    assert f["board_counted"]["steps"] == 3 * 500 - 10
+    assert f["host"]["replies_expected"] == 3 * 500 + dups   # a repeat is answered again
+    assert f["host"]["esc_stale_ignored"] == dups             # the second answer is not news
+    assert f["board_counted"]["baro_stuck"] == f["board_counted"]["sensor_lost"] == 0
+
+
+def test_corrupted_sensor_samples_never_step_the_board(built, tmp_path):
+    m = _sil(tmp_path, "--fault", "corrupt=0.05", "--seed", "3")
+    f = m["faults"]
+    inj = f["injected"]["corrupt"]
+    assert inj["to_board"] > 50 and inj["from_board"] > 50
+    c = f["board_counted"]
+    # every intact sample was answered (the injector's prediction, met), no corrupted one was
+    assert f["host"]["replies_expected"] == 3 * 500 - inj["to_board"]
+    assert c["steps"] <= 3 * 500 - inj["to_board"] - 10
+    # refused by the board's parser: a bad CRC, or garbage bytes when a flip hit the framing
+    assert 0 < c["link_rx_bad_crc"] <= inj["to_board"] and c["link_rx_garbage"] > 0
+    assert f["host"]["corrupt_caught_by_crc"] == inj["from_board"]
+    # a lost sample is a conversion the board did not get: never 10 in a row here
+    assert c["sensor_lost"] == 0 and c["baro_implausible"] == 0
+
+
+def test_in_an_outage_the_sensor_mode_esc_holds_then_the_thrust_is_neutral(built, tmp_path):
+    _sil(tmp_path, "--fault", "outage=1:0.1", "--fault", "esc_hold_s=0.01", "--fault", "rearm=never")
+    import numpy as np
+
+    tr = np.loadtxt(tmp_path / "trace.csv", delimiter=",", skiprows=1)
+    t, u = tr[:, 0], tr[:, 5]
+    last = u[np.isclose(t, 0.998)][0]            # the last command, received at 0.998 s
+    held = u[(t > 0.999) & (t < 1.0079)]
+    assert last != 0.0 and np.all(held == last)  # held for 10 ms after it (5 periods)
+    assert np.all(u[t >= 1.0079] == 0.0)         # then neutral; FAILSAFE replies after: zero
+
+
+def test_sensor_and_link_faults_mix_in_one_run(built, tmp_path):
+    m = _sil(tmp_path, "--fault", "sensor_off=1:0.5", "--fault", "loss=0.01", "--seed", "2")
+    f = m["faults"]
+    assert f["injected"]["sensor"] == {"sensor_off": 25} and f["injected"]["loss"]["to_board"] > 0
+    assert f["board_counted"]["sensor_lost"] >= 1 and f["rearms"] >= 1
+    assert m["board"]["mode_at_end"] == "ARMED"
 
 
 def test_garbage_words_cost_exactly_what_a_dead_sensor_costs(built, tmp_path):

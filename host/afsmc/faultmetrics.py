@@ -55,18 +55,25 @@ def window_costs(t: np.ndarray, err: np.ndarray, windows: list[dict[str, Any]],
 
 
 def faults_object(cfg: FaultConfig, ctrl, trace, fault_free: dict[str, Any],
-                  report_end, dt_s: float) -> dict[str, Any]:
+                  report_end, dt_s: float, sensor_mode: bool = False) -> dict[str, Any]:
+    """The `faults` object of a run with link faults (and, in the sensor mode, sensor faults
+    too: then `injected.sensor` and the board's sensor counters as well)."""
     st = ctrl.stats
     threshold = 2.0 * fault_free["max_error_late_m"]
     windows = window_costs(trace.t, trace.error, fault_windows(cfg), threshold,
                            float(trace.t[-1]) if trace.t.size else 0.0)
     counters = report_end.counters if report_end is not None else {}
-    board = {k: int(counters[k]) for k in BOARD_COUNTERS if k in counters}
+    names = BOARD_COUNTERS + (SENSOR_COUNTERS[:4] if sensor_mode else ())
+    board = {k: int(counters[k]) for k in names if k in counters}
+    injected = ctrl.injected()
+    sensor = {k: v for k, v in (getattr(trace, "sensor_faults_injected", None) or {}).items() if v}
+    if sensor:
+        injected["sensor"] = sensor
     probes = [e for e in st.events if e["event"] == "failsafe_probe"]
     rms = float(np.sqrt(np.mean(np.square(trace.error)))) if trace.t.size else 0.0
     return {
         "config": cfg.describe(),
-        "injected": ctrl.injected(),
+        "injected": injected,
         "board_counted": board,
         "board_counted_note": ("the board's counters at the end of the run"
                                + (" (since its last restart)" if cfg.board_reset else "")),

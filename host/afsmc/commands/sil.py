@@ -178,7 +178,7 @@ class _HostWork:
 
 
 def run(args: argparse.Namespace) -> int:
-    from afsmc.faultspec import LINK_KINDS, cli_overrides
+    from afsmc.faultspec import cli_overrides
 
     args.overrides = [*args.overrides, *cli_overrides(getattr(args, "fault", []) or [],
                                                       getattr(args, "seed", None))]
@@ -193,11 +193,6 @@ def run(args: argparse.Namespace) -> int:
         if sc.faults.active and args.mode != "lockstep":
             raise UserError(f"{sc.name}: faults are injected in lockstep only (the injector "
                             f"decides every loss itself there); drop --realtime")
-        if sc.faults.link_active and sc.sensor_mode:
-            kinds = [k for k in sc.faults.given if k in LINK_KINDS]
-            raise UserError(f"{sc.name}: link faults ({', '.join(kinds)}) are not injected in "
-                            f"the sensor mode yet (the injector speaks the state sample); the "
-                            f"sensor faults are (protocol/FAULTS.md)")
     out = Path(args.out).resolve()
     many = len(names) > 1
     outs = {sc.name: (out / sc.name if many else out) for sc in scenarios}
@@ -421,7 +416,8 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         from afsmc.faultmetrics import faults_object
 
         metrics["faults"] = faults_object(faults, ctrl, trace, _reference_metrics(scenario),
-                                          report_end, scenario.sim.control_dt_s)
+                                          report_end, scenario.sim.control_dt_s,
+                                          sensor_mode=scenario.sensor_mode)
     elif scenario.faults.sensor_active:
         from afsmc.faultmetrics import sensor_faults_object
 

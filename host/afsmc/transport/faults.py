@@ -31,6 +31,7 @@ What the vehicle does (protocol/FAULTS.md):
 
 from __future__ import annotations
 
+import math
 import random
 from dataclasses import dataclass, field
 from typing import Any, Callable
@@ -39,8 +40,12 @@ from afsmc.controller import ControlInput, ControlOutput
 from afsmc.errors import UserError
 from afsmc.faultspec import FaultConfig, Window
 from afsmc.firmware import convert
-from afsmc.transport.base import (BoardLink, BoardMode, LinkError, Sample, StepReply, arm,
-                                  configure_board)
+from afsmc import params
+from afsmc.firmware.convert import RawInput
+from afsmc.transport.base import (BoardLink, BoardMode, LinkError, Sample, SensorWords, StepReply,
+                                  arm, configure_board)
+
+THR_US_NEUTRAL = 1500   # the ESC's neutral pulse (firmware/thrust/thrust_map.h THR_US_NEUTRAL)
 
 DIRS = ("to_board", "from_board")
 COUNTED = ("loss", "burst_loss", "delay", "duplicate", "reorder", "corrupt", "outage", "bus_off")
@@ -182,6 +187,7 @@ class FaultyLinkController:
         self._cmd_seq = -1
         self._cmd_t: float | None = None
         self._cmd_word = 0
+        self._cmd_esc = THR_US_NEUTRAL   # the sensor mode's ESC pulse (us) with that word
         self._tel = (0, 0, 0)
         # the host's view and recovery
         self.known_mode: BoardMode | str = BoardMode.ARMED
@@ -233,7 +239,37 @@ class FaultyLinkController:
 
     # ---- one control step ----
     def step(self, inp: ControlInput) -> ControlOutput:
-        t = inp.t_s
+        """The state mode: the state sample out, the thrust (through the ESC model) back."""
+        sample = Sample(seq=self.seq, time_us=convert.round_half_away(inp.t_s * 1e6),
+                        raw=convert.quantise_input(inp))
+        word, _esc = self._exchange(inp.t_s, sample)
+        s_q4, d_hat, kk = self._tel
+        return ControlOutput(u_N=convert.thrust_N(word), s_m_s=convert.s_m_s(s_q4),
+                             d_hat_N=convert.force_N(d_hat), K_N=convert.force_N(kk), u_raw=word)
+
+    def step_sensor(self, inp) -> "object":
+        """The sensor mode (afsmc.sensor_mode.SensorInput): the setpoint and the raw sensor
+        words of one period out, through the same injector (on CAN a step is SETPOINT_POS,
+        SETPOINT_ACC, SENSOR_BARO when a conversion ended, SENSOR_IMU, the trigger, last; on
+        MAVLink one AFSMC_SENSOR_SAMPLE); the thrust word and the ESC command back (one
+        reply: THRUST and its ESC), through the ESC model: the pulse held as the thrust is,
+        then neutral."""
+        from afsmc.sensor_mode import SensorOutput
+
+        raw = RawInput(0, 0, convert.quantise(inp.z_d_m, convert.UM),
+                       convert.quantise(inp.z_d_dot_m_s, convert.UM),
+                       convert.quantise(inp.z_d_ddot_m_s2, convert.UM))
+        sample = Sample(seq=self.seq, time_us=convert.round_half_away(inp.t_s * 1e6), raw=raw,
+                        sensor=SensorWords(inp.d1, inp.d2, inp.acc_raw))
+        word, esc = self._exchange(inp.t_s, sample)
+        s_q4, d_hat, kk = self._tel
+        return SensorOutput(u_N=convert.thrust_N(word), esc_us=float(esc), s_m_s=convert.s_m_s(s_q4),
+                            d_hat_N=convert.force_N(d_hat), K_N=convert.force_N(kk),
+                            depth_est_m=math.nan, velocity_est_m_s=math.nan, u_raw=word,
+                            esc_raw=esc)
+
+    def _exchange(self, t: float, sample: Sample) -> tuple[int, int]:
+        """One step through the injector; the (thrust word, ESC pulse in us) the plant gets."""
         k = self.k
         link = self.link
         st = self.stats
@@ -251,8 +287,7 @@ class FaultyLinkController:
             self._busoff_state = False
             self._event(t, "bus_restarted")
         cut = cut or busoff
-        t_us = convert.round_half_away(t * 1e6)
-        sample = Sample(seq=self.seq, time_us=t_us, raw=convert.quantise_input(inp))
+        t_us = sample.time_us
         # to the board: this step's unit, decided now, delivered when due
         parts = link.fault_pack(sample)
         ch = self.ch["to_board"]
@@ -287,7 +322,7 @@ class FaultyLinkController:
             if not is_state or bits is not None or not ok:
                 continue
             sm = s.seq % self.M
-            if self._board_takes(sm, s.raw):
+            if self._board_takes(sm, (s.raw, s.sensor)):
                 expected.append(sm)
                 self._full[sm] = s.seq
                 delivered_state = True
@@ -304,6 +339,10 @@ class FaultyLinkController:
                                 f"{sorted(expected)} at t = {t:.3f} s within {self.timeout:g} s "
                                 f"(the injector's model of the board expected one)")
             reply, raw = got
+            if sample.sensor is not None and reply.esc_us is None:
+                raise LinkError(f"{link.name}: faults: the board answered sample seq {reply.seq} "
+                                f"at t = {t:.3f} s without an ESC command: is "
+                                f"{params.by_host_role('board_mode').name} = 1 (sensor mode)?")
             if reply.seq not in expected:
                 st.replies_unexpected += 1
                 continue
@@ -337,6 +376,7 @@ class FaultyLinkController:
             self._cmd_seq = full
             self._cmd_t = t
             self._cmd_word = int(r.thrust_uN)
+            self._cmd_esc = THR_US_NEUTRAL if r.esc_us is None else int(r.esc_us)
             applied = True
             self.last_mode = r.mode
             self._seen_mode(t, r.mode)
@@ -345,13 +385,13 @@ class FaultyLinkController:
             if r.s_q4 is not None:
                 self._tel = (r.s_q4, r.d_hat_uN or 0, r.k_uN or 0)
         if applied:
-            word = self._cmd_word
+            word, esc = self._cmd_word, self._cmd_esc
         elif self._cmd_t is not None and t - self._cmd_t < self.cfg.esc_hold_s - 1e-9:
             # non-neutral until exactly esc_hold_s after the last command (whole periods)
-            word = self._cmd_word
+            word, esc = self._cmd_word, self._cmd_esc
             st.esc_hold_steps += 1
         else:
-            word = 0
+            word, esc = 0, THR_US_NEUTRAL
             st.esc_neutral_steps += 1
         # the bench's probe of the watchdog (not the host's policy: status requests are
         # not faulted): once no sample has reached the board for about its watchdog time
@@ -365,9 +405,7 @@ class FaultyLinkController:
             self._recover(t, applied)
         self.k += 1
         self.seq += 1
-        s_q4, d_hat, kk = self._tel
-        return ControlOutput(u_N=convert.thrust_N(word), s_m_s=convert.s_m_s(s_q4),
-                             d_hat_N=convert.force_N(d_hat), K_N=convert.force_N(kk), u_raw=word)
+        return word, esc
 
     def _seen_mode(self, t: float, mode) -> None:
         if mode == self.known_mode:

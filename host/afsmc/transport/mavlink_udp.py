@@ -752,7 +752,11 @@ class MavlinkUdpLink(BoardLink):
         self._board_ts = ts
         return True
 
+    _fault_sensor = False   # the sensor mode's samples were packed: replies carry an ESC
+
     def fault_pack(self, sample: Sample) -> list:
+        if sample.sensor is not None:
+            self._fault_sensor = True
         return [self.encode_sample(sample)]
 
     def fault_part_bits(self, part) -> int:
@@ -780,7 +784,22 @@ class MavlinkUdpLink(BoardLink):
         return out
 
     def fault_recv(self, timeout_s: float):
-        return self._recv_thrust(timeout_s)
+        """(AFSMC_THRUST, its datagram); in the sensor mode with the pulse of the AFSMC_ESC
+        that the board sends right after it (one reply: a fault decides for both)."""
+        got = self._recv_thrust(timeout_s)
+        if got is None or not self._fault_sensor:
+            return got
+        reply, data = got
+        deadline = time.monotonic() + timeout_s
+        while True:
+            d = self._recv_datagram(deadline - time.monotonic())
+            if d is None:
+                return reply, data  # no ESC: the injector names the step
+            e = self.decode_esc(d)
+            if e is not None and e[0] == reply.seq:
+                return replace(reply, esc_us=e[1]), data
+            if time.monotonic() >= deadline:
+                return reply, data
 
     def fault_corrupt_reply(self, raw, bits: list[int]) -> bool:
         return self.decode_thrust(self._flip(raw, bits)) is None

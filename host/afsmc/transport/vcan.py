@@ -506,12 +506,23 @@ class VcanLink(BoardLink):
     ERR_PROT_LOC_CRC_SEQ = 0x08
 
     def fault_pack(self, sample: Sample) -> list:
+        """The frames send_sample puts on the bus, the trigger last: STATE, or in the sensor
+        mode SENSOR_IMU (after SENSOR_BARO when a conversion ended)."""
         r = sample.raw
         seq = sample.seq % 256
-        return [self.encode("SETPOINT_POS", z_d=r.z_d_um, z_d_dot=r.z_d_dot_um_s, seq=seq),
-                self.encode("SETPOINT_ACC", z_d_ddot=r.z_d_ddot_um_s2, seq=seq,
-                            time=sample.time_us % (1 << 32)),
-                self.encode("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq)]
+        frames = [self.encode("SETPOINT_POS", z_d=r.z_d_um, z_d_dot=r.z_d_dot_um_s, seq=seq),
+                  self.encode("SETPOINT_ACC", z_d_ddot=r.z_d_ddot_um_s2, seq=seq,
+                              time=sample.time_us % (1 << 32))]
+        sn = sample.sensor
+        if sn is None:
+            frames.append(self.encode("STATE", depth=r.depth_um, velocity=r.velocity_um_s, seq=seq))
+            return frames
+        self._sensor_mode = True   # the replies: THRUST, then its ESC
+        if sn.d1 or sn.d2:
+            frames.append(self.encode("SENSOR_BARO", d1=sn.d1, d2=sn.d2, seq=seq))
+        frames.append(self.encode("SENSOR_IMU", acc_z=0 if sn.acc_raw is None else sn.acc_raw,
+                                  seq=seq, acc_valid=int(sn.acc_raw is not None)))
+        return frames
 
     def fault_part_bits(self, part) -> int:
         # a classic data frame: SOF, 11-bit ID, RTR, IDE, r0, DLC, data, 15-bit CRC
