@@ -80,3 +80,29 @@ def test_a_dead_sensor_over_vcan_fails_safe_on_time_and_is_counted_in_the_can_fr
     assert f["failsafe"]["at_s"][0] == pytest.approx(1.182, abs=1e-9)
     assert f["board_counted"]["sensor_lost"] == f["failsafe"]["entries_seen"] == f["rearms"] >= 1
     assert m["board"]["mode_at_end"] == "ARMED" and m["board"]["faults"]["sensor"] is False
+
+
+SENSOR_LINK = ("--fault", "loss=0.02", "--fault", "corrupt=0.01", "--fault", "outage=1:0.1",
+               "--seed", "7")
+
+
+def test_link_faults_over_vcan_in_the_sensor_mode_are_deterministic_and_what_the_board_counted(
+        vcan0, artifacts):
+    """The injector on the sensor mode's frames (SETPOINT_POS, SETPOINT_ACC, SENSOR_BARO when
+    a conversion ended, SENSOR_IMU the trigger; back THRUST and its ESC as one reply)."""
+    a = afsmc_sil(artifacts / "sfa", *SENSOR_LINK, scenario="t200-bar30")
+    b = afsmc_sil(artifacts / "sfb", *SENSOR_LINK, scenario="t200-bar30")
+    assert a["u_sha256"] == b["u_sha256"]
+    f = a["faults"]
+    inj, c = f["injected"], f["board_counted"]
+    assert inj == b["faults"]["injected"] and c == b["faults"]["board_counted"]
+    # each corrupted frame (either way) put one error frame on the bus, the board read them all
+    assert c["bus_errors"] == inj["corrupt"]["to_board"] + inj["corrupt"]["from_board"] > 0
+    # a lost setpoint half, or a SENSOR_BARO whose SENSOR_IMU was lost
+    assert c["drop_unpaired"] > 0 and c["bus_off"] == 0 and c["link_lost"] == 0
+    assert f["host"]["replies_unexpected"] == 0
+    fs = f["failsafe"]
+    assert fs["after_last_sample_s"] == [pytest.approx(0.022, abs=1e-9)]
+    assert len(fs["board_time_s"]) == 1 and fs["board_time_s"][0] <= 1.020 + 1e-9
+    assert c["watchdog_trips"] == 1 and c["sensor_lost"] == 0
+    assert f["rearms"] == 1 and a["board"]["mode_at_end"] == "ARMED"
