@@ -130,9 +130,10 @@ def test_a_faults_table_without_a_fault_keeps_the_plain_lockstep_path(built, tmp
     assert "faults" not in seeded and seeded["u_sha256"] == plain["u_sha256"]
 
 
-def test_faults_in_realtime_are_refused_with_the_reason(built, tmp_path):
-    r = _sil(tmp_path, "--realtime", "--fault", "loss=0.1", ok=False)
-    assert "faults are injected in lockstep only" in r["stderr"]
+def test_faults_in_realtime_that_need_the_lockstep_are_refused_with_the_reason(built, tmp_path):
+    # (loss, burst_loss, delay in ms, duplicate and outage run in realtime: test_faults_realtime.py)
+    r = _sil(tmp_path, "--realtime", "--fault", "corrupt=0.1", ok=False)
+    assert "faults corrupt are injected in lockstep only" in r["stderr"]
 
 
 def test_bus_off_on_a_link_without_a_bus_is_refused(built, tmp_path):

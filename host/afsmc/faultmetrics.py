@@ -155,3 +155,33 @@ def sensor_faults_object(cfg: FaultConfig, ctrl, trace, fault_free: dict[str, An
         "fault_free": {k: fault_free.get(k) for k in ("rms_error_m", "max_error_late_m", "u_sha256")},
         "rms_error_ratio": rms / fault_free["rms_error_m"] if fault_free.get("rms_error_m") else None,
     }
+
+
+def realtime_faults_object(cfg: FaultConfig, rt, ctrl, trace, fault_free: dict[str, Any],
+                           report_end) -> dict[str, Any]:
+    """The `faults` object of a realtime run with link faults (afsmc.transport.realtime_faults):
+    what was injected (per kind and direction), the delays applied (ms), what the board
+    counted, the host's late replies (a step that used an older reply), FAILSAFE, and the
+    error's cost against the in-process fault-free run."""
+    dt = float(trace.t[1] - trace.t[0]) if trace.t.size > 1 else 0.0
+    end = float(trace.t[-1]) + dt if trace.t.size else 0.0
+    threshold = 2.0 * fault_free["max_error_late_m"]
+    counters = report_end.counters if report_end is not None else {}
+    rms = float(np.sqrt(np.mean(np.square(trace.error)))) if trace.t.size else 0.0
+    return {
+        "config": cfg.describe(),
+        "sil_mode": "realtime",
+        "injected": rt.injected(),
+        "delay_applied_ms": rt.delay_stats(),
+        "board_counted": {k: int(counters[k]) for k in BOARD_COUNTERS if k in counters},
+        "board_counted_note": "the board's counters at the end of the run",
+        "host": {"samples_sent": rt.sent, "replies_seen": rt.replies_seen,
+                 "late_replies": ctrl.late_replies},
+        # a realtime board not ARMED sends no THRUST: the mode of the last one it sent
+        "failsafe": {"board_watchdog_trips": int(counters.get("watchdog_trips", 0)),
+                     "last_reply_mode": str(ctrl.last_mode)},
+        "windows": window_costs(trace.t, trace.error, fault_windows(cfg), threshold, end - dt),
+        "recover_threshold_m": threshold,
+        "fault_free": {k: fault_free.get(k) for k in ("rms_error_m", "max_error_late_m", "u_sha256")},
+        "rms_error_ratio": rms / fault_free["rms_error_m"] if fault_free.get("rms_error_m") else None,
+    }

@@ -191,8 +191,9 @@ def run(args: argparse.Namespace) -> int:
     link_cls = transport.get(args.transport)
     for sc in scenarios:
         if sc.faults.active and args.mode != "lockstep":
-            raise UserError(f"{sc.name}: faults are injected in lockstep only (the injector "
-                            f"decides every loss itself there); drop --realtime")
+            from afsmc.transport.realtime_faults import check_realtime
+
+            check_realtime(sc.faults, sc.name)   # loss, burst_loss, delay in ms, duplicate, outage
     out = Path(args.out).resolve()
     many = len(names) > 1
     outs = {sc.name: (out / sc.name if many else out) for sc in scenarios}
@@ -348,7 +349,12 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
                out: Path) -> dict:
     proc = start_board(link, binary, args.mode, out / "board.stderr", 15.0)
     report_end = None
-    faults = scenario.faults if scenario.faults.link_active else None
+    faults = scenario.faults if scenario.faults.link_active and args.mode == "lockstep" else None
+    rt_faults = None
+    if scenario.faults.link_active and args.mode == "realtime":
+        from afsmc.transport.realtime_faults import RealtimeFaultyLink
+
+        rt_faults = RealtimeFaultyLink(link, scenario.faults)
     holder = {"proc": proc, "n": 0}
 
     def restart() -> None:
@@ -377,7 +383,8 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
             ctrl = FaultyLinkController(link, faults, scenario.sim.control_dt_s, values, wdg_s,
                                         restart=restart)
         else:
-            ctrl = LinkController(link, args.mode, control_dt_s=scenario.sim.control_dt_s)
+            ctrl = LinkController(link if rt_faults is None else rt_faults, args.mode,
+                                  control_dt_s=scenario.sim.control_dt_s)
             if scenario.faults.sensor_active:
                 ctrl.rearm_after_s = scenario.faults.rearm_after_s
         t0 = time.perf_counter()
@@ -418,6 +425,11 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         metrics["faults"] = faults_object(faults, ctrl, trace, _reference_metrics(scenario),
                                           report_end, scenario.sim.control_dt_s,
                                           sensor_mode=scenario.sensor_mode)
+    elif rt_faults is not None:
+        from afsmc.faultmetrics import realtime_faults_object
+
+        metrics["faults"] = realtime_faults_object(scenario.faults, rt_faults, ctrl, trace,
+                                                   _reference_metrics(scenario), report_end)
     elif scenario.faults.sensor_active:
         from afsmc.faultmetrics import sensor_faults_object
 
