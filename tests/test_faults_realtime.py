@@ -56,6 +56,13 @@ def test_a_realtime_outage_trips_the_board_watchdog_and_it_stays_in_failsafe(bui
     # a realtime board in FAILSAFE sends no THRUST: every step after the trip is late
     assert f["host"]["late_replies"] >= 2 * 500 - 1.02 * 500 - 1
     assert f["failsafe"]["last_reply_mode"] == "ARMED"        # the last THRUST it sent
+    # the ESC held that thrust for esc_hold_s (20 ms), then went to neutral, to the end
+    import numpy as np
+
+    tr = np.loadtxt(tmp_path / "trace.csv", delimiter=",", skiprows=1)
+    t, u = tr[:, 0], tr[:, 5]
+    assert np.all(u[t >= 1.2] == 0.0) and np.any(u[t < 1.0] != 0.0)
+    assert f["host"]["esc_neutral_steps"] >= (2.0 - 1.2) / 0.002
     w = f["windows"][0]
     assert (w["kind"], w["start_s"], w["end_s"]) == ("outage", 1.0, 1.1)
 

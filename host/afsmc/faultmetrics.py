@@ -176,7 +176,7 @@ def realtime_faults_object(cfg: FaultConfig, rt, ctrl, trace, fault_free: dict[s
         "board_counted": {k: int(counters[k]) for k in BOARD_COUNTERS if k in counters},
         "board_counted_note": "the board's counters at the end of the run",
         "host": {"samples_sent": rt.sent, "replies_seen": rt.replies_seen,
-                 "late_replies": ctrl.late_replies},
+                 "late_replies": ctrl.late_replies, "esc_neutral_steps": ctrl.esc_neutral_steps},
         # a realtime board not ARMED sends no THRUST: the mode of the last one it sent
         "failsafe": {"board_watchdog_trips": int(counters.get("watchdog_trips", 0)),
                      "last_reply_mode": str(ctrl.last_mode)},

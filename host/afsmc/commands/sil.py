@@ -385,6 +385,8 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         else:
             ctrl = LinkController(link if rt_faults is None else rt_faults, args.mode,
                                   control_dt_s=scenario.sim.control_dt_s)
+            if rt_faults is not None:
+                ctrl.esc_hold_s = scenario.faults.esc_hold_s   # the ESC model, on sim time
             if scenario.faults.sensor_active:
                 ctrl.rearm_after_s = scenario.faults.rearm_after_s
         t0 = time.perf_counter()

@@ -490,6 +490,11 @@ class LinkController:
         self.rearm_after_s: float | None = None
         self.rearms: list[float] = []
         self._failsafe_t: float | None = None
+        # realtime with link faults (afsmc.transport.realtime_faults): the ESC's hold time;
+        # a step without a new reply for that long gets neutral (0 N), not the last thrust
+        self.esc_hold_s: float | None = None
+        self.esc_neutral_steps = 0
+        self._last_reply_t: float | None = None
         # the lockstep hot path of a link that offers one (MavlinkUdpLink.exchange_words)
         path = getattr(link, "lockstep_words_path", None)
         self._exchange_words = path() if path is not None and mode == "lockstep" else None
@@ -561,6 +566,7 @@ class LinkController:
             if r is None:
                 break
             self._last = r
+            self._last_reply_t = t_s     # a command the ESC received in this period
             if r.seq == want:
                 got = r
                 break
@@ -568,6 +574,10 @@ class LinkController:
             self.late_replies += 1
             if self._last is None:
                 return StepReply(seq=-1, thrust_uN=0, mode="?", forced_zero=True)
+            if (self.esc_hold_s is not None and self._last_reply_t is not None
+                    and t_s - self._last_reply_t >= self.esc_hold_s - 1e-9):
+                self.esc_neutral_steps += 1   # the ESC gave up on the link: neutral
+                return StepReply(seq=-1, thrust_uN=0, mode=self._last.mode, forced_zero=True)
             return self._last
         return got
 
