@@ -29,7 +29,9 @@ from typing import Any
 
 import numpy as np
 
+from afsmc.campaign import kernel
 from afsmc.campaign.arrays import DisturbanceBatch, FixedBatch, FloatBatch, Plant
+from afsmc.campaign.kernel import KernelLoop
 from afsmc.campaign.streamed import StreamedMetrics
 from afsmc.metrics import law_of
 from afsmc.scenario import (
@@ -147,6 +149,8 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
     ref = runs[0].reference
     plant_steps = 0
     u = np.empty(n)
+    klib = kernel.load()
+    kern = KernelLoop(klib, n, nf, sub, h, plant, fl, fx, dist, col) if klib is not None else None
     with np.errstate(all="ignore"):
         for k0 in range(0, steps, CHUNK_STEPS):
             rows = min(CHUNK_STEPS, steps - k0)
@@ -155,34 +159,40 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             tp = np.array([(plant_steps + j) * h for j in range(rows * sub)])
             times = np.concatenate([tc, tp, tp + 0.5 * h, tp + h])
             uniq, inv = np.unique(times, return_inverse=True)
-            d_u = dist.at(uniq)
-            m = rows * sub
-            # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx] would
-            # give a strided layout, several times slower to read row by row)
-            dc = np.ascontiguousarray(d_u[inv[:rows]].take(col, axis=1))
-            d0, dm, d1 = (np.ascontiguousarray(d_u[inv[rows + j * m: rows + (j + 1) * m]].take(col, axis=1))
-                          for j in range(3))
-            zbuf = np.empty((rows + 1, n))
-            vbuf = np.empty((rows + 1, n))
-            zbuf[0], vbuf[0] = X[0], X[1]
-            ubuf = np.empty((rows, n))
-            dhbuf = np.empty((rows, n))
-            rawbuf = np.empty((rows, n - nf), dtype="<i4")
             refs = [reference_at(ref, float(t)) for t in tc]
-            zf, vf, zx, vx = X[0, :nf], X[1, :nf], X[0, nf:], X[1, nf:]
-            rw = fx.reference_words(refs) if fx is not None else None
-            for j in range(rows):
-                zd, zd_dot, zd_ddot = refs[j]
-                if fl is not None:
-                    u[:nf], dhbuf[j, :nf] = fl.step(zf, vf, zd, zd_dot, zd_ddot)
-                if fx is not None:
-                    u[nf:], dhbuf[j, nf:], rawbuf[j] = fx.step(zx, vx, rw[j])
-                ubuf[j] = u
-                for q in range(sub):
-                    p = j * sub + q
-                    plant.step(u, d0[p], dm[p], d1[p])
-                zbuf[j + 1] = X[0]
-                vbuf[j + 1] = X[1]
+            m = rows * sub
+            if kern is not None:
+                d_u = kern.dist.at(uniq)
+                zbuf, vbuf, ubuf, dhbuf, dc, rawbuf = kern.chunk(
+                    rows, d_u, inv, refs, fx.reference_words(refs) if fx is not None else None)
+            else:
+                d_u = dist.at(uniq)
+                # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx]
+                # would give a strided layout, several times slower to read row by row)
+                dc = np.ascontiguousarray(d_u[inv[:rows]].take(col, axis=1))
+                d0, dm, d1 = (np.ascontiguousarray(
+                    d_u[inv[rows + j * m: rows + (j + 1) * m]].take(col, axis=1))
+                    for j in range(3))
+                zbuf = np.empty((rows + 1, n))
+                vbuf = np.empty((rows + 1, n))
+                zbuf[0], vbuf[0] = X[0], X[1]
+                ubuf = np.empty((rows, n))
+                dhbuf = np.empty((rows, n))
+                rawbuf = np.empty((rows, n - nf), dtype="<i4")
+                zf, vf, zx, vx = X[0, :nf], X[1, :nf], X[0, nf:], X[1, nf:]
+                rw = fx.reference_words(refs) if fx is not None else None
+                for j in range(rows):
+                    zd, zd_dot, zd_ddot = refs[j]
+                    if fl is not None:
+                        u[:nf], dhbuf[j, :nf] = fl.step(zf, vf, zd, zd_dot, zd_ddot)
+                    if fx is not None:
+                        u[nf:], dhbuf[j, nf:], rawbuf[j] = fx.step(zx, vx, rw[j])
+                    ubuf[j] = u
+                    for q in range(sub):
+                        p = j * sub + q
+                        plant.step(u, d0[p], dm[p], d1[p])
+                    zbuf[j + 1] = X[0]
+                    vbuf[j + 1] = X[1]
             plant_steps += rows * sub
             zd_c = np.array([r[0] for r in refs])[:, None]
             zdd_c = np.array([r[1] for r in refs])[:, None]

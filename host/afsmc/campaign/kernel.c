@@ -1,0 +1,256 @@
+/* kernel.c - the campaign batch engine's inner loop in C (host only, not firmware).
+ *
+ * Why C: the numpy batch (afsmc.campaign.arrays) spends its time in numpy's per-call cost,
+ * not in arithmetic: about 100 ufunc calls per control step at 2-3 us each, whatever the
+ * batch size, which caps a core at about 500x real time (issue 14 asks for 10^4x on two
+ * cores). This file is the same loop with the per-step calls gone: one call per chunk of
+ * control steps, every run of the batch side by side.
+ *
+ * The semantics are the single run's, operation for operation (afsmc.sim.run_closed_loop,
+ * afsmc.plant.HeavePlant.advance, afsmc.reference.FloatController,
+ * afsmc.firmware.convert.quantise, afsmc.disturbance.Disturbance): the same IEEE-754 double
+ * operations in the same order, element by element. Built with -O2 -ffp-contract=off and
+ * without -ffast-math (firmware/campaign.mk): no FMA contraction, no reassociation, SSE2
+ * doubles on x86-64, so every result is rounded exactly as Python rounds it. The fixed-point
+ * controllers are the firmware's own code, stepped through afsmc_step_n (one call per control
+ * step for the whole batch, as issue 14 specifies); this file only converts their inputs and
+ * outputs as convert.quantise and convert.thrust_N do. tests/test_campaign_batch.py checks
+ * that run i of a batch gives the single run's thrust words (u_sha256) and its float results
+ * to 1e-12, with this kernel and with the numpy arrays alike.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define UM 1e6
+#define I32_MAX_D 2147483647.0
+#define I32_MIN_D (-2147483648.0)
+
+typedef void (*step_n_fn)(const void *cfg, void *state, const void *in, void *out,
+                          uint32_t n);
+
+/* The float controllers' per-run parameters (afsmc.campaign.arrays.FloatBatch). */
+typedef struct {
+    const double *lam, *k0, *drag_bound, *delta, *m_mu1, *drag_hat, *m_hat, *phi, *gamma;
+    const double *centers;   /* nf x m, row-major */
+    double *D;               /* nf x m: D^ of each run, updated in place */
+    int64_t m;               /* fuzzy sets */
+    double dt;               /* control period */
+} float_ctl_t;
+
+/* The fixed controllers: the firmware's arrays and its N-step entry. */
+typedef struct {
+    const void *cfg;
+    void *state;
+    int32_t *inp;            /* nx x 5 afsmc_input_t words */
+    int32_t *out;            /* nx x 7 afsmc_output_t words */
+    step_n_fn step_n;
+} fixed_ctl_t;
+
+/* One chunk of `rows` control steps, `sub` plant steps each, for n runs: runs 0 .. nf - 1
+ * float, nf .. n - 1 fixed. */
+typedef struct {
+    int64_t rows, sub, n, nf, nd;
+    double h;                            /* plant period */
+    const double *mass, *drag;           /* n */
+    double *z, *v;                       /* n: the plant state, advanced in place */
+    const double *du;                    /* U x nd: d of each distinct disturbance at the
+                                            chunk's distinct times */
+    const int64_t *i0, *im, *i1;         /* rows * sub: rows of du at t, t + h/2, t + h */
+    const int64_t *ic;                   /* rows: row of du at each control time */
+    const int64_t *col;                  /* n: each run's column of du */
+    const double *zd, *zd_dot, *zd_ddot; /* rows: the reference (float controllers) */
+    const int32_t *ref_words;            /* rows x 3: its words (fixed controllers) */
+    const float_ctl_t *fl;
+    const fixed_ctl_t *fx;
+    double *zbuf, *vbuf;                 /* (rows + 1) x n: state before each step, then after */
+    double *ubuf, *dhbuf, *dcbuf;        /* rows x n: thrust, d^, d at the control time */
+    int32_t *rawbuf;                     /* rows x (n - nf): the firmware's thrust words */
+} chunk_t;
+
+/* convert.quantise(x, UM): nearest, ties away from zero, saturated to int32. NaN (only in a
+ * run that has already diverged, whose words are never reported) gives INT32_MIN, as numpy's
+ * float-to-int32 conversion does on x86-64. */
+static int32_t quantise_um(double x)
+{
+    const double y = x * UM;
+    double r;
+    if (y >= I32_MAX_D) {
+        return INT32_MAX;
+    }
+    if (y <= I32_MIN_D) {
+        return INT32_MIN;
+    }
+    if (y != y) {
+        return INT32_MIN;
+    }
+    r = floor(fabs(y) + 0.5);
+    return (int32_t)copysign(r, y);
+}
+
+/* afsmc.reference.FloatController.step with smoothing "sat", as FloatBatch.step writes it
+ * (memberships: at most the two sets r and r + 1 are non-zero, the others add exact zeros). */
+static void float_step(const float_ctl_t *p, int64_t i, double z, double v, double zd,
+                       double zd_dot, double zd_ddot, double *u_out, double *dhat_out)
+{
+    const int64_t m = p->m;
+    const double *c = p->centers + i * m;
+    double *D = p->D + i * m;
+    const double lam = p->lam[i];
+    const double e = z - zd;
+    const double e_dot = v - zd_dot;
+    const double s = e_dot + lam * e;
+    int64_t r = 0, k;
+    double lo, hi, w_lo, w_hi, d_lo, d_hi, d_hat, a_r, K, sat, u, g;
+
+    for (k = 0; k < m; ++k) {            /* the number of centres <= s (searchsorted right) */
+        if (c[k] <= s) {
+            r = k + 1;
+        }
+    }
+    r -= 1;
+    if (r < 0) {
+        r = 0;
+    }
+    if (r > m - 2) {
+        r = m - 2;
+    }
+    lo = c[r];
+    hi = c[r + 1];
+    w_lo = (hi - s) / (hi - lo);
+    w_hi = 1.0 - w_lo;
+    if (s <= c[0]) {
+        w_lo = 1.0;
+        w_hi = 0.0;
+    }
+    if (s >= c[m - 1]) {
+        w_lo = 0.0;
+        w_hi = 1.0;
+    }
+    d_lo = D[r];
+    d_hi = D[r + 1];
+    d_hat = d_lo * w_lo + d_hi * w_hi;
+    a_r = zd_ddot - lam * e_dot;
+    K = p->k0[i] + p->drag_bound[i] * v * v + p->delta[i] + fabs(d_hat)
+        + p->m_mu1[i] * fabs(a_r);
+    sat = s / p->phi[i];
+    if (sat > 1.0) {
+        sat = 1.0;
+    }
+    if (sat < -1.0) {
+        sat = -1.0;
+    }
+    u = p->drag_hat[i] * v * fabs(v) + d_hat + p->m_hat[i] * a_r - K * sat;
+    g = p->gamma[i] * s * p->dt;
+    D[r] = d_lo - g * w_lo;
+    D[r + 1] = d_hi - g * w_hi;
+    *u_out = u;
+    *dhat_out = d_hat;
+}
+
+/* d(t) of nd distinct disturbances at U times (afsmc.disturbance.Disturbance.__call__ in
+ * its order: the constant, then each sine, then each step), into du (U x nd). */
+void afsmc_campaign_disturbance(const double *t, int64_t U, int64_t nd, const double *constant,
+                                int64_t ns, const double *amp, const double *w,
+                                const double *ph, int64_t nt, const double *t0,
+                                const double *step_amp, double *du)
+{
+    int64_t a, b, j;
+    for (a = 0; a < U; ++a) {
+        const double ta = t[a];
+        double *row = du + a * nd;
+        for (b = 0; b < nd; ++b) {
+            double d = constant[b];
+            for (j = 0; j < ns; ++j) {
+                d += amp[j * nd + b] * sin(w[j * nd + b] * ta + ph[j * nd + b]);
+            }
+            for (j = 0; j < nt; ++j) {
+                if (ta >= t0[j * nd + b]) {
+                    d += step_amp[j * nd + b];
+                }
+            }
+            row[b] = d;
+        }
+    }
+}
+
+/* (u - c v|v| - d) / m, left to right (HeavePlant.acceleration). */
+static double accel(double u, double c, double v, double d, double m)
+{
+    return (u - c * v * fabs(v) - d) / m;
+}
+
+void afsmc_campaign_chunk(const chunk_t *k)
+{
+    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, nd = k->nd, sub = k->sub;
+    const double h = k->h;
+    const double hh = 0.5 * h;
+    const double h6 = h / 6.0;
+    double *z = k->z, *v = k->v;
+    int64_t j, q, i;
+
+    for (i = 0; i < n; ++i) {
+        k->zbuf[i] = z[i];
+        k->vbuf[i] = v[i];
+    }
+    for (j = 0; j < k->rows; ++j) {
+        double *u = k->ubuf + j * n;
+        double *dh = k->dhbuf + j * n;
+        double *dc = k->dcbuf + j * n;
+        for (i = 0; i < nf; ++i) {
+            float_step(k->fl, i, z[i], v[i], k->zd[j], k->zd_dot[j], k->zd_ddot[j], &u[i],
+                       &dh[i]);
+        }
+        if (nx > 0) {
+            const fixed_ctl_t *fx = k->fx;
+            const int32_t *rw = k->ref_words + j * 3;
+            int32_t *raw = k->rawbuf + j * nx;
+            for (i = 0; i < nx; ++i) {
+                int32_t *in = fx->inp + i * 5;
+                in[0] = quantise_um(z[nf + i]);
+                in[1] = quantise_um(v[nf + i]);
+                in[2] = rw[0];
+                in[3] = rw[1];
+                in[4] = rw[2];
+            }
+            fx->step_n(fx->cfg, fx->state, fx->inp, fx->out, (uint32_t)nx);
+            for (i = 0; i < nx; ++i) {
+                const int32_t *o = fx->out + i * 7;
+                raw[i] = o[0];
+                u[nf + i] = (double)o[0] / UM;      /* convert.thrust_N */
+                dh[nf + i] = (double)o[2] / UM;
+            }
+        }
+        {
+            const double *drow = k->du + k->ic[j] * nd;
+            for (i = 0; i < n; ++i) {
+                dc[i] = drow[k->col[i]];
+            }
+        }
+        for (q = 0; q < sub; ++q) {
+            const int64_t p = j * sub + q;
+            const double *r0 = k->du + k->i0[p] * nd;
+            const double *rm = k->du + k->im[p] * nd;
+            const double *r1 = k->du + k->i1[p] * nd;
+            for (i = 0; i < n; ++i) {
+                /* HeavePlant.advance: one RK4 step, the z stages left out */
+                const double m = k->mass[i], c = k->drag[i], ui = u[i];
+                const double vi = v[i];
+                const double dm = rm[k->col[i]];
+                const double k1v = accel(ui, c, vi, r0[k->col[i]], m);
+                const double v2 = vi + hh * k1v;
+                const double k2v = accel(ui, c, v2, dm, m);
+                const double v3 = vi + hh * k2v;
+                const double k3v = accel(ui, c, v3, dm, m);
+                const double v4 = vi + h * k3v;
+                const double k4v = accel(ui, c, v4, r1[k->col[i]], m);
+                z[i] = z[i] + h6 * (vi + 2.0 * v2 + 2.0 * v3 + v4);
+                v[i] = vi + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            }
+        }
+        for (i = 0; i < n; ++i) {
+            k->zbuf[(j + 1) * n + i] = z[i];
+            k->vbuf[(j + 1) * n + i] = v[i];
+        }
+    }
+}

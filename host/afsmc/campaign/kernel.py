@@ -1,0 +1,190 @@
+"""ctypes binding to the batch engine's C kernel (host/afsmc/campaign/kernel.c, built as
+build/host/libafsmc_campaign.so by `make firmware`).
+
+Why a C kernel, when issue 14 asks for numpy: numpy's arrays (afsmc.campaign.arrays) are
+exact but cost about 100 ufunc calls per control step at 2-3 us each whatever the batch
+size, about 1000x real time on two cores; the goal is 10^4x. The kernel is the same loop,
+element by element, with the same double operations in the same order (it is compiled
+without FMA contraction or fast math), one call per chunk of control steps. The numpy arrays
+stay: they are the kernel's reference (AFSMC_CAMPAIGN_KERNEL=numpy selects them, and
+tests/test_campaign_batch.py checks kernel = numpy = single run), and the fallback when the
+library is not built."""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from afsmc import paths
+
+KERNEL_LIB = "host/libafsmc_campaign.so"
+ENV_VAR = "AFSMC_CAMPAIGN_KERNEL"      # "numpy": the numpy arrays; a path: that library
+
+_p = ctypes.c_void_p
+_i64 = ctypes.c_int64
+_d = ctypes.c_double
+
+
+class FloatCtl(ctypes.Structure):
+    _fields_ = [(f, _p) for f in ("lam", "k0", "drag_bound", "delta", "m_mu1", "drag_hat",
+                                  "m_hat", "phi", "gamma", "centers", "D")] + \
+               [("m", _i64), ("dt", _d)]
+
+
+class FixedCtl(ctypes.Structure):
+    _fields_ = [("cfg", _p), ("state", _p), ("inp", _p), ("out", _p), ("step_n", _p)]
+
+
+class Chunk(ctypes.Structure):
+    _fields_ = [("rows", _i64), ("sub", _i64), ("n", _i64), ("nf", _i64), ("nd", _i64),
+                ("h", _d)] + \
+               [(f, _p) for f in ("mass", "drag", "z", "v", "du", "i0", "im", "i1", "ic",
+                                  "col", "zd", "zd_dot", "zd_ddot", "ref_words", "fl", "fx",
+                                  "zbuf", "vbuf", "ubuf", "dhbuf", "dcbuf", "rawbuf")]
+
+
+_LIB: ctypes.CDLL | None = None
+_TRIED = False
+
+
+def _path() -> Path | None:
+    env = os.environ.get(ENV_VAR)
+    if env == "numpy":
+        return None
+    if env:
+        return Path(env)
+    core = os.environ.get("AFSMC_LIB")       # a worker given the client's build (task.py)
+    if core and Path(core).with_name(Path(KERNEL_LIB).name).exists():
+        return Path(core).with_name(Path(KERNEL_LIB).name)
+    return paths.build_path(KERNEL_LIB)
+
+
+def load() -> ctypes.CDLL | None:
+    """The kernel, or None for the numpy arrays (AFSMC_CAMPAIGN_KERNEL=numpy, or the library
+    not built: then a warning, once, naming the make target)."""
+    global _LIB, _TRIED
+    if os.environ.get(ENV_VAR) == "numpy":
+        return None
+    if _TRIED:
+        return _LIB
+    _TRIED = True
+    path = _path()
+    if path is None:
+        return None
+    if not path.exists():
+        warnings.warn(f"{path} not found: the campaign runs on the numpy arrays, about ten "
+                      f"times slower (`make {paths.DEFAULT_DIR}/{KERNEL_LIB}` builds it)",
+                      RuntimeWarning, stacklevel=2)
+        return None
+    lib = ctypes.CDLL(str(path))
+    lib.afsmc_campaign_chunk.argtypes = [ctypes.POINTER(Chunk)]
+    lib.afsmc_campaign_chunk.restype = None
+    lib.afsmc_campaign_disturbance.argtypes = [_p, _i64, _i64, _p, _i64, _p, _p, _p, _i64,
+                                               _p, _p, _p]
+    lib.afsmc_campaign_disturbance.restype = None
+    _LIB = lib
+    return lib
+
+
+def reset() -> None:
+    """Forget the loaded choice (tests switch between the kernel and the numpy arrays)."""
+    global _LIB, _TRIED
+    _LIB, _TRIED = None, False
+
+
+def addr(a: np.ndarray) -> int:
+    if not a.flags.c_contiguous:
+        raise ValueError("the kernel reads C-contiguous arrays only")
+    return a.ctypes.data
+
+
+class KernelDisturbance:
+    """DisturbanceBatch.at in C: the same sums, with libm's sin (math.sin's)."""
+
+    def __init__(self, lib: ctypes.CDLL, dist) -> None:
+        self.lib = lib
+        self.nd = dist.constant.size
+        self.constant = np.ascontiguousarray(dist.constant, dtype=float)
+        stack = lambda rows: (np.ascontiguousarray(np.array(rows, dtype=float).reshape(  # noqa: E731
+            len(rows), self.nd)))
+        self.amp = stack([a for a, _, _ in dist.sines])
+        self.w = stack([w for _, w, _ in dist.sines])
+        self.ph = stack([p for _, _, p in dist.sines])
+        self.t0 = stack([t for t, _ in dist.steps])
+        self.step_amp = stack([a for _, a in dist.steps])
+        self.ns, self.nt = len(dist.sines), len(dist.steps)
+
+    def at(self, t: np.ndarray) -> np.ndarray:
+        t = np.ascontiguousarray(t, dtype=float)
+        du = np.empty((t.size, self.nd))
+        self.lib.afsmc_campaign_disturbance(
+            addr(t), t.size, self.nd, addr(self.constant), self.ns, addr(self.amp),
+            addr(self.w), addr(self.ph), self.nt, addr(self.t0), addr(self.step_amp), addr(du))
+        return du
+
+
+class KernelLoop:
+    """afsmc.campaign.batch's inner loop (the controllers, d(t) at the control times and the
+    plant's RK4 steps of a chunk) for the batch's FloatBatch, FixedBatch and Plant: their
+    arrays, read and updated in place by the kernel."""
+
+    def __init__(self, lib: ctypes.CDLL, n: int, nf: int, sub: int, h: float, plant, fl, fx,
+                 dist, col: np.ndarray) -> None:
+        self.lib, self.n, self.nf = lib, n, nf
+        self.dist = KernelDisturbance(lib, dist)
+        self.col = np.ascontiguousarray(col, dtype=np.int64)
+        self.mass = np.ascontiguousarray(plant.m, dtype=float)
+        self.drag = np.ascontiguousarray(plant.c, dtype=float)
+        self.X = plant.X                       # (2, n): rows z and v, each contiguous
+        self._fl = self._fx = None
+        self.fl = fl
+        self.fx = fx
+        if fl is not None:
+            ptrs = {f: addr(getattr(fl, f)) for f in ("lam", "k0", "drag_bound", "delta",
+                                                      "m_mu1", "drag_hat", "m_hat", "phi",
+                                                      "gamma", "centers", "D")}
+            self._fl = FloatCtl(m=fl.centers.shape[1], dt=fl.dt, **ptrs)
+        if fx is not None:
+            self._fx = FixedCtl(cfg=ctypes.addressof(fx.cfg), state=ctypes.addressof(fx.state),
+                                inp=addr(fx.inp), out=addr(fx.out),
+                                step_n=ctypes.cast(fx._lib.afsmc_step_n, _p).value)
+        self.c = Chunk(sub=sub, n=n, nf=nf, nd=self.dist.nd, h=h, mass=addr(self.mass),
+                       drag=addr(self.drag), z=addr(self.X[0]), v=addr(self.X[1]),
+                       col=addr(self.col),
+                       fl=ctypes.addressof(self._fl) if self._fl is not None else None,
+                       fx=ctypes.addressof(self._fx) if self._fx is not None else None)
+
+    def chunk(self, rows: int, d_u: np.ndarray, inv: np.ndarray,
+              refs: list[tuple[float, float, float]], ref_words: np.ndarray | None):
+        """One chunk of `rows` control steps; d_u (distinct times x distinct disturbances)
+        and inv (control times, then the plant's t, t + h/2 and t + h, as rows of d_u) as
+        batch computes them. Returns (z, v) before and after each step ((rows + 1, n)), u,
+        d^, d at the control times ((rows, n)) and the firmware's words ((rows, n - nf))."""
+        n, nf = self.n, self.nf
+        m = (inv.size - rows) // 3
+        inv = np.ascontiguousarray(inv, dtype=np.int64)
+        ic, i0, im, i1 = (np.ascontiguousarray(inv[a:b]) for a, b in (
+            (0, rows), (rows, rows + m), (rows + m, rows + 2 * m), (rows + 2 * m, rows + 3 * m)))
+        du = np.ascontiguousarray(d_u, dtype=float)
+        r = np.array(refs, dtype=float).reshape(rows, 3)
+        zd, zd_dot, zd_ddot = (np.ascontiguousarray(r[:, k]) for k in range(3))
+        rw = (np.ascontiguousarray(ref_words, dtype=np.int32) if ref_words is not None
+              else np.zeros((rows, 3), dtype=np.int32))
+        zbuf = np.empty((rows + 1, n))
+        vbuf = np.empty((rows + 1, n))
+        ubuf = np.empty((rows, n))
+        dhbuf = np.empty((rows, n))
+        dcbuf = np.empty((rows, n))
+        rawbuf = np.empty((rows, n - nf), dtype="<i4")
+        c = self.c
+        c.rows = rows
+        c.du, c.i0, c.im, c.i1, c.ic = addr(du), addr(i0), addr(im), addr(i1), addr(ic)
+        c.zd, c.zd_dot, c.zd_ddot, c.ref_words = addr(zd), addr(zd_dot), addr(zd_ddot), addr(rw)
+        c.zbuf, c.vbuf, c.ubuf, c.dhbuf = addr(zbuf), addr(vbuf), addr(ubuf), addr(dhbuf)
+        c.dcbuf, c.rawbuf = addr(dcbuf), addr(rawbuf)
+        self.lib.afsmc_campaign_chunk(ctypes.byref(c))
+        return zbuf, vbuf, ubuf, dhbuf, dcbuf, rawbuf
