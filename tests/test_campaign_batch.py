@@ -1,6 +1,8 @@
 """The batch engine (afsmc.campaign.batch): run i of a batch is the same closed loop as the
 scenario run alone (afsmc.sim.run_closed_loop with the float reference or the firmware
-library), bit for bit in the thrust words, and its streamed metrics are compute_metrics'."""
+library), bit for bit in the thrust words, and its streamed metrics are compute_metrics'.
+Every batch test runs twice: with the C kernel (afsmc.campaign.kernel, the default) and with
+the numpy arrays it replaces (AFSMC_CAMPAIGN_KERNEL=numpy)."""
 
 from __future__ import annotations
 
@@ -10,15 +12,33 @@ import math
 import numpy as np
 import pytest
 
+from afsmc.campaign import kernel
+from afsmc.campaign.arrays import DisturbanceBatch
 from afsmc.campaign.batch import run_batch, run_many, run_single, supports
 from afsmc.campaign.streamed import StreamedMetrics
+from afsmc.disturbance import Disturbance
 from afsmc.firmware import FixedController
+from afsmc.firmware.convert import UM, quantise
 from afsmc.metrics import compute_metrics, u_sha256
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 
 FLOAT_METRICS = ("rms_error_m", "max_error_m", "max_error_late_m", "rms_u_N", "max_abs_u_N",
                  "u_total_variation_N_per_s", "rms_dhat_error_N", "rms_d_N", "remark1_entry_s")
+
+
+@pytest.fixture(params=["kernel", "numpy"], autouse=True)
+def engine(request, monkeypatch):
+    """The batch's inner loop: the C kernel (which must be built: `make firmware`) or numpy."""
+    if request.param == "numpy":
+        monkeypatch.setenv(kernel.ENV_VAR, "numpy")
+    else:
+        monkeypatch.delenv(kernel.ENV_VAR, raising=False)
+    kernel.reset()
+    if request.param == "kernel":
+        assert kernel.load() is not None, "build/host/libafsmc_campaign.so: run `make firmware`"
+    yield request.param
+    kernel.reset()
 
 
 def _random_scenarios(n: int, duration_s: float, seed: int) -> list:
@@ -143,3 +163,55 @@ def test_what_the_batch_does_not_vectorise_runs_alone_with_the_single_loop():
     r_tanh, r_plain = run_many([(tanh, "float"), (plain, "float")])
     assert r_tanh.metrics["batch_size"] == 1 and r_plain.metrics["batch_size"] == 1
     assert r_tanh.metrics["rms_error_m"] == _single(tanh, "float")["rms_error_m"]
+
+
+def _kernel_lib():
+    lib = kernel.load()
+    assert lib is not None
+    return lib
+
+
+@pytest.mark.parametrize("engine", ["kernel"], indirect=True)
+def test_the_kernels_words_are_convert_quantise():
+    lib = _kernel_lib()
+    rng = np.random.default_rng(3)
+    edges = [0.0, -0.0, 0.5e-6, -0.5e-6, 1.5e-6, -1.5e-6, 2.5e-6, -2.5e-6, 0.4999999e-6,
+             2147.483647, 2147.4836475, 2147.48365, -2147.483648, -2147.4836485, -2147.48365,
+             1e30, -1e30, math.inf, -math.inf, 5e-324, -5e-324]
+    xs = np.array(edges + list(rng.normal(0, 2.0, 2000)) + list(rng.normal(0, 3e3, 500))
+                  + list(np.round(rng.normal(0, 1e3, 500), 6) + 0.5e-6))
+    out = np.empty(xs.size, dtype=np.int32)
+    lib.afsmc_campaign_quantise(xs.ctypes.data, out.ctypes.data, xs.size)
+    assert [int(w) for w in out] == [quantise(float(x), UM) for x in xs]
+
+
+@pytest.mark.parametrize("engine", ["kernel"], indirect=True)
+def test_the_kernels_disturbance_is_the_single_runs_bit_for_bit():
+    lib = _kernel_lib()
+    scs = _random_scenarios(6, 20.0, seed=7)
+    for layout in (scs[0::2], scs[1::2]):
+        kd = kernel.KernelDisturbance(lib, DisturbanceBatch(layout))
+        t = np.concatenate([np.arange(0, 20000) * 1e-3, np.arange(0, 20000) * 1e-3 + 0.5e-3,
+                            np.random.default_rng(1).uniform(0, 20, 500)])
+        got = kd.at(t)
+        for b, s in enumerate(layout):
+            d = Disturbance(s.disturbance, s.sim.duration_s, s.sim.plant_dt_s)
+            assert got[:, b].tolist() == [d(float(x)) for x in t]
+
+
+@pytest.mark.parametrize("engine", ["kernel"], indirect=True)
+def test_the_kernel_and_the_numpy_arrays_give_the_same_results_exactly(monkeypatch):
+    _kernel_lib()
+    scs = _random_scenarios(8, 2.0, seed=41)
+    results = {}
+    for mode in ("kernel", "numpy"):
+        monkeypatch.setenv(kernel.ENV_VAR, "numpy") if mode == "numpy" else \
+            monkeypatch.delenv(kernel.ENV_VAR, raising=False)
+        kernel.reset()
+        got = []
+        for layout in (scs[0::2], scs[1::2]):
+            jobs = [(s, "float") for s in layout] + [(s, "fixed") for s in layout]
+            got += run_batch([s for s, _ in jobs], [i for _, i in jobs])
+        results[mode] = [(r.error, {k: v for k, v in r.metrics.items() if k != "batch_wall_s"})
+                         for r in got]
+    assert results["kernel"] == results["numpy"]

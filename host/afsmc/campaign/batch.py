@@ -163,8 +163,7 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             m = rows * sub
             if kern is not None:
                 d_u = kern.dist.at(uniq)
-                zbuf, vbuf, ubuf, dhbuf, dc, rawbuf = kern.chunk(
-                    rows, d_u, inv, refs, fx.reference_words(refs) if fx is not None else None)
+                zbuf, vbuf, ubuf, dhbuf, dc, rawbuf = kern.chunk(rows, d_u, inv, refs)
             else:
                 d_u = dist.at(uniq)
                 # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx]

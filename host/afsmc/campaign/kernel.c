@@ -59,8 +59,7 @@ typedef struct {
     const int64_t *i0, *im, *i1;         /* rows * sub: rows of du at t, t + h/2, t + h */
     const int64_t *ic;                   /* rows: row of du at each control time */
     const int64_t *col;                  /* n: each run's column of du */
-    const double *zd, *zd_dot, *zd_ddot; /* rows: the reference (float controllers) */
-    const int32_t *ref_words;            /* rows x 3: its words (fixed controllers) */
+    const double *zd, *zd_dot, *zd_ddot; /* rows: the reference */
     const float_ctl_t *fl;
     const fixed_ctl_t *fx;
     double *zbuf, *vbuf;                 /* (rows + 1) x n: state before each step, then after */
@@ -68,7 +67,7 @@ typedef struct {
     int32_t *rawbuf;                     /* rows x (n - nf): the firmware's thrust words */
 } chunk_t;
 
-/* convert.quantise(x, UM): nearest, ties away from zero, saturated to int32. NaN (only in a
+/* convert.quantise(x, UM) (FixedBatch._words on arrays): nearest, ties away from zero, saturated to int32. NaN (only in a
  * run that has already diverged, whose words are never reported) gives INT32_MIN, as numpy's
  * float-to-int32 conversion does on x86-64. */
 static int32_t quantise_um(double x)
@@ -203,15 +202,18 @@ void afsmc_campaign_chunk(const chunk_t *k)
         }
         if (nx > 0) {
             const fixed_ctl_t *fx = k->fx;
-            const int32_t *rw = k->ref_words + j * 3;
+            /* the reference's words, the same for every run (FixedBatch.reference_words) */
+            const int32_t rw0 = quantise_um(k->zd[j]);
+            const int32_t rw1 = quantise_um(k->zd_dot[j]);
+            const int32_t rw2 = quantise_um(k->zd_ddot[j]);
             int32_t *raw = k->rawbuf + j * nx;
             for (i = 0; i < nx; ++i) {
                 int32_t *in = fx->inp + i * 5;
                 in[0] = quantise_um(z[nf + i]);
                 in[1] = quantise_um(v[nf + i]);
-                in[2] = rw[0];
-                in[3] = rw[1];
-                in[4] = rw[2];
+                in[2] = rw0;
+                in[3] = rw1;
+                in[4] = rw2;
             }
             fx->step_n(fx->cfg, fx->state, fx->inp, fx->out, (uint32_t)nx);
             for (i = 0; i < nx; ++i) {
@@ -252,5 +254,15 @@ void afsmc_campaign_chunk(const chunk_t *k)
             k->zbuf[(j + 1) * n + i] = z[i];
             k->vbuf[(j + 1) * n + i] = v[i];
         }
+    }
+}
+
+/* quantise_um of n values: for the tests (tests/test_campaign_batch.py checks it against
+ * convert.quantise on the edge cases). */
+void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
+{
+    int64_t i;
+    for (i = 0; i < n; ++i) {
+        out[i] = quantise_um(x[i]);
     }
 }

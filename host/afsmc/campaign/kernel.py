@@ -43,7 +43,7 @@ class Chunk(ctypes.Structure):
     _fields_ = [("rows", _i64), ("sub", _i64), ("n", _i64), ("nf", _i64), ("nd", _i64),
                 ("h", _d)] + \
                [(f, _p) for f in ("mass", "drag", "z", "v", "du", "i0", "im", "i1", "ic",
-                                  "col", "zd", "zd_dot", "zd_ddot", "ref_words", "fl", "fx",
+                                  "col", "zd", "zd_dot", "zd_ddot", "fl", "fx",
                                   "zbuf", "vbuf", "ubuf", "dhbuf", "dcbuf", "rawbuf")]
 
 
@@ -86,6 +86,8 @@ def load() -> ctypes.CDLL | None:
     lib.afsmc_campaign_disturbance.argtypes = [_p, _i64, _i64, _p, _i64, _p, _p, _p, _i64,
                                                _p, _p, _p]
     lib.afsmc_campaign_disturbance.restype = None
+    lib.afsmc_campaign_quantise.argtypes = [_p, _p, _i64]
+    lib.afsmc_campaign_quantise.restype = None
     _LIB = lib
     return lib
 
@@ -159,7 +161,7 @@ class KernelLoop:
                        fx=ctypes.addressof(self._fx) if self._fx is not None else None)
 
     def chunk(self, rows: int, d_u: np.ndarray, inv: np.ndarray,
-              refs: list[tuple[float, float, float]], ref_words: np.ndarray | None):
+              refs: list[tuple[float, float, float]]):
         """One chunk of `rows` control steps; d_u (distinct times x distinct disturbances)
         and inv (control times, then the plant's t, t + h/2 and t + h, as rows of d_u) as
         batch computes them. Returns (z, v) before and after each step ((rows + 1, n)), u,
@@ -172,8 +174,6 @@ class KernelLoop:
         du = np.ascontiguousarray(d_u, dtype=float)
         r = np.array(refs, dtype=float).reshape(rows, 3)
         zd, zd_dot, zd_ddot = (np.ascontiguousarray(r[:, k]) for k in range(3))
-        rw = (np.ascontiguousarray(ref_words, dtype=np.int32) if ref_words is not None
-              else np.zeros((rows, 3), dtype=np.int32))
         zbuf = np.empty((rows + 1, n))
         vbuf = np.empty((rows + 1, n))
         ubuf = np.empty((rows, n))
@@ -183,7 +183,7 @@ class KernelLoop:
         c = self.c
         c.rows = rows
         c.du, c.i0, c.im, c.i1, c.ic = addr(du), addr(i0), addr(im), addr(i1), addr(ic)
-        c.zd, c.zd_dot, c.zd_ddot, c.ref_words = addr(zd), addr(zd_dot), addr(zd_ddot), addr(rw)
+        c.zd, c.zd_dot, c.zd_ddot = addr(zd), addr(zd_dot), addr(zd_ddot)
         c.zbuf, c.vbuf, c.ubuf, c.dhbuf = addr(zbuf), addr(vbuf), addr(ubuf), addr(dhbuf)
         c.dcbuf, c.rawbuf = addr(dcbuf), addr(rawbuf)
         self.lib.afsmc_campaign_chunk(ctypes.byref(c))
