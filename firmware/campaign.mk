@@ -9,7 +9,7 @@
 # 100 s, fixed and float, on a local Dask cluster of one worker per core.
 # BENCH_CAMPAIGN_ARGS="--runs 200" for a shorter one.
 CAMPAIGN_KERNEL_SO := $(BUILD)/host/libafsmc_campaign.so
-CAMPAIGN_KERNEL_CFLAGS := -std=c99 -O2 -g -fPIC -ffp-contract=off -fno-fast-math \
+CAMPAIGN_KERNEL_CFLAGS := -std=c99 -O3 -g -fPIC -ffp-contract=off -fno-fast-math \
 	-fno-unsafe-math-optimizations -frounding-math -Wall -Wextra -Wpedantic -Wconversion \
 	-Wshadow -Wdouble-promotion -Werror
 

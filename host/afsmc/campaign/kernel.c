@@ -65,12 +65,13 @@ typedef struct {
     double *zbuf, *vbuf;                 /* (rows + 1) x n: state before each step, then after */
     double *ubuf, *dhbuf, *dcbuf;        /* rows x n: thrust, d^, d at the control time */
     int32_t *rawbuf;                     /* rows x (n - nf): the firmware's thrust words */
+    double *scratch;                     /* 3 x n */
 } chunk_t;
 
 /* convert.quantise(x, UM) (FixedBatch._words on arrays): nearest, ties away from zero, saturated to int32. NaN (only in a
  * run that has already diverged, whose words are never reported) gives INT32_MIN, as numpy's
  * float-to-int32 conversion does on x86-64. */
-static int32_t quantise_um(double x)
+static inline int32_t quantise_um(double x)
 {
     const double y = x * UM;
     double r;
@@ -89,7 +90,7 @@ static int32_t quantise_um(double x)
 
 /* afsmc.reference.FloatController.step with smoothing "sat", as FloatBatch.step writes it
  * (memberships: at most the two sets r and r + 1 are non-zero, the others add exact zeros). */
-static void float_step(const float_ctl_t *p, int64_t i, double z, double v, double zd,
+static inline void float_step(const float_ctl_t *p, int64_t i, double z, double v, double zd,
                        double zd_dot, double zd_ddot, double *u_out, double *dhat_out)
 {
     const int64_t m = p->m;
@@ -174,18 +175,54 @@ void afsmc_campaign_disturbance(const double *t, int64_t U, int64_t nd, const do
 }
 
 /* (u - c v|v| - d) / m, left to right (HeavePlant.acceleration). */
-static double accel(double u, double c, double v, double d, double m)
+static inline double accel(double u, double c, double v, double d, double m)
 {
     return (u - c * v * fabs(v) - d) / m;
 }
 
+/* One RK4 step of every run (HeavePlant.advance, the z stages left out): contiguous arrays,
+ * no aliasing, so the compiler may run several runs per instruction (SIMD lanes compute each
+ * element's IEEE operations exactly as the scalar code would; no FMA, no reassociation). */
+static inline void plant_step(int64_t n, const double *restrict mass,
+                              const double *restrict drag, const double *restrict u,
+                              const double *restrict d0, const double *restrict dm,
+                              const double *restrict d1, double *restrict z,
+                              double *restrict v, double h)
+{
+    const double hh = 0.5 * h;
+    const double h6 = h / 6.0;
+    int64_t i;
+    for (i = 0; i < n; ++i) {
+        const double m = mass[i], c = drag[i], ui = u[i];
+        const double vi = v[i];
+        const double k1v = accel(ui, c, vi, d0[i], m);
+        const double v2 = vi + hh * k1v;
+        const double k2v = accel(ui, c, v2, dm[i], m);
+        const double v3 = vi + hh * k2v;
+        const double k3v = accel(ui, c, v3, dm[i], m);
+        const double v4 = vi + h * k3v;
+        const double k4v = accel(ui, c, v4, d1[i], m);
+        z[i] = z[i] + h6 * (vi + 2.0 * v2 + 2.0 * v3 + v4);
+        v[i] = vi + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    }
+}
+
+/* The x86-64 build also gets an AVX2 clone, chosen at load time when the CPU has it (4 runs
+ * per instruction, a rounding instruction for floor): AVX2 has no FMA of its own and
+ * -ffp-contract=off forbids contraction, so both clones give the same bits. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define KERNEL_CLONES
+#endif
+
+KERNEL_CLONES
 void afsmc_campaign_chunk(const chunk_t *k)
 {
     const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, nd = k->nd, sub = k->sub;
     const double h = k->h;
-    const double hh = 0.5 * h;
-    const double h6 = h / 6.0;
     double *z = k->z, *v = k->v;
+    double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
     int64_t j, q, i;
 
     for (i = 0; i < n; ++i) {
@@ -234,21 +271,12 @@ void afsmc_campaign_chunk(const chunk_t *k)
             const double *r0 = k->du + k->i0[p] * nd;
             const double *rm = k->du + k->im[p] * nd;
             const double *r1 = k->du + k->i1[p] * nd;
-            for (i = 0; i < n; ++i) {
-                /* HeavePlant.advance: one RK4 step, the z stages left out */
-                const double m = k->mass[i], c = k->drag[i], ui = u[i];
-                const double vi = v[i];
-                const double dm = rm[k->col[i]];
-                const double k1v = accel(ui, c, vi, r0[k->col[i]], m);
-                const double v2 = vi + hh * k1v;
-                const double k2v = accel(ui, c, v2, dm, m);
-                const double v3 = vi + hh * k2v;
-                const double k3v = accel(ui, c, v3, dm, m);
-                const double v4 = vi + h * k3v;
-                const double k4v = accel(ui, c, v4, r1[k->col[i]], m);
-                z[i] = z[i] + h6 * (vi + 2.0 * v2 + 2.0 * v3 + v4);
-                v[i] = vi + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+            for (i = 0; i < n; ++i) {          /* each run's d at t, t + h/2 and t + h */
+                d0[i] = r0[k->col[i]];
+                dm[i] = rm[k->col[i]];
+                d1[i] = r1[k->col[i]];
             }
+            plant_step(n, k->mass, k->drag, u, d0, dm, d1, z, v, h);
         }
         for (i = 0; i < n; ++i) {
             k->zbuf[(j + 1) * n + i] = z[i];

@@ -44,7 +44,7 @@ class Chunk(ctypes.Structure):
                 ("h", _d)] + \
                [(f, _p) for f in ("mass", "drag", "z", "v", "du", "i0", "im", "i1", "ic",
                                   "col", "zd", "zd_dot", "zd_ddot", "fl", "fx",
-                                  "zbuf", "vbuf", "ubuf", "dhbuf", "dcbuf", "rawbuf")]
+                                  "zbuf", "vbuf", "ubuf", "dhbuf", "dcbuf", "rawbuf", "scratch")]
 
 
 _LIB: ctypes.CDLL | None = None
@@ -142,6 +142,7 @@ class KernelLoop:
         self.mass = np.ascontiguousarray(plant.m, dtype=float)
         self.drag = np.ascontiguousarray(plant.c, dtype=float)
         self.X = plant.X                       # (2, n): rows z and v, each contiguous
+        self.scratch = np.empty(3 * n)
         self._fl = self._fx = None
         self.fl = fl
         self.fx = fx
@@ -156,7 +157,7 @@ class KernelLoop:
                                 step_n=ctypes.cast(fx._lib.afsmc_step_n, _p).value)
         self.c = Chunk(sub=sub, n=n, nf=nf, nd=self.dist.nd, h=h, mass=addr(self.mass),
                        drag=addr(self.drag), z=addr(self.X[0]), v=addr(self.X[1]),
-                       col=addr(self.col),
+                       col=addr(self.col), scratch=addr(self.scratch),
                        fl=ctypes.addressof(self._fl) if self._fl is not None else None,
                        fx=ctypes.addressof(self._fx) if self._fx is not None else None)
 
