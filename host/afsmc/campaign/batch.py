@@ -162,36 +162,51 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             refs = [reference_at(ref, float(t)) for t in tc]
             m = rows * sub
             if kern is not None:
-                d_u = kern.dist.at(uniq)
-                zbuf, vbuf, ubuf, dhbuf, dc, rawbuf = kern.chunk(rows, d_u, inv, refs)
-            else:
-                d_u = dist.at(uniq)
-                # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx]
-                # would give a strided layout, several times slower to read row by row)
-                dc = np.ascontiguousarray(d_u[inv[:rows]].take(col, axis=1))
-                d0, dm, d1 = (np.ascontiguousarray(
-                    d_u[inv[rows + j * m: rows + (j + 1) * m]].take(col, axis=1))
-                    for j in range(3))
-                zbuf = np.empty((rows + 1, n))
-                vbuf = np.empty((rows + 1, n))
-                zbuf[0], vbuf[0] = X[0], X[1]
-                ubuf = np.empty((rows, n))
-                dhbuf = np.empty((rows, n))
-                rawbuf = np.empty((rows, n - nf), dtype="<i4")
-                zf, vf, zx, vx = X[0, :nf], X[1, :nf], X[0, nf:], X[1, nf:]
-                rw = fx.reference_words(refs) if fx is not None else None
-                for j in range(rows):
-                    zd, zd_dot, zd_ddot = refs[j]
-                    if fl is not None:
-                        u[:nf], dhbuf[j, :nf] = fl.step(zf, vf, zd, zd_dot, zd_ddot)
-                    if fx is not None:
-                        u[nf:], dhbuf[j, nf:], rawbuf[j] = fx.step(zx, vx, rw[j])
-                    ubuf[j] = u
-                    for q in range(sub):
-                        p = j * sub + q
-                        plant.step(u, d0[p], dm[p], d1[p])
-                    zbuf[j + 1] = X[0]
-                    vbuf[j + 1] = X[1]
+                # the kernel: the loop, the metrics and the divergence check in C
+                raw, bad_row, bad_e, bad_v, bad_u = kern.chunk(
+                    rows, kern.dist.at(uniq), inv, refs, tc, k0, acc,
+                    (MAX_LENGTH_M, MAX_SPEED_M_S))
+                plant_steps += rows * sub
+                bad = alive & (bad_row >= 0)
+                for i in np.flatnonzero(bad):
+                    r = int(bad_row[i])
+                    failed[int(i)] = _diverged(scenarios[i], tc[r], bad_e[i], bad_v[i], bad_u[i])
+                    alive[i] = False
+                if bad.any():
+                    X[:, ~alive] = 0.0
+                for i, hsh in enumerate(hashes):
+                    hsh.update(raw[i].tobytes())
+                if on_chunk is not None:
+                    on_chunk((k0 + rows) / steps)
+                continue
+            # the numpy arrays (AFSMC_CAMPAIGN_KERNEL=numpy): the kernel's reference
+            d_u = dist.at(uniq)
+            # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx]
+            # would give a strided layout, several times slower to read row by row)
+            dc = np.ascontiguousarray(d_u[inv[:rows]].take(col, axis=1))
+            d0, dm, d1 = (np.ascontiguousarray(
+                d_u[inv[rows + j * m: rows + (j + 1) * m]].take(col, axis=1))
+                for j in range(3))
+            zbuf = np.empty((rows + 1, n))
+            vbuf = np.empty((rows + 1, n))
+            zbuf[0], vbuf[0] = X[0], X[1]
+            ubuf = np.empty((rows, n))
+            dhbuf = np.empty((rows, n))
+            rawbuf = np.empty((rows, n - nf), dtype="<i4")
+            zf, vf, zx, vx = X[0, :nf], X[1, :nf], X[0, nf:], X[1, nf:]
+            rw = fx.reference_words(refs) if fx is not None else None
+            for j in range(rows):
+                zd, zd_dot, zd_ddot = refs[j]
+                if fl is not None:
+                    u[:nf], dhbuf[j, :nf] = fl.step(zf, vf, zd, zd_dot, zd_ddot)
+                if fx is not None:
+                    u[nf:], dhbuf[j, nf:], rawbuf[j] = fx.step(zx, vx, rw[j])
+                ubuf[j] = u
+                for q in range(sub):
+                    p = j * sub + q
+                    plant.step(u, d0[p], dm[p], d1[p])
+                zbuf[j + 1] = X[0]
+                vbuf[j + 1] = X[1]
             plant_steps += rows * sub
             zd_c = np.array([r[0] for r in refs])[:, None]
             zdd_c = np.array([r[1] for r in refs])[:, None]
@@ -206,11 +221,8 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             bad = alive & ~ok.all(axis=0)
             for i in np.flatnonzero(bad):
                 r = int(np.argmin(ok[:, i]))
-                failed[int(i)] = (
-                    f"{scenarios[i].source}: the plant diverged at t = {tc[r]:.3f} s "
-                    f"(error {post_e[r, i]:.3g} m, z' = {post_v[r, i]:.3g} m/s, u = "
-                    f"{ubuf[r, i]:.3g} N; bounds {MAX_LENGTH_M:g} m, {MAX_SPEED_M_S:g} m/s): "
-                    f"check plant.mass_kg, the gains and the rates")
+                failed[int(i)] = _diverged(scenarios[i], tc[r], post_e[r, i], post_v[r, i],
+                                           ubuf[r, i])
                 alive[i] = False
             if bad.any():
                 # a diverged run goes on from a harmless state; its rows are never reported
@@ -238,6 +250,14 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             m["u_sha256"] = hashes[i - nf].hexdigest()
         out.append(RunResult(m))
     return out
+
+
+def _diverged(scenario: Scenario, t: float, e: float, v: float, u: float) -> str:
+    """run_closed_loop's message for a run that failed the divergence check at t."""
+    return (f"{scenario.source}: the plant diverged at t = {t:.3f} s "
+            f"(error {e:.3g} m, z' = {v:.3g} m/s, u = "
+            f"{u:.3g} N; bounds {MAX_LENGTH_M:g} m, {MAX_SPEED_M_S:g} m/s): "
+            f"check plant.mass_kg, the gains and the rates")
 
 
 def run_single(scenario: Scenario, impl: str) -> RunResult:

@@ -47,6 +47,26 @@ typedef struct {
     step_n_fn step_n;
 } fixed_ctl_t;
 
+/* afsmc.campaign.streamed.StreamedMetrics.add and batch's divergence check, accumulated
+ * step by step instead of over (rows, n) buffers, in the same order: numpy reduces a
+ * C-ordered (rows, n) array over axis 0 row after row, so each chunk's sums are sequential
+ * sums from the chunk's first row, added to the totals at the chunk's end. */
+typedef struct {
+    const double *tc;                    /* rows: the control times */
+    double late_from;                    /* 0.5 * duration: the late window */
+    double max_len, max_speed;           /* the divergence bounds */
+    const double *thr_e, *thr_edot;      /* n: Remark 1's box */
+    double *sq_err, *max_err, *max_late, *sq_u, *max_u, *tv_u, *sq_dh, *sq_d;  /* n */
+    int64_t *entry, *exits;              /* n */
+    int64_t k0;                          /* the chunk's first control step */
+    double *last_u;                      /* n: u of the step before the chunk */
+    int64_t has_last;                    /* 0 in the first chunk */
+    double *cs;                          /* 6 x n: the chunk's sums, and |u_0 - last_u| */
+    int64_t *bad_row;                    /* n: the chunk's first step that failed the check,
+                                            or -1 */
+    double *bad_e, *bad_v, *bad_u;       /* n: its error, z' and u */
+} metrics_t;
+
 /* One chunk of `rows` control steps, `sub` plant steps each, for n runs: runs 0 .. nf - 1
  * float, nf .. n - 1 fixed. */
 typedef struct {
@@ -62,10 +82,11 @@ typedef struct {
     const double *zd, *zd_dot, *zd_ddot; /* rows: the reference */
     const float_ctl_t *fl;
     const fixed_ctl_t *fx;
-    double *zbuf, *vbuf;                 /* (rows + 1) x n: state before each step, then after */
-    double *ubuf, *dhbuf, *dcbuf;        /* rows x n: thrust, d^, d at the control time */
-    int32_t *rawbuf;                     /* rows x (n - nf): the firmware's thrust words */
-    double *scratch;                     /* 3 x n */
+    double *ubuf;                        /* 2 x n: this step's thrust and the last one's */
+    double *dhbuf, *dcbuf;               /* n: this step's d^ and d at the control time */
+    int32_t *rawbuf;                     /* (n - nf) x rows: each fixed run's thrust words */
+    double *scratch;                     /* 5 x n */
+    const metrics_t *mx;
 } chunk_t;
 
 /* convert.quantise(x, UM) (FixedBatch._words on arrays): nearest, ties away from zero, saturated to int32. NaN (only in a
@@ -223,16 +244,29 @@ void afsmc_campaign_chunk(const chunk_t *k)
     const double h = k->h;
     double *z = k->z, *v = k->v;
     double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
+    double *zpre = k->scratch + 3 * n, *vpre = k->scratch + 4 * n;
+    const metrics_t *mx = k->mx;
+    double *cs_err = NULL, *cs_u = NULL, *cs_tv = NULL, *cs_dh = NULL, *cs_d = NULL;
+    double *edge = NULL;
+    double *u_prev = NULL;
     int64_t j, q, i;
 
-    for (i = 0; i < n; ++i) {
-        k->zbuf[i] = z[i];
-        k->vbuf[i] = v[i];
+    {
+        cs_err = mx->cs;
+        cs_u = mx->cs + n;
+        cs_tv = mx->cs + 2 * n;
+        cs_dh = mx->cs + 3 * n;
+        cs_d = mx->cs + 4 * n;
+        edge = mx->cs + 5 * n;
+        for (i = 0; i < n; ++i) {
+            cs_err[i] = cs_u[i] = cs_tv[i] = cs_dh[i] = cs_d[i] = edge[i] = 0.0;
+            mx->bad_row[i] = -1;
+        }
     }
     for (j = 0; j < k->rows; ++j) {
-        double *u = k->ubuf + j * n;
-        double *dh = k->dhbuf + j * n;
-        double *dc = k->dcbuf + j * n;
+        double *u = k->ubuf + (j & 1) * n;
+        double *dh = k->dhbuf;
+        double *dc = k->dcbuf;
         for (i = 0; i < nf; ++i) {
             float_step(k->fl, i, z[i], v[i], k->zd[j], k->zd_dot[j], k->zd_ddot[j], &u[i],
                        &dh[i]);
@@ -243,7 +277,6 @@ void afsmc_campaign_chunk(const chunk_t *k)
             const int32_t rw0 = quantise_um(k->zd[j]);
             const int32_t rw1 = quantise_um(k->zd_dot[j]);
             const int32_t rw2 = quantise_um(k->zd_ddot[j]);
-            int32_t *raw = k->rawbuf + j * nx;
             for (i = 0; i < nx; ++i) {
                 int32_t *in = fx->inp + i * 5;
                 in[0] = quantise_um(z[nf + i]);
@@ -255,7 +288,7 @@ void afsmc_campaign_chunk(const chunk_t *k)
             fx->step_n(fx->cfg, fx->state, fx->inp, fx->out, (uint32_t)nx);
             for (i = 0; i < nx; ++i) {
                 const int32_t *o = fx->out + i * 7;
-                raw[i] = o[0];
+                k->rawbuf[i * k->rows + j] = o[0];
                 u[nf + i] = (double)o[0] / UM;      /* convert.thrust_N */
                 dh[nf + i] = (double)o[2] / UM;
             }
@@ -265,6 +298,10 @@ void afsmc_campaign_chunk(const chunk_t *k)
             for (i = 0; i < n; ++i) {
                 dc[i] = drow[k->col[i]];
             }
+        }
+        for (i = 0; i < n; ++i) {
+            zpre[i] = z[i];
+            vpre[i] = v[i];
         }
         for (q = 0; q < sub; ++q) {
             const int64_t p = j * sub + q;
@@ -278,9 +315,73 @@ void afsmc_campaign_chunk(const chunk_t *k)
             }
             plant_step(n, k->mass, k->drag, u, d0, dm, d1, z, v, h);
         }
+        {
+            const double zd = k->zd[j], zd_dot = k->zd_dot[j];
+            const int late = mx->tc[j] >= mx->late_from;
+            for (i = 0; i < n; ++i) {
+                /* StreamedMetrics.add: the state before the step against its reference */
+                const double e = zpre[i] - zd;
+                const double edot = vpre[i] - zd_dot;
+                const double ae = fabs(e);
+                const double ui = u[i];
+                const double post_e = z[i] - zd;
+                const double post_v = v[i];
+                int inside;
+                cs_err[i] += e * e;
+                if (ae > mx->max_err[i]) {
+                    mx->max_err[i] = ae;
+                }
+                if (late) {
+                    const double x = dh[i] - dc[i];
+                    if (ae > mx->max_late[i]) {
+                        mx->max_late[i] = ae;
+                    }
+                    cs_dh[i] += x * x;
+                    cs_d[i] += dc[i] * dc[i];
+                }
+                cs_u[i] += ui * ui;
+                if (fabs(ui) > mx->max_u[i]) {
+                    mx->max_u[i] = fabs(ui);
+                }
+                if (j > 0) {
+                    cs_tv[i] += fabs(ui - u_prev[i]);
+                } else if (mx->has_last) {
+                    edge[i] = fabs(ui - mx->last_u[i]);
+                }
+                inside = ae <= mx->thr_e[i] && fabs(edot) <= mx->thr_edot[i];
+                if (mx->entry[i] < 0 && inside) {
+                    mx->entry[i] = mx->k0 + j;
+                }
+                if (mx->entry[i] >= 0 && !inside) {
+                    mx->exits[i] += 1;
+                }
+                /* run_closed_loop's divergence check: the new state against this step's z_d,
+                 * and the thrust */
+                if (mx->bad_row[i] < 0
+                    && !(isfinite(post_e) && isfinite(post_v) && isfinite(ui)
+                         && fabs(post_v) <= mx->max_speed && fabs(post_e) <= mx->max_len)) {
+                    mx->bad_row[i] = j;
+                    mx->bad_e[i] = post_e;
+                    mx->bad_v[i] = post_v;
+                    mx->bad_u[i] = ui;
+                }
+            }
+            u_prev = u;
+        }
+    }
+    {
+        const double *u_last = k->ubuf + ((k->rows - 1) & 1) * n;
         for (i = 0; i < n; ++i) {
-            k->zbuf[(j + 1) * n + i] = z[i];
-            k->vbuf[(j + 1) * n + i] = v[i];
+            double du = cs_tv[i];
+            if (mx->has_last) {
+                du += edge[i];                /* after the chunk's own sum, as add() */
+            }
+            mx->tv_u[i] += du;
+            mx->last_u[i] = u_last[i];
+            mx->sq_err[i] += cs_err[i];
+            mx->sq_u[i] += cs_u[i];
+            mx->sq_dh[i] += cs_dh[i];
+            mx->sq_d[i] += cs_d[i];
         }
     }
 }

@@ -39,12 +39,20 @@ class FixedCtl(ctypes.Structure):
     _fields_ = [("cfg", _p), ("state", _p), ("inp", _p), ("out", _p), ("step_n", _p)]
 
 
+class Metrics(ctypes.Structure):
+    _fields_ = [("tc", _p), ("late_from", _d), ("max_len", _d), ("max_speed", _d)] + \
+               [(f, _p) for f in ("thr_e", "thr_edot", "sq_err", "max_err", "max_late", "sq_u",
+                                  "max_u", "tv_u", "sq_dh", "sq_d", "entry", "exits")] + \
+               [("k0", _i64), ("last_u", _p), ("has_last", _i64), ("cs", _p), ("bad_row", _p),
+                ("bad_e", _p), ("bad_v", _p), ("bad_u", _p)]
+
+
 class Chunk(ctypes.Structure):
     _fields_ = [("rows", _i64), ("sub", _i64), ("n", _i64), ("nf", _i64), ("nd", _i64),
                 ("h", _d)] + \
                [(f, _p) for f in ("mass", "drag", "z", "v", "du", "i0", "im", "i1", "ic",
                                   "col", "zd", "zd_dot", "zd_ddot", "fl", "fx",
-                                  "zbuf", "vbuf", "ubuf", "dhbuf", "dcbuf", "rawbuf", "scratch")]
+                                  "ubuf", "dhbuf", "dcbuf", "rawbuf", "scratch", "mx")]
 
 
 _LIB: ctypes.CDLL | None = None
@@ -130,9 +138,10 @@ class KernelDisturbance:
 
 
 class KernelLoop:
-    """afsmc.campaign.batch's inner loop (the controllers, d(t) at the control times and the
-    plant's RK4 steps of a chunk) for the batch's FloatBatch, FixedBatch and Plant: their
-    arrays, read and updated in place by the kernel."""
+    """afsmc.campaign.batch's inner loop (the controllers, d(t) at the control times, the
+    plant's RK4 steps, the streamed metrics and the divergence check of a chunk) for the
+    batch's FloatBatch, FixedBatch, Plant and StreamedMetrics: their arrays, read and updated
+    in place by the kernel."""
 
     def __init__(self, lib: ctypes.CDLL, n: int, nf: int, sub: int, h: float, plant, fl, fx,
                  dist, col: np.ndarray) -> None:
@@ -142,7 +151,7 @@ class KernelLoop:
         self.mass = np.ascontiguousarray(plant.m, dtype=float)
         self.drag = np.ascontiguousarray(plant.c, dtype=float)
         self.X = plant.X                       # (2, n): rows z and v, each contiguous
-        self.scratch = np.empty(3 * n)
+        self.scratch = np.empty(5 * n)
         self._fl = self._fx = None
         self.fl = fl
         self.fx = fx
@@ -162,12 +171,35 @@ class KernelLoop:
                        fx=ctypes.addressof(self._fx) if self._fx is not None else None)
 
     def chunk(self, rows: int, d_u: np.ndarray, inv: np.ndarray,
-              refs: list[tuple[float, float, float]]):
-        """One chunk of `rows` control steps; d_u (distinct times x distinct disturbances)
+                      refs: list[tuple[float, float, float]], tc: np.ndarray, k0: int, acc,
+                      bounds: tuple[float, float]):
+        """One chunk of `rows` control steps, d_u (distinct times x distinct disturbances)
         and inv (control times, then the plant's t, t + h/2 and t + h, as rows of d_u) as
-        batch computes them. Returns (z, v) before and after each step ((rows + 1, n)), u,
-        d^, d at the control times ((rows, n)) and the firmware's words ((rows, n - nf))."""
+        batch computes them, with StreamedMetrics.add and the divergence check done in the
+        kernel, step by step, into `acc`'s arrays (no (rows, n) buffers). Returns the
+        firmware's words ((n - nf, rows): one contiguous row per fixed run), then per run the
+        chunk's first step that failed the check (-1: none) and its error, z' and u."""
         n, nf = self.n, self.nf
+        if not hasattr(self, "_mx"):
+            self.last_u = np.zeros(n)
+            self.cs = np.empty(6 * n)
+            self.bad = np.empty(n, dtype=np.int64)
+            self.bad_e, self.bad_v, self.bad_u = np.empty(n), np.empty(n), np.empty(n)
+            self._u2, self._dh1, self._dc1 = np.empty((2, n)), np.empty(n), np.empty(n)
+            self._acc = acc
+            ptrs = {f: addr(getattr(acc, f)) for f in ("thr_e", "thr_edot", "sq_err",
+                                                       "max_err", "max_late", "sq_u", "max_u",
+                                                       "tv_u", "sq_dh", "sq_d", "entry", "exits")}
+            for f in ("entry", "exits"):
+                assert getattr(acc, f).dtype == np.int64
+            self._mx = Metrics(late_from=0.5 * acc.duration_s, max_len=bounds[0],
+                               max_speed=bounds[1], last_u=addr(self.last_u), has_last=0,
+                               cs=addr(self.cs), bad_row=addr(self.bad), bad_e=addr(self.bad_e),
+                               bad_v=addr(self.bad_v), bad_u=addr(self.bad_u), **ptrs)
+        assert acc is self._acc
+        mx = self._mx
+        tc = np.ascontiguousarray(tc, dtype=float)
+        mx.tc, mx.k0 = addr(tc), k0
         m = (inv.size - rows) // 3
         inv = np.ascontiguousarray(inv, dtype=np.int64)
         ic, i0, im, i1 = (np.ascontiguousarray(inv[a:b]) for a, b in (
@@ -175,17 +207,21 @@ class KernelLoop:
         du = np.ascontiguousarray(d_u, dtype=float)
         r = np.array(refs, dtype=float).reshape(rows, 3)
         zd, zd_dot, zd_ddot = (np.ascontiguousarray(r[:, k]) for k in range(3))
-        zbuf = np.empty((rows + 1, n))
-        vbuf = np.empty((rows + 1, n))
-        ubuf = np.empty((rows, n))
-        dhbuf = np.empty((rows, n))
-        dcbuf = np.empty((rows, n))
-        rawbuf = np.empty((rows, n - nf), dtype="<i4")
+        raw = np.empty((n - nf, rows), dtype="<i4")
         c = self.c
         c.rows = rows
         c.du, c.i0, c.im, c.i1, c.ic = addr(du), addr(i0), addr(im), addr(i1), addr(ic)
         c.zd, c.zd_dot, c.zd_ddot = addr(zd), addr(zd_dot), addr(zd_ddot)
-        c.zbuf, c.vbuf, c.ubuf, c.dhbuf = addr(zbuf), addr(vbuf), addr(ubuf), addr(dhbuf)
-        c.dcbuf, c.rawbuf = addr(dcbuf), addr(rawbuf)
-        self.lib.afsmc_campaign_chunk(ctypes.byref(c))
-        return zbuf, vbuf, ubuf, dhbuf, dcbuf, rawbuf
+        c.ubuf, c.dhbuf, c.dcbuf = addr(self._u2), addr(self._dh1), addr(self._dc1)
+        c.rawbuf = addr(raw)
+        c.mx = ctypes.addressof(mx)
+        try:
+            self.lib.afsmc_campaign_chunk(ctypes.byref(c))
+        finally:
+            c.mx = None
+        mx.has_last = 1
+        late = tc >= 0.5 * acc.duration_s
+        acc.n_late += int(np.count_nonzero(late))
+        acc.steps += rows
+        acc.last_u = self.last_u.copy()
+        return raw, self.bad, self.bad_e, self.bad_v, self.bad_u
