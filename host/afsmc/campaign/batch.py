@@ -164,7 +164,7 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             if kern is not None:
                 # the kernel: the loop, the metrics and the divergence check in C
                 raw, bad_row, bad_e, bad_v, bad_u = kern.chunk(
-                    rows, kern.dist.at(uniq), inv, refs, tc, k0, acc,
+                    rows, uniq, inv, refs, tc, k0, acc,
                     (MAX_LENGTH_M, MAX_SPEED_M_S))
                 plant_steps += rows * sub
                 bad = alive & (bad_row >= 0)

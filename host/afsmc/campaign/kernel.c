@@ -47,6 +47,13 @@ typedef struct {
     step_n_fn step_n;
 } fixed_ctl_t;
 
+/* The batch's distinct disturbances (afsmc.campaign.arrays.DisturbanceBatch): nd of them,
+ * each a constant, ns sines and nt steps (arrays ns x nd and nt x nd). */
+typedef struct {
+    int64_t nd, ns, nt;
+    const double *constant, *amp, *w, *ph, *t0, *step_amp;
+} dist_t;
+
 /* afsmc.campaign.streamed.StreamedMetrics.add and batch's divergence check, accumulated
  * step by step instead of over (rows, n) buffers, in the same order: numpy reduces a
  * C-ordered (rows, n) array over axis 0 row after row, so each chunk's sums are sequential
@@ -70,15 +77,16 @@ typedef struct {
 /* One chunk of `rows` control steps, `sub` plant steps each, for n runs: runs 0 .. nf - 1
  * float, nf .. n - 1 fixed. */
 typedef struct {
-    int64_t rows, sub, n, nf, nd;
+    int64_t rows, sub, n, nf;
     double h;                            /* plant period */
     const double *mass, *drag;           /* n */
     double *z, *v;                       /* n: the plant state, advanced in place */
-    const double *du;                    /* U x nd: d of each distinct disturbance at the
-                                            chunk's distinct times */
-    const int64_t *i0, *im, *i1;         /* rows * sub: rows of du at t, t + h/2, t + h */
-    const int64_t *ic;                   /* rows: row of du at each control time */
-    const int64_t *col;                  /* n: each run's column of du */
+    const dist_t *dist;                  /* the nd distinct disturbances */
+    const double *times;                 /* the chunk's distinct times, where d is needed */
+    double *dval;                        /* DSLOTS x nd: their values, a few at a time */
+    const int64_t *i0, *im, *i1;         /* rows * sub: t, t + h/2, t + h in times */
+    const int64_t *ic;                   /* rows: each control time in times */
+    const int64_t *col;                  /* n: each run's disturbance */
     const double *zd, *zd_dot, *zd_ddot; /* rows: the reference */
     const float_ctl_t *fl;
     const fixed_ctl_t *fx;
@@ -169,30 +177,70 @@ static inline void float_step(const float_ctl_t *p, int64_t i, double z, double 
     *dhat_out = d_hat;
 }
 
-/* d(t) of nd distinct disturbances at U times (afsmc.disturbance.Disturbance.__call__ in
- * its order: the constant, then each sine, then each step), into du (U x nd). */
-void afsmc_campaign_disturbance(const double *t, int64_t U, int64_t nd, const double *constant,
-                                int64_t ns, const double *amp, const double *w,
-                                const double *ph, int64_t nt, const double *t0,
-                                const double *step_amp, double *du)
+/* d(t) of disturbance b: afsmc.disturbance.Disturbance.__call__ in its order (the constant,
+ * then each sine, then each step), with libm's sin, which math.sin calls. */
+static inline double dist_at(const dist_t *ds, int64_t b, double t)
 {
-    int64_t a, b, j;
-    for (a = 0; a < U; ++a) {
-        const double ta = t[a];
-        double *row = du + a * nd;
-        for (b = 0; b < nd; ++b) {
-            double d = constant[b];
-            for (j = 0; j < ns; ++j) {
-                d += amp[j * nd + b] * sin(w[j * nd + b] * ta + ph[j * nd + b]);
-            }
-            for (j = 0; j < nt; ++j) {
-                if (ta >= t0[j * nd + b]) {
-                    d += step_amp[j * nd + b];
-                }
-            }
-            row[b] = d;
+    const int64_t nd = ds->nd;
+    double d = ds->constant[b];
+    int64_t j;
+    for (j = 0; j < ds->ns; ++j) {
+        d += ds->amp[j * nd + b] * sin(ds->w[j * nd + b] * t + ds->ph[j * nd + b]);
+    }
+    for (j = 0; j < ds->nt; ++j) {
+        if (t >= ds->t0[j * nd + b]) {
+            d += ds->step_amp[j * nd + b];
         }
     }
+    return d;
+}
+
+/* d(t) of every disturbance at U times, into du (U x nd): for the tests. */
+void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, double *du)
+{
+    int64_t a, b;
+    for (a = 0; a < U; ++a) {
+        for (b = 0; b < ds->nd; ++b) {
+            du[a * ds->nd + b] = dist_at(ds, b, t[a]);
+        }
+    }
+}
+
+/* The chunk's d values by time: the plant asks for t, t + h/2 and t + h each step, and the
+ * next step's t is often this one's t + h (the same double), the control time the first
+ * plant step's t. A few slots, each d of every disturbance at one of the chunk's distinct
+ * times, reused while they last (least recently used out): about two evaluations per plant
+ * step, no (times x nd) table. */
+#define DSLOTS 4
+typedef struct {
+    const dist_t *ds;
+    const double *times;
+    double *val;          /* DSLOTS x nd */
+    int64_t key[DSLOTS];  /* the index in times, or -1 */
+    int64_t used[DSLOTS];
+    int64_t clock;
+} dcache_t;
+
+static inline const double *dcache_get(dcache_t *c, int64_t idx)
+{
+    int64_t s, victim = 0, b;
+    double *row;
+    for (s = 0; s < DSLOTS; ++s) {
+        if (c->key[s] == idx) {
+            c->used[s] = ++c->clock;
+            return c->val + s * c->ds->nd;
+        }
+        if (c->used[s] < c->used[victim]) {
+            victim = s;
+        }
+    }
+    row = c->val + victim * c->ds->nd;
+    for (b = 0; b < c->ds->nd; ++b) {
+        row[b] = dist_at(c->ds, b, c->times[idx]);
+    }
+    c->key[victim] = idx;
+    c->used[victim] = ++c->clock;
+    return row;
 }
 
 /* (u - c v|v| - d) / m, left to right (HeavePlant.acceleration). */
@@ -240,17 +288,26 @@ static inline void plant_step(int64_t n, const double *restrict mass,
 KERNEL_CLONES
 void afsmc_campaign_chunk(const chunk_t *k)
 {
-    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, nd = k->nd, sub = k->sub;
+    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, sub = k->sub;
     const double h = k->h;
     double *z = k->z, *v = k->v;
     double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
     double *zpre = k->scratch + 3 * n, *vpre = k->scratch + 4 * n;
     const metrics_t *mx = k->mx;
+    dcache_t dcache;
     double *cs_err = NULL, *cs_u = NULL, *cs_tv = NULL, *cs_dh = NULL, *cs_d = NULL;
     double *edge = NULL;
     double *u_prev = NULL;
     int64_t j, q, i;
 
+    dcache.ds = k->dist;
+    dcache.times = k->times;
+    dcache.val = k->dval;
+    dcache.clock = 0;
+    for (i = 0; i < DSLOTS; ++i) {
+        dcache.key[i] = -1;
+        dcache.used[i] = 0;
+    }
     {
         cs_err = mx->cs;
         cs_u = mx->cs + n;
@@ -294,7 +351,7 @@ void afsmc_campaign_chunk(const chunk_t *k)
             }
         }
         {
-            const double *drow = k->du + k->ic[j] * nd;
+            const double *drow = dcache_get(&dcache, k->ic[j]);
             for (i = 0; i < n; ++i) {
                 dc[i] = drow[k->col[i]];
             }
@@ -305,9 +362,9 @@ void afsmc_campaign_chunk(const chunk_t *k)
         }
         for (q = 0; q < sub; ++q) {
             const int64_t p = j * sub + q;
-            const double *r0 = k->du + k->i0[p] * nd;
-            const double *rm = k->du + k->im[p] * nd;
-            const double *r1 = k->du + k->i1[p] * nd;
+            const double *r0 = dcache_get(&dcache, k->i0[p]);
+            const double *rm = dcache_get(&dcache, k->im[p]);
+            const double *r1 = dcache_get(&dcache, k->i1[p]);
             for (i = 0; i < n; ++i) {          /* each run's d at t, t + h/2 and t + h */
                 d0[i] = r0[k->col[i]];
                 dm[i] = rm[k->col[i]];
@@ -394,4 +451,10 @@ void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
     for (i = 0; i < n; ++i) {
         out[i] = quantise_um(x[i]);
     }
+}
+
+/* The size of the chunk's dval (DSLOTS x nd), for the binding. */
+int64_t afsmc_campaign_dslots(void)
+{
+    return DSLOTS;
 }

@@ -39,6 +39,11 @@ class FixedCtl(ctypes.Structure):
     _fields_ = [("cfg", _p), ("state", _p), ("inp", _p), ("out", _p), ("step_n", _p)]
 
 
+class Dist(ctypes.Structure):
+    _fields_ = [("nd", _i64), ("ns", _i64), ("nt", _i64)] + \
+               [(f, _p) for f in ("constant", "amp", "w", "ph", "t0", "step_amp")]
+
+
 class Metrics(ctypes.Structure):
     _fields_ = [("tc", _p), ("late_from", _d), ("max_len", _d), ("max_speed", _d)] + \
                [(f, _p) for f in ("thr_e", "thr_edot", "sq_err", "max_err", "max_late", "sq_u",
@@ -48,10 +53,9 @@ class Metrics(ctypes.Structure):
 
 
 class Chunk(ctypes.Structure):
-    _fields_ = [("rows", _i64), ("sub", _i64), ("n", _i64), ("nf", _i64), ("nd", _i64),
-                ("h", _d)] + \
-               [(f, _p) for f in ("mass", "drag", "z", "v", "du", "i0", "im", "i1", "ic",
-                                  "col", "zd", "zd_dot", "zd_ddot", "fl", "fx",
+    _fields_ = [("rows", _i64), ("sub", _i64), ("n", _i64), ("nf", _i64), ("h", _d)] + \
+               [(f, _p) for f in ("mass", "drag", "z", "v", "dist", "times", "dval", "i0",
+                                  "im", "i1", "ic", "col", "zd", "zd_dot", "zd_ddot", "fl", "fx",
                                   "ubuf", "dhbuf", "dcbuf", "rawbuf", "scratch", "mx")]
 
 
@@ -91,9 +95,10 @@ def load() -> ctypes.CDLL | None:
     lib = ctypes.CDLL(str(path))
     lib.afsmc_campaign_chunk.argtypes = [ctypes.POINTER(Chunk)]
     lib.afsmc_campaign_chunk.restype = None
-    lib.afsmc_campaign_disturbance.argtypes = [_p, _i64, _i64, _p, _i64, _p, _p, _p, _i64,
-                                               _p, _p, _p]
+    lib.afsmc_campaign_disturbance.argtypes = [ctypes.POINTER(Dist), _p, _i64, _p]
     lib.afsmc_campaign_disturbance.restype = None
+    lib.afsmc_campaign_dslots.argtypes = []
+    lib.afsmc_campaign_dslots.restype = _i64
     lib.afsmc_campaign_quantise.argtypes = [_p, _p, _i64]
     lib.afsmc_campaign_quantise.restype = None
     _LIB = lib
@@ -127,13 +132,15 @@ class KernelDisturbance:
         self.t0 = stack([t for t, _ in dist.steps])
         self.step_amp = stack([a for _, a in dist.steps])
         self.ns, self.nt = len(dist.sines), len(dist.steps)
+        self.c = Dist(nd=self.nd, ns=self.ns, nt=self.nt, constant=addr(self.constant),
+                      amp=addr(self.amp), w=addr(self.w), ph=addr(self.ph), t0=addr(self.t0),
+                      step_amp=addr(self.step_amp))
 
     def at(self, t: np.ndarray) -> np.ndarray:
+        """(len(t), nd): what the kernel's loop uses, for the tests."""
         t = np.ascontiguousarray(t, dtype=float)
         du = np.empty((t.size, self.nd))
-        self.lib.afsmc_campaign_disturbance(
-            addr(t), t.size, self.nd, addr(self.constant), self.ns, addr(self.amp),
-            addr(self.w), addr(self.ph), self.nt, addr(self.t0), addr(self.step_amp), addr(du))
+        self.lib.afsmc_campaign_disturbance(ctypes.byref(self.c), addr(t), t.size, addr(du))
         return du
 
 
@@ -164,18 +171,20 @@ class KernelLoop:
             self._fx = FixedCtl(cfg=ctypes.addressof(fx.cfg), state=ctypes.addressof(fx.state),
                                 inp=addr(fx.inp), out=addr(fx.out),
                                 step_n=ctypes.cast(fx._lib.afsmc_step_n, _p).value)
-        self.c = Chunk(sub=sub, n=n, nf=nf, nd=self.dist.nd, h=h, mass=addr(self.mass),
+        self.dval = np.empty(lib.afsmc_campaign_dslots() * self.dist.nd)   # DSLOTS x nd
+        self.c = Chunk(sub=sub, n=n, nf=nf, h=h, dist=ctypes.addressof(self.dist.c),
+                       dval=addr(self.dval), mass=addr(self.mass),
                        drag=addr(self.drag), z=addr(self.X[0]), v=addr(self.X[1]),
                        col=addr(self.col), scratch=addr(self.scratch),
                        fl=ctypes.addressof(self._fl) if self._fl is not None else None,
                        fx=ctypes.addressof(self._fx) if self._fx is not None else None)
 
-    def chunk(self, rows: int, d_u: np.ndarray, inv: np.ndarray,
-                      refs: list[tuple[float, float, float]], tc: np.ndarray, k0: int, acc,
-                      bounds: tuple[float, float]):
-        """One chunk of `rows` control steps, d_u (distinct times x distinct disturbances)
-        and inv (control times, then the plant's t, t + h/2 and t + h, as rows of d_u) as
-        batch computes them, with StreamedMetrics.add and the divergence check done in the
+    def chunk(self, rows: int, times: np.ndarray, inv: np.ndarray,
+              refs: list[tuple[float, float, float]], tc: np.ndarray, k0: int, acc,
+              bounds: tuple[float, float]):
+        """One chunk of `rows` control steps: times (the distinct times where d is needed)
+        and inv (the control times, then the plant's t, t + h/2 and t + h, as indices in
+        times) as batch computes them, with StreamedMetrics.add and the divergence check done in the
         kernel, step by step, into `acc`'s arrays (no (rows, n) buffers). Returns the
         firmware's words ((n - nf, rows): one contiguous row per fixed run), then per run the
         chunk's first step that failed the check (-1: none) and its error, z' and u."""
@@ -204,13 +213,13 @@ class KernelLoop:
         inv = np.ascontiguousarray(inv, dtype=np.int64)
         ic, i0, im, i1 = (np.ascontiguousarray(inv[a:b]) for a, b in (
             (0, rows), (rows, rows + m), (rows + m, rows + 2 * m), (rows + 2 * m, rows + 3 * m)))
-        du = np.ascontiguousarray(d_u, dtype=float)
+        times = np.ascontiguousarray(times, dtype=float)
         r = np.array(refs, dtype=float).reshape(rows, 3)
         zd, zd_dot, zd_ddot = (np.ascontiguousarray(r[:, k]) for k in range(3))
         raw = np.empty((n - nf, rows), dtype="<i4")
         c = self.c
         c.rows = rows
-        c.du, c.i0, c.im, c.i1, c.ic = addr(du), addr(i0), addr(im), addr(i1), addr(ic)
+        c.times, c.i0, c.im, c.i1, c.ic = addr(times), addr(i0), addr(im), addr(i1), addr(ic)
         c.zd, c.zd_dot, c.zd_ddot = addr(zd), addr(zd_dot), addr(zd_ddot)
         c.ubuf, c.dhbuf, c.dcbuf = addr(self._u2), addr(self._dh1), addr(self._dc1)
         c.rawbuf = addr(raw)
