@@ -22,6 +22,11 @@ from afsmc.errors import UserError
 log = logging.getLogger("afsmc")
 
 
+def _preload() -> None:
+    import afsmc.campaign.kernel  # noqa: F401
+    import afsmc.campaign.task  # noqa: F401
+
+
 class DaskEngine:
     def __init__(self, workers: int | None = None, scheduler: str | None = None,
                  in_flight_per_worker: int = 2) -> None:
@@ -49,6 +54,13 @@ class DaskEngine:
             self.client = Client(self._cluster)
             self.workers = n
         self.address = str(self.client.scheduler.address)
+        # the workers import the package now, with the cluster, not on the campaign's first
+        # task (about 0.7 s of CPU a worker: numpy, pyarrow, the batch engine), as Dask's
+        # worker preload would; a worker that joins later imports on its first task
+        try:
+            self.client.run(_preload)
+        except Exception as exc:  # noqa: BLE001 - only an optimisation
+            log.debug("afsmc: preloading the workers failed (%s)", exc)
         self.in_flight = max(1, in_flight_per_worker * self.workers)
 
     def run(self, spec: CampaignSpec, tasks: Iterable[Task], lib_path: str | None,
