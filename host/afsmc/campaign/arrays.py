@@ -1,7 +1,9 @@
 """The loop's parts on arrays of runs, for afsmc.campaign.batch: d(t), the plant's RK4, the
 float reference and the firmware controllers. Each is its single-run original
 (afsmc.disturbance, afsmc.plant, afsmc.reference, afsmc.firmware) with the same float64
-operations in the same order, element by element."""
+operations in the same order, element by element. The C kernel (afsmc.campaign.kernel) runs
+the same loop from these objects' arrays (their parameters, D^, the firmware's state); the
+numpy steps here are its reference (AFSMC_CAMPAIGN_KERNEL=numpy) and its fallback."""
 
 from __future__ import annotations
 

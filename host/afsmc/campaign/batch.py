@@ -1,13 +1,23 @@
-"""The batch engine: N closed loops side by side, one numpy RK4 over arrays of runs.
+"""The batch engine: N closed loops side by side, one RK4 over arrays of runs.
 
 Run i of a batch is, operation for operation, the single run of afsmc.sim.run_closed_loop
 with the same scenario: the same float64 operations in the same order (plant: Eq. 16 and
 the RK4 of afsmc.plant; float reference: afsmc.reference; disturbance: afsmc.disturbance;
 the firmware's inputs: afsmc.firmware.convert.quantise), only on arrays. So the fixed-point
 run's thrust words are bit-identical to the single run's (same u_sha256), and the float run
-agrees to rounding of the metrics' sums (their order is not np.mean's). That holds as long as
-numpy's sin/cos give libm's results bit for bit, as they do here (numpy 2.x calls libm for
-float64); tests/test_campaign_batch.py checks batch = single on random scenarios.
+agrees to rounding of the metrics' sums (their order is not np.mean's).
+tests/test_campaign_batch.py checks batch = single on random scenarios.
+
+The loop runs in one of two forms with the same results, row for row:
+- the C kernel (afsmc.campaign.kernel, host/afsmc/campaign/kernel.c), the default: one call
+  per chunk of 500 control steps does the controllers (afsmc_step_n once per control step
+  for the fixed runs), d(t) with libm's sin, the plant's RK4, the streamed metrics and the
+  divergence check. Issue 14 asks for numpy; the kernel exists because numpy's per-call cost
+  (about 100 calls per control step at 2-3 us each, whatever the batch size) capped the
+  engine at about 1000x real time on two cores, a tenth of the goal;
+- the numpy arrays (afsmc.campaign.arrays), the kernel's reference and its fallback when the
+  library is not built (AFSMC_CAMPAIGN_KERNEL=numpy selects them). They rely on numpy's
+  float64 sin being libm's, bit for bit, as it is here (numpy 2.x).
 
 What is vectorised: the state mode (the paper's loop), laws afsmc and smc, sat smoothing,
 disturbances made of sine, step and constant components, per-run plant, controller, initial

@@ -25,9 +25,10 @@ log = logging.getLogger("afsmc")
 
 def task_size(total: int, workers: int) -> int:
     """Runs per task: one task per worker where that stays within 100..1000 runs, else tasks
-    of 1000. The batch's cost per control step is mostly numpy's per-call cost, the same for
-    10 runs as for 1000, so the bigger the batch the higher the real-time factor; above 1000
-    runs a worker's arrays outgrow its caches and progress would come too rarely."""
+    of 1000. Each batch pays a fixed cost per control step (the Python around the kernel, or
+    numpy's per-call cost without it), the same for 10 runs as for 1000, so bigger batches
+    are faster; above 1000 runs a worker's arrays outgrow its caches and progress would come
+    too rarely."""
     per = -(-total // max(1, workers))
     return max(1, min(total, max(MIN_TASK_RUNS, min(MAX_TASK_RUNS, per))))
 
