@@ -1,13 +1,23 @@
-"""The batch engine: N closed loops side by side, one numpy RK4 over arrays of runs.
+"""The batch engine: N closed loops side by side, one RK4 over arrays of runs.
 
 Run i of a batch is, operation for operation, the single run of afsmc.sim.run_closed_loop
 with the same scenario: the same float64 operations in the same order (plant: Eq. 16 and
 the RK4 of afsmc.plant; float reference: afsmc.reference; disturbance: afsmc.disturbance;
 the firmware's inputs: afsmc.firmware.convert.quantise), only on arrays. So the fixed-point
 run's thrust words are bit-identical to the single run's (same u_sha256), and the float run
-agrees to rounding of the metrics' sums (their order is not np.mean's). That holds as long as
-numpy's sin/cos give libm's results bit for bit, as they do here (numpy 2.x calls libm for
-float64); tests/test_campaign_batch.py checks batch = single on random scenarios.
+agrees to rounding of the metrics' sums (their order is not np.mean's).
+tests/test_campaign_batch.py checks batch = single on random scenarios.
+
+The loop runs in one of two forms with the same results, row for row:
+- the C kernel (afsmc.campaign.kernel, host/afsmc/campaign/kernel.c), the default: one call
+  per chunk of 500 control steps does the controllers (afsmc_step_n once per control step
+  for the fixed runs), d(t) with libm's sin, the plant's RK4, the streamed metrics and the
+  divergence check. Issue 14 asks for numpy; the kernel exists because numpy's per-call cost
+  (about 100 calls per control step at 2-3 us each, whatever the batch size) capped the
+  engine at about 1000x real time on two cores, a tenth of the goal;
+- the numpy arrays (afsmc.campaign.arrays), the kernel's reference and its fallback when the
+  library is not built (AFSMC_CAMPAIGN_KERNEL=numpy selects them). They rely on numpy's
+  float64 sin being libm's, bit for bit, as it is here (numpy 2.x).
 
 What is vectorised: the state mode (the paper's loop), laws afsmc and smc, sat smoothing,
 disturbances made of sine, step and constant components, per-run plant, controller, initial
@@ -29,7 +39,9 @@ from typing import Any
 
 import numpy as np
 
+from afsmc.campaign import kernel
 from afsmc.campaign.arrays import DisturbanceBatch, FixedBatch, FloatBatch, Plant
+from afsmc.campaign.kernel import KernelLoop
 from afsmc.campaign.streamed import StreamedMetrics
 from afsmc.metrics import law_of
 from afsmc.scenario import (
@@ -147,6 +159,8 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
     ref = runs[0].reference
     plant_steps = 0
     u = np.empty(n)
+    klib = kernel.load()
+    kern = KernelLoop(klib, n, nf, sub, h, plant, fl, fx, dist, col) if klib is not None else None
     with np.errstate(all="ignore"):
         for k0 in range(0, steps, CHUNK_STEPS):
             rows = min(CHUNK_STEPS, steps - k0)
@@ -155,20 +169,40 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             tp = np.array([(plant_steps + j) * h for j in range(rows * sub)])
             times = np.concatenate([tc, tp, tp + 0.5 * h, tp + h])
             uniq, inv = np.unique(times, return_inverse=True)
-            d_u = dist.at(uniq)
+            refs = [reference_at(ref, float(t)) for t in tc]
             m = rows * sub
-            # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx] would
-            # give a strided layout, several times slower to read row by row)
+            if kern is not None:
+                # the kernel: the loop, the metrics and the divergence check in C
+                raw, bad_row, bad_e, bad_v, bad_u = kern.chunk(
+                    rows, uniq, inv, refs, tc, k0, acc,
+                    (MAX_LENGTH_M, MAX_SPEED_M_S))
+                plant_steps += rows * sub
+                bad = alive & (bad_row >= 0)
+                for i in np.flatnonzero(bad):
+                    r = int(bad_row[i])
+                    failed[int(i)] = _diverged(scenarios[i], tc[r], bad_e[i], bad_v[i], bad_u[i])
+                    alive[i] = False
+                if bad.any():
+                    X[:, ~alive] = 0.0
+                for i, hsh in enumerate(hashes):
+                    hsh.update(raw[i].tobytes())
+                if on_chunk is not None:
+                    on_chunk((k0 + rows) / steps)
+                continue
+            # the numpy arrays (AFSMC_CAMPAIGN_KERNEL=numpy): the kernel's reference
+            d_u = dist.at(uniq)
+            # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx]
+            # would give a strided layout, several times slower to read row by row)
             dc = np.ascontiguousarray(d_u[inv[:rows]].take(col, axis=1))
-            d0, dm, d1 = (np.ascontiguousarray(d_u[inv[rows + j * m: rows + (j + 1) * m]].take(col, axis=1))
-                          for j in range(3))
+            d0, dm, d1 = (np.ascontiguousarray(
+                d_u[inv[rows + j * m: rows + (j + 1) * m]].take(col, axis=1))
+                for j in range(3))
             zbuf = np.empty((rows + 1, n))
             vbuf = np.empty((rows + 1, n))
             zbuf[0], vbuf[0] = X[0], X[1]
             ubuf = np.empty((rows, n))
             dhbuf = np.empty((rows, n))
             rawbuf = np.empty((rows, n - nf), dtype="<i4")
-            refs = [reference_at(ref, float(t)) for t in tc]
             zf, vf, zx, vx = X[0, :nf], X[1, :nf], X[0, nf:], X[1, nf:]
             rw = fx.reference_words(refs) if fx is not None else None
             for j in range(rows):
@@ -197,11 +231,8 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             bad = alive & ~ok.all(axis=0)
             for i in np.flatnonzero(bad):
                 r = int(np.argmin(ok[:, i]))
-                failed[int(i)] = (
-                    f"{scenarios[i].source}: the plant diverged at t = {tc[r]:.3f} s "
-                    f"(error {post_e[r, i]:.3g} m, z' = {post_v[r, i]:.3g} m/s, u = "
-                    f"{ubuf[r, i]:.3g} N; bounds {MAX_LENGTH_M:g} m, {MAX_SPEED_M_S:g} m/s): "
-                    f"check plant.mass_kg, the gains and the rates")
+                failed[int(i)] = _diverged(scenarios[i], tc[r], post_e[r, i], post_v[r, i],
+                                           ubuf[r, i])
                 alive[i] = False
             if bad.any():
                 # a diverged run goes on from a harmless state; its rows are never reported
@@ -229,6 +260,14 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
             m["u_sha256"] = hashes[i - nf].hexdigest()
         out.append(RunResult(m))
     return out
+
+
+def _diverged(scenario: Scenario, t: float, e: float, v: float, u: float) -> str:
+    """run_closed_loop's message for a run that failed the divergence check at t."""
+    return (f"{scenario.source}: the plant diverged at t = {t:.3f} s "
+            f"(error {e:.3g} m, z' = {v:.3g} m/s, u = "
+            f"{u:.3g} N; bounds {MAX_LENGTH_M:g} m, {MAX_SPEED_M_S:g} m/s): "
+            f"check plant.mass_kg, the gains and the rates")
 
 
 def run_single(scenario: Scenario, impl: str) -> RunResult:

@@ -1,0 +1,460 @@
+/* kernel.c - the campaign batch engine's inner loop in C (host only, not firmware).
+ *
+ * Why C: the numpy batch (afsmc.campaign.arrays) spends its time in numpy's per-call cost,
+ * not in arithmetic: about 100 ufunc calls per control step at 2-3 us each, whatever the
+ * batch size, which caps a core at about 500x real time (issue 14 asks for 10^4x on two
+ * cores). This file is the same loop with the per-step calls gone: one call per chunk of
+ * control steps, every run of the batch side by side.
+ *
+ * The semantics are the single run's, operation for operation (afsmc.sim.run_closed_loop,
+ * afsmc.plant.HeavePlant.advance, afsmc.reference.FloatController,
+ * afsmc.firmware.convert.quantise, afsmc.disturbance.Disturbance): the same IEEE-754 double
+ * operations in the same order, element by element. Built with -O2 -ffp-contract=off and
+ * without -ffast-math (firmware/campaign.mk): no FMA contraction, no reassociation, SSE2
+ * doubles on x86-64, so every result is rounded exactly as Python rounds it. The fixed-point
+ * controllers are the firmware's own code, stepped through afsmc_step_n (one call per control
+ * step for the whole batch, as issue 14 specifies); this file only converts their inputs and
+ * outputs as convert.quantise and convert.thrust_N do. tests/test_campaign_batch.py checks
+ * that run i of a batch gives the single run's thrust words (u_sha256) and its float results
+ * to 1e-12, with this kernel and with the numpy arrays alike.
+ */
+#include <math.h>
+#include <stddef.h>
+#include <stdint.h>
+
+#define UM 1e6
+#define I32_MAX_D 2147483647.0
+#define I32_MIN_D (-2147483648.0)
+
+typedef void (*step_n_fn)(const void *cfg, void *state, const void *in, void *out,
+                          uint32_t n);
+
+/* The float controllers' per-run parameters (afsmc.campaign.arrays.FloatBatch). */
+typedef struct {
+    const double *lam, *k0, *drag_bound, *delta, *m_mu1, *drag_hat, *m_hat, *phi, *gamma;
+    const double *centers;   /* nf x m, row-major */
+    double *D;               /* nf x m: D^ of each run, updated in place */
+    int64_t m;               /* fuzzy sets */
+    double dt;               /* control period */
+} float_ctl_t;
+
+/* The fixed controllers: the firmware's arrays and its N-step entry. */
+typedef struct {
+    const void *cfg;
+    void *state;
+    int32_t *inp;            /* nx x 5 afsmc_input_t words */
+    int32_t *out;            /* nx x 7 afsmc_output_t words */
+    step_n_fn step_n;
+} fixed_ctl_t;
+
+/* The batch's distinct disturbances (afsmc.campaign.arrays.DisturbanceBatch): nd of them,
+ * each a constant, ns sines and nt steps (arrays ns x nd and nt x nd). */
+typedef struct {
+    int64_t nd, ns, nt;
+    const double *constant, *amp, *w, *ph, *t0, *step_amp;
+} dist_t;
+
+/* afsmc.campaign.streamed.StreamedMetrics.add and batch's divergence check, accumulated
+ * step by step instead of over (rows, n) buffers, in the same order: numpy reduces a
+ * C-ordered (rows, n) array over axis 0 row after row, so each chunk's sums are sequential
+ * sums from the chunk's first row, added to the totals at the chunk's end. */
+typedef struct {
+    const double *tc;                    /* rows: the control times */
+    double late_from;                    /* 0.5 * duration: the late window */
+    double max_len, max_speed;           /* the divergence bounds */
+    const double *thr_e, *thr_edot;      /* n: Remark 1's box */
+    double *sq_err, *max_err, *max_late, *sq_u, *max_u, *tv_u, *sq_dh, *sq_d;  /* n */
+    int64_t *entry, *exits;              /* n */
+    int64_t k0;                          /* the chunk's first control step */
+    double *last_u;                      /* n: u of the step before the chunk */
+    int64_t has_last;                    /* 0 in the first chunk */
+    double *cs;                          /* 6 x n: the chunk's sums, and |u_0 - last_u| */
+    int64_t *bad_row;                    /* n: the chunk's first step that failed the check,
+                                            or -1 */
+    double *bad_e, *bad_v, *bad_u;       /* n: its error, z' and u */
+} metrics_t;
+
+/* One chunk of `rows` control steps, `sub` plant steps each, for n runs: runs 0 .. nf - 1
+ * float, nf .. n - 1 fixed. */
+typedef struct {
+    int64_t rows, sub, n, nf;
+    double h;                            /* plant period */
+    const double *mass, *drag;           /* n */
+    double *z, *v;                       /* n: the plant state, advanced in place */
+    const dist_t *dist;                  /* the nd distinct disturbances */
+    const double *times;                 /* the chunk's distinct times, where d is needed */
+    double *dval;                        /* DSLOTS x nd: their values, a few at a time */
+    const int64_t *i0, *im, *i1;         /* rows * sub: t, t + h/2, t + h in times */
+    const int64_t *ic;                   /* rows: each control time in times */
+    const int64_t *col;                  /* n: each run's disturbance */
+    const double *zd, *zd_dot, *zd_ddot; /* rows: the reference */
+    const float_ctl_t *fl;
+    const fixed_ctl_t *fx;
+    double *ubuf;                        /* 2 x n: this step's thrust and the last one's */
+    double *dhbuf, *dcbuf;               /* n: this step's d^ and d at the control time */
+    int32_t *rawbuf;                     /* (n - nf) x rows: each fixed run's thrust words */
+    double *scratch;                     /* 5 x n */
+    const metrics_t *mx;
+} chunk_t;
+
+/* convert.quantise(x, UM) (FixedBatch._words on arrays): nearest, ties away from zero, saturated to int32. NaN (only in a
+ * run that has already diverged, whose words are never reported) gives INT32_MIN, as numpy's
+ * float-to-int32 conversion does on x86-64. */
+static inline int32_t quantise_um(double x)
+{
+    const double y = x * UM;
+    double r;
+    if (y >= I32_MAX_D) {
+        return INT32_MAX;
+    }
+    if (y <= I32_MIN_D) {
+        return INT32_MIN;
+    }
+    if (y != y) {
+        return INT32_MIN;
+    }
+    r = floor(fabs(y) + 0.5);
+    return (int32_t)copysign(r, y);
+}
+
+/* afsmc.reference.FloatController.step with smoothing "sat", as FloatBatch.step writes it
+ * (memberships: at most the two sets r and r + 1 are non-zero, the others add exact zeros). */
+static inline void float_step(const float_ctl_t *p, int64_t i, double z, double v, double zd,
+                       double zd_dot, double zd_ddot, double *u_out, double *dhat_out)
+{
+    const int64_t m = p->m;
+    const double *c = p->centers + i * m;
+    double *D = p->D + i * m;
+    const double lam = p->lam[i];
+    const double e = z - zd;
+    const double e_dot = v - zd_dot;
+    const double s = e_dot + lam * e;
+    int64_t r = 0, k;
+    double lo, hi, w_lo, w_hi, d_lo, d_hi, d_hat, a_r, K, sat, u, g;
+
+    for (k = 0; k < m; ++k) {            /* the number of centres <= s (searchsorted right) */
+        if (c[k] <= s) {
+            r = k + 1;
+        }
+    }
+    r -= 1;
+    if (r < 0) {
+        r = 0;
+    }
+    if (r > m - 2) {
+        r = m - 2;
+    }
+    lo = c[r];
+    hi = c[r + 1];
+    w_lo = (hi - s) / (hi - lo);
+    w_hi = 1.0 - w_lo;
+    if (s <= c[0]) {
+        w_lo = 1.0;
+        w_hi = 0.0;
+    }
+    if (s >= c[m - 1]) {
+        w_lo = 0.0;
+        w_hi = 1.0;
+    }
+    d_lo = D[r];
+    d_hi = D[r + 1];
+    d_hat = d_lo * w_lo + d_hi * w_hi;
+    a_r = zd_ddot - lam * e_dot;
+    K = p->k0[i] + p->drag_bound[i] * v * v + p->delta[i] + fabs(d_hat)
+        + p->m_mu1[i] * fabs(a_r);
+    sat = s / p->phi[i];
+    if (sat > 1.0) {
+        sat = 1.0;
+    }
+    if (sat < -1.0) {
+        sat = -1.0;
+    }
+    u = p->drag_hat[i] * v * fabs(v) + d_hat + p->m_hat[i] * a_r - K * sat;
+    g = p->gamma[i] * s * p->dt;
+    D[r] = d_lo - g * w_lo;
+    D[r + 1] = d_hi - g * w_hi;
+    *u_out = u;
+    *dhat_out = d_hat;
+}
+
+/* d(t) of disturbance b: afsmc.disturbance.Disturbance.__call__ in its order (the constant,
+ * then each sine, then each step), with libm's sin, which math.sin calls. */
+static inline double dist_at(const dist_t *ds, int64_t b, double t)
+{
+    const int64_t nd = ds->nd;
+    double d = ds->constant[b];
+    int64_t j;
+    for (j = 0; j < ds->ns; ++j) {
+        d += ds->amp[j * nd + b] * sin(ds->w[j * nd + b] * t + ds->ph[j * nd + b]);
+    }
+    for (j = 0; j < ds->nt; ++j) {
+        if (t >= ds->t0[j * nd + b]) {
+            d += ds->step_amp[j * nd + b];
+        }
+    }
+    return d;
+}
+
+/* d(t) of every disturbance at U times, into du (U x nd): for the tests. */
+void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, double *du)
+{
+    int64_t a, b;
+    for (a = 0; a < U; ++a) {
+        for (b = 0; b < ds->nd; ++b) {
+            du[a * ds->nd + b] = dist_at(ds, b, t[a]);
+        }
+    }
+}
+
+/* The chunk's d values by time: the plant asks for t, t + h/2 and t + h each step, and the
+ * next step's t is often this one's t + h (the same double), the control time the first
+ * plant step's t. A few slots, each d of every disturbance at one of the chunk's distinct
+ * times, reused while they last (least recently used out): about two evaluations per plant
+ * step, no (times x nd) table. */
+#define DSLOTS 4
+typedef struct {
+    const dist_t *ds;
+    const double *times;
+    double *val;          /* DSLOTS x nd */
+    int64_t key[DSLOTS];  /* the index in times, or -1 */
+    int64_t used[DSLOTS];
+    int64_t clock;
+} dcache_t;
+
+static inline const double *dcache_get(dcache_t *c, int64_t idx)
+{
+    int64_t s, victim = 0, b;
+    double *row;
+    for (s = 0; s < DSLOTS; ++s) {
+        if (c->key[s] == idx) {
+            c->used[s] = ++c->clock;
+            return c->val + s * c->ds->nd;
+        }
+        if (c->used[s] < c->used[victim]) {
+            victim = s;
+        }
+    }
+    row = c->val + victim * c->ds->nd;
+    for (b = 0; b < c->ds->nd; ++b) {
+        row[b] = dist_at(c->ds, b, c->times[idx]);
+    }
+    c->key[victim] = idx;
+    c->used[victim] = ++c->clock;
+    return row;
+}
+
+/* (u - c v|v| - d) / m, left to right (HeavePlant.acceleration). */
+static inline double accel(double u, double c, double v, double d, double m)
+{
+    return (u - c * v * fabs(v) - d) / m;
+}
+
+/* One RK4 step of every run (HeavePlant.advance, the z stages left out): contiguous arrays,
+ * no aliasing, so the compiler may run several runs per instruction (SIMD lanes compute each
+ * element's IEEE operations exactly as the scalar code would; no FMA, no reassociation). */
+static inline void plant_step(int64_t n, const double *restrict mass,
+                              const double *restrict drag, const double *restrict u,
+                              const double *restrict d0, const double *restrict dm,
+                              const double *restrict d1, double *restrict z,
+                              double *restrict v, double h)
+{
+    const double hh = 0.5 * h;
+    const double h6 = h / 6.0;
+    int64_t i;
+    for (i = 0; i < n; ++i) {
+        const double m = mass[i], c = drag[i], ui = u[i];
+        const double vi = v[i];
+        const double k1v = accel(ui, c, vi, d0[i], m);
+        const double v2 = vi + hh * k1v;
+        const double k2v = accel(ui, c, v2, dm[i], m);
+        const double v3 = vi + hh * k2v;
+        const double k3v = accel(ui, c, v3, dm[i], m);
+        const double v4 = vi + h * k3v;
+        const double k4v = accel(ui, c, v4, d1[i], m);
+        z[i] = z[i] + h6 * (vi + 2.0 * v2 + 2.0 * v3 + v4);
+        v[i] = vi + h6 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+    }
+}
+
+/* The x86-64 build also gets an AVX2 clone, chosen at load time when the CPU has it (4 runs
+ * per instruction, a rounding instruction for floor): AVX2 has no FMA of its own and
+ * -ffp-contract=off forbids contraction, so both clones give the same bits. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define KERNEL_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define KERNEL_CLONES
+#endif
+
+KERNEL_CLONES
+void afsmc_campaign_chunk(const chunk_t *k)
+{
+    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, sub = k->sub;
+    const double h = k->h;
+    double *z = k->z, *v = k->v;
+    double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
+    double *zpre = k->scratch + 3 * n, *vpre = k->scratch + 4 * n;
+    const metrics_t *mx = k->mx;
+    dcache_t dcache;
+    double *cs_err = NULL, *cs_u = NULL, *cs_tv = NULL, *cs_dh = NULL, *cs_d = NULL;
+    double *edge = NULL;
+    double *u_prev = NULL;
+    int64_t j, q, i;
+
+    dcache.ds = k->dist;
+    dcache.times = k->times;
+    dcache.val = k->dval;
+    dcache.clock = 0;
+    for (i = 0; i < DSLOTS; ++i) {
+        dcache.key[i] = -1;
+        dcache.used[i] = 0;
+    }
+    {
+        cs_err = mx->cs;
+        cs_u = mx->cs + n;
+        cs_tv = mx->cs + 2 * n;
+        cs_dh = mx->cs + 3 * n;
+        cs_d = mx->cs + 4 * n;
+        edge = mx->cs + 5 * n;
+        for (i = 0; i < n; ++i) {
+            cs_err[i] = cs_u[i] = cs_tv[i] = cs_dh[i] = cs_d[i] = edge[i] = 0.0;
+            mx->bad_row[i] = -1;
+        }
+    }
+    for (j = 0; j < k->rows; ++j) {
+        double *u = k->ubuf + (j & 1) * n;
+        double *dh = k->dhbuf;
+        double *dc = k->dcbuf;
+        for (i = 0; i < nf; ++i) {
+            float_step(k->fl, i, z[i], v[i], k->zd[j], k->zd_dot[j], k->zd_ddot[j], &u[i],
+                       &dh[i]);
+        }
+        if (nx > 0) {
+            const fixed_ctl_t *fx = k->fx;
+            /* the reference's words, the same for every run (FixedBatch.reference_words) */
+            const int32_t rw0 = quantise_um(k->zd[j]);
+            const int32_t rw1 = quantise_um(k->zd_dot[j]);
+            const int32_t rw2 = quantise_um(k->zd_ddot[j]);
+            for (i = 0; i < nx; ++i) {
+                int32_t *in = fx->inp + i * 5;
+                in[0] = quantise_um(z[nf + i]);
+                in[1] = quantise_um(v[nf + i]);
+                in[2] = rw0;
+                in[3] = rw1;
+                in[4] = rw2;
+            }
+            fx->step_n(fx->cfg, fx->state, fx->inp, fx->out, (uint32_t)nx);
+            for (i = 0; i < nx; ++i) {
+                const int32_t *o = fx->out + i * 7;
+                k->rawbuf[i * k->rows + j] = o[0];
+                u[nf + i] = (double)o[0] / UM;      /* convert.thrust_N */
+                dh[nf + i] = (double)o[2] / UM;
+            }
+        }
+        {
+            const double *drow = dcache_get(&dcache, k->ic[j]);
+            for (i = 0; i < n; ++i) {
+                dc[i] = drow[k->col[i]];
+            }
+        }
+        for (i = 0; i < n; ++i) {
+            zpre[i] = z[i];
+            vpre[i] = v[i];
+        }
+        for (q = 0; q < sub; ++q) {
+            const int64_t p = j * sub + q;
+            const double *r0 = dcache_get(&dcache, k->i0[p]);
+            const double *rm = dcache_get(&dcache, k->im[p]);
+            const double *r1 = dcache_get(&dcache, k->i1[p]);
+            for (i = 0; i < n; ++i) {          /* each run's d at t, t + h/2 and t + h */
+                d0[i] = r0[k->col[i]];
+                dm[i] = rm[k->col[i]];
+                d1[i] = r1[k->col[i]];
+            }
+            plant_step(n, k->mass, k->drag, u, d0, dm, d1, z, v, h);
+        }
+        {
+            const double zd = k->zd[j], zd_dot = k->zd_dot[j];
+            const int late = mx->tc[j] >= mx->late_from;
+            for (i = 0; i < n; ++i) {
+                /* StreamedMetrics.add: the state before the step against its reference */
+                const double e = zpre[i] - zd;
+                const double edot = vpre[i] - zd_dot;
+                const double ae = fabs(e);
+                const double ui = u[i];
+                const double post_e = z[i] - zd;
+                const double post_v = v[i];
+                int inside;
+                cs_err[i] += e * e;
+                if (ae > mx->max_err[i]) {
+                    mx->max_err[i] = ae;
+                }
+                if (late) {
+                    const double x = dh[i] - dc[i];
+                    if (ae > mx->max_late[i]) {
+                        mx->max_late[i] = ae;
+                    }
+                    cs_dh[i] += x * x;
+                    cs_d[i] += dc[i] * dc[i];
+                }
+                cs_u[i] += ui * ui;
+                if (fabs(ui) > mx->max_u[i]) {
+                    mx->max_u[i] = fabs(ui);
+                }
+                if (j > 0) {
+                    cs_tv[i] += fabs(ui - u_prev[i]);
+                } else if (mx->has_last) {
+                    edge[i] = fabs(ui - mx->last_u[i]);
+                }
+                inside = ae <= mx->thr_e[i] && fabs(edot) <= mx->thr_edot[i];
+                if (mx->entry[i] < 0 && inside) {
+                    mx->entry[i] = mx->k0 + j;
+                }
+                if (mx->entry[i] >= 0 && !inside) {
+                    mx->exits[i] += 1;
+                }
+                /* run_closed_loop's divergence check: the new state against this step's z_d,
+                 * and the thrust */
+                if (mx->bad_row[i] < 0
+                    && !(isfinite(post_e) && isfinite(post_v) && isfinite(ui)
+                         && fabs(post_v) <= mx->max_speed && fabs(post_e) <= mx->max_len)) {
+                    mx->bad_row[i] = j;
+                    mx->bad_e[i] = post_e;
+                    mx->bad_v[i] = post_v;
+                    mx->bad_u[i] = ui;
+                }
+            }
+            u_prev = u;
+        }
+    }
+    {
+        const double *u_last = k->ubuf + ((k->rows - 1) & 1) * n;
+        for (i = 0; i < n; ++i) {
+            double du = cs_tv[i];
+            if (mx->has_last) {
+                du += edge[i];                /* after the chunk's own sum, as add() */
+            }
+            mx->tv_u[i] += du;
+            mx->last_u[i] = u_last[i];
+            mx->sq_err[i] += cs_err[i];
+            mx->sq_u[i] += cs_u[i];
+            mx->sq_dh[i] += cs_dh[i];
+            mx->sq_d[i] += cs_d[i];
+        }
+    }
+}
+
+/* quantise_um of n values: for the tests (tests/test_campaign_batch.py checks it against
+ * convert.quantise on the edge cases). */
+void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
+{
+    int64_t i;
+    for (i = 0; i < n; ++i) {
+        out[i] = quantise_um(x[i]);
+    }
+}
+
+/* The size of the chunk's dval (DSLOTS x nd), for the binding. */
+int64_t afsmc_campaign_dslots(void)
+{
+    return DSLOTS;
+}
