@@ -98,6 +98,38 @@ def test_bad_uart_bytes_are_dropped_and_counted_and_change_no_thrust_word(images
     assert m["board"]["samples_sent"] == 200
 
 
+def test_every_byte_value_reaches_the_uart_the_mux_escape_sequences_too(images, tmp_path):
+    """QEMU's chardev mux sits between the socket and the UART (afsmc.qemu.UART_CHARDEV) with
+    its escape character out of the byte range (-echr 256): Ctrl-A followed by x (which would
+    quit QEMU), c (switch the focus away from the UART), h (help text into the stream), t, b are
+    data like any other bytes, dropped and counted by the link; QEMU runs on and no thrust word
+    changes. Every other byte value too (all but the MAVLink start bytes)."""
+    escapes = b"".join(b"\x01" + bytes([c]) for c in b"xchtb?s\x01")
+    values = bytes(b for b in range(256) if b not in (0xFD, 0xFE))
+    sc = _case(0.4)
+    m = run_pil(sc, qemu.target("cortex-m4"), tmp_path, figures=False,
+                bad_bytes=escapes + values)["metrics"]
+    assert "-echr" in m["qemu"]["argv"] and "mux=on" in " ".join(m["qemu"]["argv"])
+    assert m["u_sha256"] == _reference_sha(sc, progress=False)
+    assert m["qemu"]["exit_status"] in (0, -15)  # not quit by Ctrl-A x
+    assert m["board"]["counters"]["link_rx_garbage"] >= len(escapes) + len(values)
+    assert m["board"]["counters"]["steps"] == 200
+    assert m["board"]["samples_sent"] == 200
+    assert m["target_metrics"]["uart_rx_bytes"] >= len(escapes) + len(values) + 200 * 46
+
+
+def test_a_qemu_that_exits_before_serving_the_uart_is_named_with_its_message(images, tmp_path,
+                                                                            monkeypatch):
+    from afsmc.errors import UserError
+
+    fake = tmp_path / "qemu-system-arm"
+    fake.write_text("#!/bin/sh\necho 'qemu-system-arm: no such machine' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    monkeypatch.setattr(qemu, "qemu_binary", lambda: str(fake))
+    with pytest.raises(UserError, match=r"exited \(1\) before serving the UART.*no such machine"):
+        qemu.QemuBoard(qemu.target("cortex-m4"), tmp_path / "out")
+
+
 def test_host_cuts_the_uart_stream_into_frames_and_skips_garbage():
     from afsmc.transport import mavlink_dialect as md
 

@@ -1,10 +1,25 @@
 """The thruster board's Cortex-M images under qemu-system-arm, for processor in the loop
 (`afsmc pil`): QEMU runs build/<target>/pil_board.elf with the image's UART on a local TCP
-socket that QEMU serves (`-serial tcp:127.0.0.1:0,server=on,wait=on`: the guest starts only
-once the host has connected, so no byte is lost; port 0 lets the kernel choose one, which
-QEMU prints and this module reads), `-icount shift=0,align=off` (guest time counts
-instructions, 1 ns each: the image's SysTick timings are instruction counts) and
-semihosting (the image's fault report and exit status).
+socket that QEMU serves (`-chardev socket,host=127.0.0.1,port=0,server=on,wait=on,
+nodelay=on,mux=on` behind `-serial chardev:uart0`: the guest starts only once the host has
+connected, so no byte is lost; port 0 lets the kernel choose one, which QEMU prints and this
+module reads), `-icount shift=0,align=off` (guest time counts instructions, 1 ns each: the
+image's SysTick timings are instruction counts) and semihosting (the image's fault report and
+exit status).
+
+Why the mux (`mux=on`, QEMU's chardev multiplexer, with one front end: the UART): the UARTs
+modelled here take one byte at a time (the CMSDK UART's can_receive is 1 while its holding
+register is empty, 0 while full; the nRF51's FIFO holds 6), so without the mux each received
+byte costs a main-loop iteration *and* a vCPU wake-up with the BQL handed back and forth:
+~2 context switches per byte on each of QEMU's two threads. The mux keeps reading the socket
+into its own 32-byte buffer while the UART is full, and when the guest reads the data
+register it hands over the next buffered byte at once, inside that read
+(mux_chr_accept_input): the receive interrupt's `while (RXFULL) read` loop drains a burst in
+one wake-up. Measured on M4 (paper-known, lockstep): 91 -> 10 context switches per step on
+each QEMU thread, ~1000 -> ~500 system calls per step, 2-3x the real-time factor
+(firmware/hal/cortexm/README.md). The mux's escape character (Ctrl-A, whose next byte would
+be a command: 'x' quits QEMU) is set to 256 with `-echr`: no byte equals it, so every byte
+value reaches the UART; a test sends the escape sequences.
 
 QEMU is always stopped the same way (QemuBoard.stop: SIGTERM, which QEMU handles by
 shutting down cleanly; SIGKILL only if it has not exited 5 s later); its stdout and stderr
@@ -41,6 +56,11 @@ TARGETS: dict[str, Target] = {
 
 # Exit status of an image that faulted (firmware/hal/cortexm/startup.c: PIL_EXIT_FAULT).
 EXIT_FAULT = 3
+
+# The UART's chardev (see the module's docstring): a TCP server socket behind QEMU's mux, the
+# mux's escape character out of the byte range.
+UART_CHARDEV = ["-chardev", "socket,id=uart0,host=127.0.0.1,port=0,server=on,wait=on,"
+                "nodelay=on,mux=on", "-serial", "chardev:uart0", "-echr", "256"]
 
 _PORT_RE = re.compile(r"waiting for connection on: disconnected:tcp:([0-9.]+):(\d+)")
 
@@ -80,7 +100,7 @@ class QemuBoard:
                      "-semihosting-config", "enable=on,target=native,arg=pil_board"
                      + (",arg=realtime" if realtime else ""),
                      *(["-icount", "shift=0,align=off"] if icount else []),
-                     "-serial", "tcp:127.0.0.1:0,server=on,wait=on,nodelay=on",
+                     *UART_CHARDEV,
                      "-kernel", str(self.elf)]
         self._err = open(self.stderr_path, "w")
         self._out = open(self.stdout_path, "w")
@@ -112,8 +132,9 @@ class QemuBoard:
         return self.proc.poll() is None
 
     def stderr_text(self) -> str:
-        self._err.flush()
         try:
+            if not self._err.closed:
+                self._err.flush()
             return self.stderr_path.read_text(errors="replace") + \
                 self.stdout_path.read_text(errors="replace")
         except OSError:
