@@ -2,7 +2,7 @@
 loop over its UART. Each target gives the in-process fixed-point run's thrust words bit for
 bit; the image reports what it measured on itself (instructions per step, stack high-water
 mark, UART bytes); bad bytes on the UART are dropped and counted and change no thrust word.
-Short cases (0.4-1 s of simulated time): QEMU's UART costs about 0.1 ms of wall time per
+Short cases (0.4-1 s of simulated time): QEMU's UART costs about 0.06-0.1 ms of wall time per
 received byte here, so a step takes several milliseconds of wall time."""
 
 from __future__ import annotations
