@@ -56,7 +56,7 @@ IO_MCU_CFLAGS := -std=c99 -Wpedantic -ffreestanding -fno-builtin -O2 -g -ffuncti
                  $(IO_INC) -Ifirmware/mcu
 IO_MCU_SRC := $(IO_SRC) $(IO_CORE) firmware/core/afsmc.c firmware/mcu/io_selftest.c firmware/mcu/startup.c firmware/mcu/semihost.c
 # the per-step functions: none may reach a 64-bit division (check_image.py --step, one each)
-IO_MCU_STEPS := ms5837_compensate ms5837_depth_um est_step thr_map
+IO_MCU_STEPS := ms5837_compensate ms5837_depth_um sh_check sh_lost est_step thr_map
 
 define IO_MCU_RULES
 IO_MCU_OBJ_$(1) := $$(patsubst firmware/%.c,$(BUILD)/$(1)/io/%.o,$(IO_MCU_SRC))
@@ -69,9 +69,9 @@ $(BUILD)/$(1)/io_selftest.elf: $$(IO_MCU_OBJ_$(1)) firmware/mcu/sections.ld firm
 $(BUILD)/$(1)/io_selftest.json: $(BUILD)/$(1)/io_selftest.elf firmware/mcu/check_image.py
 	@set -e; for f in $(IO_MCU_STEPS); do \
 	  python3 firmware/mcu/check_image.py $$< --target $(1) --step $$$$f \
-	    --api ms5837_prom_check,ms5837_depth_configure,est_configure,thr_configure \
+	    --api ms5837_prom_check,ms5837_depth_configure,sh_reset,est_configure,thr_configure \
 	    --state-symbol io_selftest_state \
-	    --su $$(patsubst %.o,%.su,$$(filter %/sensor/ms5837.o %/estimator/depth_est.o %/thrust/thrust_map.o %/core/fixed.o,$$(IO_MCU_OBJ_$(1)))) \
+	    --su $$(patsubst %.o,%.su,$$(filter %/sensor/ms5837.o %/sensor/sensor_health.o %/estimator/depth_est.o %/thrust/thrust_map.o %/core/fixed.o,$$(IO_MCU_OBJ_$(1)))) \
 	    --json $$@.$$$$f.tmp >/dev/null; done
 	@mv $$@.est_step.tmp $$@ && rm -f $$@.*.tmp
 endef

@@ -100,7 +100,7 @@ def count_steps(target: str, elf: pathlib.Path, vectors: pathlib.Path) -> list[i
     return counts
 
 
-IO_PREFIXES = ("io_selftest_step", "io_selftest_mark", "sensor_mode_step", "ms5837_", "est_", "thr_",
+IO_PREFIXES = ("io_selftest_step", "io_selftest_mark", "sensor_mode_step", "ms5837_", "sh_", "est_", "thr_",
                "afsmc_", "fx_", "__aeabi_", "__mul", "__ashl", "__lshr", "__ashr", "__gnu_")
 
 
@@ -151,8 +151,9 @@ def count_io_steps(target: str, elf: pathlib.Path) -> tuple[list[int], list[int]
     """Sensor mode (issue 11): instructions of each io_selftest_step call in the io self-test
     image (firmware/mcu/io_selftest.c: MS5837 compensation and depth when a conversion ended,
     estimator, thrust map, and every helper they call), and of each sensor_mode_step call in
-    the same image (the whole sensor-mode step: those modules around afsmc_step, as the
-    board runs them), counted as count_steps does, in one QEMU run."""
+    the same image (the whole sensor-mode step: those modules, the sensor health checks
+    sh_check and sh_lost, and afsmc_step, as the board runs them), counted as count_steps
+    does, in one QEMU run."""
     syms = nm_symbols(elf)
     entries = {"io": syms["io_selftest_step"] & ~1, "whole": syms["sensor_mode_step"] & ~1}
     filt = ",".join(f"{a:#x}..{b - 1:#x}" for a, b in function_ranges(elf, IO_PREFIXES))
@@ -211,7 +212,7 @@ def main() -> int:
                 "sensor_io_instructions_per_step_max": max(io),
                 "sensor_io_instructions_conversion_step_mean": round(sum(with_baro) / len(with_baro), 1),
                 # the whole sensor-mode step, traced in one image (io_selftest.c's
-                # sensor_mode_step: driver, estimator, afsmc_step, thrust map)
+                # sensor_mode_step: driver, health checks, estimator, afsmc_step, thrust map)
                 "sensor_mode_step_instructions_mean": round(sum(whole) / len(whole), 1),
                 "sensor_mode_step_instructions_max": max(whole),
                 "sensor_mode_step_instructions_conversion_step_mean": round(sum(whole_baro) / len(whole_baro), 1),
@@ -221,7 +222,7 @@ def main() -> int:
                   file=sys.stderr)
             print(f"bench-mcu: {target} sensor_mode_step: 10000 steps, mean {sum(whole) / len(whole):.1f}, "
                   f"max {max(whole)}, with a conversion {sum(whole_baro) / len(whole_baro):.1f} instructions "
-                  f"(the whole step: driver, estimator, AFSMC, thrust map, in one image)", file=sys.stderr)
+                  f"(the whole step: driver, health checks, estimator, AFSMC, thrust map, in one image)", file=sys.stderr)
         for name, f in per_file.items():
             print(f"bench-mcu: {target} {name}: {f['steps']} steps, mean {f['mean']:.1f}, "
                   f"min {f['min']}, max {f['max']} (step {f['worst_step_index']}) instructions",

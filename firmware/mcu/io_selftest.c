@@ -11,6 +11,7 @@
 #include "afsmc/afsmc.h"
 #include "depth_est.h"
 #include "ms5837.h"
+#include "sensor_health.h"
 #include "thrust_map.h"
 
 #ifdef IO_SELFTEST_HOST
@@ -30,6 +31,12 @@ struct {
     est_state_t whole_est;
     afsmc_config_t afsmc_cfg;
     afsmc_state_t afsmc_st;
+    sh_params_t sh_par;
+    sh_state_t sh;
+    uint32_t now_us;
+    uint32_t baro_refused;
+    bool est_valid;
+    int32_t est_depth_um;
 } io_selftest_state;
 
 static uint32_t g_hash = 2166136261u;
@@ -97,9 +104,11 @@ void io_selftest_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t ac
 }
 
 /* The whole sensor-mode step, as board.c's sensor path runs it (board_step): compensation
- * and depth when a conversion ended, the estimator, the AFSMC core on the estimate, the
- * thrust map of its force. firmware/mcu/bench.py counts it from entry to entry (and
- * io_selftest_mark ends the last count). */
+ * and depth when a conversion ended, the sensor's health checks (sh_check on the conversion,
+ * sh_lost every step), the estimator, the AFSMC core on the estimate, the thrust map of its
+ * force. firmware/mcu/bench.py counts it from entry to entry (and io_selftest_mark ends the
+ * last count). A lost sensor or an estimator without a depth gives no core step (the
+ * board's FAILSAFE and forced zero); the board time advances by one period per call. */
 void sensor_mode_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t acc,
                       const afsmc_input_t *sp, ms5837_result_t *r, afsmc_output_t *co,
                       est_output_t *eo, thr_output_t *to) __attribute__((noinline));
@@ -109,15 +118,38 @@ void sensor_mode_step(const uint16_t *prom, uint32_t d1, uint32_t d2, int32_t ac
 {
     est_input_t ei;
     afsmc_input_t in;
+    bool used = false;
+    io_selftest_state.now_us += 2000u;
     ei.meas_valid = 0u;
     ei.meas_um = 0;
     ei.acc_valid = 1u;
     ei.acc_raw = acc;
     if (d1 != 0u && ms5837_compensate(prom, d1, d2, r) == MS5837_OK) {
-        ei.meas_valid = 1u;
-        ei.meas_um = ms5837_depth_um(&io_selftest_state.depth_cfg, r->p_dmbar, 0);
+        int32_t z_um = ms5837_depth_um(&io_selftest_state.depth_cfg, r->p_dmbar, 0);
+        if (sh_check(&io_selftest_state.sh, &io_selftest_state.sh_par, d1, z_um,
+                     io_selftest_state.est_valid, io_selftest_state.est_depth_um) == SH_USE) {
+            ei.meas_valid = 1u;
+            ei.meas_um = z_um;
+            used = true;
+        } else {
+            io_selftest_state.baro_refused++;
+        }
+    }
+    if (sh_lost(&io_selftest_state.sh, &io_selftest_state.sh_par, used, io_selftest_state.now_us)) {
+        co->thrust_uN = 0; /* FAILSAFE: zero thrust, the ESC neutral */
+        co->d_hat_uN = 0;
+        thr_map(&io_selftest_state.thr_cfg, 0, to);
+        return;
     }
     est_step(&io_selftest_state.est_cfg, &io_selftest_state.whole_est, &ei, eo);
+    io_selftest_state.est_valid = eo->valid != 0u;
+    io_selftest_state.est_depth_um = eo->depth_um;
+    if (eo->valid == 0u) { /* no depth yet: zero thrust */
+        co->thrust_uN = 0;
+        co->d_hat_uN = 0;
+        thr_map(&io_selftest_state.thr_cfg, 0, to);
+        return;
+    }
     in = *sp;
     in.depth_um = eo->depth_um;
     in.velocity_um_s = eo->velocity_um_s;
@@ -196,6 +228,12 @@ int main(void)
         check(afsmc_configure(&io_selftest_state.afsmc_cfg, &ap) == AFSMC_OK, "afsmc cfg");
         afsmc_reset(&io_selftest_state.afsmc_st);
         est_reset(&io_selftest_state.whole_est);
+        /* the parameter table's defaults (protocol/parameters.toml: SNS_TMO_US, SNS_GATE_UM,
+         * SNS_STUCK_N) */
+        io_selftest_state.sh_par.timeout_us = 200000u;
+        io_selftest_state.sh_par.gate_um = 500000u;
+        io_selftest_state.sh_par.stuck_n = 24u;
+        sh_reset(&io_selftest_state.sh, io_selftest_state.now_us);
         g_rng = 0x12345678u;
         for (k = 0u; k < 10000u; k++) {
             uint32_t d1 = 0u, d2 = 0u;
@@ -210,6 +248,10 @@ int main(void)
             hash_u32((uint32_t)co.d_hat_uN);
             hash_u32(to.esc_us);
         }
+        /* the health checks ran and let the sensor words through: only the first conversion
+         * (held to confirm the next) was refused, and the sensor was never lost */
+        check(io_selftest_state.baro_refused == 1u, "sensor health refused a conversion");
+        check(!io_selftest_state.sh.lost, "sensor lost");
     }
     io_selftest_mark();
 
