@@ -49,6 +49,8 @@ static uint64_t mul_round(int32_t a, int32_t b, unsigned n)
     return ((uint64_t)(uint32_t)a * (uint32_t)b + ((uint64_t)1 << (n - 1u))) >> n;
 }
 
+static uint32_t drag_free_bound(uint32_t c_q36, uint32_t vs_q36);
+
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
 {
     uint64_t m_mu;
@@ -151,6 +153,7 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
         ratio_constants((uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r],
                         &cfg->cell[r]);
     }
+    cfg->drag_free_av_um_s = drag_free_bound(cfg->drag_hat_q36, cfg->drag_bound_q36);
     return AFSMC_OK;
 }
 
@@ -169,12 +172,6 @@ void afsmc_reset(afsmc_state_t *st)
 /* Clamps are written so that gcc keeps every clamped value a plain 32-bit word (an if that
  * assigns a computed value, an int32 min/max, or a mask select): a clamp constant merged into
  * a 64-bit value would turn the 32x32->64 products that follow into full 64x64 ones. */
-
-/* Branch-free select: m is 0 or all ones. */
-static inline uint32_t sel(uint32_t m, uint32_t if_set, uint32_t if_clear)
-{
-    return (if_set & m) | (if_clear & ~m);
-}
 
 /* x / d in Q30 from the normalised position X = (x << sh) + (E >> k), where x (um/s Q8,
  * 0 <= x <= d) is the whole part and E = e << 15 carries the Q24 fraction e (0 <= e < 2^16):
@@ -233,74 +230,108 @@ void afsmc_partition(const afsmc_config_t *cfg, int32_t s_q4, int32_t *index, in
     partition(cfg, s, 0, index, w_q30);
 }
 
-/* a - b saturated to int32 (flagged). */
-static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *fl, uint32_t bit)
+/* Saturation counting. Each clamp sits on its own rare branch and counts its event there, so
+ * the common path carries no flag word: one event on *ev, saturating at UINT32_MAX
+ * (branch-free: one add of a compare, a conditional add on ARMv7-M). A variable clamped at
+ * two sites in one step (D^'s two elements, the drag terms) still counts one event. */
+static inline void count_event(uint32_t *ev)
+{
+    uint32_t n = *ev;
+    *ev = n + (uint32_t)(n != UINT32_MAX);
+}
+
+/* a - b saturated to int32 (counted on *ev). */
+static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *ev)
 {
     int64_t d = (int64_t)a - b;
     uint32_t r = fx_lo32(d);
     if ((uint32_t)fx_hi32(d) + (r >> 31) != 0u) { /* d outside int32 */
-        *fl |= bit;
+        count_event(ev);
         r = ((uint32_t)a >> 31) + 0x7fffffffu; /* INT32_MIN if a < 0, else INT32_MAX */
     }
     return fx_s32(r);
 }
 
-/* x (uN Q16) clamped to [-2^47, 2^47) (flagged): one compare on the high word. */
-static inline int64_t clamp_f16(int64_t x, uint32_t *fl, uint32_t bit)
+/* x (uN Q16) outside [-2^47, 2^47): one compare on the high word. */
+static inline int f16_out(int64_t x)
 {
-    if ((uint32_t)fx_hi32(x) + 0x8000u > 0xffffu) {
-        *fl |= bit;
+    return (uint32_t)fx_hi32(x) + 0x8000u > 0xffffu;
+}
+
+/* x (uN Q16) clamped to [-2^47, 2^47) (sets *fl when clamped). */
+static inline int64_t clamp_f16(int64_t x, uint32_t *fl)
+{
+    if (f16_out(x)) {
+        *fl = 1u;
         return x < 0 ? -F16_LIM : F16_LIM - 1;
     }
     return x;
 }
 
-/* D^ (uN Q32) clamped to [-2^62, 2^62) (flagged). */
-static inline int64_t clamp_d(int64_t x, uint32_t *fl)
+/* D^ (uN Q32) outside [-2^62, 2^62). */
+static inline int d_out(int64_t x)
 {
-    if ((uint32_t)fx_hi32(x) + 0x40000000u > 0x7fffffffu) {
-        *fl |= BIT(AFSMC_SAT_DHAT_ADAPT);
+    return (uint32_t)fx_hi32(x) + 0x40000000u > 0x7fffffffu;
+}
+
+/* D^ (uN Q32) clamped to [-2^62, 2^62). */
+static inline int64_t clamp_d(int64_t x)
+{
+    if (d_out(x)) {
         return x < 0 ? -D_LIM : D_LIM - 1;
     }
     return x;
 }
 
 /* round(k a / 2^20) for a = |z'|: uN s/um^2 Q36 * um/s -> uN s/um Q16, clamped to INT32_MAX
- * (flagged as drag). */
+ * (sets *fl when clamped). */
 static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
 {
     uint64_t p = fx_umul(k, a) + 0x80000u; /* k < 2^31, a <= 2^31: p < 2^62 */
     uint32_t hi = (uint32_t)(p >> 32);       /* < 2^30 */
     uint32_t m = 0u - ((0x7ffffu - hi) >> 31); /* all ones when p >= 2^51 (result >= 2^31) */
-    *fl |= m & BIT(AFSMC_SAT_DRAG);
+    *fl |= m & 1u;
     /* the result (< 2^31 then), or all ones with the sign bit flipped: INT32_MAX. (Written
      * so that gcc does not learn the sign bit is clear: it would then widen the product with
      * z' as unsigned x signed, a 64x64 multiply.) */
     return ((uint32_t)(p >> 20) | m) ^ (m & 0x80000000u);
 }
 
-/* One saturation event on *ev when flagged, saturating at UINT32_MAX. */
-static inline void count_event(uint32_t *ev, uint32_t flagged)
+/* round(k a / 2^20) for a below afsmc_config_t.drag_free_av_um_s (the caller's contract:
+ * then k a + 2^19 < 2^51 and the result is below 2^31, no clamp). */
+static inline uint32_t coef_q16_free(uint32_t k, uint32_t a)
 {
-    if (flagged != 0u && *ev != UINT32_MAX) {
-        *ev += 1u;
-    }
+    return (uint32_t)((fx_umul(k, a) + 0x80000u) >> 20);
 }
 
-/* The counters of the flagged variables (bit i of fl: counter i), one test per counter.
- * External linkage (declared here, not in the header) so that gcc keeps this rare path out
- * of the step's register allocation. */
-void afsmc_count_events_(uint32_t *ev, uint32_t fl);
-void afsmc_count_events_(uint32_t *ev, uint32_t fl)
+/* Whether any drag clamp of the step acts at |z'| = a for z' = a >= 0: coef_q16's (c a +
+ * 2^19 >= 2^51) or the product's (coef a >= 2^47), for c^ and for varsigma. For z' = -a the
+ * product clamps only beyond -2^47 (coef a > 2^47), so a clamp at -a is one at +a too. The
+ * predicate is nondecreasing in a (coef_q16 is, and so is coef a). */
+static int drag_clamps_at(uint32_t c_q36, uint32_t vs_q36, uint32_t a)
 {
-    count_event(&ev[0], fl & 1u);
-    count_event(&ev[1], fl & 2u);
-    count_event(&ev[2], fl & 4u);
-    count_event(&ev[3], fl & 8u);
-    count_event(&ev[4], fl & 16u);
-    count_event(&ev[5], fl & 32u);
-    count_event(&ev[6], fl & 64u);
-    count_event(&ev[7], fl & 128u);
+    uint32_t fl = 0u;
+    uint64_t ph = fx_umul(coef_q16(c_q36, a, &fl), a);
+    uint64_t pb = fx_umul(coef_q16(vs_q36, a, &fl), a);
+    return fl != 0u || (ph >> 47) != 0u || (pb >> 47) != 0u;
+}
+
+/* The smallest |z'| (um/s, in [0, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN|) at which a
+ * drag clamp acts, by bisection on the step's own formulas (32 steps, configure time):
+ * below it the step computes the drag terms without their clamps (the same words). */
+static uint32_t drag_free_bound(uint32_t c_q36, uint32_t vs_q36)
+{
+    uint32_t lo = 0u;           /* no clamp at 0 (both coefficients round to 0) */
+    uint32_t hi = 0x80000001u;  /* beyond |z'| <= 2^31: taken as clamping */
+    while (hi - lo > 1u) {
+        uint32_t mid = lo + ((hi - lo) >> 1);
+        if (drag_clamps_at(c_q36, vs_q36, mid)) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    return hi;
 }
 
 typedef char afsmc_sat_count_is_8_[(AFSMC_SAT_COUNT == 8) ? 1 : -1];
@@ -313,19 +344,19 @@ __attribute__((hot))
 void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_t *in,
                 afsmc_output_t *out)
 {
-    uint32_t fl = 0u;
+    uint32_t *ev = st->sat_events;
     int32_t v, zdd, zt, ztd, s, e, idx, w, rlo, rhi, dhat, sat, u;
-    uint32_t av, k_uN;
+    uint32_t av, kq, k_uN;
     int64_t acc, d_lo, d_hi, dq30, f16, u30, *dp;
-    uint64_t k;
+    uint64_t k, kb;
 
     /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
     v = in->velocity_um_s;
     zdd = in->z_d_ddot_um_s2;
     av = fx_abs_u32(v);
     /* z~ (um), z~' (um/s), saturated to int32 */
-    zt = sub_sat32(in->depth_um, in->z_d_um, &fl, BIT(AFSMC_SAT_ZTILDE));
-    ztd = sub_sat32(v, in->z_d_dot_um_s, &fl, BIT(AFSMC_SAT_ZTILDE_DOT));
+    zt = sub_sat32(in->depth_um, in->z_d_um, &ev[AFSMC_SAT_ZTILDE]);
+    ztd = sub_sat32(v, in->z_d_dot_um_s, &ev[AFSMC_SAT_ZTILDE_DOT]);
 
     /* s = z~' + lambda z~: exact in um/s Q24 (|.| < 2^63), split as s (um/s Q8, the floor,
      * clamped to int32) and e (the dropped fraction, um/s Q24 in [0, 2^16), 0 when clamped):
@@ -334,13 +365,49 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     acc = fx_smul_p(zt, cfg->lambda_q24) + fx_smul_pow2(ztd, cfg->one_q24, 24u); /* one_q24 = 2^24 */
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
-        uint32_t o = (uint32_t)(hi + 0x8000u > 0xffffu); /* s outside int32 */
-        uint32_t m = 0u - o;
-        fl |= o << AFSMC_SAT_S;
-        /* clamped: INT32_MIN if acc < 0, else INT32_MAX */
-        s = fx_s32(sel(m, (hi >> 31) + 0x7fffffffu, (uint32_t)fx_shr_lo32(acc, 16u)));
-        e = (int32_t)(fx_lo32(acc) & 0xffffu & ~m);
+        if (hi + 0x8000u > 0xffffu) { /* s outside int32: INT32_MIN if acc < 0, else INT32_MAX */
+            count_event(&ev[AFSMC_SAT_S]);
+            s = fx_s32((hi >> 31) + 0x7fffffffu);
+            e = 0;
+        } else {
+            s = fx_shr_lo32(acc, 16u);
+            e = (int32_t)(fx_lo32(acc) & 0xffffu);
+        }
     }
+
+    /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
+    f16 = fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16);
+    if (f16_out(f16)) {
+        count_event(&ev[AFSMC_SAT_AR]);
+        f16 = f16 < 0 ? -F16_LIM : F16_LIM - 1;
+    }
+    /* + c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z', clamped to +-2^47; and varsigma
+     * z'^2 (uN Q16, for K), likewise. Below drag_free_av_um_s (afsmc_configure: the smallest
+     * |z'| at which any of the four clamps acts) none can act and the step skips them. */
+    if (av < cfg->drag_free_av_um_s) {
+        f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
+        kb = fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
+    } else { /* rare */
+        uint32_t dfl = 0u;
+        f16 += clamp_f16(fx_smul_p(v, fx_s32(coef_q16(cfg->drag_hat_q36, av, &dfl))), &dfl);
+        kb = (uint64_t)clamp_f16((int64_t)fx_umul(coef_q16(cfg->drag_bound_q36, av, &dfl), av), &dfl);
+        if (dfl != 0u) {
+            count_event(&ev[AFSMC_SAT_DRAG]);
+        }
+    }
+
+    /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
+     * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r|, varsigma z'^2; |d^| (a whole
+     * number of uN) comes later, so the rounding to uN is taken here: kq = floor(k / 2^16),
+     * capped at 2^31 (K clamps from there whatever |d^|). */
+    k = (uint64_t)cfg->k0r_f16 + kb;
+    /* (computed whatever the parameters: mu = 1 or varsigma = 0 give 0, and every step
+     * takes the same path) */
+    {
+        int64_t m1a = fx_smul_p(zdd, cfg->m_mu1_q16) + fx_smul(ztd, cfg->neg_m_mu1_lambda_q16);
+        k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
+    }
+    kq = (k >> 47) != 0u ? 0x80000000u : (uint32_t)(k >> 16);
 
     /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
     partition(cfg, s, e, &idx, &w);
@@ -358,14 +425,21 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
      * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
      * increments sum to gamma dt (s + e) exactly. (u below uses the D^ of before the update,
-     * as the float reference does.) */
+     * as the float reference does.) Both elements clamped to [-2^62, 2^62): one event. */
     if (cfg->gdt_q24 != 0) {
         const int32_t g = cfg->gdt_q24;
         int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
         int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
         int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
-        dp[0] = clamp_d(d_lo - (fx_smul_p(s - sw, g) + (ce - cw)), &fl);
-        dp[1] = clamp_d(d_hi - (fx_smul_p(sw, g) + cw), &fl);
+        int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
+        int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
+        if (d_out(n_lo) | d_out(n_hi)) { /* rare */
+            count_event(&ev[AFSMC_SAT_DHAT_ADAPT]);
+            n_lo = clamp_d(n_lo);
+            n_hi = clamp_d(n_hi);
+        }
+        dp[0] = n_lo;
+        dp[1] = n_hi;
     }
 
     /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
@@ -381,31 +455,16 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }
 
-    /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
-    f16 = clamp_f16(fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16), &fl,
-                    BIT(AFSMC_SAT_AR));
-    /* + c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z', clamped to +-2^47 */
-    f16 += clamp_f16(fx_smul_p(v, fx_s32(coef_q16(cfg->drag_hat_q36, av, &fl))), &fl,
-                     BIT(AFSMC_SAT_DRAG));
-
-    /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
-     * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r|, varsigma z'^2; |d^| comes later */
-    k = (uint64_t)cfg->k0r_f16;
-    /* (computed whatever the parameters: mu = 1 or varsigma = 0 give 0, and every step
-     * takes the same path) */
+    /* K = kq + |d^| in uN (< 2^32: no wrap), clamped to INT32_MAX: the sum, or all ones with
+     * the sign bit flipped (a mask select, so that gcc does not learn the sign bit is clear:
+     * it would then widen K sat as unsigned x signed, a 64x64 multiply) */
     {
-        int64_t m1a = fx_smul_p(zdd, cfg->m_mu1_q16) + fx_smul(ztd, cfg->neg_m_mu1_lambda_q16);
-        k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
-    }
-    k += (uint64_t)clamp_f16((int64_t)fx_umul(coef_q16(cfg->drag_bound_q36, av, &fl), av),
-                             &fl, BIT(AFSMC_SAT_DRAG));
-    /* K += |d^|, rounded to uN (k0r holds the 1/2 uN), clamped to INT32_MAX */
-    k += fx_umul_pow2(fx_abs_u32(dhat), (uint32_t)cfg->one_q16, 16u); /* one_q16 = 2^16 */
-    {
-        uint32_t o = (uint32_t)((k >> 47) != 0u);
-        uint32_t m = 0u - o;
-        fl |= o << AFSMC_SAT_K;
-        k_uN = ((uint32_t)(k >> 16) | m) ^ (m & 0x80000000u); /* the result, or INT32_MAX */
+        uint32_t kr = kq + fx_abs_u32(dhat);
+        uint32_t m = 0u - (kr >> 31);
+        if (m != 0u) {
+            count_event(&ev[AFSMC_SAT_K]);
+        }
+        k_uN = (kr | m) ^ (m & 0x80000000u);
     }
 
     /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
@@ -414,18 +473,15 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     u30 = fx_s64(((uint64_t)f16 << 14) +
                  (uint64_t)(dq30 - fx_smul_p(sat, fx_s32(k_uN))));
     if (u30 >= cfg->thrust_hi_f30) {         /* round(u) > limit */
-        fl |= BIT(AFSMC_SAT_THRUST);
+        count_event(&ev[AFSMC_SAT_THRUST]);
         u = cfg->thrust_limit_uN;
     } else if (u30 < cfg->thrust_lo_f30) {   /* round(u) < -limit */
-        fl |= BIT(AFSMC_SAT_THRUST);
+        count_event(&ev[AFSMC_SAT_THRUST]);
         u = -cfg->thrust_limit_uN;
     } else {
         u = fx_shr_lo32(u30 + ((int64_t)1 << 29), 30u);
     }
 
-    if (fl != 0u) { /* rare: only when something was clamped */
-        afsmc_count_events_(st->sat_events, fl);
-    }
     st->steps += 1u;
 
     out->thrust_uN = u;

@@ -121,6 +121,7 @@ typedef struct {
     afsmc_ratio_t phi;             /* x / phi */
     int32_t centres_q8[AFSMC_NSETS]; /* um/s Q8 */
     afsmc_ratio_t cell[AFSMC_NSETS - 1]; /* x / (c[r+1] - c[r]) */
+    uint32_t drag_free_av_um_s;    /* |z'| below this: no drag clamp acts (um/s, <= 2^31 + 1) */
 } afsmc_config_t;
 
 /* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX). */

@@ -61,7 +61,8 @@ class Config(ctypes.Structure):
                 ("drag_bound_q36", u32), ("thrust_limit_uN", i32), ("k0r_f16", i64),
                 ("thrust_hi_f30", i64), ("thrust_lo_f30", i64),
                 ("gdt_q24", i32), ("phi_q8", u32), ("phi", Ratio),
-                ("centres_q8", i32 * NSETS), ("cell", Ratio * (NSETS - 1))]
+                ("centres_q8", i32 * NSETS), ("cell", Ratio * (NSETS - 1)),
+                ("drag_free_av_um_s", u32)]
 
 
 class State(ctypes.Structure):
