@@ -369,9 +369,14 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
             count_event(&ev[AFSMC_SAT_S]);
             s = fx_s32((hi >> 31) + 0x7fffffffu);
             e = 0;
+            /* round(s / 16) on s + 2^31 (unsigned, no overflow), ties up */
+            out->s_q4 = fx_s32(((((uint32_t)s ^ 0x80000000u) >> 3) + 1u) >> 1) - 0x8000000;
         } else {
             s = fx_shr_lo32(acc, 16u);
             e = (int32_t)(fx_lo32(acc) & 0xffffu);
+            /* s in um/s Q4: round((s + e / 2^16) / 16), ties up: floor((acc + 2^19) / 2^20),
+             * which fits int32 (|acc| < 2^47) */
+            out->s_q4 = fx_shr_lo32(acc + ((int64_t)1 << 19), 20u);
         }
     }
 
@@ -429,7 +434,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     if (cfg->gdt_q24 != 0) {
         const int32_t g = cfg->gdt_q24;
         int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
-        int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
+        int32_t ce = (int32_t)(fx_umul_u16((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31); e < 2^16 */
         int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
         int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
         int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
@@ -485,9 +490,6 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     st->steps += 1u;
 
     out->thrust_uN = u;
-    /* s in um/s Q4: round((s + e / 2^16) / 16), ties up, = floor((s + 8) / 16) since
-     * 0 <= e / 2^16 < 1 and s + 8 is an integer; on s + 2^31 (unsigned, no overflow) */
-    out->s_q4 = fx_s32(((((uint32_t)s ^ 0x80000000u) >> 3) + 1u) >> 1) - 0x8000000;
     out->k_uN = (int32_t)k_uN;
     out->sat_q30 = sat;
 }
