@@ -434,7 +434,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     if (cfg->gdt_q24 != 0) {
         const int32_t g = cfg->gdt_q24;
         int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
-        int32_t ce = (int32_t)(fx_umul_u16((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31); e < 2^16 */
+        int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
         int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
         int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
         int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);

@@ -2,8 +2,7 @@
  * (FX_MUL16 = 1: four 16x16->32 products and 64-bit adds) against the exact product in 128
  * bits: every pair of an edge set (each 16-bit half at 0, 1, 0x7fff, 0x8000, 0xfffe, 0xffff
  * and a few others, so every carry out of the middle terms and every sign correction is
- * taken) and 2^22 random pairs, uniform and with biased halves; fx_umul_u16 on the same a
- * and the low half of b. The host's own product is the
+ * taken) and 2^22 random pairs, uniform and with biased halves. The host's own product is the
  * other build (FX_MUL16 = 0) the golden vectors compare against, bit for bit, on every
  * target. */
 #define FX_MUL16 1
@@ -28,9 +27,6 @@ static int check_pair(uint32_t a, uint32_t b)
     }
     if (sb >= 0 && (i128)fx_smul_p(sa, sb) != es) {
         return 3;
-    }
-    if (fx_umul_u16(a, b & 0xffffu) != (uint64_t)((u128)a * (b & 0xffffu))) {
-        return 4;
     }
     return 0;
 }

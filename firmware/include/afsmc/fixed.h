@@ -132,12 +132,6 @@ static inline uint64_t fx_umul(uint32_t a, uint32_t b)
     r += (uint64_t)(al * bh) << 16;
     return r;
 }
-/* a * b for b < 2^16 (the caller's contract), exact (< 2^48): two 16x16 products, the high
- * one shifted in as a 64-bit value. */
-static inline uint64_t fx_umul_u16(uint32_t a, uint32_t b)
-{
-    return ((uint64_t)((a >> 16) * b) << 16) + (uint64_t)((a & 0xffffu) * b);
-}
 /* a * b for b >= 0 (the caller's contract), exact: the unsigned product of a's two's-
  * complement bits, less b 2^32 when a < 0 (mod 2^64). */
 static inline int64_t fx_smul_p(int32_t a, int32_t b)
@@ -177,8 +171,6 @@ static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
 }
 #else
 static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
-/* a * b for b < 2^16 (the caller's contract; any b gives the exact product here). */
-static inline uint64_t fx_umul_u16(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
 static inline int64_t fx_smul_p(int32_t a, int32_t b) { return (int64_t)a * b; }
 static inline int64_t fx_smul(int32_t a, int32_t b) { return (int64_t)a * b; }
 /* x 2^n, with pow2 = 2^n held in a variable (a config word): one multiply(-accumulate)
