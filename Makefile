@@ -17,7 +17,9 @@ BENCH_TARGETS :=
 all: firmware
 
 include protocol/protocol.mk
--include firmware/*.mk
+# the shared source lists first (firmware/sources.mk), then every fragment
+include firmware/sources.mk
+-include $(filter-out firmware/sources.mk,$(wildcard firmware/*.mk))
 
 SYSDEPS_STAMP := $(BUILD)/.sysdeps
 VENV_STAMP := $(VENV)/.installed

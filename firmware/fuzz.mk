@@ -13,9 +13,9 @@ FUZZ_DIR    := $(BUILD)/fuzz
 FUZZ_S      ?= 60
 FUZZ_SAN    := -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined
 FUZZ_WARN   := -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Werror
-# the board's sensor-mode modules (firmware/board.mk's BOARD_IO_SRC; that file is read later)
-FUZZ_IO_SRC := firmware/sensor/ms5837.c firmware/sensor/sensor_health.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
-FUZZ_IO_INC := -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust
+# the board's sensor-mode modules (firmware/sources.mk)
+FUZZ_IO_SRC := $(FW_IO_SRC)
+FUZZ_IO_INC := $(FW_IO_INC)
 FUZZ_BASE   := $(FUZZ_SAN) -g -O1 $(FUZZ_WARN) -Ifirmware/include -Ifirmware/board $(FUZZ_IO_INC) $(GEN_INC) -Itests/fuzz
 FUZZ_C99    := -std=c99 -Wpedantic $(FUZZ_BASE)
 # (firmware/mavlink.mk is read after this file: its paths are spelled here)

@@ -16,10 +16,10 @@
 #                                    division reachable from the per-step functions)
 #   make io-mcu                      runs both images under QEMU
 
-IO_SRC  := firmware/sensor/ms5837.c firmware/sensor/sensor_health.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
-IO_HDR  := firmware/sensor/ms5837.h firmware/sensor/sensor_health.h firmware/estimator/depth_est.h firmware/thrust/thrust_map.h \
+IO_SRC  := $(FW_IO_SRC)
+IO_HDR  := $(FW_IO_HDR) \
            $(wildcard firmware/include/afsmc/*.h)
-IO_INC  := -Ifirmware/include -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust
+IO_INC  := -Ifirmware/include $(FW_IO_INC)
 IO_CORE := firmware/core/fixed.c
 IO_WARN := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wundef -Werror
 IO_SO   := $(BUILD)/host/libafsmc_io.so

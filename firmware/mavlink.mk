@@ -43,11 +43,11 @@ $(MAV_F32_SO): firmware/mavlink/f32_fixed.c firmware/mavlink/f32_fixed.h firmwar
 MAV_HOST_DIR := $(BUILD)/host/mavlink
 MAV_SRC      := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c
 MAV_HDR      := $(wildcard firmware/mavlink/*.h firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
-                firmware/sensor/ms5837.h firmware/sensor/sensor_health.h firmware/estimator/depth_est.h firmware/thrust/thrust_map.h \
+                $(FW_IO_HDR) \
                 $(GEN_C_HDR)
 MAV_HOST_OBJ := $(patsubst firmware/mavlink/%.c,$(MAV_HOST_DIR)/%.o,$(MAV_SRC)) $(MAV_HOST_DIR)/hal_mavlink_udp.o
 MAV_INCS     := -Ifirmware/mavlink -Ifirmware/board -Ifirmware/include \
-                -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust $(GEN_INC)
+                $(FW_IO_INC) $(GEN_INC)
 MAV_BOARD_CFLAGS := -std=gnu99 -ffreestanding $(MAV_WARN) -O2 -g $(MAV_INCS) \
                     -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 MAV_HAL_CFLAGS := -std=c99 -D_GNU_SOURCE -Wpedantic $(MAV_WARN) -O2 -g $(MAV_INCS) -Ifirmware/hal/linux
@@ -105,12 +105,12 @@ MAV_MCU_QEMU_cortex-m0plus := microbit
 MAV_MCU_COMMON := -ffreestanding -fno-builtin -Os -g -ffunction-sections -fdata-sections -fstack-usage \
                   -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Wdouble-promotion -Werror
 MAV_MCU_C99   := -std=c99 -Wpedantic $(MAV_MCU_COMMON) -Ifirmware/include -Ifirmware/board \
-                 -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust $(GEN_INC) -Ifirmware/mcu
+                 $(FW_IO_INC) $(GEN_INC) -Ifirmware/mcu
 MAV_MCU_GNU99 := -std=gnu99 $(MAV_MCU_COMMON) $(MAV_INCS) -Ifirmware/mcu \
                  -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 MAV_MCU_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c
 MAV_MCU_CORE_SRC  := firmware/core/fixed.c firmware/core/afsmc.c
-MAV_MCU_IO_SRC    := firmware/sensor/ms5837.c firmware/sensor/sensor_health.c firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
+MAV_MCU_IO_SRC    := $(FW_IO_SRC)
 MAV_MCU_MAV_SRC   := $(MAV_SRC) firmware/mavlink/mcu_selftest.c
 MAV_MCU_SUP_SRC   := firmware/mcu/startup.c firmware/mcu/semihost.c
 

@@ -36,15 +36,14 @@ PIL_COMMON := -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns -g 
               -Wall -Wextra -Wconversion -Wsign-conversion -Wshadow -Wundef -Wdouble-promotion \
               -Wcast-align -Werror
 PIL_INCS := -Ifirmware/include -Ifirmware/board $(GEN_INC) -Ifirmware/mcu -Ifirmware/mavlink \
-            -Ifirmware/hal/cortexm -Ifirmware/sensor -Ifirmware/estimator -Ifirmware/thrust
+            -Ifirmware/hal/cortexm $(FW_IO_INC)
 PIL_C99 := -std=c99 -Wpedantic $(PIL_COMMON) $(PIL_INCS)
 # sources that include the generated MAVLink headers (anonymous unions): gnu99, the headers
 # as system headers (firmware/mavlink.mk)
 PIL_GNU99 := -std=gnu99 $(PIL_COMMON) $(PIL_INCS) -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 
-# the board with its sensor-mode modules (firmware/board.mk's BOARD_IO_SRC)
-PIL_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c firmware/sensor/ms5837.c firmware/sensor/sensor_health.c \
-                 firmware/estimator/depth_est.c firmware/thrust/thrust_map.c
+# the board with its sensor-mode modules (firmware/sources.mk)
+PIL_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c $(FW_IO_SRC)
 PIL_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
 PIL_MAV_SRC := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/mav_stream.c
 PIL_F32_SRC := firmware/mavlink/f32_fixed.c
