@@ -58,9 +58,10 @@ MODULES = {
         # host, against the exact product: the only host build that compiles that branch
         "tests": [["build/host/tests/test_afsmc"], ["build/host/tests/test_fixed"],
                   ["build/host/tests/test_fixed_edges"], ["build/host/tests/test_fx_mul"],
+                  # the two paper cases' 100 s thrust words too (8 s): a rounding change in
+                  # the boundary layer flips a few words in 50000 steps and no single step shows it
                   PYTEST + ["tests/test_core_exact.py", "tests/test_core_configure_edges.py",
-                            "tests/test_golden_outputs.py", "-k", "not closed_loop",
-                            "tests/test_core_binding.py"]],
+                            "tests/test_golden_outputs.py", "tests/test_core_binding.py"]],
     },
     "board": {
         "sources": ["firmware/board/board.c", "firmware/board/board_can.c",
