@@ -166,6 +166,21 @@ def test_thrust_word_ties_round_towards_plus_infinity():
     assert step(fx, vel=-8)["thrust_uN"] == 7821     # not 7820 (towards zero)
 
 
+@pytest.mark.parametrize("lam_extra,depth,vel", [(1, 1, 0), (1, 1, -1), (1, -1, 0), (3, 1, 0),
+                                                (1, 3, 0), (1, 5, -2), (7, -3, 2)])
+def test_sat_keeps_the_last_q24_bit_of_s_when_phi_is_below_128_um_s(lam_extra, depth, vel):
+    """phi = 64 um/s (2^14 in um/s Q8): the ratio's position keeps all 16 bits of s's Q24
+    residual e. lambda = 1 + k 2^-24 makes s = z~' + z~ + k z~ 2^-24 um/s, so
+    sat(s / phi) 2^30 = (z~' + z~ + k z~ 2^-24) 2^24 is a whole number, its last bit that of
+    e (k z~ odd here)."""
+    fx = controller(phi_q4=64 * 16, lambda_q24=(1 << 24) + lam_extra)
+    o = step(fx, depth=depth, vel=vel)
+    s = Fraction(vel + depth) + Fraction(lam_extra * depth, 1 << 24)
+    assert abs(s) < 64
+    assert o["sat_q30"] == s / 64 * (1 << 30) == (vel + depth) * (1 << 24) + lam_extra * depth
+    only(fx)
+
+
 def test_s_word_rounds_to_q4_with_ties_up():
     """s (um/s Q8 inside) out as Q4: 0.5 um/s -> 8 LSB Q4 exactly; the lambda z~ part of s
     with lambda = 1 + 2^-24 has fractions: s = z~ (1 + 2^-24) um/s."""
@@ -266,6 +281,21 @@ def test_drag_just_below_its_clamp_is_exact():
     o = step(fx, depth=2000, vel=v, zd_dot=v)
     assert o["thrust_uN"] == half_up(Fraction(v * v, 64) - K_UN)
     only(fx)
+
+
+@pytest.mark.parametrize("vel", [(1 << 18) + 1, (1 << 18) + 3, (1 << 19) + 1, -((1 << 18) + 1)])
+def test_drag_coefficient_rounds_its_tie_up_on_the_clamped_drag_path(vel):
+    """varsigma near its maximum clamps the K drag product from |z'| = 2^18 um/s on, so the
+    step takes its clamped drag path there; c^ = 2^-17 uN s^2/um^2 (2^19 in Q36) makes
+    c^ |z'| / 2^20 a tie at every odd |z'|, which rounds up: coef = (|z'| + 1) / 2 uN s/um Q16.
+    With z~ = z~' = 0 (s = 0) and m^ = 1, u = c^ |z'| z' exactly, rounded to the uN."""
+    fx = controller(drag_hat_q36=1 << 19, drag_bound_q36=(1 << 31) - 1)
+    o = step(fx, vel=vel, zd_dot=vel)
+    coef_q16 = half_up(Fraction((1 << 19) * abs(vel), 1 << 20))
+    assert coef_q16 == (abs(vel) + 1) // 2
+    assert o["thrust_uN"] == half_up(Fraction(coef_q16 * vel, 1 << 16))
+    assert o["s_q4"] == 0 and o["k_uN"] == I32_MAX
+    only(fx, drag=1, K=1)
 
 
 def test_K_clamped_alone():
