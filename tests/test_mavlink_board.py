@@ -13,7 +13,7 @@ import pytest
 
 from afsmc.firmware.convert import RawInput
 from afsmc.transport import mavlink_dialect as md
-from afsmc.transport.base import BoardProcess, Sample, arm
+from afsmc.transport.base import BoardProcess, ParamStatus, Sample, arm
 from afsmc.transport.mavlink_udp import MavlinkUdpLink
 from afsmc import params
 
@@ -257,6 +257,28 @@ def test_out_of_range_sample_is_dropped_and_counted(board):
     board.send_sample(Sample(seq=0, time_us=0, raw=RawInput(1000, 50_000_000, 0, 0, 0)))  # 50 m/s
     assert board.recv_reply(0.3) is None
     assert board.report().counters["drop_out_of_range"] == 1
+
+
+def test_an_out_of_range_sensor_sample_is_dropped_and_counted_and_the_adc_maximum_is_not(board):
+    """AFSMC_SENSOR_SAMPLE's D1 and D2 are 24-bit ADC words: 2^24 in either is out of range
+    and counted as such (no reply); 2^24 - 1 in both is a word the ADC can give."""
+    from afsmc.transport.base import SensorWords
+
+    assert board.param_write("BRD_MODE", 1).status == ParamStatus.OK
+
+    def out_of_range() -> int:
+        return board.report().counters["drop_out_of_range"]
+
+    before = out_of_range()
+    for n, (d1, d2) in enumerate([(1 << 24, 0), (0, 1 << 24)], start=1):
+        board.send_sample(Sample(seq=n, time_us=2000 * n, raw=RawInput(0, 0, 0, 0, 0),
+                                 sensor=SensorWords(d1=d1, d2=d2, acc_raw=None)))
+        assert board.recv_reply(0.3) is None
+        assert out_of_range() == before + n
+    board.send_sample(Sample(seq=3, time_us=6000, raw=RawInput(0, 0, 0, 0, 0),
+                             sensor=SensorWords(d1=(1 << 24) - 1, d2=(1 << 24) - 1, acc_raw=None)))
+    board.recv_reply(0.3)
+    assert out_of_range() == before + 2
 
 
 def test_telemetry_named_values_and_actuator_output_while_stepping(board, client):
