@@ -82,6 +82,20 @@ static uint32_t rnd(void)
     return g_rng;
 }
 
+/* The sensor words of period k, as both 20 s runs feed them: a conversion (a D1 ramp with
+ * noise, D2 with noise) every 10th period, else none (0, 0); an accelerometer word each
+ * period. Draws from rnd() in that order. */
+static void sensor_words(uint32_t k, uint32_t *d1, uint32_t *d2, int32_t *acc)
+{
+    *d1 = 0u;
+    *d2 = 0u;
+    if (k % 10u == 0u) {
+        *d1 = 4958179u + k * 3u + (rnd() & 0xffu);
+        *d2 = 6815414u + (rnd() & 0x3fu);
+    }
+    *acc = -16384 + (int32_t)(rnd() & 0x7fu) - 64;
+}
+
 /* The sensor-mode modules' share of one control step (what the board runs around the core:
  * compensation and depth when a conversion ended, the estimator, the thrust map). A function
  * of its own so that firmware/mcu/bench.py counts its instructions from entry to entry. */
@@ -197,13 +211,9 @@ int main(void)
     /* 20 s at 500 Hz: a D1 ramp with noise every 10th step, an accelerometer word each step,
      * the estimate's depth error driving a force through the thrust map */
     for (k = 0u; k < 10000u; k++) {
-        uint32_t d1 = 0u, d2 = 0u;
+        uint32_t d1, d2;
         int32_t acc;
-        if (k % 10u == 0u) {
-            d1 = 4958179u + k * 3u + (rnd() & 0xffu);
-            d2 = 6815414u + (rnd() & 0x3fu);
-        }
-        acc = -16384 + (int32_t)(rnd() & 0x7fu) - 64;
+        sensor_words(k, &d1, &d2, &acc);
         io_selftest_step(prom, d1, d2, acc, &r, &in, &eo, &to);
         if (d1 != 0u) {
             hash_u32((uint32_t)r.p_dmbar);
@@ -236,13 +246,9 @@ int main(void)
         sh_reset(&io_selftest_state.sh, io_selftest_state.now_us);
         g_rng = 0x12345678u;
         for (k = 0u; k < 10000u; k++) {
-            uint32_t d1 = 0u, d2 = 0u;
+            uint32_t d1, d2;
             int32_t acc;
-            if (k % 10u == 0u) {
-                d1 = 4958179u + k * 3u + (rnd() & 0xffu);
-                d2 = 6815414u + (rnd() & 0x3fu);
-            }
-            acc = -16384 + (int32_t)(rnd() & 0x7fu) - 64;
+            sensor_words(k, &d1, &d2, &acc);
             sensor_mode_step(prom, d1, d2, acc, &sp, &r, &co, &eo, &to);
             hash_u32((uint32_t)co.thrust_uN);
             hash_u32((uint32_t)co.d_hat_uN);

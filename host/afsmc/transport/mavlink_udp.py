@@ -521,7 +521,10 @@ class MavlinkUdpLink(BoardLink):
     def send_sample(self, sample: Sample) -> None:
         self.send_bytes(self.encode_sample(sample))
 
-    def decode_thrust(self, data: bytes) -> StepReply | None:
+    def _thrust_fields(self, data: bytes) -> tuple | None:
+        """The fields of a good AFSMC_THRUST datagram (time_us, seq, thrust, s_q4, d_hat, k,
+        step, mode, flags), its trimmed payload padded back; None otherwise (a bad CRC or
+        signature counted in bad_rx). Both decoders' one check (subclasses time those)."""
         if len(data) < 12 or data[7:10] != self._msgid_thrust_bytes:
             return None
         payload = check_frame(data, self._crc_thrust, self.key)
@@ -530,7 +533,13 @@ class MavlinkUdpLink(BoardLink):
             return None
         if len(payload) < self._thrust_len:
             payload = payload + bytes(self._thrust_len - len(payload))
-        (_t, seq, thrust, s_q4, d_hat, k, step, mode, flags) = self._thrust_fmt.unpack_from(payload)
+        return self._thrust_fmt.unpack_from(payload)
+
+    def decode_thrust(self, data: bytes) -> StepReply | None:
+        f = self._thrust_fields(data)
+        if f is None:
+            return None
+        (_t, seq, thrust, s_q4, d_hat, k, step, mode, flags) = f
         return StepReply(seq, thrust, self._modes.get(mode) or f"?{mode}",
                          bool(flags & self._flag_limited), bool(flags & self._flag_core_sat),
                          bool(flags & self._flag_stale), bool(flags & self._flag_zero), step,
@@ -671,15 +680,7 @@ class MavlinkUdpLink(BoardLink):
     def unpack_thrust(self, data: bytes) -> tuple | None:
         """decode_thrust()'s checks, the fields as a tuple: (time_us, seq, thrust, s_q4, d_hat,
         k, step, mode, flags); None if it is not a good AFSMC_THRUST."""
-        if len(data) < 12 or data[7:10] != self._msgid_thrust_bytes:
-            return None
-        payload = check_frame(data, self._crc_thrust, self.key)
-        if payload is None:
-            self.bad_rx += 1
-            return None
-        if len(payload) < self._thrust_len:
-            payload = payload + bytes(self._thrust_len - len(payload))
-        return self._thrust_fmt.unpack_from(payload)
+        return self._thrust_fields(data)
 
     def exchange_words(self, seq: int, time_us: int, words: tuple,
                        timeout_s: float) -> tuple:
