@@ -37,7 +37,7 @@
       <entry value="2" name="AFSMC_BOARD_FAULT_CONFIG"><description>The last ARM was refused for the configuration (last_config_status says why).</description></entry>
       <entry value="4" name="AFSMC_BOARD_FAULT_TX"><description>A message could not be sent.</description></entry>
       <entry value="8" name="AFSMC_BOARD_FAULT_RX_OVERFLOW"><description>The receive queue overflowed.</description></entry>
-      <entry value="32" name="AFSMC_BOARD_FAULT_SENSOR"><description>Sensor mode: the depth sensor gave no usable conversion for SNS_TMO_US (FAILSAFE); cleared by ARM and DISARM. (Bit 16 is CAN's bus-off.)</description></entry>
+      <entry value="32" name="AFSMC_BOARD_FAULT_SENSOR"><description>Sensor mode: the depth sensor gave no usable conversion for longer than the sensor time-out parameter (FAILSAFE); cleared by ARM and DISARM. (Bit 16 is CAN's bus-off.)</description></entry>
     </enum>
     <enum name="AFSMC_SENSOR_FLAGS" bitmask="true">
       <description>AFSMC_SENSOR_SAMPLE.flags.</description>

@@ -123,3 +123,19 @@ def test_the_host_finds_the_parameters_it_needs_by_role_not_by_name():
     assert params.by_host_role("telemetry_divider").name == "BRD_TELEM_DIV"
     with pytest.raises(UserError, match="no parameter with host_role 'no_such_role'"):
         params.by_host_role("no_such_role")
+
+
+def test_every_parameter_name_is_written_in_one_hand_written_source_only():
+    """Issue 10's rule, kept: outside tests and Markdown, a parameter's name appears only in
+    protocol/parameters.toml. A second mention (a comment, a prose line of the dialect or the
+    DBC, a default copied into a self-test) is a second place to change when the name does."""
+    import tomllib
+
+    names = [p["name"] for p in tomllib.loads(TOML.read_text())["param"]]
+    assert len(names) > 60
+    found = subprocess.run(
+        ["git", "grep", "-n", "-w", *[a for n in names for a in ("-e", n)], "--",
+         ":!tests", ":!*.md", ":!protocol/parameters.toml"],
+        cwd=REPO, capture_output=True, text=True)
+    assert found.returncode in (0, 1), found.stderr
+    assert found.stdout == "", "parameter names written outside parameters.toml:\n" + found.stdout

@@ -22,8 +22,9 @@
  *   refuses is no measurement (counted: baro_rejected), nor is one sensor_health.h refuses
  *   (stuck: baro_stuck; beyond the gate from the estimate: baro_implausible); before the
  *   estimator's first measurement the thrust is zero and the ESC neutral. No usable
- *   conversion for SNS_TMO_US of board time: the sensor is lost (sensor_lost, fault_sensor),
- *   FAILSAFE, thrust zero. Each mode drops the other's input.
+ *   conversion for longer than the sensor time-out (a sensor parameter, PARAMETERS.md) of
+ *   board time: the sensor is lost (sensor_lost, fault_sensor), FAILSAFE, thrust zero. Each
+ *   mode drops the other's input.
  * Sequence counters: each stream (state, setpoint) is checked against the last accepted
  *   value, modulo 2^seq_bits: equal -> REPEATED, behind by less than half the range ->
  *   STALE; ahead -> accepted (a gap is lost frames). The first frame after ARM is accepted.

@@ -238,8 +238,8 @@ int main(void)
         check(afsmc_configure(&io_selftest_state.afsmc_cfg, &ap) == AFSMC_OK, "afsmc cfg");
         afsmc_reset(&io_selftest_state.afsmc_st);
         est_reset(&io_selftest_state.whole_est);
-        /* the parameter table's defaults (protocol/parameters.toml: SNS_TMO_US, SNS_GATE_UM,
-         * SNS_STUCK_N) */
+        /* health limits that let a healthy sensor through (the board ships with these:
+         * 0.2 s time-out, 0.5 m gate, 24 repeats; this image does not read the board's table) */
         io_selftest_state.sh_par.timeout_us = 200000u;
         io_selftest_state.sh_par.gate_um = 500000u;
         io_selftest_state.sh_par.stuck_n = 24u;
