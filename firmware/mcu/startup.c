@@ -7,13 +7,7 @@
 #include <stdint.h>
 
 #include "semihost.h"
-
-extern uint32_t __data_load[];
-extern uint32_t __data_start[];
-extern uint32_t __data_end[];
-extern uint32_t __bss_start[];
-extern uint32_t __bss_end[];
-extern uint32_t __stack_top[];
+#include "vectors.h"
 
 int main(void);
 void Reset_Handler(void);
@@ -40,23 +34,9 @@ void Fault_Handler(void)
     sh_exit(MCU_EXIT_FAULT);
 }
 
-typedef void (*vector_fn)(void);
-
-/* Initial SP, then the 15 system exceptions; no device interrupts are used. */
+/* No device interrupts are used. */
 __attribute__((section(".vectors"), used)) static const vector_fn vectors[16] = {
-    (vector_fn)(uintptr_t)__stack_top,
-    Reset_Handler,
-    Fault_Handler, /* NMI */
-    Fault_Handler, /* HardFault */
-    Fault_Handler, /* MemManage */
-    Fault_Handler, /* BusFault */
-    Fault_Handler, /* UsageFault */
-    NULL, NULL, NULL, NULL,
-    Fault_Handler, /* SVCall */
-    Fault_Handler, /* DebugMonitor */
-    NULL,
-    Fault_Handler, /* PendSV */
-    Fault_Handler, /* SysTick */
+    MCU_SYSTEM_VECTORS(Reset_Handler, Fault_Handler, Fault_Handler),
 };
 
 /* gcc may turn struct copies and loops into calls to these even with -ffreestanding. */

@@ -10,13 +10,7 @@
 
 #include "semihost.h"
 #include "stack.h"
-
-extern uint32_t __data_load[];
-extern uint32_t __data_start[];
-extern uint32_t __data_end[];
-extern uint32_t __bss_start[];
-extern uint32_t __bss_end[];
-extern uint32_t __stack_top[];
+#include "vectors.h"
 
 #define PIL_EXIT_FAULT 3
 
@@ -81,22 +75,8 @@ WEAK_IRQ(14); WEAK_IRQ(15); WEAK_IRQ(16); WEAK_IRQ(17); WEAK_IRQ(18); WEAK_IRQ(1
 WEAK_IRQ(20); WEAK_IRQ(21); WEAK_IRQ(22); WEAK_IRQ(23); WEAK_IRQ(24); WEAK_IRQ(25);
 WEAK_IRQ(26); WEAK_IRQ(27); WEAK_IRQ(28); WEAK_IRQ(29); WEAK_IRQ(30); WEAK_IRQ(31);
 
-typedef void (*vector_fn)(void);
-
 __attribute__((section(".vectors"), used)) static const vector_fn vectors[16u + 32u] = {
-    (vector_fn)(uintptr_t)__stack_top,
-    Reset_Handler,
-    Fault_Handler, /* NMI */
-    Fault_Handler, /* HardFault */
-    Fault_Handler, /* MemManage */
-    Fault_Handler, /* BusFault */
-    Fault_Handler, /* UsageFault */
-    NULL, NULL, NULL, NULL,
-    Fault_Handler, /* SVCall */
-    Fault_Handler, /* DebugMonitor */
-    NULL,
-    Fault_Handler, /* PendSV */
-    SysTick_Handler,
+    MCU_SYSTEM_VECTORS(Reset_Handler, Fault_Handler, SysTick_Handler),
     IRQ0_Handler, IRQ1_Handler, IRQ2_Handler, IRQ3_Handler, IRQ4_Handler, IRQ5_Handler,
     IRQ6_Handler, IRQ7_Handler, IRQ8_Handler, IRQ9_Handler, IRQ10_Handler, IRQ11_Handler,
     IRQ12_Handler, IRQ13_Handler, IRQ14_Handler, IRQ15_Handler, IRQ16_Handler, IRQ17_Handler,
