@@ -82,40 +82,37 @@ tb_unpack_t tb_unpack_board_cmd(const uint8_t *data, uint8_t len, tb_board_cmd_t
     return TB_UNPACK_OK;
 }
 
-tb_unpack_t tb_unpack_state(const uint8_t *data, uint8_t len, tb_state_t *out)
+/* The layout STATE and SETPOINT_POS share: a depth (s32, um), a rate (s24, um/s), a seq byte;
+ * each in the board's ranges, or the frame is refused whole. */
+static tb_unpack_t unpack_depth_and_rate(const uint8_t *data, uint8_t len, uint8_t want_len,
+                                         int32_t *depth_um, int32_t *rate_um_s, uint8_t *seq)
 {
-    int32_t depth, vel;
-    if (len != TB_LEN_STATE) {
+    int32_t depth, rate;
+    if (len != want_len) {
         return TB_UNPACK_BAD_LENGTH;
     }
     depth = s32_from_u32(get_u32(&data[0]));
-    vel = s24_from_u24(get_u24(&data[4]));
+    rate = s24_from_u24(get_u24(&data[4]));
     if (!in_range(depth, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
-        !in_range(vel, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S)) {
+        !in_range(rate, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S)) {
         return TB_UNPACK_OUT_OF_RANGE;
     }
-    out->depth_um = depth;
-    out->velocity_um_s = vel;
-    out->seq = data[7];
+    *depth_um = depth;
+    *rate_um_s = rate;
+    *seq = data[7];
     return TB_UNPACK_OK;
+}
+
+tb_unpack_t tb_unpack_state(const uint8_t *data, uint8_t len, tb_state_t *out)
+{
+    return unpack_depth_and_rate(data, len, TB_LEN_STATE, &out->depth_um, &out->velocity_um_s,
+                                 &out->seq);
 }
 
 tb_unpack_t tb_unpack_setpoint_pos(const uint8_t *data, uint8_t len, tb_setpoint_pos_t *out)
 {
-    int32_t z, zd;
-    if (len != TB_LEN_SETPOINT_POS) {
-        return TB_UNPACK_BAD_LENGTH;
-    }
-    z = s32_from_u32(get_u32(&data[0]));
-    zd = s24_from_u24(get_u24(&data[4]));
-    if (!in_range(z, BOARD_DEPTH_MIN_UM, BOARD_DEPTH_MAX_UM) ||
-        !in_range(zd, BOARD_VEL_MIN_UM_S, BOARD_VEL_MAX_UM_S)) {
-        return TB_UNPACK_OUT_OF_RANGE;
-    }
-    out->z_d_um = z;
-    out->z_d_dot_um_s = zd;
-    out->seq = data[7];
-    return TB_UNPACK_OK;
+    return unpack_depth_and_rate(data, len, TB_LEN_SETPOINT_POS, &out->z_d_um,
+                                 &out->z_d_dot_um_s, &out->seq);
 }
 
 tb_unpack_t tb_unpack_setpoint_acc(const uint8_t *data, uint8_t len, tb_setpoint_acc_t *out)
