@@ -119,6 +119,20 @@ def _check_bounded(scenario: Scenario, t: float, error_m: float, v_m_s: float, u
                     f"and the rates")
 
 
+def _c_stepper(scenario: Scenario, controller, disturbance, plant):
+    """The controller's C stepper for afsmc.loop_kernel, or None for the Python loop: none
+    offered, the kernel not built or not chosen (AFSMC_LOOP_KERNEL=python), a plant that is
+    not the stock HeavePlant, a scenario the kernel does not do."""
+    offer = getattr(controller, "c_stepper", None)
+    if offer is None or HeavePlant is not _PlantBase or type(plant) is not _PlantBase:
+        return None
+    from afsmc import loop_kernel
+
+    if loop_kernel.load() is None or not loop_kernel.supports(scenario, disturbance):
+        return None
+    return offer()
+
+
 def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool | None = False,
                     label: str | None = None, sensor_faults: bool = False) -> Trace:
     """Runs the scenario for its duration with `controller` in the loop. `progress`: False is
@@ -151,6 +165,17 @@ def run_closed_loop(scenario: Scenario, controller: Controller, progress: bool |
             for _ in range(n):
                 plant.step(u, h_s)
     ref = scenario.reference
+    # The C kernel (afsmc.loop_kernel) where the controller offers a C stepper (a link's
+    # lockstep exchange) and the kernel does this scenario: the same operations, in C.
+    stepper = _c_stepper(scenario, controller, disturbance, plant)
+    if stepper is not None:
+        from afsmc import loop_kernel
+
+        t0 = time.perf_counter()
+        table, u_raw, _t_step = loop_kernel.run(scenario, disturbance, plant, stepper, bar)
+        wall = time.perf_counter() - t0
+        cols = {name: np.ascontiguousarray(table[:, i]) for i, name in enumerate(names)}
+        return Trace(**cols, u_raw=u_raw, wall_s=wall)
     dt = sim.control_dt_s
     substeps = sim.substeps
     isfinite = math.isfinite

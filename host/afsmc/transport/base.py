@@ -545,6 +545,16 @@ class LinkController:
         return (thrust / convert.UM, s_q4 / convert.Q4_UM, d_hat / convert.UM, k / convert.UM,
                 int(thrust))
 
+    def c_stepper(self):
+        """The C stepper of the closed loop's kernel (afsmc.loop_kernel) for this controller:
+        the link's lockstep exchange in C (BoardLink.lockstep_c_stepper), which keeps this
+        object's bookkeeping (seq, last_mode, stale_setpoints, telemetry) as step_values
+        does; None where the link has none or the run is not lockstep."""
+        offer = getattr(self.link, "lockstep_c_stepper", None)
+        if offer is None or self.mode != "lockstep" or self._exchange_words is None:
+            return None
+        return offer(self)
+
     def _step_realtime(self, sample: Sample, t_s: float) -> StepReply:
         now = time.perf_counter()
         if self._t0 is None:

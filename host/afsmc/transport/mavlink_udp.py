@@ -19,6 +19,7 @@ encoder: tests/test_mavlink_link.py checks both against pymavlink byte for byte.
 from __future__ import annotations
 
 import argparse
+import ctypes
 import hashlib
 import os
 import select
@@ -711,6 +712,20 @@ class MavlinkUdpLink(BoardLink):
 
         return self._await_reply(accept, lambda: Sample(seq, time_us, RawInput(*words)), timeout_s)
 
+    # ---- the lockstep exchange in C, a stepper of the closed loop's kernel (issue 15) ----
+    def lockstep_c_stepper(self, controller) -> "MavlinkCStepper | None":
+        """exchange_words in C (transport/mavlink_kernel.c) for afsmc.loop_kernel: the same
+        datagrams, resends and log. None (the Python path) for a signed link, a subclass
+        without the words path, or the kernel not built or not chosen."""
+        from afsmc import loop_kernel
+
+        if self.key is not None or self.sock is None or self.lockstep_words_path() is None:
+            return None
+        lib = loop_kernel.load()
+        if lib is None:
+            return None
+        return MavlinkCStepper(self, controller, lib)
+
     # ---- the fault injector's access to the wire (afsmc.transport.faults) ----
     _board_ts = -1   # signing: the newest timestamp the board has accepted (as modelled)
 
@@ -804,3 +819,90 @@ class MavlinkUdpLink(BoardLink):
             # heartbeat, status, telemetry: in link.tlog, not decoded on the hot path
             if time.monotonic() >= deadline:
                 return None
+
+
+_i32, _i64, _u8, _u32, _d = (ctypes.c_int32, ctypes.c_int64, ctypes.c_uint8, ctypes.c_uint32,
+                             ctypes.c_double)
+MK_NAN, MK_NO_REPLY, MK_OS = 10, 11, 12
+
+
+class _MkCtx(ctypes.Structure):
+    """transport/mavlink_kernel.c's mk_ctx."""
+    _fields_ = [("fd", _i32), ("log_fd", _i32), ("tries", _i32), ("interval_s", _d),
+                ("src_sys", _u8), ("src_comp", _u8), ("tgt_sys", _u8), ("tgt_comp", _u8),
+                ("msgid_sample", _u32), ("msgid_thrust", _u32),
+                ("crc_sample", _u8), ("crc_thrust", _u8), ("flag_stale", _u8), ("pad0", _u8),
+                ("seq", _i64), ("mav_seq", _i64), ("tx", _i64), ("rx", _i64), ("bad_rx", _i64),
+                ("stale_setpoints", _i64), ("resends", _i64),
+                ("last_mode", _i32), ("tel_s", _i32), ("tel_d", _i32), ("tel_k", _i32),
+                ("err", _i32), ("pad1", _i32),
+                ("t_pack", _d), ("t_send", _d), ("t_wait", _d), ("t_unpack", _d),
+                ("log_len", _u32), ("pad2", _u32),
+                ("frame", _u8 * (10 + 34 + 2)), ("rx_buf", _u8 * 4096), ("log_buf", _u8 * 65536)]
+
+
+class MavlinkCStepper:
+    """MavlinkUdpLink.exchange_words and LinkController.step_values' bookkeeping in C for one
+    run of afsmc.loop_kernel: begin() hands the stream's state (seq, MAVLink sequence number,
+    the log's file) to the C context, end() takes it back; `timings` the C side's split of a
+    step (seconds, summed: pack, send, wait for the reply, unpack)."""
+
+    def __init__(self, link: MavlinkUdpLink, controller, lib) -> None:
+        self.link = link
+        self.controller = controller
+        self.lib = lib
+        self.fn = ctypes.cast(lib.mk_step, ctypes.c_void_p).value
+        c = self._c = _MkCtx()
+        self.ctx = ctypes.addressof(c)
+        c.fd = link.sock.fileno()
+        c.log_fd = -1
+        timeout = controller.reply_timeout_s
+        c.tries = resend_tries(timeout)
+        c.interval_s = timeout / c.tries
+        c.src_sys, c.src_comp = link.mav.srcSystem, link.mav.srcComponent
+        c.tgt_sys, c.tgt_comp = BOARD_SYSID, BOARD_COMPID
+        c.msgid_sample, c.msgid_thrust = link._id_sample, link._id_thrust
+        c.crc_sample, c.crc_thrust = link._crc_sample, link._crc_thrust
+        c.flag_stale = link._flag_stale
+        self.timings: dict[str, float] = {}
+
+    def begin(self) -> None:
+        link, c = self.link, self._c
+        if c.interval_s != link._timeout:
+            link._settimeout(c.interval_s)   # as _await_reply sets it
+        if link._log is not None:
+            link._log.flush()                # the C side writes the log's file from here on
+            c.log_fd = link._log.fileno()
+        c.seq = self.controller.seq
+        c.mav_seq = link.mav.seq
+        self._counts = (c.tx, c.rx, c.bad_rx, c.stale_setpoints)
+
+    def end(self) -> None:
+        link, c, ctl = self.link, self._c, self.controller
+        if c.log_fd >= 0:
+            self.lib.mk_flush_log(self.ctx)
+        tx, rx, bad, stale = self._counts
+        link.datagrams_tx += c.tx - tx
+        link.datagrams_rx += c.rx - rx
+        link.bad_rx += c.bad_rx - bad
+        ctl.stale_setpoints += c.stale_setpoints - stale
+        link.mav.seq = c.mav_seq
+        if c.seq != ctl.seq:
+            ctl.seq = c.seq
+            ctl.last_mode = link._modes.get(c.last_mode) or f"?{c.last_mode}"
+            ctl._tel = (c.tel_s, c.tel_d, c.tel_k)
+        self.timings = {"pack": c.t_pack, "send": c.t_send, "wait": c.t_wait,
+                        "unpack": c.t_unpack, "resends": c.resends}
+
+    def raise_error(self, code: int, t_s: float, *values: float) -> None:
+        """The error the Python path raises for the step that failed."""
+        from afsmc.firmware import convert
+
+        if code == MK_NAN:
+            raise ValueError("cannot quantise NaN")
+        if code == MK_OS:
+            err = self._c.err
+            raise OSError(err, os.strerror(err))
+        words = tuple(convert.quantise_um(x) for x in values)
+        sample = Sample(self.controller.seq, convert.round_half_away(t_s * 1e6), RawInput(*words))
+        raise self.link.no_reply_error(sample, self.controller.reply_timeout_s, self._c.tries)
