@@ -47,6 +47,46 @@ double lk_now_s(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
+int lk_quantise_um(double x, int32_t *out)
+{
+    double y = x * 1e6;
+    if (y >= 2147483647.0) { *out = 2147483647; return 0; }
+    if (y <= -2147483648.0) { *out = -2147483647 - 1; return 0; }
+    if (y != y)
+        return -1;
+    *out = y >= 0 ? (int32_t)floor(y + 0.5) : -(int32_t)floor(-y + 0.5);
+    return 0;
+}
+
+/* The in-process firmware core as a stepper (FixedController.c_stepper): afsmc_step of
+ * build/host/libafsmc.so on the quantised words, its outputs as convert turns them into SI. */
+typedef struct {
+    void (*step)(const void *cfg, void *state, const int32_t *in, int32_t *out);
+    void *cfg, *state;
+    int32_t *in, *out;     /* afsmc_input_t (5 words), afsmc_output_t (thrust, s, d^, K, ...) */
+} lk_fixed;
+
+enum { LK_FIXED_NAN = 10 };
+
+int lk_fixed_step(void *vctx, double t, double z, double v, double z_d, double z_d_dot,
+                  double z_d_ddot, lk_out *out)
+{
+    lk_fixed *c = vctx;
+    int32_t *in = c->in;
+    (void)t;
+    if (lk_quantise_um(z, &in[0]) || lk_quantise_um(v, &in[1]) || lk_quantise_um(z_d, &in[2])
+        || lk_quantise_um(z_d_dot, &in[3]) || lk_quantise_um(z_d_ddot, &in[4]))
+        return LK_FIXED_NAN;
+    c->step(c->cfg, c->state, in, c->out);
+    const int32_t *o = c->out;
+    out->u_N = (double)o[0] / 1e6;
+    out->s_m_s = (double)o[1] / 16e6;
+    out->d_hat_N = (double)o[2] / 1e6;
+    out->K_N = (double)o[3] / 1e6;
+    out->raw = o[0];
+    return 0;
+}
+
 static double dist(const lk_run *r, double t)
 {
     double d = r->d_const;

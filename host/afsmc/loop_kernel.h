@@ -17,6 +17,8 @@ typedef struct {
 typedef int (*lk_step_fn)(void *ctx, double t, double z, double v, double z_d, double z_d_dot,
                           double z_d_ddot, lk_out *out);
 
-double lk_now_s(void);     /* CLOCK_MONOTONIC in seconds (vDSO: no system call) */
+double lk_now_s(void);
+/* convert.quantise_um: 0 and the word, or -1 for NaN */
+int lk_quantise_um(double x, int32_t *out);     /* CLOCK_MONOTONIC in seconds (vDSO: no system call) */
 
 #endif

@@ -74,6 +74,14 @@ class FixedController:
                              d_hat_N=convert.force_N(o.d_hat_uN), K_N=convert.force_N(o.k_uN),
                              u_raw=int(o.thrust_uN))
 
+    def c_stepper(self) -> "_FixedCStepper | None":
+        """This controller as a C stepper of the closed loop's kernel (afsmc.loop_kernel):
+        afsmc_step on the same structs, called from C. None without the kernel."""
+        from afsmc import loop_kernel
+
+        k = loop_kernel.load()
+        return None if k is None else _FixedCStepper(self, k)
+
     def sat_events(self) -> dict[str, int]:
         """The firmware's saturation counters, by variable."""
         return {n: int(self._state.sat_events[k]) for k, n in enumerate(lib.SAT_NAMES)}
@@ -92,3 +100,28 @@ class FixedController:
 
     def close(self) -> None:
         pass
+
+
+class _FixedCtx(ctypes.Structure):
+    """loop_kernel.c's lk_fixed."""
+    _fields_ = [(f, ctypes.c_void_p) for f in ("step", "cfg", "state", "inp", "out")]
+
+
+class _FixedCStepper:
+    def __init__(self, ctl: FixedController, kernel) -> None:
+        c = self._c = _FixedCtx()
+        c.step = ctypes.cast(ctl._lib.afsmc_step, ctypes.c_void_p).value
+        c.cfg, c.state = ctypes.addressof(ctl._cfg), ctypes.addressof(ctl._state)
+        c.inp, c.out = ctypes.addressof(ctl._in), ctypes.addressof(ctl._out)
+        self.fn = ctypes.cast(kernel.lk_fixed_step, ctypes.c_void_p).value
+        self.ctx = ctypes.addressof(c)
+        self.timings: dict[str, float] = {}
+
+    def begin(self) -> None:
+        pass
+
+    def end(self) -> None:
+        pass
+
+    def raise_error(self, code: int, t_s: float, *values: float) -> None:
+        raise ValueError("cannot quantise NaN")

@@ -109,18 +109,6 @@ static int log_datagram(mk_ctx *c, const uint8_t *p, size_t n)
     return 0;
 }
 
-/* convert.quantise_um: 0 and the word, or -1 for NaN */
-static int quantise_um(double x, int32_t *out)
-{
-    double y = x * 1e6;
-    if (y >= 2147483647.0) { *out = 2147483647; return 0; }
-    if (y <= -2147483648.0) { *out = -2147483647 - 1; return 0; }
-    if (y != y)
-        return -1;
-    *out = y >= 0 ? (int32_t)floor(y + 0.5) : -(int32_t)floor(-y + 0.5);
-    return 0;
-}
-
 /* pack_sample_words: the frame in place, the MAVLink sequence number advanced */
 static void pack(mk_ctx *c, uint64_t time_us, uint32_t seq, const int32_t w[5])
 {
@@ -204,8 +192,8 @@ int mk_step(void *vctx, double t, double z, double v, double z_d, double z_d_dot
     mk_ctx *c = vctx;
     double t0 = lk_now_s();
     int32_t w[5];
-    if (quantise_um(z, &w[0]) || quantise_um(v, &w[1]) || quantise_um(z_d, &w[2])
-        || quantise_um(z_d_dot, &w[3]) || quantise_um(z_d_ddot, &w[4]))
+    if (lk_quantise_um(z, &w[0]) || lk_quantise_um(v, &w[1]) || lk_quantise_um(z_d, &w[2])
+        || lk_quantise_um(z_d_dot, &w[3]) || lk_quantise_um(z_d_ddot, &w[4]))
         return MK_NAN;
     double tu = t * 1e6;   /* convert.round_half_away(t * 1e6), t >= 0 */
     uint64_t time_us = (uint64_t)floor(fabs(tu) + 0.5);
