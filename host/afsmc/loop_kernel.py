@@ -156,6 +156,7 @@ def run(scenario, disturbance, plant, stepper, bar) -> tuple[np.ndarray, list[in
             bar.update(k)
     finally:
         stepper.end()
+        stepper.t_step = r.t_step
         plant.z_m, plant.v_m_s, plant.t_s, plant.steps = r.z, r.v, r.t_plant, r.steps
     if status.value == LK_DIVERGED:
         _check_bounded(scenario, (k - 1) * sim.control_dt_s, r.bad_e, r.bad_v, r.bad_u)

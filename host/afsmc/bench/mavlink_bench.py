@@ -13,6 +13,14 @@ where the time goes, per control step (of the median run):
     board CPU    the board process's user+system CPU time per step (/proc), part of the round
                  trip: its poll/recvmsg/sendto and the firmware itself
 
+With the closed loop's C kernel (afsmc.loop_kernel; unsigned runs, the kernel built) the
+loop and the exchange are C: plant+loop is then the kernel's loop outside the stepper,
+controller the stepper's own work (quantisation, bookkeeping), encode the in-place frame and
+its CRC, round trip the send() system call ("send", shown apart) and the wait for the reply
+(the recv() that returns it: both kernels' UDP paths, the scheduling, the board), decode the
+check and unpacking. AFSMC_LOOP_KERNEL=python runs the Python loop (the figures before the
+kernel). The signed run always takes the Python path.
+
 A benchmark, not a test: it prints figures and never fails on them. The in-process fixed-point
 run of the same scenario is printed beside it as the ceiling."""
 
@@ -46,6 +54,15 @@ class TimedController:
 
         if hasattr(inner, "step_values"):
             self.step_values = self._step_values
+        self.stepper = None
+        if hasattr(inner, "c_stepper"):
+            self.c_stepper = self._c_stepper
+
+    def _c_stepper(self):
+        # the closed loop's C kernel (afsmc.loop_kernel): the kernel times the stepper and
+        # the MAVLink stepper its parts; read after the run
+        self.stepper = self.inner.c_stepper()
+        return self.stepper
 
     def step(self, inp):
         t = time.perf_counter()
@@ -133,12 +150,37 @@ def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
     finally:
         link.close()
         proc.stop()
+    st = ctrl.stepper
+    if st is not None:   # the C kernel ran the loop
+        n = len(trace.t)
+        us = 1e6 / n
+        tm = st.timings
+        return {
+            "signed": key is not None,
+            "steps": n,
+            "wall_s": wall,
+            "loop": "C kernel (afsmc.loop_kernel)",
+            "realtime_factor": trace.t[-1] / wall if n else 0.0,
+            "per_step_us": {
+                "total": wall * us,
+                "plant+loop": (wall - st.t_step) * us,
+                "controller": (st.t_step - tm["pack"] - tm["send"] - tm["wait"]
+                               - tm["unpack"]) * us,
+                "encode": tm["pack"] * us,
+                "round trip": (tm["send"] + tm["wait"]) * us,
+                "send (in round trip)": tm["send"] * us,
+                "decode": tm["unpack"] * us,
+                "board CPU (in round trip)": cpu * us,
+            },
+            "resends": tm["resends"],
+        }
     n = ctrl.n
     us = 1e6 / n
     return {
         "signed": key is not None,
         "steps": n,
         "wall_s": wall,
+        "loop": "Python (afsmc.sim)",
         "realtime_factor": trace.t[-1] / wall if len(trace.t) else 0.0,
         "per_step_us": {
             "total": wall * us,
@@ -157,8 +199,15 @@ def run_inprocess(scenario) -> dict:
     t0 = time.perf_counter()
     trace = run_closed_loop(scenario, ctrl, progress=None)
     wall = time.perf_counter() - t0
+    st = ctrl.stepper
+    if st is not None:
+        us = 1e6 / len(trace.t)
+        return {"wall_s": wall, "realtime_factor": trace.t[-1] / wall,
+                "loop": "C kernel (afsmc.loop_kernel)",
+                "per_step_us": {"total": wall * us, "plant+loop": (wall - st.t_step) * us,
+                                "controller (firmware, called from C)": st.t_step * us}}
     us = 1e6 / ctrl.n
-    return {"wall_s": wall, "realtime_factor": trace.t[-1] / wall,
+    return {"wall_s": wall, "realtime_factor": trace.t[-1] / wall, "loop": "Python (afsmc.sim)",
             "per_step_us": {"total": wall * us, "plant+loop": (wall - ctrl.t_step) * us,
                             "controller (ctypes firmware)": ctrl.t_step * us}}
 
@@ -196,7 +245,8 @@ def main(argv: list[str] | None = None) -> int:
           if cpu is not None else "  not pinned")
 
     def show(name: str, r: dict) -> None:
-        print(f"  {name:24s} real-time factor {r['realtime_factor']:6.1f}x  ({r['wall_s']:.2f} s wall)")
+        print(f"  {name:24s} real-time factor {r['realtime_factor']:6.1f}x  ({r['wall_s']:.2f} s wall, "
+              f"loop: {r['loop']})")
         for k, v in r["per_step_us"].items():
             print(f"      {k:28s} {v:7.2f} us/step")
 

@@ -79,6 +79,9 @@ class FixedController:
         afsmc_step on the same structs, called from C. None without the kernel."""
         from afsmc import loop_kernel
 
+        cls = type(self)
+        if cls.step is not FixedController.step or cls.step_raw is not FixedController.step_raw:
+            return None   # a subclass that steps differently keeps its own step()
         k = loop_kernel.load()
         return None if k is None else _FixedCStepper(self, k)
 

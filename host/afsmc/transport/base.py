@@ -553,6 +553,9 @@ class LinkController:
         offer = getattr(self.link, "lockstep_c_stepper", None)
         if offer is None or self.mode != "lockstep" or self._exchange_words is None:
             return None
+        cls = type(self)
+        if cls.step is not LinkController.step or cls.step_values is not LinkController.step_values:
+            return None   # a subclass that steps differently keeps its own step()
         return offer(self)
 
     def _step_realtime(self, sample: Sample, t_s: float) -> StepReply:
