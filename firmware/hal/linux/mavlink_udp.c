@@ -205,7 +205,10 @@ static void take_overflow(mav_udp_t *u, struct msghdr *mh)
     }
 }
 
-static int service_rx(hal_link_t *l)
+/* flags: MSG_DONTWAIT (main's poll said the socket is readable), or MSG_WAITFORONE
+ * (lockstep's wait_rx: the first call blocks until a datagram comes, at most the socket's
+ * SO_RCVTIMEO, then takes what is queued without waiting); every later call MSG_DONTWAIT. */
+static int rx_datagrams(hal_link_t *l, int flags)
 {
     mav_udp_t *u = l->impl;
     rx_batch_t *b = &g_rx;
@@ -223,7 +226,8 @@ static int service_rx(hal_link_t *l)
             b->mh[i].msg_hdr.msg_control = b->cbuf[i];
             b->mh[i].msg_hdr.msg_controllen = sizeof b->cbuf[i];
         }
-        n = recvmmsg(u->fd, b->mh, HAL_RX_BATCH, MSG_DONTWAIT, NULL);
+        n = recvmmsg(u->fd, b->mh, HAL_RX_BATCH, flags, NULL);
+        flags = MSG_DONTWAIT;
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR || errno == ECONNREFUSED) {
                 return 0;
@@ -248,6 +252,11 @@ static int service_rx(hal_link_t *l)
     }
     return 0; /* budget spent: main's loop polls again (at once if more is queued) */
 }
+
+static int service_rx(hal_link_t *l) { return rx_datagrams(l, MSG_DONTWAIT); }
+
+/* Lockstep: one recvmmsg() a sample where poll() and recvmmsg() were two (issue 15). */
+static int wait_rx(hal_link_t *l) { return rx_datagrams(l, MSG_WAITFORONE); }
 
 static void step(hal_link_t *l)
 {
@@ -324,6 +333,12 @@ hal_link_t *hal_mavlink_open(const char *spec, board_t *board, bool lockstep, ch
         return NULL;
     }
     (void)getsockname(u->fd, (struct sockaddr *)&addr, &alen);
+    if (lockstep) {
+        /* a blocking socket: every receive says MSG_DONTWAIT but wait_rx's first, which
+         * blocks for at most this long (main's loop then runs its housekeeping) */
+        struct timeval rcvtimeo = {0, 100000};
+        (void)setsockopt(u->fd, SOL_SOCKET, SO_RCVTIMEO, &rcvtimeo, sizeof rcvtimeo);
+    }
 
     board_set_seq_bits(board, 32u); /* MAVLink carries the full 32-bit counter */
     mav_board_init(&u->mb, board, lockstep, udp_send, u);
@@ -336,6 +351,7 @@ hal_link_t *hal_mavlink_open(const char *spec, board_t *board, bool lockstep, ch
     u->link.fd = u->fd;
     u->link.impl = u;
     u->link.service_rx = service_rx;
+    u->link.wait_rx = lockstep ? wait_rx : NULL;
     u->link.step = step;
     u->link.idle = idle;
     u->link.publish_status = publish_status;
