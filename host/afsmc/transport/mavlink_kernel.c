@@ -22,7 +22,7 @@
 #define MK_LOG_CAP 65536
 #define MK_RX_CAP 4096
 #define MK_SAMPLE_PAYLOAD 34   /* <QIiiiiiBB */
-#define MK_THRUST_PAYLOAD 30   /* <QIiiiiIBB */
+#define MK_THRUST_PAYLOAD 34   /* <QIiiiiIBB */
 
 typedef struct {
     /* configuration (MavlinkUdpLink) */
@@ -180,8 +180,8 @@ static int accept_thrust(mk_ctx *c, const uint8_t *d, size_t n, uint32_t want, i
     *s = (int32_t)(uint32_t)get_le(p + 16, 4);
     *dh = (int32_t)(uint32_t)get_le(p + 20, 4);
     *k = (int32_t)(uint32_t)get_le(p + 24, 4);
-    *mode = p[28];
-    *flags = p[29];
+    *mode = p[32];
+    *flags = p[33];
     return 1;
 }
 
