@@ -25,7 +25,7 @@ from afsmc.sim import TRACE_COLUMNS, run_closed_loop
 from afsmc.transport import mavlink_dialect as md
 from afsmc.transport.base import (LinkController, configure_and_arm, find_board_binary,
                                   start_board)
-from afsmc.transport.mavlink_udp import MavlinkUdpLink, crc_mcrf4xx
+from afsmc.transport.mavlink_udp import MavlinkUdpLink, check_frame, crc_mcrf4xx
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = json.loads((ROOT / "tests/data/golden_outputs.json").read_text())
@@ -212,9 +212,19 @@ def test_mavlink_kernel_sends_the_same_bytes_and_gets_the_same_u_sha256(name, tm
     d = md.load()
     mid = lambda f: f[7] | f[8] << 8 | f[9] << 16
     sample, thrust = d.MAVLINK_MSG_ID_AFSMC_STATE_SAMPLE, d.MAVLINK_MSG_ID_AFSMC_THRUST
-    # the host's frames byte for byte (header, sequence number, payload, CRC); the board's
-    # replies by payload (their sequence number also counts its wall-clock heartbeats)
-    assert [f for f in f_fast if mid(f) == sample] == [f for f in f_slow if mid(f) == sample]
+    # the host's frames byte for byte but the MAVLink sequence number (where the run starts
+    # it depends on the configuration's resends) and so the CRC, which must be right and the
+    # sequence number consecutive; the board's replies by payload (their sequence number
+    # also counts its wall-clock heartbeats)
+    mine = [[f for f in fs if mid(f) == sample] for fs in (f_fast, f_slow)]
+    assert len(mine[0]) == len(mine[1]) == 2000
+    crc_extra = d.MAVLink_afsmc_state_sample_message.crc_extra
+    for frames in mine:
+        s0 = frames[0][4]
+        assert [f[4] for f in frames] == [(s0 + i) % 256 for i in range(len(frames))]
+        assert all(check_frame(f, crc_extra, None) is not None for f in frames)
+    strip = lambda f: f[:4] + f[5:-2]
+    assert [strip(f) for f in mine[0]] == [strip(f) for f in mine[1]]
     pay = lambda fs: [f[10:10 + f[1]] for f in fs if mid(f) == thrust]
     assert pay(f_fast) == pay(f_slow) and len(pay(f_fast)) == 2000
     # and the in-process run's words: a lockstep run is transparent
