@@ -270,6 +270,15 @@ class BoardLink(ABC):
     _slowest_reply_s = 0.0
     _exchanges = 0
 
+    def lockstep_c_stepper(self, controller: "LinkController"):
+        """Optional: the lockstep exchange as a C stepper of the closed loop's kernel
+        (afsmc.loop_kernel, loop_kernel.h): an object with `fn` and `ctx` (the stepper's
+        address and its context), begin() and end() around the run (the stream's state handed
+        over and taken back: seq, counters, log), raise_error(code, t, z, v, z_d, z_d', z_d'')
+        raising what the Python path raises. The same datagrams as exchange(). Default: None,
+        the Python loop with exchange()."""
+        return None
+
     # ---- the fault injector's access to the wire (afsmc.transport.faults, lockstep) ----
     fault_can_bus = False   # True: the link is a CAN bus (error frames, bus-off)
 
