@@ -84,9 +84,10 @@ FIRMWARE_TARGETS += $(MAV_HEADER) $(MAV_F32_SO) $(MAV_PY_STAMP)
 sil-mavlink: $(VENV)/.installed firmware
 	@$(AFSMC) sil paper-known paper-uncertain --transport mavlink-udp --out $(OUT)/sil-mavlink
 
-# Lockstep real-time factor of the paper scenario over MAVLink/UDP and where the time goes.
+# Lockstep real-time factor of the paper scenario over MAVLink/UDP and where the time goes
+# (with the closed loop's C kernel, firmware/loop_kernel.mk; AFSMC_LOOP_KERNEL=python: without).
 .PHONY: bench-sil
-bench-sil: $(VENV)/.installed $(BUILD)/host/thruster-board $(MAV_PY_STAMP)
+bench-sil: $(VENV)/.installed $(BUILD)/host/thruster-board $(MAV_PY_STAMP) $(BUILD)/host/libafsmc_loop.so
 	@$(PY) -m afsmc.bench.mavlink_bench --out $(BUILD)/bench-sil --json $(BUILD)/bench-sil.json
 BENCH_TARGETS += bench-sil
 
