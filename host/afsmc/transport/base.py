@@ -270,6 +270,15 @@ class BoardLink(ABC):
     _slowest_reply_s = 0.0
     _exchanges = 0
 
+    def lockstep_c_stepper(self, controller: "LinkController"):
+        """Optional: the lockstep exchange as a C stepper of the closed loop's kernel
+        (afsmc.loop_kernel, loop_kernel.h): an object with `fn` and `ctx` (the stepper's
+        address and its context), begin() and end() around the run (the stream's state handed
+        over and taken back: seq, counters, log), raise_error(code, t, z, v, z_d, z_d', z_d'')
+        raising what the Python path raises. The same datagrams as exchange(). Default: None,
+        the Python loop with exchange()."""
+        return None
+
     # ---- the fault injector's access to the wire (afsmc.transport.faults, lockstep) ----
     fault_can_bus = False   # True: the link is a CAN bus (error frames, bus-off)
 
@@ -544,6 +553,19 @@ class LinkController:
         s_q4, d_hat, k = self._tel
         return (thrust / convert.UM, s_q4 / convert.Q4_UM, d_hat / convert.UM, k / convert.UM,
                 int(thrust))
+
+    def c_stepper(self):
+        """The C stepper of the closed loop's kernel (afsmc.loop_kernel) for this controller:
+        the link's lockstep exchange in C (BoardLink.lockstep_c_stepper), which keeps this
+        object's bookkeeping (seq, last_mode, stale_setpoints, telemetry) as step_values
+        does; None where the link has none or the run is not lockstep."""
+        offer = getattr(self.link, "lockstep_c_stepper", None)
+        if offer is None or self.mode != "lockstep" or self._exchange_words is None:
+            return None
+        cls = type(self)
+        if cls.step is not LinkController.step or cls.step_values is not LinkController.step_values:
+            return None   # a subclass that steps differently keeps its own step()
+        return offer(self)
 
     def _step_realtime(self, sample: Sample, t_s: float) -> StepReply:
         now = time.perf_counter()
