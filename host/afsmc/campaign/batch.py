@@ -165,17 +165,12 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
         for k0 in range(0, steps, CHUNK_STEPS):
             rows = min(CHUNK_STEPS, steps - k0)
             tc = np.array([k * sim.control_dt_s for k in range(k0, k0 + rows)])
-            # the plant's stage times, as HeavePlant computes them: t = steps h, t + h/2, t + h
-            tp = np.array([(plant_steps + j) * h for j in range(rows * sub)])
-            times = np.concatenate([tc, tp, tp + 0.5 * h, tp + h])
-            uniq, inv = np.unique(times, return_inverse=True)
             refs = [reference_at(ref, float(t)) for t in tc]
-            m = rows * sub
             if kern is not None:
-                # the kernel: the loop, the metrics and the divergence check in C
+                # the kernel: the loop, d(t) at the plant's stage times (formed as below),
+                # the metrics and the divergence check in C
                 raw, bad_row, bad_e, bad_v, bad_u = kern.chunk(
-                    rows, uniq, inv, refs, tc, k0, acc,
-                    (MAX_LENGTH_M, MAX_SPEED_M_S))
+                    rows, plant_steps, refs, tc, k0, acc, (MAX_LENGTH_M, MAX_SPEED_M_S))
                 plant_steps += rows * sub
                 bad = alive & (bad_row >= 0)
                 for i in np.flatnonzero(bad):
@@ -189,7 +184,12 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
                 if on_chunk is not None:
                     on_chunk((k0 + rows) / steps)
                 continue
-            # the numpy arrays (AFSMC_CAMPAIGN_KERNEL=numpy): the kernel's reference
+            # the numpy arrays (AFSMC_CAMPAIGN_KERNEL=numpy): the kernel's reference.
+            # The plant's stage times, as HeavePlant computes them: t = steps h, t + h/2, t + h
+            tp = np.array([(plant_steps + j) * h for j in range(rows * sub)])
+            times = np.concatenate([tc, tp, tp + 0.5 * h, tp + h])
+            uniq, inv = np.unique(times, return_inverse=True)
+            m = rows * sub
             d_u = dist.at(uniq)
             # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx]
             # would give a strided layout, several times slower to read row by row)

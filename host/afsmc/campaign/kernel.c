@@ -21,13 +21,26 @@
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
+
+/* The firmware core, compiled into this library from its own sources (firmware/core: the
+ * same C, integer arithmetic only, free of undefined behaviour: any conforming compile gives
+ * the same words as build/host/libafsmc.so), so that afsmc_step is inlined into the loop
+ * below instead of one call through afsmc_step_n and two word arrays per control step. The
+ * library's symbols are hidden (-fvisibility=hidden) except this file's entries (KERNEL_API):
+ * the core's copy here is private to the kernel. */
+#include "core/fixed.c"
+#include "core/afsmc.c"
+
+#if defined(__GNUC__)
+#define KERNEL_API __attribute__((visibility("default")))
+#else
+#define KERNEL_API
+#endif
 
 #define UM 1e6
 #define I32_MAX_D 2147483647.0
 #define I32_MIN_D (-2147483648.0)
-
-typedef void (*step_n_fn)(const void *cfg, void *state, const void *in, void *out,
-                          uint32_t n);
 
 /* The float controllers' per-run parameters (afsmc.campaign.arrays.FloatBatch). */
 typedef struct {
@@ -38,13 +51,12 @@ typedef struct {
     double dt;               /* control period */
 } float_ctl_t;
 
-/* The fixed controllers: the firmware's arrays and its N-step entry. */
+/* The fixed controllers: the firmware's configurations and states (FixedBatch's arrays,
+ * afsmc_configure's and afsmc_reset's from build/host/libafsmc.so), stepped here with the
+ * core's afsmc_step compiled in (above). */
 typedef struct {
-    const void *cfg;
-    void *state;
-    int32_t *inp;            /* nx x 5 afsmc_input_t words */
-    int32_t *out;            /* nx x 7 afsmc_output_t words */
-    step_n_fn step_n;
+    const afsmc_config_t *cfg;   /* nx */
+    afsmc_state_t *state;        /* nx, updated in place */
 } fixed_ctl_t;
 
 /* The batch's distinct disturbances (afsmc.campaign.arrays.DisturbanceBatch): nd of them,
@@ -75,17 +87,17 @@ typedef struct {
 } metrics_t;
 
 /* One chunk of `rows` control steps, `sub` plant steps each, for n runs: runs 0 .. nf - 1
- * float, nf .. n - 1 fixed. */
+ * float, nf .. n - 1 fixed. The times at which d is needed are formed here as batch.py's
+ * numpy branch and HeavePlant form them: the control times (metrics_t.tc), and for plant
+ * step P = ps0 + j sub + q: t = P h, t + h/2 (0.5 h added), t + h. */
 typedef struct {
     int64_t rows, sub, n, nf;
     double h;                            /* plant period */
+    int64_t ps0;                         /* plant steps before the chunk */
     const double *mass, *drag;           /* n */
     double *z, *v;                       /* n: the plant state, advanced in place */
     const dist_t *dist;                  /* the nd distinct disturbances */
-    const double *times;                 /* the chunk's distinct times, where d is needed */
-    double *dval;                        /* DSLOTS x nd: their values, a few at a time */
-    const int64_t *i0, *im, *i1;         /* rows * sub: t, t + h/2, t + h in times */
-    const int64_t *ic;                   /* rows: each control time in times */
+    double *dval;                        /* DSLOTS x nd: d of each at a few times */
     const int64_t *col;                  /* n: each run's disturbance */
     const double *zd, *zd_dot, *zd_ddot; /* rows: the reference */
     const float_ctl_t *fl;
@@ -196,7 +208,7 @@ static inline double dist_at(const dist_t *ds, int64_t b, double t)
 }
 
 /* d(t) of every disturbance at U times, into du (U x nd): for the tests. */
-void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, double *du)
+KERNEL_API void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, double *du)
 {
     int64_t a, b;
     for (a = 0; a < U; ++a) {
@@ -206,27 +218,27 @@ void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, do
     }
 }
 
-/* The chunk's d values by time: the plant asks for t, t + h/2 and t + h each step, and the
- * next step's t is often this one's t + h (the same double), the control time the first
- * plant step's t. A few slots, each d of every disturbance at one of the chunk's distinct
- * times, reused while they last (least recently used out): about two evaluations per plant
- * step, no (times x nd) table. */
+/* d values by time: the plant asks for t, t + h/2 and t + h each step, and the next step's
+ * t is often this one's t + h (the same double), a control time a plant step's t. A few
+ * slots, each d of every disturbance at one time, keyed by the time's value (d is a function
+ * of t alone: the same double gives the same d), reused while they last (least recently
+ * used out): about 2.3 evaluations per plant step, the number of distinct times, no
+ * (times x nd) table. Three gets in a row never evict each other (DSLOTS >= 3). */
 #define DSLOTS 4
 typedef struct {
     const dist_t *ds;
-    const double *times;
     double *val;          /* DSLOTS x nd */
-    int64_t key[DSLOTS];  /* the index in times, or -1 */
+    double key[DSLOTS];   /* the time, or NaN (equal to nothing) */
     int64_t used[DSLOTS];
     int64_t clock;
 } dcache_t;
 
-static inline const double *dcache_get(dcache_t *c, int64_t idx)
+static inline const double *dcache_get(dcache_t *c, double t)
 {
     int64_t s, victim = 0, b;
     double *row;
     for (s = 0; s < DSLOTS; ++s) {
-        if (c->key[s] == idx) {
+        if (c->key[s] == t) {
             c->used[s] = ++c->clock;
             return c->val + s * c->ds->nd;
         }
@@ -236,9 +248,9 @@ static inline const double *dcache_get(dcache_t *c, int64_t idx)
     }
     row = c->val + victim * c->ds->nd;
     for (b = 0; b < c->ds->nd; ++b) {
-        row[b] = dist_at(c->ds, b, c->times[idx]);
+        row[b] = dist_at(c->ds, b, t);
     }
-    c->key[victim] = idx;
+    c->key[victim] = t;
     c->used[victim] = ++c->clock;
     return row;
 }
@@ -284,12 +296,19 @@ static inline void plant_step(int64_t n, const double *restrict mass,
 #else
 #define KERNEL_CLONES
 #endif
+/* afsmc_step inlined into the loop (gcc declines it at -O3 on size alone) */
+#if defined(__GNUC__)
+#define KERNEL_FLATTEN __attribute__((flatten))
+#else
+#define KERNEL_FLATTEN
+#endif
 
-KERNEL_CLONES
+KERNEL_CLONES KERNEL_API KERNEL_FLATTEN
 void afsmc_campaign_chunk(const chunk_t *k)
 {
     const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, sub = k->sub;
     const double h = k->h;
+    const double hh = 0.5 * h;
     double *z = k->z, *v = k->v;
     double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
     double *zpre = k->scratch + 3 * n, *vpre = k->scratch + 4 * n;
@@ -298,14 +317,17 @@ void afsmc_campaign_chunk(const chunk_t *k)
     double *cs_err = NULL, *cs_u = NULL, *cs_tv = NULL, *cs_dh = NULL, *cs_d = NULL;
     double *edge = NULL;
     double *u_prev = NULL;
+    int identity = k->dist->nd == n;   /* run i's disturbance is the i-th: no gathers */
     int64_t j, q, i;
 
+    for (i = 0; identity && i < n; ++i) {
+        identity = k->col[i] == i;
+    }
     dcache.ds = k->dist;
-    dcache.times = k->times;
     dcache.val = k->dval;
     dcache.clock = 0;
     for (i = 0; i < DSLOTS; ++i) {
-        dcache.key[i] = -1;
+        dcache.key[i] = NAN;
         dcache.used[i] = 0;
     }
     {
@@ -324,47 +346,51 @@ void afsmc_campaign_chunk(const chunk_t *k)
         double *u = k->ubuf + (j & 1) * n;
         double *dh = k->dhbuf;
         double *dc = k->dcbuf;
+        const int late = mx->tc[j] >= mx->late_from;
         for (i = 0; i < nf; ++i) {
             float_step(k->fl, i, z[i], v[i], k->zd[j], k->zd_dot[j], k->zd_ddot[j], &u[i],
                        &dh[i]);
         }
         if (nx > 0) {
-            const fixed_ctl_t *fx = k->fx;
+            const afsmc_config_t *cfg = k->fx->cfg;
+            afsmc_state_t *st = k->fx->state;
+            int32_t *raw = k->rawbuf + j;
+            afsmc_input_t in;
             /* the reference's words, the same for every run (FixedBatch.reference_words) */
-            const int32_t rw0 = quantise_um(k->zd[j]);
-            const int32_t rw1 = quantise_um(k->zd_dot[j]);
-            const int32_t rw2 = quantise_um(k->zd_ddot[j]);
+            in.z_d_um = quantise_um(k->zd[j]);
+            in.z_d_dot_um_s = quantise_um(k->zd_dot[j]);
+            in.z_d_ddot_um_s2 = quantise_um(k->zd_ddot[j]);
             for (i = 0; i < nx; ++i) {
-                int32_t *in = fx->inp + i * 5;
-                in[0] = quantise_um(z[nf + i]);
-                in[1] = quantise_um(v[nf + i]);
-                in[2] = rw0;
-                in[3] = rw1;
-                in[4] = rw2;
-            }
-            fx->step_n(fx->cfg, fx->state, fx->inp, fx->out, (uint32_t)nx);
-            for (i = 0; i < nx; ++i) {
-                const int32_t *o = fx->out + i * 7;
-                k->rawbuf[i * k->rows + j] = o[0];
-                u[nf + i] = (double)o[0] / UM;      /* convert.thrust_N */
-                dh[nf + i] = (double)o[2] / UM;
+                afsmc_output_t o;
+                in.depth_um = quantise_um(z[nf + i]);
+                in.velocity_um_s = quantise_um(v[nf + i]);
+                afsmc_step(&cfg[i], &st[i], &in, &o);
+                raw[i * k->rows] = o.thrust_uN;
+                u[nf + i] = (double)o.thrust_uN / UM;      /* convert.thrust_N */
+                dh[nf + i] = (double)o.d_hat_uN / UM;
             }
         }
-        {
-            const double *drow = dcache_get(&dcache, k->ic[j]);
-            for (i = 0; i < n; ++i) {
-                dc[i] = drow[k->col[i]];
+        if (late) {                     /* d at the control time: only the late window's */
+            const double *drow = dcache_get(&dcache, mx->tc[j]);
+            if (identity) {
+                memcpy(dc, drow, (size_t)n * sizeof *dc);
+            } else {
+                for (i = 0; i < n; ++i) {
+                    dc[i] = drow[k->col[i]];
+                }
             }
         }
-        for (i = 0; i < n; ++i) {
-            zpre[i] = z[i];
-            vpre[i] = v[i];
-        }
+        memcpy(zpre, z, (size_t)n * sizeof *z);
+        memcpy(vpre, v, (size_t)n * sizeof *v);
         for (q = 0; q < sub; ++q) {
-            const int64_t p = j * sub + q;
-            const double *r0 = dcache_get(&dcache, k->i0[p]);
-            const double *rm = dcache_get(&dcache, k->im[p]);
-            const double *r1 = dcache_get(&dcache, k->i1[p]);
+            const double t = (double)(k->ps0 + j * sub + q) * h;
+            const double *r0 = dcache_get(&dcache, t);
+            const double *rm = dcache_get(&dcache, t + hh);
+            const double *r1 = dcache_get(&dcache, t + h);
+            if (identity) {
+                plant_step(n, k->mass, k->drag, u, r0, rm, r1, z, v, h);
+                continue;
+            }
             for (i = 0; i < n; ++i) {          /* each run's d at t, t + h/2 and t + h */
                 d0[i] = r0[k->col[i]];
                 dm[i] = rm[k->col[i]];
@@ -374,7 +400,6 @@ void afsmc_campaign_chunk(const chunk_t *k)
         }
         {
             const double zd = k->zd[j], zd_dot = k->zd_dot[j];
-            const int late = mx->tc[j] >= mx->late_from;
             for (i = 0; i < n; ++i) {
                 /* StreamedMetrics.add: the state before the step against its reference */
                 const double e = zpre[i] - zd;
@@ -445,7 +470,7 @@ void afsmc_campaign_chunk(const chunk_t *k)
 
 /* quantise_um of n values: for the tests (tests/test_campaign_batch.py checks it against
  * convert.quantise on the edge cases). */
-void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
+KERNEL_API void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
 {
     int64_t i;
     for (i = 0; i < n; ++i) {
@@ -454,7 +479,7 @@ void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
 }
 
 /* The size of the chunk's dval (DSLOTS x nd), for the binding. */
-int64_t afsmc_campaign_dslots(void)
+KERNEL_API int64_t afsmc_campaign_dslots(void)
 {
     return DSLOTS;
 }

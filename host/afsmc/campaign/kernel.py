@@ -36,7 +36,7 @@ class FloatCtl(ctypes.Structure):
 
 
 class FixedCtl(ctypes.Structure):
-    _fields_ = [("cfg", _p), ("state", _p), ("inp", _p), ("out", _p), ("step_n", _p)]
+    _fields_ = [("cfg", _p), ("state", _p)]
 
 
 class Dist(ctypes.Structure):
@@ -53,10 +53,11 @@ class Metrics(ctypes.Structure):
 
 
 class Chunk(ctypes.Structure):
-    _fields_ = [("rows", _i64), ("sub", _i64), ("n", _i64), ("nf", _i64), ("h", _d)] + \
-               [(f, _p) for f in ("mass", "drag", "z", "v", "dist", "times", "dval", "i0",
-                                  "im", "i1", "ic", "col", "zd", "zd_dot", "zd_ddot", "fl", "fx",
-                                  "ubuf", "dhbuf", "dcbuf", "rawbuf", "scratch", "mx")]
+    _fields_ = [("rows", _i64), ("sub", _i64), ("n", _i64), ("nf", _i64), ("h", _d),
+                ("ps0", _i64)] + \
+               [(f, _p) for f in ("mass", "drag", "z", "v", "dist", "dval", "col", "zd",
+                                  "zd_dot", "zd_ddot", "fl", "fx", "ubuf", "dhbuf", "dcbuf",
+                                  "rawbuf", "scratch", "mx")]
 
 
 _LIB: ctypes.CDLL | None = None
@@ -168,9 +169,9 @@ class KernelLoop:
                                                       "gamma", "centers", "D")}
             self._fl = FloatCtl(m=fl.centers.shape[1], dt=fl.dt, **ptrs)
         if fx is not None:
-            self._fx = FixedCtl(cfg=ctypes.addressof(fx.cfg), state=ctypes.addressof(fx.state),
-                                inp=addr(fx.inp), out=addr(fx.out),
-                                step_n=ctypes.cast(fx._lib.afsmc_step_n, _p).value)
+            # the kernel steps them with the core compiled into it (kernel.c), on the
+            # configurations and states that libafsmc.so's afsmc_configure and reset made
+            self._fx = FixedCtl(cfg=ctypes.addressof(fx.cfg), state=ctypes.addressof(fx.state))
         self.dval = np.empty(lib.afsmc_campaign_dslots() * self.dist.nd)   # DSLOTS x nd
         self.c = Chunk(sub=sub, n=n, nf=nf, h=h, dist=ctypes.addressof(self.dist.c),
                        dval=addr(self.dval), mass=addr(self.mass),
@@ -179,12 +180,11 @@ class KernelLoop:
                        fl=ctypes.addressof(self._fl) if self._fl is not None else None,
                        fx=ctypes.addressof(self._fx) if self._fx is not None else None)
 
-    def chunk(self, rows: int, times: np.ndarray, inv: np.ndarray,
-              refs: list[tuple[float, float, float]], tc: np.ndarray, k0: int, acc,
-              bounds: tuple[float, float]):
-        """One chunk of `rows` control steps: times (the distinct times where d is needed)
-        and inv (the control times, then the plant's t, t + h/2 and t + h, as indices in
-        times) as batch computes them, with StreamedMetrics.add and the divergence check done in the
+    def chunk(self, rows: int, plant_steps: int, refs: list[tuple[float, float, float]],
+              tc: np.ndarray, k0: int, acc, bounds: tuple[float, float]):
+        """One chunk of `rows` control steps from control step k0 (tc: their times) and plant
+        step `plant_steps` (the kernel forms the plant's times t, t + h/2, t + h as batch's
+        numpy branch does), with StreamedMetrics.add and the divergence check done in the
         kernel, step by step, into `acc`'s arrays (no (rows, n) buffers). Returns the
         firmware's words ((n - nf, rows): one contiguous row per fixed run), then per run the
         chunk's first step that failed the check (-1: none) and its error, z' and u."""
@@ -209,17 +209,12 @@ class KernelLoop:
         mx = self._mx
         tc = np.ascontiguousarray(tc, dtype=float)
         mx.tc, mx.k0 = addr(tc), k0
-        m = (inv.size - rows) // 3
-        inv = np.ascontiguousarray(inv, dtype=np.int64)
-        ic, i0, im, i1 = (np.ascontiguousarray(inv[a:b]) for a, b in (
-            (0, rows), (rows, rows + m), (rows + m, rows + 2 * m), (rows + 2 * m, rows + 3 * m)))
-        times = np.ascontiguousarray(times, dtype=float)
         r = np.array(refs, dtype=float).reshape(rows, 3)
         zd, zd_dot, zd_ddot = (np.ascontiguousarray(r[:, k]) for k in range(3))
         raw = np.empty((n - nf, rows), dtype="<i4")
         c = self.c
         c.rows = rows
-        c.times, c.i0, c.im, c.i1, c.ic = addr(times), addr(i0), addr(im), addr(i1), addr(ic)
+        c.ps0 = plant_steps
         c.zd, c.zd_dot, c.zd_ddot = addr(zd), addr(zd_dot), addr(zd_ddot)
         c.ubuf, c.dhbuf, c.dcbuf = addr(self._u2), addr(self._dh1), addr(self._dc1)
         c.rawbuf = addr(raw)
