@@ -303,6 +303,54 @@ static inline void plant_step(int64_t n, const double *restrict mass,
 #define KERNEL_FLATTEN
 #endif
 
+/* The chunk's sums (metrics_t.cs) and the step's per-run reads of StreamedMetrics.add. */
+typedef struct {
+    double *err, *u, *tv, *dh, *d, *edge;
+} csums_t;
+
+/* StreamedMetrics.add for run i at control step j, from the state before the step (e, edot
+ * against the step's reference), its thrust u and d^ (dh), d at the control time (dc; both
+ * read in the late window only) and the run's previous thrust (u_prev[i] for j > 0, else
+ * mx->last_u when has_last). */
+static inline void metrics_add(const metrics_t *mx, const csums_t *cs, int64_t i, int64_t j,
+                               int late, double e, double edot, double ui, double dhi,
+                               double dci, const double *u_prev)
+{
+    const double ae = fabs(e);
+    int inside;
+    cs->err[i] += e * e;
+    if (ae > mx->max_err[i]) {
+        mx->max_err[i] = ae;
+    }
+    if (late) {
+        const double x = dhi - dci;
+        if (ae > mx->max_late[i]) {
+            mx->max_late[i] = ae;
+        }
+        cs->dh[i] += x * x;
+        cs->d[i] += dci * dci;
+    }
+    cs->u[i] += ui * ui;
+    if (fabs(ui) > mx->max_u[i]) {
+        mx->max_u[i] = fabs(ui);
+    }
+    if (j > 0) {
+        cs->tv[i] += fabs(ui - u_prev[i]);
+    } else if (mx->has_last) {
+        cs->edge[i] = fabs(ui - mx->last_u[i]);
+    }
+    inside = ae <= mx->thr_e[i] && fabs(edot) <= mx->thr_edot[i];
+    if (mx->entry[i] < 0 && inside) {
+        mx->entry[i] = mx->k0 + j;
+    }
+    if (mx->entry[i] >= 0 && !inside) {
+        mx->exits[i] += 1;
+    }
+}
+
+/* One chunk. Per control step: d at the control time (late window), each controller and its
+ * metrics (StreamedMetrics.add from the state before the step, run by run), the plant's
+ * substeps on all runs at once, then the divergence check on the new state. */
 KERNEL_CLONES KERNEL_API KERNEL_FLATTEN
 void afsmc_campaign_chunk(const chunk_t *k)
 {
@@ -311,12 +359,10 @@ void afsmc_campaign_chunk(const chunk_t *k)
     const double hh = 0.5 * h;
     double *z = k->z, *v = k->v;
     double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
-    double *zpre = k->scratch + 3 * n, *vpre = k->scratch + 4 * n;
+    double *dc = k->dcbuf;
     const metrics_t *mx = k->mx;
     dcache_t dcache;
-    double *cs_err = NULL, *cs_u = NULL, *cs_tv = NULL, *cs_dh = NULL, *cs_d = NULL;
-    double *edge = NULL;
-    double *u_prev = NULL;
+    csums_t cs;
     int identity = k->dist->nd == n;   /* run i's disturbance is the i-th: no gathers */
     int64_t j, q, i;
 
@@ -330,26 +376,38 @@ void afsmc_campaign_chunk(const chunk_t *k)
         dcache.key[i] = NAN;
         dcache.used[i] = 0;
     }
-    {
-        cs_err = mx->cs;
-        cs_u = mx->cs + n;
-        cs_tv = mx->cs + 2 * n;
-        cs_dh = mx->cs + 3 * n;
-        cs_d = mx->cs + 4 * n;
-        edge = mx->cs + 5 * n;
-        for (i = 0; i < n; ++i) {
-            cs_err[i] = cs_u[i] = cs_tv[i] = cs_dh[i] = cs_d[i] = edge[i] = 0.0;
-            mx->bad_row[i] = -1;
-        }
+    cs.err = mx->cs;
+    cs.u = mx->cs + n;
+    cs.tv = mx->cs + 2 * n;
+    cs.dh = mx->cs + 3 * n;
+    cs.d = mx->cs + 4 * n;
+    cs.edge = mx->cs + 5 * n;
+    for (i = 0; i < n; ++i) {
+        cs.err[i] = cs.u[i] = cs.tv[i] = cs.dh[i] = cs.d[i] = cs.edge[i] = 0.0;
+        mx->bad_row[i] = -1;
     }
     for (j = 0; j < k->rows; ++j) {
         double *u = k->ubuf + (j & 1) * n;
-        double *dh = k->dhbuf;
-        double *dc = k->dcbuf;
+        const double *u_prev = k->ubuf + ((j + 1) & 1) * n;   /* read for j > 0 only */
+        const double zd = k->zd[j], zd_dot = k->zd_dot[j], zd_ddot = k->zd_ddot[j];
         const int late = mx->tc[j] >= mx->late_from;
+        const double *dcr = dc;
+        if (late) {                     /* d at the control time: only the late window's */
+            const double *drow = dcache_get(&dcache, mx->tc[j]);
+            if (identity) {
+                dcr = drow;             /* no other get before the metrics have read it */
+            } else {
+                for (i = 0; i < n; ++i) {
+                    dc[i] = drow[k->col[i]];
+                }
+            }
+        }
         for (i = 0; i < nf; ++i) {
-            float_step(k->fl, i, z[i], v[i], k->zd[j], k->zd_dot[j], k->zd_ddot[j], &u[i],
-                       &dh[i]);
+            double ui, dhi;
+            float_step(k->fl, i, z[i], v[i], zd, zd_dot, zd_ddot, &ui, &dhi);
+            u[i] = ui;
+            metrics_add(mx, &cs, i, j, late, z[i] - zd, v[i] - zd_dot, ui, dhi,
+                        late ? dcr[i] : 0.0, u_prev);
         }
         if (nx > 0) {
             const afsmc_config_t *cfg = k->fx->cfg;
@@ -357,31 +415,23 @@ void afsmc_campaign_chunk(const chunk_t *k)
             int32_t *raw = k->rawbuf + j;
             afsmc_input_t in;
             /* the reference's words, the same for every run (FixedBatch.reference_words) */
-            in.z_d_um = quantise_um(k->zd[j]);
-            in.z_d_dot_um_s = quantise_um(k->zd_dot[j]);
-            in.z_d_ddot_um_s2 = quantise_um(k->zd_ddot[j]);
+            in.z_d_um = quantise_um(zd);
+            in.z_d_dot_um_s = quantise_um(zd_dot);
+            in.z_d_ddot_um_s2 = quantise_um(zd_ddot);
             for (i = 0; i < nx; ++i) {
+                const int64_t r = nf + i;
                 afsmc_output_t o;
-                in.depth_um = quantise_um(z[nf + i]);
-                in.velocity_um_s = quantise_um(v[nf + i]);
+                double ui;
+                in.depth_um = quantise_um(z[r]);
+                in.velocity_um_s = quantise_um(v[r]);
                 afsmc_step(&cfg[i], &st[i], &in, &o);
                 raw[i * k->rows] = o.thrust_uN;
-                u[nf + i] = (double)o.thrust_uN / UM;      /* convert.thrust_N */
-                dh[nf + i] = (double)o.d_hat_uN / UM;
+                ui = (double)o.thrust_uN / UM;         /* convert.thrust_N */
+                u[r] = ui;
+                metrics_add(mx, &cs, r, j, late, z[r] - zd, v[r] - zd_dot, ui,
+                            late ? (double)o.d_hat_uN / UM : 0.0, late ? dcr[r] : 0.0, u_prev);
             }
         }
-        if (late) {                     /* d at the control time: only the late window's */
-            const double *drow = dcache_get(&dcache, mx->tc[j]);
-            if (identity) {
-                memcpy(dc, drow, (size_t)n * sizeof *dc);
-            } else {
-                for (i = 0; i < n; ++i) {
-                    dc[i] = drow[k->col[i]];
-                }
-            }
-        }
-        memcpy(zpre, z, (size_t)n * sizeof *z);
-        memcpy(vpre, v, (size_t)n * sizeof *v);
         for (q = 0; q < sub; ++q) {
             const double t = (double)(k->ps0 + j * sub + q) * h;
             const double *r0 = dcache_get(&dcache, t);
@@ -398,72 +448,35 @@ void afsmc_campaign_chunk(const chunk_t *k)
             }
             plant_step(n, k->mass, k->drag, u, d0, dm, d1, z, v, h);
         }
-        {
-            const double zd = k->zd[j], zd_dot = k->zd_dot[j];
-            for (i = 0; i < n; ++i) {
-                /* StreamedMetrics.add: the state before the step against its reference */
-                const double e = zpre[i] - zd;
-                const double edot = vpre[i] - zd_dot;
-                const double ae = fabs(e);
-                const double ui = u[i];
-                const double post_e = z[i] - zd;
-                const double post_v = v[i];
-                int inside;
-                cs_err[i] += e * e;
-                if (ae > mx->max_err[i]) {
-                    mx->max_err[i] = ae;
-                }
-                if (late) {
-                    const double x = dh[i] - dc[i];
-                    if (ae > mx->max_late[i]) {
-                        mx->max_late[i] = ae;
-                    }
-                    cs_dh[i] += x * x;
-                    cs_d[i] += dc[i] * dc[i];
-                }
-                cs_u[i] += ui * ui;
-                if (fabs(ui) > mx->max_u[i]) {
-                    mx->max_u[i] = fabs(ui);
-                }
-                if (j > 0) {
-                    cs_tv[i] += fabs(ui - u_prev[i]);
-                } else if (mx->has_last) {
-                    edge[i] = fabs(ui - mx->last_u[i]);
-                }
-                inside = ae <= mx->thr_e[i] && fabs(edot) <= mx->thr_edot[i];
-                if (mx->entry[i] < 0 && inside) {
-                    mx->entry[i] = mx->k0 + j;
-                }
-                if (mx->entry[i] >= 0 && !inside) {
-                    mx->exits[i] += 1;
-                }
-                /* run_closed_loop's divergence check: the new state against this step's z_d,
-                 * and the thrust */
-                if (mx->bad_row[i] < 0
-                    && !(isfinite(post_e) && isfinite(post_v) && isfinite(ui)
-                         && fabs(post_v) <= mx->max_speed && fabs(post_e) <= mx->max_len)) {
-                    mx->bad_row[i] = j;
-                    mx->bad_e[i] = post_e;
-                    mx->bad_v[i] = post_v;
-                    mx->bad_u[i] = ui;
-                }
+        for (i = 0; i < n; ++i) {
+            /* run_closed_loop's divergence check: the new state against this step's z_d, and
+             * the thrust */
+            const double post_e = z[i] - zd;
+            const double post_v = v[i];
+            const double ui = u[i];
+            if (mx->bad_row[i] < 0
+                && !(isfinite(post_e) && isfinite(post_v) && isfinite(ui)
+                     && fabs(post_v) <= mx->max_speed && fabs(post_e) <= mx->max_len)) {
+                mx->bad_row[i] = j;
+                mx->bad_e[i] = post_e;
+                mx->bad_v[i] = post_v;
+                mx->bad_u[i] = ui;
             }
-            u_prev = u;
         }
     }
     {
         const double *u_last = k->ubuf + ((k->rows - 1) & 1) * n;
         for (i = 0; i < n; ++i) {
-            double du = cs_tv[i];
+            double du = cs.tv[i];
             if (mx->has_last) {
-                du += edge[i];                /* after the chunk's own sum, as add() */
+                du += cs.edge[i];             /* after the chunk's own sum, as add() */
             }
             mx->tv_u[i] += du;
             mx->last_u[i] = u_last[i];
-            mx->sq_err[i] += cs_err[i];
-            mx->sq_u[i] += cs_u[i];
-            mx->sq_dh[i] += cs_dh[i];
-            mx->sq_d[i] += cs_d[i];
+            mx->sq_err[i] += cs.err[i];
+            mx->sq_u[i] += cs.u[i];
+            mx->sq_dh[i] += cs.dh[i];
+            mx->sq_d[i] += cs.d[i];
         }
     }
 }
