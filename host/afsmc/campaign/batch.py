@@ -161,11 +161,13 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
     u = np.empty(n)
     klib = kernel.load()
     kern = KernelLoop(klib, n, nf, sub, h, plant, fl, fx, dist, col) if klib is not None else None
+    cdt = sim.control_dt_s
     with np.errstate(all="ignore"):
         for k0 in range(0, steps, CHUNK_STEPS):
             rows = min(CHUNK_STEPS, steps - k0)
-            tc = np.array([k * sim.control_dt_s for k in range(k0, k0 + rows)])
-            refs = [reference_at(ref, float(t)) for t in tc]
+            tcl = [k * cdt for k in range(k0, k0 + rows)]
+            tc = np.array(tcl)
+            refs = [reference_at(ref, t) for t in tcl]
             if kern is not None:
                 # the kernel: the loop, d(t) at the plant's stage times (formed as below),
                 # the metrics and the divergence check in C

@@ -247,8 +247,19 @@ static inline const double *dcache_get(dcache_t *c, double t)
         }
     }
     row = c->val + victim * c->ds->nd;
-    for (b = 0; b < c->ds->nd; ++b) {
-        row[b] = dist_at(c->ds, b, t);
+    if (c->ds->ns == 1 && c->ds->nt == 0) {
+        /* one sine and a constant (the usual campaign): dist_at's sum written out, the loop
+         * around each sin call without the component loops' bookkeeping */
+        const double *restrict cst = c->ds->constant, *restrict amp = c->ds->amp;
+        const double *restrict w = c->ds->w, *restrict ph = c->ds->ph;
+        const int64_t nd = c->ds->nd;
+        for (b = 0; b < nd; ++b) {
+            row[b] = cst[b] + amp[b] * sin(w[b] * t + ph[b]);
+        }
+    } else {
+        for (b = 0; b < c->ds->nd; ++b) {
+            row[b] = dist_at(c->ds, b, t);
+        }
     }
     c->key[victim] = t;
     c->used[victim] = ++c->clock;

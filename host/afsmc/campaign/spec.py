@@ -165,7 +165,7 @@ class CampaignSpec:
         return Run(index, sample, grid, seed, values)
 
     def data_for(self, run: Run, law: str) -> dict[str, Any]:
-        data = copy.deepcopy(self.base_data)
+        data = _copy_data(self.base_data)
         for key in self.seed_keys:
             set_key(data, key, run.seed)
         for key, value in run.values.items():
@@ -187,6 +187,21 @@ class CampaignSpec:
         words = ["afsmc", "sim", self.base] + [w for s in sets for w in ("--set", s)]
         words += ["--controller", impl]
         return " ".join(shlex.quote(w) for w in words)
+
+
+_IMMUTABLE = (str, int, float, bool, type(None))
+
+
+def _copy_data(x: Any) -> Any:
+    """copy.deepcopy of TOML data (dicts, lists, scalars), several times faster: a campaign
+    copies its base once per run and controller. Anything else goes to deepcopy."""
+    if isinstance(x, dict):
+        return {k: _copy_data(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_copy_data(v) for v in x]
+    if isinstance(x, _IMMUTABLE):
+        return x
+    return copy.deepcopy(x)
 
 
 def _toml_literal(v: Any) -> str:
