@@ -10,9 +10,9 @@ tests/test_campaign_batch.py checks batch = single on random scenarios.
 
 The loop runs in one of two forms with the same results, row for row:
 - the C kernel (afsmc.campaign.kernel, host/afsmc/campaign/kernel.c), the default: one call
-  per chunk of 500 control steps does the controllers (afsmc_step_n once per control step
-  for the fixed runs), d(t) with libm's sin, the plant's RK4, the streamed metrics and the
-  divergence check. Issue 14 asks for numpy; the kernel exists because numpy's per-call cost
+  per chunk of 500 control steps does the controllers (for the fixed runs the firmware's
+  afsmc_step, compiled into the kernel from firmware/core and inlined into its loop), d(t)
+  with libm's sin, the plant's RK4, the streamed metrics and the divergence check. Issue 14 asks for numpy; the kernel exists because numpy's per-call cost
   (about 100 calls per control step at 2-3 us each, whatever the batch size) capped the
   engine at about 1000x real time on two cores, a tenth of the goal;
 - the numpy arrays (afsmc.campaign.arrays), the kernel's reference and its fallback when the

@@ -9,12 +9,13 @@
  * The semantics are the single run's, operation for operation (afsmc.sim.run_closed_loop,
  * afsmc.plant.HeavePlant.advance, afsmc.reference.FloatController,
  * afsmc.firmware.convert.quantise, afsmc.disturbance.Disturbance): the same IEEE-754 double
- * operations in the same order, element by element. Built with -O2 -ffp-contract=off and
+ * operations in the same order, element by element. Built with -ffp-contract=off and
  * without -ffast-math (firmware/campaign.mk): no FMA contraction, no reassociation, SSE2
  * doubles on x86-64, so every result is rounded exactly as Python rounds it. The fixed-point
- * controllers are the firmware's own code, stepped through afsmc_step_n (one call per control
- * step for the whole batch, as issue 14 specifies); this file only converts their inputs and
- * outputs as convert.quantise and convert.thrust_N do. tests/test_campaign_batch.py checks
+ * controllers are the firmware's own code, compiled in from firmware/core (below) and stepped
+ * run by run in the control step's loop, as afsmc_step_n (firmware/core/afsmc_batch.c) steps
+ * them for the numpy arrays; this file only converts their inputs and outputs as
+ * convert.quantise and convert.thrust_N do. tests/test_campaign_batch.py checks
  * that run i of a batch gives the single run's thrust words (u_sha256) and its float results
  * to 1e-12, with this kernel and with the numpy arrays alike.
  */
@@ -500,6 +501,13 @@ KERNEL_API void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n
     for (i = 0; i < n; ++i) {
         out[i] = quantise_um(x[i]);
     }
+}
+
+/* sizeof(afsmc_config_t) and sizeof(afsmc_state_t) as compiled into the kernel: the binding
+ * checks them against libafsmc.so's, whose afsmc_configure fills the arrays stepped here. */
+KERNEL_API int64_t afsmc_campaign_sizeof_core(int64_t which)
+{
+    return which == 0 ? (int64_t)sizeof(afsmc_config_t) : (int64_t)sizeof(afsmc_state_t);
 }
 
 /* The size of the chunk's dval (DSLOTS x nd), for the binding. */

@@ -102,6 +102,8 @@ def load() -> ctypes.CDLL | None:
     lib.afsmc_campaign_dslots.restype = _i64
     lib.afsmc_campaign_quantise.argtypes = [_p, _p, _i64]
     lib.afsmc_campaign_quantise.restype = None
+    lib.afsmc_campaign_sizeof_core.argtypes = [_i64]
+    lib.afsmc_campaign_sizeof_core.restype = _i64
     _LIB = lib
     return lib
 
@@ -169,6 +171,14 @@ class KernelLoop:
                                                       "gamma", "centers", "D")}
             self._fl = FloatCtl(m=fl.centers.shape[1], dt=fl.dt, **ptrs)
         if fx is not None:
+            from afsmc.firmware import lib as core
+
+            for which, cls in ((0, core.Config), (1, core.State)):
+                if lib.afsmc_campaign_sizeof_core(which) != ctypes.sizeof(cls):
+                    raise RuntimeError(f"{lib._name}: its firmware core's {cls.__name__} has "
+                                       f"{lib.afsmc_campaign_sizeof_core(which)} bytes, "
+                                       f"libafsmc.so's {ctypes.sizeof(cls)}: rebuild both "
+                                       f"(`make firmware`)")
             # the kernel steps them with the core compiled into it (kernel.c), on the
             # configurations and states that libafsmc.so's afsmc_configure and reset made
             self._fx = FixedCtl(cfg=ctypes.addressof(fx.cfg), state=ctypes.addressof(fx.state))
