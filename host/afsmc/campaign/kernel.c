@@ -106,6 +106,9 @@ typedef struct {
     double *ubuf;                        /* 2 x n: this step's thrust and the last one's */
     double *dhbuf, *dcbuf;               /* n: this step's d^ and d at the control time */
     int32_t *rawbuf;                     /* (n - nf) x rows: each fixed run's thrust words */
+    int32_t *rawstep;                    /* rows x (n - nf): the same, step by step (written
+                                            in the loop: one cache line for 16 runs, not one
+                                            per run), transposed into rawbuf at the end */
     double *scratch;                     /* 5 x n */
     const metrics_t *mx;
 } chunk_t;
@@ -424,7 +427,7 @@ void afsmc_campaign_chunk(const chunk_t *k)
         if (nx > 0) {
             const afsmc_config_t *cfg = k->fx->cfg;
             afsmc_state_t *st = k->fx->state;
-            int32_t *raw = k->rawbuf + j;
+            int32_t *raw = k->rawstep + j * nx;
             afsmc_input_t in;
             /* the reference's words, the same for every run (FixedBatch.reference_words) */
             in.z_d_um = quantise_um(zd);
@@ -437,7 +440,7 @@ void afsmc_campaign_chunk(const chunk_t *k)
                 in.depth_um = quantise_um(z[r]);
                 in.velocity_um_s = quantise_um(v[r]);
                 afsmc_step(&cfg[i], &st[i], &in, &o);
-                raw[i * k->rows] = o.thrust_uN;
+                raw[i] = o.thrust_uN;
                 ui = (double)o.thrust_uN / UM;         /* convert.thrust_N */
                 u[r] = ui;
                 metrics_add(mx, &cs, r, j, late, z[r] - zd, v[r] - zd_dot, ui,
@@ -473,6 +476,22 @@ void afsmc_campaign_chunk(const chunk_t *k)
                 mx->bad_e[i] = post_e;
                 mx->bad_v[i] = post_v;
                 mx->bad_u[i] = ui;
+            }
+        }
+    }
+    {
+        /* rawstep (rows x nx) -> rawbuf (nx x rows), in tiles of 32 x 32 words */
+        const int64_t rows = k->rows, T = 32;
+        int64_t j0, i0;
+        for (j0 = 0; j0 < rows; j0 += T) {
+            const int64_t j1 = j0 + T < rows ? j0 + T : rows;
+            for (i0 = 0; i0 < nx; i0 += T) {
+                const int64_t i1 = i0 + T < nx ? i0 + T : nx;
+                for (i = i0; i < i1; ++i) {
+                    for (j = j0; j < j1; ++j) {
+                        k->rawbuf[i * rows + j] = k->rawstep[j * nx + i];
+                    }
+                }
             }
         }
     }

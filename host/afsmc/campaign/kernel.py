@@ -57,7 +57,7 @@ class Chunk(ctypes.Structure):
                 ("ps0", _i64)] + \
                [(f, _p) for f in ("mass", "drag", "z", "v", "dist", "dval", "col", "zd",
                                   "zd_dot", "zd_ddot", "fl", "fx", "ubuf", "dhbuf", "dcbuf",
-                                  "rawbuf", "scratch", "mx")]
+                                  "rawbuf", "rawstep", "scratch", "mx")]
 
 
 _LIB: ctypes.CDLL | None = None
@@ -228,6 +228,9 @@ class KernelLoop:
         c.zd, c.zd_dot, c.zd_ddot = addr(zd), addr(zd_dot), addr(zd_ddot)
         c.ubuf, c.dhbuf, c.dcbuf = addr(self._u2), addr(self._dh1), addr(self._dc1)
         c.rawbuf = addr(raw)
+        if not hasattr(self, "_rawstep") or self._rawstep.size < raw.size:
+            self._rawstep = np.empty(raw.size, dtype="<i4")
+        c.rawstep = addr(self._rawstep)
         c.mx = ctypes.addressof(mx)
         try:
             self.lib.afsmc_campaign_chunk(ctypes.byref(c))
