@@ -224,19 +224,36 @@ KERNEL_API void afsmc_campaign_disturbance(const dist_t *ds, const double *t, in
 
 /* d values by time: the plant asks for t, t + h/2 and t + h each step, and the next step's
  * t is often this one's t + h (the same double), a control time a plant step's t. A few
- * slots, each d of every disturbance at one time, keyed by the time's value (d is a function
- * of t alone: the same double gives the same d), reused while they last (least recently
- * used out): about 2.3 evaluations per plant step, the number of distinct times, no
- * (times x nd) table. Three gets in a row never evict each other (DSLOTS >= 3). */
+ * slots, each d of the disturbances b0 .. b1 - 1 at one time, keyed by the time's value (d
+ * is a function of t alone: the same double gives the same d), reused while they last
+ * (least recently used out): about 2.3 evaluations per plant step, the number of distinct
+ * times, no (times x nd) table. Three gets in a row never evict each other (DSLOTS >= 3). */
 #define DSLOTS 4
 typedef struct {
     const dist_t *ds;
     double *val;          /* DSLOTS x nd */
+    int64_t b0, b1;       /* the disturbances this cache evaluates */
     double key[DSLOTS];   /* the time, or NaN (equal to nothing) */
     int64_t used[DSLOTS];
     int64_t clock;
 } dcache_t;
 
+static inline void dcache_init(dcache_t *c, const dist_t *ds, double *val, int64_t b0,
+                               int64_t b1)
+{
+    int64_t s;
+    c->ds = ds;
+    c->val = val;
+    c->b0 = b0;
+    c->b1 = b1;
+    c->clock = 0;
+    for (s = 0; s < DSLOTS; ++s) {
+        c->key[s] = NAN;
+        c->used[s] = 0;
+    }
+}
+
+/* The row of d at t (indexed by disturbance: entries b0 .. b1 - 1 valid). */
 static inline const double *dcache_get(dcache_t *c, double t)
 {
     int64_t s, victim = 0, b;
@@ -256,12 +273,11 @@ static inline const double *dcache_get(dcache_t *c, double t)
          * around each sin call without the component loops' bookkeeping */
         const double *restrict cst = c->ds->constant, *restrict amp = c->ds->amp;
         const double *restrict w = c->ds->w, *restrict ph = c->ds->ph;
-        const int64_t nd = c->ds->nd;
-        for (b = 0; b < nd; ++b) {
+        for (b = c->b0; b < c->b1; ++b) {
             row[b] = cst[b] + amp[b] * sin(w[b] * t + ph[b]);
         }
     } else {
-        for (b = 0; b < c->ds->nd; ++b) {
+        for (b = c->b0; b < c->b1; ++b) {
             row[b] = dist_at(c->ds, b, t);
         }
     }
@@ -363,44 +379,29 @@ static inline void metrics_add(const metrics_t *mx, const csums_t *cs, int64_t i
     }
 }
 
-/* One chunk. Per control step: d at the control time (late window), each controller and its
- * metrics (StreamedMetrics.add from the state before the step, run by run), the plant's
- * substeps on all runs at once, then the divergence check on the new state. */
-KERNEL_CLONES KERNEL_API KERNEL_FLATTEN
-void afsmc_campaign_chunk(const chunk_t *k)
+/* Runs per block when run i has the i-th disturbance: each block runs the chunk's steps
+ * alone, its arrays (state, metrics, the core's configurations and states, its d values) in
+ * the L1 cache, its disturbances evaluated for it alone (the same sin calls in all). */
+#define BLOCK_RUNS 32
+
+/* The chunk's steps for runs i0 .. i1 - 1 (their disturbances evaluated by dc). Per control
+ * step: d at the control time (late window), each controller and its metrics
+ * (StreamedMetrics.add from the state before the step, run by run), the plant's substeps on
+ * the block's runs at once, then the divergence check on the new state. */
+static inline void chunk_block(const chunk_t *k, const csums_t *cs, dcache_t *dc_cache,
+                               int identity, int64_t i0, int64_t i1)
 {
-    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, sub = k->sub;
+    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, sub = k->sub, nb = i1 - i0;
+    const int64_t f1 = nf < i1 ? nf : i1;          /* float runs i0 .. f1 - 1 */
+    const int64_t x0 = nf > i0 ? nf : i0;          /* fixed runs x0 .. i1 - 1 */
     const double h = k->h;
     const double hh = 0.5 * h;
     double *z = k->z, *v = k->v;
     double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
     double *dc = k->dcbuf;
     const metrics_t *mx = k->mx;
-    dcache_t dcache;
-    csums_t cs;
-    int identity = k->dist->nd == n;   /* run i's disturbance is the i-th: no gathers */
     int64_t j, q, i;
 
-    for (i = 0; identity && i < n; ++i) {
-        identity = k->col[i] == i;
-    }
-    dcache.ds = k->dist;
-    dcache.val = k->dval;
-    dcache.clock = 0;
-    for (i = 0; i < DSLOTS; ++i) {
-        dcache.key[i] = NAN;
-        dcache.used[i] = 0;
-    }
-    cs.err = mx->cs;
-    cs.u = mx->cs + n;
-    cs.tv = mx->cs + 2 * n;
-    cs.dh = mx->cs + 3 * n;
-    cs.d = mx->cs + 4 * n;
-    cs.edge = mx->cs + 5 * n;
-    for (i = 0; i < n; ++i) {
-        cs.err[i] = cs.u[i] = cs.tv[i] = cs.dh[i] = cs.d[i] = cs.edge[i] = 0.0;
-        mx->bad_row[i] = -1;
-    }
     for (j = 0; j < k->rows; ++j) {
         double *u = k->ubuf + (j & 1) * n;
         const double *u_prev = k->ubuf + ((j + 1) & 1) * n;   /* read for j > 0 only */
@@ -408,24 +409,24 @@ void afsmc_campaign_chunk(const chunk_t *k)
         const int late = mx->tc[j] >= mx->late_from;
         const double *dcr = dc;
         if (late) {                     /* d at the control time: only the late window's */
-            const double *drow = dcache_get(&dcache, mx->tc[j]);
+            const double *drow = dcache_get(dc_cache, mx->tc[j]);
             if (identity) {
                 dcr = drow;             /* no other get before the metrics have read it */
             } else {
-                for (i = 0; i < n; ++i) {
+                for (i = i0; i < i1; ++i) {
                     dc[i] = drow[k->col[i]];
                 }
             }
         }
-        for (i = 0; i < nf; ++i) {
+        for (i = i0; i < f1; ++i) {
             double ui, dhi;
             float_step(k->fl, i, z[i], v[i], zd, zd_dot, zd_ddot, &ui, &dhi);
             u[i] = ui;
-            metrics_add(mx, &cs, i, j, late, z[i] - zd, v[i] - zd_dot, ui, dhi,
+            metrics_add(mx, cs, i, j, late, z[i] - zd, v[i] - zd_dot, ui, dhi,
                         late ? dcr[i] : 0.0, u_prev);
         }
-        if (nx > 0) {
-            const afsmc_config_t *cfg = k->fx->cfg;
+        if (x0 < i1) {
+            const afsmc_config_t *cfg = k->fx->cfg;        /* fixed run i: cfg[i - nf] */
             afsmc_state_t *st = k->fx->state;
             int32_t *raw = k->rawstep + j * nx;
             afsmc_input_t in;
@@ -433,37 +434,38 @@ void afsmc_campaign_chunk(const chunk_t *k)
             in.z_d_um = quantise_um(zd);
             in.z_d_dot_um_s = quantise_um(zd_dot);
             in.z_d_ddot_um_s2 = quantise_um(zd_ddot);
-            for (i = 0; i < nx; ++i) {
-                const int64_t r = nf + i;
+            for (i = x0; i < i1; ++i) {
                 afsmc_output_t o;
                 double ui;
-                in.depth_um = quantise_um(z[r]);
-                in.velocity_um_s = quantise_um(v[r]);
-                afsmc_step(&cfg[i], &st[i], &in, &o);
-                raw[i] = o.thrust_uN;
+                in.depth_um = quantise_um(z[i]);
+                in.velocity_um_s = quantise_um(v[i]);
+                afsmc_step(&cfg[i - nf], &st[i - nf], &in, &o);
+                raw[i - nf] = o.thrust_uN;
                 ui = (double)o.thrust_uN / UM;         /* convert.thrust_N */
-                u[r] = ui;
-                metrics_add(mx, &cs, r, j, late, z[r] - zd, v[r] - zd_dot, ui,
-                            late ? (double)o.d_hat_uN / UM : 0.0, late ? dcr[r] : 0.0, u_prev);
+                u[i] = ui;
+                metrics_add(mx, cs, i, j, late, z[i] - zd, v[i] - zd_dot, ui,
+                            late ? (double)o.d_hat_uN / UM : 0.0, late ? dcr[i] : 0.0, u_prev);
             }
         }
         for (q = 0; q < sub; ++q) {
             const double t = (double)(k->ps0 + j * sub + q) * h;
-            const double *r0 = dcache_get(&dcache, t);
-            const double *rm = dcache_get(&dcache, t + hh);
-            const double *r1 = dcache_get(&dcache, t + h);
+            const double *r0 = dcache_get(dc_cache, t);
+            const double *rm = dcache_get(dc_cache, t + hh);
+            const double *r1 = dcache_get(dc_cache, t + h);
             if (identity) {
-                plant_step(n, k->mass, k->drag, u, r0, rm, r1, z, v, h);
+                plant_step(nb, k->mass + i0, k->drag + i0, u + i0, r0 + i0, rm + i0, r1 + i0,
+                           z + i0, v + i0, h);
                 continue;
             }
-            for (i = 0; i < n; ++i) {          /* each run's d at t, t + h/2 and t + h */
+            for (i = i0; i < i1; ++i) {        /* each run's d at t, t + h/2 and t + h */
                 d0[i] = r0[k->col[i]];
                 dm[i] = rm[k->col[i]];
                 d1[i] = r1[k->col[i]];
             }
-            plant_step(n, k->mass, k->drag, u, d0, dm, d1, z, v, h);
+            plant_step(nb, k->mass + i0, k->drag + i0, u + i0, d0 + i0, dm + i0, d1 + i0,
+                       z + i0, v + i0, h);
         }
-        for (i = 0; i < n; ++i) {
+        for (i = i0; i < i1; ++i) {
             /* run_closed_loop's divergence check: the new state against this step's z_d, and
              * the thrust */
             const double post_e = z[i] - zd;
@@ -479,15 +481,53 @@ void afsmc_campaign_chunk(const chunk_t *k)
             }
         }
     }
+}
+
+/* One chunk: the runs in blocks of BLOCK_RUNS when run i has the i-th disturbance, else all
+ * at once (runs that share a disturbance share its evaluations). */
+KERNEL_CLONES KERNEL_API KERNEL_FLATTEN
+void afsmc_campaign_chunk(const chunk_t *k)
+{
+    const int64_t n = k->n, nx = k->n - k->nf;
+    const metrics_t *mx = k->mx;
+    dcache_t dcache;
+    csums_t cs;
+    int identity = k->dist->nd == n;   /* run i's disturbance is the i-th: no gathers */
+    int64_t i, j;
+
+    for (i = 0; identity && i < n; ++i) {
+        identity = k->col[i] == i;
+    }
+    cs.err = mx->cs;
+    cs.u = mx->cs + n;
+    cs.tv = mx->cs + 2 * n;
+    cs.dh = mx->cs + 3 * n;
+    cs.d = mx->cs + 4 * n;
+    cs.edge = mx->cs + 5 * n;
+    for (i = 0; i < n; ++i) {
+        cs.err[i] = cs.u[i] = cs.tv[i] = cs.dh[i] = cs.d[i] = cs.edge[i] = 0.0;
+        mx->bad_row[i] = -1;
+    }
+    if (identity) {
+        int64_t i0;
+        for (i0 = 0; i0 < n; i0 += BLOCK_RUNS) {
+            const int64_t i1 = i0 + BLOCK_RUNS < n ? i0 + BLOCK_RUNS : n;
+            dcache_init(&dcache, k->dist, k->dval, i0, i1);
+            chunk_block(k, &cs, &dcache, 1, i0, i1);
+        }
+    } else {
+        dcache_init(&dcache, k->dist, k->dval, 0, k->dist->nd);
+        chunk_block(k, &cs, &dcache, 0, 0, n);
+    }
     {
         /* rawstep (rows x nx) -> rawbuf (nx x rows), in tiles of 32 x 32 words */
         const int64_t rows = k->rows, T = 32;
-        int64_t j0, i0;
+        int64_t j0, x0;
         for (j0 = 0; j0 < rows; j0 += T) {
             const int64_t j1 = j0 + T < rows ? j0 + T : rows;
-            for (i0 = 0; i0 < nx; i0 += T) {
-                const int64_t i1 = i0 + T < nx ? i0 + T : nx;
-                for (i = i0; i < i1; ++i) {
+            for (x0 = 0; x0 < nx; x0 += T) {
+                const int64_t x1 = x0 + T < nx ? x0 + T : nx;
+                for (i = x0; i < x1; ++i) {
                     for (j = j0; j < j1; ++j) {
                         k->rawbuf[i * rows + j] = k->rawstep[j * nx + i];
                     }
