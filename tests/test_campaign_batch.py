@@ -96,6 +96,32 @@ def test_random_scenarios_in_one_batch_give_the_single_runs_thrust_words_and_flo
             assert r.metrics["law"] == want["law"]
 
 
+def test_runs_each_with_its_own_disturbance_give_the_single_runs_results():
+    # every run its own sine, as in a campaign of one controller: the kernel steps such a
+    # batch in blocks of 32 runs; 45 runs, 21 float then 24 fixed, so that one block holds
+    # both kinds and the last one is short
+    rng = np.random.default_rng(2026)
+    scs = [load_scenario("paper-uncertain", [
+        f"initial.depth_m={rng.uniform(-0.5, 0.5)!r}", f"plant.mass_kg={rng.uniform(40, 70)!r}",
+        f"controller.law={'smc' if i % 5 == 4 else 'afsmc'}",
+        f"disturbance.components=[{{ kind = \"sine\", amplitude_N = {rng.uniform(1, 10)!r}, "
+        f"frequency_hz = {rng.uniform(0.02, 0.3)!r}, phase_rad = {rng.uniform(0, 6.28)!r} }}]"],
+        duration_s=1.5) for i in range(45)]
+    impls = ["float"] * 21 + ["fixed"] * 24
+    got = run_batch(scs, impls)
+    for s, impl, r in zip(scs, impls, got):
+        assert r.error is None
+        want = _single(s, impl)
+        if impl == "fixed":
+            assert r.metrics["u_sha256"] == want["u_sha256"]
+        for k in FLOAT_METRICS:
+            if want[k] is None:
+                assert r.metrics[k] is None
+            else:
+                assert r.metrics[k] == pytest.approx(want[k], rel=1e-12, abs=0), (impl, k)
+        assert r.metrics["remark1_exits"] == want["remark1_exits"]
+
+
 def test_a_batch_at_rest_on_its_reference_commands_exactly_zero_thrust():
     # z = z_d = 0, z' = 0, no disturbance: s = 0, d^ = 0, a_r = 0, so u = -K sat(0) = 0 every
     # step and nothing moves: every error metric is 0, the thrust words are n zeros
