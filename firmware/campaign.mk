@@ -17,7 +17,7 @@ CAMPAIGN_KERNEL_CFLAGS := -std=c99 -O3 -g -fPIC -ffp-contract=off -fno-fast-math
 # kernel.c includes the core's sources (firmware/core/fixed.c, afsmc.c: integer code, the
 # same words whatever the optimisation), so that afsmc_step inlines into its loop.
 $(CAMPAIGN_KERNEL_SO): host/afsmc/campaign/kernel.c firmware/core/fixed.c firmware/core/afsmc.c \
-		$(CORE_HDR) firmware/campaign.mk
+		$(wildcard firmware/include/afsmc/*.h) firmware/campaign.mk
 	@mkdir -p $(@D)
 	$(CC_HOST) $(CAMPAIGN_KERNEL_CFLAGS) -shared $< -o $@ -lm
 FIRMWARE_TARGETS += $(CAMPAIGN_KERNEL_SO)
