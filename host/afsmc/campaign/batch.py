@@ -10,9 +10,9 @@ tests/test_campaign_batch.py checks batch = single on random scenarios.
 
 The loop runs in one of two forms with the same results, row for row:
 - the C kernel (afsmc.campaign.kernel, host/afsmc/campaign/kernel.c), the default: one call
-  per chunk of 500 control steps does the controllers (afsmc_step_n once per control step
-  for the fixed runs), d(t) with libm's sin, the plant's RK4, the streamed metrics and the
-  divergence check. Issue 14 asks for numpy; the kernel exists because numpy's per-call cost
+  per chunk of 500 control steps does the controllers (for the fixed runs the firmware's
+  afsmc_step, compiled into the kernel from firmware/core and inlined into its loop), d(t)
+  with libm's sin, the plant's RK4, the streamed metrics and the divergence check. Issue 14 asks for numpy; the kernel exists because numpy's per-call cost
   (about 100 calls per control step at 2-3 us each, whatever the batch size) capped the
   engine at about 1000x real time on two cores, a tenth of the goal;
 - the numpy arrays (afsmc.campaign.arrays), the kernel's reference and its fallback when the
@@ -161,21 +161,18 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
     u = np.empty(n)
     klib = kernel.load()
     kern = KernelLoop(klib, n, nf, sub, h, plant, fl, fx, dist, col) if klib is not None else None
+    cdt = sim.control_dt_s
     with np.errstate(all="ignore"):
         for k0 in range(0, steps, CHUNK_STEPS):
             rows = min(CHUNK_STEPS, steps - k0)
-            tc = np.array([k * sim.control_dt_s for k in range(k0, k0 + rows)])
-            # the plant's stage times, as HeavePlant computes them: t = steps h, t + h/2, t + h
-            tp = np.array([(plant_steps + j) * h for j in range(rows * sub)])
-            times = np.concatenate([tc, tp, tp + 0.5 * h, tp + h])
-            uniq, inv = np.unique(times, return_inverse=True)
-            refs = [reference_at(ref, float(t)) for t in tc]
-            m = rows * sub
+            tcl = [k * cdt for k in range(k0, k0 + rows)]
+            tc = np.array(tcl)
+            refs = [reference_at(ref, t) for t in tcl]
             if kern is not None:
-                # the kernel: the loop, the metrics and the divergence check in C
+                # the kernel: the loop, d(t) at the plant's stage times (formed as below),
+                # the metrics and the divergence check in C
                 raw, bad_row, bad_e, bad_v, bad_u = kern.chunk(
-                    rows, uniq, inv, refs, tc, k0, acc,
-                    (MAX_LENGTH_M, MAX_SPEED_M_S))
+                    rows, plant_steps, refs, tc, k0, acc, (MAX_LENGTH_M, MAX_SPEED_M_S))
                 plant_steps += rows * sub
                 bad = alive & (bad_row >= 0)
                 for i in np.flatnonzero(bad):
@@ -189,7 +186,12 @@ def _run_ordered(scenarios: Sequence[Scenario], nf: int,
                 if on_chunk is not None:
                     on_chunk((k0 + rows) / steps)
                 continue
-            # the numpy arrays (AFSMC_CAMPAIGN_KERNEL=numpy): the kernel's reference
+            # the numpy arrays (AFSMC_CAMPAIGN_KERNEL=numpy): the kernel's reference.
+            # The plant's stage times, as HeavePlant computes them: t = steps h, t + h/2, t + h
+            tp = np.array([(plant_steps + j) * h for j in range(rows * sub)])
+            times = np.concatenate([tc, tp, tp + 0.5 * h, tp + h])
+            uniq, inv = np.unique(times, return_inverse=True)
+            m = rows * sub
             d_u = dist.at(uniq)
             # C-ordered (steps, runs): each step reads one contiguous row (a[:, idx]
             # would give a strided layout, several times slower to read row by row)

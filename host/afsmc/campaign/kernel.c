@@ -9,25 +9,39 @@
  * The semantics are the single run's, operation for operation (afsmc.sim.run_closed_loop,
  * afsmc.plant.HeavePlant.advance, afsmc.reference.FloatController,
  * afsmc.firmware.convert.quantise, afsmc.disturbance.Disturbance): the same IEEE-754 double
- * operations in the same order, element by element. Built with -O2 -ffp-contract=off and
+ * operations in the same order, element by element. Built with -ffp-contract=off and
  * without -ffast-math (firmware/campaign.mk): no FMA contraction, no reassociation, SSE2
  * doubles on x86-64, so every result is rounded exactly as Python rounds it. The fixed-point
- * controllers are the firmware's own code, stepped through afsmc_step_n (one call per control
- * step for the whole batch, as issue 14 specifies); this file only converts their inputs and
- * outputs as convert.quantise and convert.thrust_N do. tests/test_campaign_batch.py checks
+ * controllers are the firmware's own code, compiled in from firmware/core (below) and stepped
+ * run by run in the control step's loop, as afsmc_step_n (firmware/core/afsmc_batch.c) steps
+ * them for the numpy arrays; this file only converts their inputs and outputs as
+ * convert.quantise and convert.thrust_N do. tests/test_campaign_batch.py checks
  * that run i of a batch gives the single run's thrust words (u_sha256) and its float results
  * to 1e-12, with this kernel and with the numpy arrays alike.
  */
 #include <math.h>
 #include <stddef.h>
 #include <stdint.h>
+#include <string.h>
+
+/* The firmware core, compiled into this library from its own sources (firmware/core: the
+ * same C, integer arithmetic only, free of undefined behaviour: any conforming compile gives
+ * the same words as build/host/libafsmc.so), so that afsmc_step is inlined into the loop
+ * below instead of one call through afsmc_step_n and two word arrays per control step. The
+ * library's symbols are hidden (-fvisibility=hidden) except this file's entries (KERNEL_API):
+ * the core's copy here is private to the kernel. */
+#include "core/fixed.c"
+#include "core/afsmc.c"
+
+#if defined(__GNUC__)
+#define KERNEL_API __attribute__((visibility("default")))
+#else
+#define KERNEL_API
+#endif
 
 #define UM 1e6
 #define I32_MAX_D 2147483647.0
 #define I32_MIN_D (-2147483648.0)
-
-typedef void (*step_n_fn)(const void *cfg, void *state, const void *in, void *out,
-                          uint32_t n);
 
 /* The float controllers' per-run parameters (afsmc.campaign.arrays.FloatBatch). */
 typedef struct {
@@ -38,13 +52,12 @@ typedef struct {
     double dt;               /* control period */
 } float_ctl_t;
 
-/* The fixed controllers: the firmware's arrays and its N-step entry. */
+/* The fixed controllers: the firmware's configurations and states (FixedBatch's arrays,
+ * afsmc_configure's and afsmc_reset's from build/host/libafsmc.so), stepped here with the
+ * core's afsmc_step compiled in (above). */
 typedef struct {
-    const void *cfg;
-    void *state;
-    int32_t *inp;            /* nx x 5 afsmc_input_t words */
-    int32_t *out;            /* nx x 7 afsmc_output_t words */
-    step_n_fn step_n;
+    const afsmc_config_t *cfg;   /* nx */
+    afsmc_state_t *state;        /* nx, updated in place */
 } fixed_ctl_t;
 
 /* The batch's distinct disturbances (afsmc.campaign.arrays.DisturbanceBatch): nd of them,
@@ -75,17 +88,17 @@ typedef struct {
 } metrics_t;
 
 /* One chunk of `rows` control steps, `sub` plant steps each, for n runs: runs 0 .. nf - 1
- * float, nf .. n - 1 fixed. */
+ * float, nf .. n - 1 fixed. The times at which d is needed are formed here as batch.py's
+ * numpy branch and HeavePlant form them: the control times (metrics_t.tc), and for plant
+ * step P = ps0 + j sub + q: t = P h, t + h/2 (0.5 h added), t + h. */
 typedef struct {
     int64_t rows, sub, n, nf;
     double h;                            /* plant period */
+    int64_t ps0;                         /* plant steps before the chunk */
     const double *mass, *drag;           /* n */
     double *z, *v;                       /* n: the plant state, advanced in place */
     const dist_t *dist;                  /* the nd distinct disturbances */
-    const double *times;                 /* the chunk's distinct times, where d is needed */
-    double *dval;                        /* DSLOTS x nd: their values, a few at a time */
-    const int64_t *i0, *im, *i1;         /* rows * sub: t, t + h/2, t + h in times */
-    const int64_t *ic;                   /* rows: each control time in times */
+    double *dval;                        /* DSLOTS x nd: d of each at a few times */
     const int64_t *col;                  /* n: each run's disturbance */
     const double *zd, *zd_dot, *zd_ddot; /* rows: the reference */
     const float_ctl_t *fl;
@@ -93,6 +106,9 @@ typedef struct {
     double *ubuf;                        /* 2 x n: this step's thrust and the last one's */
     double *dhbuf, *dcbuf;               /* n: this step's d^ and d at the control time */
     int32_t *rawbuf;                     /* (n - nf) x rows: each fixed run's thrust words */
+    int32_t *rawstep;                    /* rows x (n - nf): the same, step by step (written
+                                            in the loop: one cache line for 16 runs, not one
+                                            per run), transposed into rawbuf at the end */
     double *scratch;                     /* 5 x n */
     const metrics_t *mx;
 } chunk_t;
@@ -196,7 +212,7 @@ static inline double dist_at(const dist_t *ds, int64_t b, double t)
 }
 
 /* d(t) of every disturbance at U times, into du (U x nd): for the tests. */
-void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, double *du)
+KERNEL_API void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, double *du)
 {
     int64_t a, b;
     for (a = 0; a < U; ++a) {
@@ -206,27 +222,44 @@ void afsmc_campaign_disturbance(const dist_t *ds, const double *t, int64_t U, do
     }
 }
 
-/* The chunk's d values by time: the plant asks for t, t + h/2 and t + h each step, and the
- * next step's t is often this one's t + h (the same double), the control time the first
- * plant step's t. A few slots, each d of every disturbance at one of the chunk's distinct
- * times, reused while they last (least recently used out): about two evaluations per plant
- * step, no (times x nd) table. */
+/* d values by time: the plant asks for t, t + h/2 and t + h each step, and the next step's
+ * t is often this one's t + h (the same double), a control time a plant step's t. A few
+ * slots, each d of the disturbances b0 .. b1 - 1 at one time, keyed by the time's value (d
+ * is a function of t alone: the same double gives the same d), reused while they last
+ * (least recently used out): about 2.3 evaluations per plant step, the number of distinct
+ * times, no (times x nd) table. Three gets in a row never evict each other (DSLOTS >= 3). */
 #define DSLOTS 4
 typedef struct {
     const dist_t *ds;
-    const double *times;
     double *val;          /* DSLOTS x nd */
-    int64_t key[DSLOTS];  /* the index in times, or -1 */
+    int64_t b0, b1;       /* the disturbances this cache evaluates */
+    double key[DSLOTS];   /* the time, or NaN (equal to nothing) */
     int64_t used[DSLOTS];
     int64_t clock;
 } dcache_t;
 
-static inline const double *dcache_get(dcache_t *c, int64_t idx)
+static inline void dcache_init(dcache_t *c, const dist_t *ds, double *val, int64_t b0,
+                               int64_t b1)
+{
+    int64_t s;
+    c->ds = ds;
+    c->val = val;
+    c->b0 = b0;
+    c->b1 = b1;
+    c->clock = 0;
+    for (s = 0; s < DSLOTS; ++s) {
+        c->key[s] = NAN;
+        c->used[s] = 0;
+    }
+}
+
+/* The row of d at t (indexed by disturbance: entries b0 .. b1 - 1 valid). */
+static inline const double *dcache_get(dcache_t *c, double t)
 {
     int64_t s, victim = 0, b;
     double *row;
     for (s = 0; s < DSLOTS; ++s) {
-        if (c->key[s] == idx) {
+        if (c->key[s] == t) {
             c->used[s] = ++c->clock;
             return c->val + s * c->ds->nd;
         }
@@ -235,10 +268,20 @@ static inline const double *dcache_get(dcache_t *c, int64_t idx)
         }
     }
     row = c->val + victim * c->ds->nd;
-    for (b = 0; b < c->ds->nd; ++b) {
-        row[b] = dist_at(c->ds, b, c->times[idx]);
+    if (c->ds->ns == 1 && c->ds->nt == 0) {
+        /* one sine and a constant (the usual campaign): dist_at's sum written out, the loop
+         * around each sin call without the component loops' bookkeeping */
+        const double *restrict cst = c->ds->constant, *restrict amp = c->ds->amp;
+        const double *restrict w = c->ds->w, *restrict ph = c->ds->ph;
+        for (b = c->b0; b < c->b1; ++b) {
+            row[b] = cst[b] + amp[b] * sin(w[b] * t + ph[b]);
+        }
+    } else {
+        for (b = c->b0; b < c->b1; ++b) {
+            row[b] = dist_at(c->ds, b, t);
+        }
     }
-    c->key[victim] = idx;
+    c->key[victim] = t;
     c->used[victim] = ++c->clock;
     return row;
 }
@@ -284,168 +327,234 @@ static inline void plant_step(int64_t n, const double *restrict mass,
 #else
 #define KERNEL_CLONES
 #endif
+/* afsmc_step inlined into the loop (gcc declines it at -O3 on size alone) */
+#if defined(__GNUC__)
+#define KERNEL_FLATTEN __attribute__((flatten))
+#else
+#define KERNEL_FLATTEN
+#endif
 
-KERNEL_CLONES
-void afsmc_campaign_chunk(const chunk_t *k)
+/* The chunk's sums (metrics_t.cs) and the step's per-run reads of StreamedMetrics.add. */
+typedef struct {
+    double *err, *u, *tv, *dh, *d, *edge;
+} csums_t;
+
+/* StreamedMetrics.add for run i at control step j, from the state before the step (e, edot
+ * against the step's reference), its thrust u and d^ (dh), d at the control time (dc; both
+ * read in the late window only) and the run's previous thrust (u_prev[i] for j > 0, else
+ * mx->last_u when has_last). */
+static inline void metrics_add(const metrics_t *mx, const csums_t *cs, int64_t i, int64_t j,
+                               int late, double e, double edot, double ui, double dhi,
+                               double dci, const double *u_prev)
 {
-    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, sub = k->sub;
+    const double ae = fabs(e);
+    int inside;
+    cs->err[i] += e * e;
+    if (ae > mx->max_err[i]) {
+        mx->max_err[i] = ae;
+    }
+    if (late) {
+        const double x = dhi - dci;
+        if (ae > mx->max_late[i]) {
+            mx->max_late[i] = ae;
+        }
+        cs->dh[i] += x * x;
+        cs->d[i] += dci * dci;
+    }
+    cs->u[i] += ui * ui;
+    if (fabs(ui) > mx->max_u[i]) {
+        mx->max_u[i] = fabs(ui);
+    }
+    if (j > 0) {
+        cs->tv[i] += fabs(ui - u_prev[i]);
+    } else if (mx->has_last) {
+        cs->edge[i] = fabs(ui - mx->last_u[i]);
+    }
+    inside = ae <= mx->thr_e[i] && fabs(edot) <= mx->thr_edot[i];
+    if (mx->entry[i] < 0 && inside) {
+        mx->entry[i] = mx->k0 + j;
+    }
+    if (mx->entry[i] >= 0 && !inside) {
+        mx->exits[i] += 1;
+    }
+}
+
+/* Runs per block when run i has the i-th disturbance: each block runs the chunk's steps
+ * alone, its arrays (state, metrics, the core's configurations and states, its d values) in
+ * the L1 cache, its disturbances evaluated for it alone (the same sin calls in all). */
+#define BLOCK_RUNS 32
+
+/* The chunk's steps for runs i0 .. i1 - 1 (their disturbances evaluated by dc). Per control
+ * step: d at the control time (late window), each controller and its metrics
+ * (StreamedMetrics.add from the state before the step, run by run), the plant's substeps on
+ * the block's runs at once, then the divergence check on the new state. */
+static inline void chunk_block(const chunk_t *k, const csums_t *cs, dcache_t *dc_cache,
+                               int identity, int64_t i0, int64_t i1)
+{
+    const int64_t n = k->n, nf = k->nf, nx = k->n - k->nf, sub = k->sub, nb = i1 - i0;
+    const int64_t f1 = nf < i1 ? nf : i1;          /* float runs i0 .. f1 - 1 */
+    const int64_t x0 = nf > i0 ? nf : i0;          /* fixed runs x0 .. i1 - 1 */
     const double h = k->h;
+    const double hh = 0.5 * h;
     double *z = k->z, *v = k->v;
     double *d0 = k->scratch, *dm = k->scratch + n, *d1 = k->scratch + 2 * n;
-    double *zpre = k->scratch + 3 * n, *vpre = k->scratch + 4 * n;
+    double *dc = k->dcbuf;
     const metrics_t *mx = k->mx;
-    dcache_t dcache;
-    double *cs_err = NULL, *cs_u = NULL, *cs_tv = NULL, *cs_dh = NULL, *cs_d = NULL;
-    double *edge = NULL;
-    double *u_prev = NULL;
     int64_t j, q, i;
 
-    dcache.ds = k->dist;
-    dcache.times = k->times;
-    dcache.val = k->dval;
-    dcache.clock = 0;
-    for (i = 0; i < DSLOTS; ++i) {
-        dcache.key[i] = -1;
-        dcache.used[i] = 0;
-    }
-    {
-        cs_err = mx->cs;
-        cs_u = mx->cs + n;
-        cs_tv = mx->cs + 2 * n;
-        cs_dh = mx->cs + 3 * n;
-        cs_d = mx->cs + 4 * n;
-        edge = mx->cs + 5 * n;
-        for (i = 0; i < n; ++i) {
-            cs_err[i] = cs_u[i] = cs_tv[i] = cs_dh[i] = cs_d[i] = edge[i] = 0.0;
-            mx->bad_row[i] = -1;
-        }
-    }
     for (j = 0; j < k->rows; ++j) {
         double *u = k->ubuf + (j & 1) * n;
-        double *dh = k->dhbuf;
-        double *dc = k->dcbuf;
-        for (i = 0; i < nf; ++i) {
-            float_step(k->fl, i, z[i], v[i], k->zd[j], k->zd_dot[j], k->zd_ddot[j], &u[i],
-                       &dh[i]);
+        const double *u_prev = k->ubuf + ((j + 1) & 1) * n;   /* read for j > 0 only */
+        const double zd = k->zd[j], zd_dot = k->zd_dot[j], zd_ddot = k->zd_ddot[j];
+        const int late = mx->tc[j] >= mx->late_from;
+        const double *dcr = dc;
+        if (late) {                     /* d at the control time: only the late window's */
+            const double *drow = dcache_get(dc_cache, mx->tc[j]);
+            if (identity) {
+                dcr = drow;             /* no other get before the metrics have read it */
+            } else {
+                for (i = i0; i < i1; ++i) {
+                    dc[i] = drow[k->col[i]];
+                }
+            }
         }
-        if (nx > 0) {
-            const fixed_ctl_t *fx = k->fx;
+        for (i = i0; i < f1; ++i) {
+            double ui, dhi;
+            float_step(k->fl, i, z[i], v[i], zd, zd_dot, zd_ddot, &ui, &dhi);
+            u[i] = ui;
+            metrics_add(mx, cs, i, j, late, z[i] - zd, v[i] - zd_dot, ui, dhi,
+                        late ? dcr[i] : 0.0, u_prev);
+        }
+        if (x0 < i1) {
+            const afsmc_config_t *cfg = k->fx->cfg;        /* fixed run i: cfg[i - nf] */
+            afsmc_state_t *st = k->fx->state;
+            int32_t *raw = k->rawstep + j * nx;
+            afsmc_input_t in;
             /* the reference's words, the same for every run (FixedBatch.reference_words) */
-            const int32_t rw0 = quantise_um(k->zd[j]);
-            const int32_t rw1 = quantise_um(k->zd_dot[j]);
-            const int32_t rw2 = quantise_um(k->zd_ddot[j]);
-            for (i = 0; i < nx; ++i) {
-                int32_t *in = fx->inp + i * 5;
-                in[0] = quantise_um(z[nf + i]);
-                in[1] = quantise_um(v[nf + i]);
-                in[2] = rw0;
-                in[3] = rw1;
-                in[4] = rw2;
+            in.z_d_um = quantise_um(zd);
+            in.z_d_dot_um_s = quantise_um(zd_dot);
+            in.z_d_ddot_um_s2 = quantise_um(zd_ddot);
+            for (i = x0; i < i1; ++i) {
+                afsmc_output_t o;
+                double ui;
+                in.depth_um = quantise_um(z[i]);
+                in.velocity_um_s = quantise_um(v[i]);
+                afsmc_step(&cfg[i - nf], &st[i - nf], &in, &o);
+                raw[i - nf] = o.thrust_uN;
+                ui = (double)o.thrust_uN / UM;         /* convert.thrust_N */
+                u[i] = ui;
+                metrics_add(mx, cs, i, j, late, z[i] - zd, v[i] - zd_dot, ui,
+                            late ? (double)o.d_hat_uN / UM : 0.0, late ? dcr[i] : 0.0, u_prev);
             }
-            fx->step_n(fx->cfg, fx->state, fx->inp, fx->out, (uint32_t)nx);
-            for (i = 0; i < nx; ++i) {
-                const int32_t *o = fx->out + i * 7;
-                k->rawbuf[i * k->rows + j] = o[0];
-                u[nf + i] = (double)o[0] / UM;      /* convert.thrust_N */
-                dh[nf + i] = (double)o[2] / UM;
-            }
-        }
-        {
-            const double *drow = dcache_get(&dcache, k->ic[j]);
-            for (i = 0; i < n; ++i) {
-                dc[i] = drow[k->col[i]];
-            }
-        }
-        for (i = 0; i < n; ++i) {
-            zpre[i] = z[i];
-            vpre[i] = v[i];
         }
         for (q = 0; q < sub; ++q) {
-            const int64_t p = j * sub + q;
-            const double *r0 = dcache_get(&dcache, k->i0[p]);
-            const double *rm = dcache_get(&dcache, k->im[p]);
-            const double *r1 = dcache_get(&dcache, k->i1[p]);
-            for (i = 0; i < n; ++i) {          /* each run's d at t, t + h/2 and t + h */
+            const double t = (double)(k->ps0 + j * sub + q) * h;
+            const double *r0 = dcache_get(dc_cache, t);
+            const double *rm = dcache_get(dc_cache, t + hh);
+            const double *r1 = dcache_get(dc_cache, t + h);
+            if (identity) {
+                plant_step(nb, k->mass + i0, k->drag + i0, u + i0, r0 + i0, rm + i0, r1 + i0,
+                           z + i0, v + i0, h);
+                continue;
+            }
+            for (i = i0; i < i1; ++i) {        /* each run's d at t, t + h/2 and t + h */
                 d0[i] = r0[k->col[i]];
                 dm[i] = rm[k->col[i]];
                 d1[i] = r1[k->col[i]];
             }
-            plant_step(n, k->mass, k->drag, u, d0, dm, d1, z, v, h);
+            plant_step(nb, k->mass + i0, k->drag + i0, u + i0, d0 + i0, dm + i0, d1 + i0,
+                       z + i0, v + i0, h);
         }
-        {
-            const double zd = k->zd[j], zd_dot = k->zd_dot[j];
-            const int late = mx->tc[j] >= mx->late_from;
-            for (i = 0; i < n; ++i) {
-                /* StreamedMetrics.add: the state before the step against its reference */
-                const double e = zpre[i] - zd;
-                const double edot = vpre[i] - zd_dot;
-                const double ae = fabs(e);
-                const double ui = u[i];
-                const double post_e = z[i] - zd;
-                const double post_v = v[i];
-                int inside;
-                cs_err[i] += e * e;
-                if (ae > mx->max_err[i]) {
-                    mx->max_err[i] = ae;
-                }
-                if (late) {
-                    const double x = dh[i] - dc[i];
-                    if (ae > mx->max_late[i]) {
-                        mx->max_late[i] = ae;
+        for (i = i0; i < i1; ++i) {
+            /* run_closed_loop's divergence check: the new state against this step's z_d, and
+             * the thrust */
+            const double post_e = z[i] - zd;
+            const double post_v = v[i];
+            const double ui = u[i];
+            if (mx->bad_row[i] < 0
+                && !(isfinite(post_e) && isfinite(post_v) && isfinite(ui)
+                     && fabs(post_v) <= mx->max_speed && fabs(post_e) <= mx->max_len)) {
+                mx->bad_row[i] = j;
+                mx->bad_e[i] = post_e;
+                mx->bad_v[i] = post_v;
+                mx->bad_u[i] = ui;
+            }
+        }
+    }
+}
+
+/* One chunk: the runs in blocks of BLOCK_RUNS when run i has the i-th disturbance, else all
+ * at once (runs that share a disturbance share its evaluations). */
+KERNEL_CLONES KERNEL_API KERNEL_FLATTEN
+void afsmc_campaign_chunk(const chunk_t *k)
+{
+    const int64_t n = k->n, nx = k->n - k->nf;
+    const metrics_t *mx = k->mx;
+    dcache_t dcache;
+    csums_t cs;
+    int identity = k->dist->nd == n;   /* run i's disturbance is the i-th: no gathers */
+    int64_t i, j;
+
+    for (i = 0; identity && i < n; ++i) {
+        identity = k->col[i] == i;
+    }
+    cs.err = mx->cs;
+    cs.u = mx->cs + n;
+    cs.tv = mx->cs + 2 * n;
+    cs.dh = mx->cs + 3 * n;
+    cs.d = mx->cs + 4 * n;
+    cs.edge = mx->cs + 5 * n;
+    for (i = 0; i < n; ++i) {
+        cs.err[i] = cs.u[i] = cs.tv[i] = cs.dh[i] = cs.d[i] = cs.edge[i] = 0.0;
+        mx->bad_row[i] = -1;
+    }
+    if (identity) {
+        int64_t i0;
+        for (i0 = 0; i0 < n; i0 += BLOCK_RUNS) {
+            const int64_t i1 = i0 + BLOCK_RUNS < n ? i0 + BLOCK_RUNS : n;
+            dcache_init(&dcache, k->dist, k->dval, i0, i1);
+            chunk_block(k, &cs, &dcache, 1, i0, i1);
+        }
+    } else {
+        dcache_init(&dcache, k->dist, k->dval, 0, k->dist->nd);
+        chunk_block(k, &cs, &dcache, 0, 0, n);
+    }
+    {
+        /* rawstep (rows x nx) -> rawbuf (nx x rows), in tiles of 32 x 32 words */
+        const int64_t rows = k->rows, T = 32;
+        int64_t j0, x0;
+        for (j0 = 0; j0 < rows; j0 += T) {
+            const int64_t j1 = j0 + T < rows ? j0 + T : rows;
+            for (x0 = 0; x0 < nx; x0 += T) {
+                const int64_t x1 = x0 + T < nx ? x0 + T : nx;
+                for (i = x0; i < x1; ++i) {
+                    for (j = j0; j < j1; ++j) {
+                        k->rawbuf[i * rows + j] = k->rawstep[j * nx + i];
                     }
-                    cs_dh[i] += x * x;
-                    cs_d[i] += dc[i] * dc[i];
-                }
-                cs_u[i] += ui * ui;
-                if (fabs(ui) > mx->max_u[i]) {
-                    mx->max_u[i] = fabs(ui);
-                }
-                if (j > 0) {
-                    cs_tv[i] += fabs(ui - u_prev[i]);
-                } else if (mx->has_last) {
-                    edge[i] = fabs(ui - mx->last_u[i]);
-                }
-                inside = ae <= mx->thr_e[i] && fabs(edot) <= mx->thr_edot[i];
-                if (mx->entry[i] < 0 && inside) {
-                    mx->entry[i] = mx->k0 + j;
-                }
-                if (mx->entry[i] >= 0 && !inside) {
-                    mx->exits[i] += 1;
-                }
-                /* run_closed_loop's divergence check: the new state against this step's z_d,
-                 * and the thrust */
-                if (mx->bad_row[i] < 0
-                    && !(isfinite(post_e) && isfinite(post_v) && isfinite(ui)
-                         && fabs(post_v) <= mx->max_speed && fabs(post_e) <= mx->max_len)) {
-                    mx->bad_row[i] = j;
-                    mx->bad_e[i] = post_e;
-                    mx->bad_v[i] = post_v;
-                    mx->bad_u[i] = ui;
                 }
             }
-            u_prev = u;
         }
     }
     {
         const double *u_last = k->ubuf + ((k->rows - 1) & 1) * n;
         for (i = 0; i < n; ++i) {
-            double du = cs_tv[i];
+            double du = cs.tv[i];
             if (mx->has_last) {
-                du += edge[i];                /* after the chunk's own sum, as add() */
+                du += cs.edge[i];             /* after the chunk's own sum, as add() */
             }
             mx->tv_u[i] += du;
             mx->last_u[i] = u_last[i];
-            mx->sq_err[i] += cs_err[i];
-            mx->sq_u[i] += cs_u[i];
-            mx->sq_dh[i] += cs_dh[i];
-            mx->sq_d[i] += cs_d[i];
+            mx->sq_err[i] += cs.err[i];
+            mx->sq_u[i] += cs.u[i];
+            mx->sq_dh[i] += cs.dh[i];
+            mx->sq_d[i] += cs.d[i];
         }
     }
 }
 
 /* quantise_um of n values: for the tests (tests/test_campaign_batch.py checks it against
  * convert.quantise on the edge cases). */
-void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
+KERNEL_API void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
 {
     int64_t i;
     for (i = 0; i < n; ++i) {
@@ -453,8 +562,15 @@ void afsmc_campaign_quantise(const double *x, int32_t *out, int64_t n)
     }
 }
 
+/* sizeof(afsmc_config_t) and sizeof(afsmc_state_t) as compiled into the kernel: the binding
+ * checks them against libafsmc.so's, whose afsmc_configure fills the arrays stepped here. */
+KERNEL_API int64_t afsmc_campaign_sizeof_core(int64_t which)
+{
+    return which == 0 ? (int64_t)sizeof(afsmc_config_t) : (int64_t)sizeof(afsmc_state_t);
+}
+
 /* The size of the chunk's dval (DSLOTS x nd), for the binding. */
-int64_t afsmc_campaign_dslots(void)
+KERNEL_API int64_t afsmc_campaign_dslots(void)
 {
     return DSLOTS;
 }
