@@ -49,7 +49,7 @@ static uint64_t mul_round(int32_t a, int32_t b, unsigned n)
     return ((uint64_t)(uint32_t)a * (uint32_t)b + ((uint64_t)1 << (n - 1u))) >> n;
 }
 
-static uint32_t drag_free_bound(uint32_t c_q36, uint32_t vs_q36);
+static uint32_t drag_bound_av(uint32_t c_q36, uint64_t lim_f16);
 
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
 {
@@ -153,7 +153,16 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
         ratio_constants((uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r],
                         &cfg->cell[r]);
     }
-    cfg->drag_free_av_um_s = drag_free_bound(cfg->drag_hat_q36, cfg->drag_bound_q36);
+    /* The drag clamps' bounds on |z'| (see afsmc_config_t): c^ z'|z'| clamps at z' >= 0 when
+     * the product reaches 2^47 (to 2^47 - 1), at z' < 0 when it exceeds 2^47 (to -2^47: at
+     * exactly 2^47 the word is the bound itself, no clamp); varsigma z'^2 when it reaches
+     * 2^47. */
+    cfg->drag_hat_pos_av_um_s = drag_bound_av(cfg->drag_hat_q36, (uint64_t)F16_LIM - 1u);
+    cfg->drag_hat_neg_av_um_s = drag_bound_av(cfg->drag_hat_q36, (uint64_t)F16_LIM);
+    cfg->drag_bound_av_um_s = drag_bound_av(cfg->drag_bound_q36, (uint64_t)F16_LIM - 1u);
+    cfg->drag_free_av_um_s = cfg->drag_hat_pos_av_um_s < cfg->drag_bound_av_um_s
+                                 ? cfg->drag_hat_pos_av_um_s
+                                 : cfg->drag_bound_av_um_s;
     return AFSMC_OK;
 }
 
@@ -258,16 +267,6 @@ static inline int f16_out(int64_t x)
     return (uint32_t)fx_hi32(x) + 0x8000u > 0xffffu;
 }
 
-/* x (uN Q16) clamped to [-2^47, 2^47) (sets *fl when clamped). */
-static inline int64_t clamp_f16(int64_t x, uint32_t *fl)
-{
-    if (f16_out(x)) {
-        *fl = 1u;
-        return x < 0 ? -F16_LIM : F16_LIM - 1;
-    }
-    return x;
-}
-
 /* D^ (uN Q32) outside [-2^62, 2^62). */
 static inline int d_out(int64_t x)
 {
@@ -304,28 +303,26 @@ static inline uint32_t coef_q16_free(uint32_t k, uint32_t a)
     return (uint32_t)((fx_umul(k, a) + 0x80000u) >> 20);
 }
 
-/* Whether any drag clamp of the step acts at |z'| = a for z' = a >= 0: coef_q16's (c a +
- * 2^19 >= 2^51) or the product's (coef a >= 2^47), for c^ and for varsigma. For z' = -a the
- * product clamps only beyond -2^47 (coef a > 2^47), so a clamp at -a is one at +a too. The
- * predicate is nondecreasing in a (coef_q16 is, and so is coef a). */
-static int drag_clamps_at(uint32_t c_q36, uint32_t vs_q36, uint32_t a)
+/* c |z'| |z'| as the step forms it at |z'| = a (um/s): coef_q16 (clamped to INT32_MAX) times
+ * a, uN Q16, exact (< 2^63). Nondecreasing in a (coef_q16 is, and so is a). */
+static uint64_t drag_product(uint32_t c_q36, uint32_t a)
 {
     uint32_t fl = 0u;
-    uint64_t ph = fx_umul(coef_q16(c_q36, a, &fl), a);
-    uint64_t pb = fx_umul(coef_q16(vs_q36, a, &fl), a);
-    return fl != 0u || (ph >> 47) != 0u || (pb >> 47) != 0u;
+    return fx_umul(coef_q16(c_q36, a, &fl), a);
 }
 
-/* The smallest |z'| (um/s, in [0, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN|) at which a
- * drag clamp acts, by bisection on the step's own formulas (32 steps, configure time):
- * below it the step computes the drag terms without their clamps (the same words). */
-static uint32_t drag_free_bound(uint32_t c_q36, uint32_t vs_q36)
+/* The smallest |z'| (um/s, in [1, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN|) at which
+ * drag_product(c_q36, .) exceeds lim_f16, by bisection on the step's own formula (32 steps,
+ * configure time; the product is nondecreasing in |z'| and 0 at 0, and lim_f16 >= 0). A
+ * clamp of the coefficient implies one of the product (coef_q16 >= 2^31 needs |z'| >= 2^20,
+ * and then the product is above 2^50), so the product's bound is every clamp's. */
+static uint32_t drag_bound_av(uint32_t c_q36, uint64_t lim_f16)
 {
-    uint32_t lo = 0u;           /* no clamp at 0 (both coefficients round to 0) */
+    uint32_t lo = 0u;
     uint32_t hi = 0x80000001u;  /* beyond |z'| <= 2^31: taken as clamping */
     while (hi - lo > 1u) {
         uint32_t mid = lo + ((hi - lo) >> 1);
-        if (drag_clamps_at(c_q36, vs_q36, mid)) {
+        if (drag_product(c_q36, mid) > lim_f16) {
             hi = mid;
         } else {
             lo = mid;
@@ -380,6 +377,19 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         }
     }
 
+    /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
+     * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
+     * ea = -e mod 2^16), both in the ratio as in the partition, the magnitude capped at
+     * 2^30 */
+    {
+        uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
+        uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
+        uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
+        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, ea << 15, &cfg->phi);
+        sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
+        sat = fx_s32(((uint32_t)sf ^ neg) - neg);
+    }
+
     /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
     f16 = fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16);
     if (f16_out(f16)) {
@@ -392,11 +402,16 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     if (av < cfg->drag_free_av_um_s) {
         f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
         kb = fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
-    } else { /* rare */
-        uint32_t dfl = 0u;
-        f16 += clamp_f16(fx_smul_p(v, fx_s32(coef_q16(cfg->drag_hat_q36, av, &dfl))), &dfl);
-        kb = (uint64_t)clamp_f16((int64_t)fx_umul(coef_q16(cfg->drag_bound_q36, av, &dfl), av), &dfl);
-        if (dfl != 0u) {
+    } else { /* rare: at or above one of the clamps' bounds (afsmc_configure) */
+        uint32_t th = av >= (v < 0 ? cfg->drag_hat_neg_av_um_s : cfg->drag_hat_pos_av_um_s);
+        uint32_t tb = av >= cfg->drag_bound_av_um_s;
+        if (th != 0u) { /* c^ z'|z'| clamped: -2^47 below, 2^47 - 1 above */
+            f16 += v < 0 ? -F16_LIM : F16_LIM - 1;
+        } else {
+            f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
+        }
+        kb = tb != 0u ? (uint64_t)F16_LIM - 1u : fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
+        if ((th | tb) != 0u) {
             count_event(&ev[AFSMC_SAT_DRAG]);
         }
     }
@@ -445,19 +460,6 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         }
         dp[0] = n_lo;
         dp[1] = n_hi;
-    }
-
-    /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
-     * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
-     * ea = -e mod 2^16), both in the ratio as in the partition, the magnitude capped at
-     * 2^30 */
-    {
-        uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
-        uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
-        uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
-        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, ea << 15, &cfg->phi);
-        sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
-        sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }
 
     /* K = kq + |d^| in uN (< 2^32: no wrap), clamped to INT32_MAX: the sum, or all ones with

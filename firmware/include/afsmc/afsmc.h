@@ -122,6 +122,9 @@ typedef struct {
     int32_t centres_q8[AFSMC_NSETS]; /* um/s Q8 */
     afsmc_ratio_t cell[AFSMC_NSETS - 1]; /* x / (c[r+1] - c[r]) */
     uint32_t drag_free_av_um_s;    /* |z'| below this: no drag clamp acts (um/s, <= 2^31 + 1) */
+    uint32_t drag_hat_pos_av_um_s; /* c^ z'|z'| clamped from this |z'| on for z' >= 0 (um/s) */
+    uint32_t drag_hat_neg_av_um_s; /* likewise for z' < 0 (um/s) */
+    uint32_t drag_bound_av_um_s;   /* varsigma z'^2 clamped from this |z'| on (um/s) */
 } afsmc_config_t;
 
 /* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX). */

@@ -62,7 +62,9 @@ class Config(ctypes.Structure):
                 ("thrust_hi_f30", i64), ("thrust_lo_f30", i64),
                 ("gdt_q24", i32), ("phi_q8", u32), ("phi", Ratio),
                 ("centres_q8", i32 * NSETS), ("cell", Ratio * (NSETS - 1)),
-                ("drag_free_av_um_s", u32)]
+                ("drag_free_av_um_s", u32),
+                ("drag_hat_pos_av_um_s", u32), ("drag_hat_neg_av_um_s", u32),
+                ("drag_bound_av_um_s", u32)]
 
 
 class State(ctypes.Structure):
