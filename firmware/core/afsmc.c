@@ -23,6 +23,14 @@
 #define Q4_TO_Q8 16
 #define BIT(id) ((uint32_t)1 << (unsigned)(id))
 
+/* AFSMC_RARE(c): c, marked as rarely true for the compiler's block layout and register
+ * allocation (a clamp's branch); no effect on the value. */
+#if defined(__GNUC__)
+#define AFSMC_RARE(c) __builtin_expect((c) != 0, 0)
+#else
+#define AFSMC_RARE(c) ((c) != 0)
+#endif
+
 /* The step's partition search is written out for seven sets. */
 typedef char afsmc_nsets_is_7_[(AFSMC_NSETS == 7) ? 1 : -1];
 
@@ -254,7 +262,7 @@ static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *ev)
 {
     int64_t d = (int64_t)a - b;
     uint32_t r = fx_lo32(d);
-    if ((uint32_t)fx_hi32(d) + (r >> 31) != 0u) { /* d outside int32 */
+    if (AFSMC_RARE((uint32_t)fx_hi32(d) + (r >> 31) != 0u)) { /* d outside int32 */
         count_event(ev);
         r = ((uint32_t)a >> 31) + 0x7fffffffu; /* INT32_MIN if a < 0, else INT32_MAX */
     }
@@ -348,12 +356,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     uint64_t k, kb;
 
     /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
-    v = in->velocity_um_s;
-    zdd = in->z_d_ddot_um_s2;
-    av = fx_abs_u32(v);
     /* z~ (um), z~' (um/s), saturated to int32 */
     zt = sub_sat32(in->depth_um, in->z_d_um, &ev[AFSMC_SAT_ZTILDE]);
-    ztd = sub_sat32(v, in->z_d_dot_um_s, &ev[AFSMC_SAT_ZTILDE_DOT]);
+    ztd = sub_sat32(in->velocity_um_s, in->z_d_dot_um_s, &ev[AFSMC_SAT_ZTILDE_DOT]);
 
     /* s = z~' + lambda z~: exact in um/s Q24 (|.| < 2^63), split as s (um/s Q8, the floor,
      * clamped to int32) and e (the dropped fraction, um/s Q24 in [0, 2^16), 0 when clamped):
@@ -362,7 +367,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     acc = fx_smul_p(zt, cfg->lambda_q24) + fx_smul_pow2(ztd, cfg->one_q24, 24u); /* one_q24 = 2^24 */
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
-        if (hi + 0x8000u > 0xffffu) { /* s outside int32: INT32_MIN if acc < 0, else INT32_MAX */
+        if (AFSMC_RARE(hi + 0x8000u > 0xffffu)) { /* s outside int32: INT32_MIN if acc < 0, else INT32_MAX */
             count_event(&ev[AFSMC_SAT_S]);
             s = fx_s32((hi >> 31) + 0x7fffffffu);
             e = 0;
@@ -390,16 +395,52 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }
 
+    /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
+    partition(cfg, s, e, &idx, &w);
+    dp = &st->d_hat_q32[idx];
+    d_lo = dp[0];
+    d_hi = dp[1];
+    rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
+    rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
+    dq30 = fx_lerp_q30(rlo, rhi, w); /* uN Q30, |.| <= 2^60 */
+    dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
+    out->d_hat_uN = dhat;
+    out->psi_index = idx;
+    out->psi_w_q30 = w;
+
+    /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
+     * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
+     * increments sum to gamma dt (s + e) exactly. (u below uses the D^ of before the update,
+     * as the float reference does.) Both elements clamped to [-2^62, 2^62): one event. */
+    if (cfg->gdt_q24 != 0) {
+        const int32_t g = cfg->gdt_q24;
+        int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
+        int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
+        int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
+        int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
+        int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
+        if (AFSMC_RARE(d_out(n_lo) | d_out(n_hi))) { /* rare */
+            count_event(&ev[AFSMC_SAT_DHAT_ADAPT]);
+            n_lo = clamp_d(n_lo);
+            n_hi = clamp_d(n_hi);
+        }
+        dp[0] = n_lo;
+        dp[1] = n_hi;
+    }
+
     /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
+    v = in->velocity_um_s;
+    zdd = in->z_d_ddot_um_s2;
+    av = fx_abs_u32(v);
     f16 = fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16);
-    if (f16_out(f16)) {
+    if (AFSMC_RARE(f16_out(f16))) {
         count_event(&ev[AFSMC_SAT_AR]);
         f16 = f16 < 0 ? -F16_LIM : F16_LIM - 1;
     }
     /* + c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z', clamped to +-2^47; and varsigma
      * z'^2 (uN Q16, for K), likewise. Below drag_free_av_um_s (afsmc_configure: the smallest
      * |z'| at which any of the four clamps acts) none can act and the step skips them. */
-    if (av < cfg->drag_free_av_um_s) {
+    if (!AFSMC_RARE(av >= cfg->drag_free_av_um_s)) {
         f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
         kb = fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
     } else { /* rare: at or above one of the clamps' bounds (afsmc_configure) */
@@ -429,46 +470,13 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     }
     kq = (k >> 47) != 0u ? 0x80000000u : (uint32_t)(k >> 16);
 
-    /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
-    partition(cfg, s, e, &idx, &w);
-    dp = &st->d_hat_q32[idx];
-    d_lo = dp[0];
-    d_hi = dp[1];
-    rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
-    rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
-    dq30 = fx_lerp_q30(rlo, rhi, w); /* uN Q30, |.| <= 2^60 */
-    dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
-    out->d_hat_uN = dhat;
-    out->psi_index = idx;
-    out->psi_w_q30 = w;
-
-    /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
-     * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
-     * increments sum to gamma dt (s + e) exactly. (u below uses the D^ of before the update,
-     * as the float reference does.) Both elements clamped to [-2^62, 2^62): one event. */
-    if (cfg->gdt_q24 != 0) {
-        const int32_t g = cfg->gdt_q24;
-        int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
-        int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
-        int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
-        int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
-        int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
-        if (d_out(n_lo) | d_out(n_hi)) { /* rare */
-            count_event(&ev[AFSMC_SAT_DHAT_ADAPT]);
-            n_lo = clamp_d(n_lo);
-            n_hi = clamp_d(n_hi);
-        }
-        dp[0] = n_lo;
-        dp[1] = n_hi;
-    }
-
     /* K = kq + |d^| in uN (< 2^32: no wrap), clamped to INT32_MAX: the sum, or all ones with
      * the sign bit flipped (a mask select, so that gcc does not learn the sign bit is clear:
      * it would then widen K sat as unsigned x signed, a 64x64 multiply) */
     {
         uint32_t kr = kq + fx_abs_u32(dhat);
         uint32_t m = 0u - (kr >> 31);
-        if (m != 0u) {
+        if (AFSMC_RARE(m != 0u)) {
             count_event(&ev[AFSMC_SAT_K]);
         }
         k_uN = (kr | m) ^ (m & 0x80000000u);
@@ -479,10 +487,10 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * (the 1/2 is in the limits and added before the final shift). */
     u30 = fx_s64(((uint64_t)f16 << 14) +
                  (uint64_t)(dq30 - fx_smul_p(sat, fx_s32(k_uN))));
-    if (u30 >= cfg->thrust_hi_f30) {         /* round(u) > limit */
+    if (AFSMC_RARE(u30 >= cfg->thrust_hi_f30)) {         /* round(u) > limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = cfg->thrust_limit_uN;
-    } else if (u30 < cfg->thrust_lo_f30) {   /* round(u) < -limit */
+    } else if (AFSMC_RARE(u30 < cfg->thrust_lo_f30)) {   /* round(u) < -limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = -cfg->thrust_limit_uN;
     } else {
