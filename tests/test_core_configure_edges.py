@@ -155,7 +155,8 @@ def test_derived_constants_are_the_documented_formulas(p):
     assert list(c.centres_q8) == [x * 16 for x in p.centres_q4]
     for r in range(6):
         d = (p.centres_q4[r + 1] - p.centres_q4[r]) * 16
-        assert (c.cell[r].inv, c.cell[r].sh, c.cell[r].k) == ratio(d), r
+        assert (c.cell[r].lo_q8, c.cell[r].width_q8) == (p.centres_q4[r] * 16, d), r
+        assert (c.cell[r].inv, 31 - c.cell[r].k, c.cell[r].k) == ratio(d), r
 
 
 def test_a_refused_configuration_leaves_the_config_untouched():

@@ -158,8 +158,13 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
         /* width in (0, 2^32): the unsigned difference is exact */
-        ratio_constants((uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r],
-                        &cfg->cell[r]);
+        afsmc_ratio_t rc;
+        uint32_t width = (uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r];
+        ratio_constants(width, &rc);
+        cfg->cell[r].lo_q8 = cfg->centres_q8[r];
+        cfg->cell[r].width_q8 = width;
+        cfg->cell[r].inv = rc.inv;
+        cfg->cell[r].k = rc.k; /* rc.sh = 31 - rc.k */
     }
     /* The drag clamps' bounds on |z'| (see afsmc_config_t): c^ z'|z'| clamps at z' >= 0 when
      * the product reaches 2^47 (to 2^47 - 1), at z' < 0 when it exceeds 2^47 (to -2^47: at
@@ -208,9 +213,10 @@ static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, in
                              int32_t *w)
 {
     const int32_t *c = cfg->centres_q8;
+    const afsmc_cell_t *cl;
     int r;
     uint32_t x, width, m;
-    int32_t wf, lo, hi;
+    int32_t wf, lo;
     if (s >= c[3]) {
         if (s >= c[5]) {
             r = 5;
@@ -222,19 +228,20 @@ static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, in
     } else {
         r = 0;
     }
-    lo = c[r];
-    hi = c[r + 1];
+    cl = &cfg->cell[r];
+    lo = cl->lo_q8;
+    width = cl->width_q8;
     /* c[r] <= s < c[r+1] except on the shoulders (s < c[0] with r = 0, s >= c[6] with
      * r = 5); since e >= 0, the exact s + e / 2^16 lies in the same cell as s. x = s - c[r]
      * is exact in uint32 when s >= c[r]; x and e are 0 below c[0], and x is clamped to the
      * width above c[6]: the shoulders give w = 0 and w = 1 exactly. */
-    width = (uint32_t)hi - (uint32_t)lo;
     m = 0u - (uint32_t)(s >= lo);
     x = ((uint32_t)s - (uint32_t)lo) & m;
     x = x < width ? x : width;
-    /* the ratio of the whole position (x and the fraction e); the minimum with 2^30 takes
-     * the right shoulder (x = width, e > 0) */
-    wf = (int32_t)ratio_q30(x, ((uint32_t)e << 15) & m, &cfg->cell[r]);
+    /* the ratio of the whole position (x and the fraction e), as ratio_q30 with sh = 31 - k;
+     * the minimum with 2^30 takes the right shoulder (x = width, e > 0) */
+    wf = (int32_t)(fx_umul((x << (31u - cl->k)) + ((((uint32_t)e << 15) & m) >> cl->k), cl->inv) >>
+                   32);
     *w = wf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : wf;
     *index = r;
 }

@@ -99,6 +99,16 @@ typedef struct {
     uint32_t k;
 } afsmc_ratio_t;
 
+/* One cell of the partition, c[r] <= s < c[r+1]: its lower centre and width (um/s Q8) and the
+ * ratio constants of x / width (afsmc_ratio_t's inv and k; its shift sh is 31 - k). 16 bytes,
+ * so that the step addresses a cell with one shift of its index. */
+typedef struct {
+    int32_t lo_q8;                 /* c[r], um/s Q8 */
+    uint32_t width_q8;             /* c[r+1] - c[r], um/s Q8, in (0, 2^32) */
+    uint32_t inv;                  /* ceil(2^(31+b) / width), width in [2^b, 2^(b+1)) */
+    uint32_t k;                    /* b */
+} afsmc_cell_t;
+
 /* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque).
  * The one_* words are constants the step multiplies by, kept here so that the compiler emits
  * one multiply-accumulate instead of a 64-bit shift-and-add sequence. */
@@ -120,7 +130,7 @@ typedef struct {
     uint32_t phi_q8;               /* phi, um/s Q8 */
     afsmc_ratio_t phi;             /* x / phi */
     int32_t centres_q8[AFSMC_NSETS]; /* um/s Q8 */
-    afsmc_ratio_t cell[AFSMC_NSETS - 1]; /* x / (c[r+1] - c[r]) */
+    afsmc_cell_t cell[AFSMC_NSETS - 1]; /* cell r: c[r], its width, x / (c[r+1] - c[r]) */
     uint32_t drag_free_av_um_s;    /* |z'| below this: no drag clamp acts (um/s, <= 2^31 + 1) */
     uint32_t drag_hat_pos_av_um_s; /* c^ z'|z'| clamped from this |z'| on for z' >= 0 (um/s) */
     uint32_t drag_hat_neg_av_um_s; /* likewise for z' < 0 (um/s) */

@@ -54,6 +54,10 @@ class Ratio(ctypes.Structure):
     _fields_ = [("inv", u32), ("sh", u32), ("k", u32)]
 
 
+class Cell(ctypes.Structure):
+    _fields_ = [("lo_q8", i32), ("width_q8", u32), ("inv", u32), ("k", u32)]
+
+
 class Config(ctypes.Structure):
     _fields_ = [("lambda_q24", i32), ("one_q24", i32), ("one_q16", i32),
                 ("mass_hat_q16", i32), ("neg_m_lambda_q16", i32),
@@ -61,7 +65,7 @@ class Config(ctypes.Structure):
                 ("drag_bound_q36", u32), ("thrust_limit_uN", i32), ("k0r_f16", i64),
                 ("thrust_hi_f30", i64), ("thrust_lo_f30", i64),
                 ("gdt_q24", i32), ("phi_q8", u32), ("phi", Ratio),
-                ("centres_q8", i32 * NSETS), ("cell", Ratio * (NSETS - 1)),
+                ("centres_q8", i32 * NSETS), ("cell", Cell * (NSETS - 1)),
                 ("drag_free_av_um_s", u32),
                 ("drag_hat_pos_av_um_s", u32), ("drag_hat_neg_av_um_s", u32),
                 ("drag_bound_av_um_s", u32)]
