@@ -148,8 +148,9 @@ def test_derived_constants_are_the_documented_formulas(p):
     assert c.k0r_f16 == k0 + 0x8000
     assert c.gdt_q24 == rnd(p.gamma_q16 * p.period_us * 256, 10**6)
     assert c.thrust_limit_uN == p.thrust_limit_uN
-    assert c.thrust_hi_f30 == p.thrust_limit_uN * (1 << 30) + (1 << 29)
-    assert c.thrust_lo_f30 == -c.thrust_hi_f30
+    # the limits on u + 1/2 uN (the step's sum carries the rounding half)
+    assert c.thrust_hi_f30 == (p.thrust_limit_uN + 1) * (1 << 30)
+    assert c.thrust_lo_f30 == -p.thrust_limit_uN * (1 << 30)
     assert c.phi_q8 == p.phi_q4 * 16
     assert (c.phi.inv, c.phi.sh, c.phi.k) == ratio(p.phi_q4 * 16)
     assert list(c.centres_q8) == [x * 16 for x in p.centres_q4]

@@ -145,10 +145,10 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     cfg->drag_hat_q36 = (uint32_t)p->drag_hat_q36;
     cfg->drag_bound_q36 = (uint32_t)p->drag_bound_q36;
     cfg->thrust_limit_uN = p->thrust_limit_uN;
-    /* round(u30 / 2^30) > L  <=>  u30 >= (L + 1/2) 2^30 ; round(u30 / 2^30) < -L  <=>
-     * u30 < (-L - 1/2) 2^30 (ties up) */
-    cfg->thrust_hi_f30 = (int64_t)p->thrust_limit_uN * ((int64_t)1 << 30) + ((int64_t)1 << 29);
-    cfg->thrust_lo_f30 = -cfg->thrust_hi_f30;
+    /* on u30h = u30 + 2^29 (the step's sum with the rounding half in it): round(u30 / 2^30)
+     * = floor(u30h / 2^30) > L  <=>  u30h >= (L + 1) 2^30 ; < -L  <=>  u30h < -L 2^30 */
+    cfg->thrust_hi_f30 = ((int64_t)p->thrust_limit_uN + 1) * ((int64_t)1 << 30);
+    cfg->thrust_lo_f30 = -(int64_t)p->thrust_limit_uN * ((int64_t)1 << 30);
     cfg->k0r_f16 = (int64_t)k0 + 0x8000;
     cfg->gdt_q24 = (int32_t)gdt;
     cfg->phi_q8 = (uint32_t)p->phi_q4 * Q4_TO_Q8;
@@ -359,7 +359,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     uint32_t *ev = st->sat_events;
     int32_t v, zdd, zt, ztd, s, e, idx, w, rlo, rhi, dhat, sat, u;
     uint32_t av, kq, k_uN;
-    int64_t acc, d_lo, d_hi, dq30, f16, u30, *dp;
+    int64_t acc, d_lo, d_hi, dq30h, f16, u30h, *dp;
     uint64_t k, kb;
 
     /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
@@ -409,8 +409,10 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     d_hi = dp[1];
     rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
     rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
-    dq30 = fx_lerp_q30(rlo, rhi, w); /* uN Q30, |.| <= 2^60 */
-    dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
+    /* d^ in uN Q30 plus the rounding half 2^29 (|.| <= 2^60 + 2^29): d^ in uN is its floor,
+     * and u below takes the half from it */
+    dq30h = fx_lerp_q30(rlo, rhi, w) + ((int64_t)1 << 29);
+    dhat = fx_shr_lo32(dq30h, 30u);                                /* uN */
     out->d_hat_uN = dhat;
     out->psi_index = idx;
     out->psi_w_q30 = w;
@@ -490,18 +492,19 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     }
 
     /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
-     * (drag + m^ a_r) 2^14 < 2^62, d^ < 2^60, K sat < 2^61: the sum fits int64. Rounded once
-     * (the 1/2 is in the limits and added before the final shift). */
-    u30 = fx_s64(((uint64_t)f16 << 14) +
-                 (uint64_t)(dq30 - fx_smul_p(sat, fx_s32(k_uN))));
-    if (AFSMC_RARE(u30 >= cfg->thrust_hi_f30)) {         /* round(u) > limit */
+     * (drag + m^ a_r) 2^14 < 2^62, d^ + 1/2 <= 2^60 + 2^29, K sat < 2^61: the sum fits int64.
+     * Rounded once: u30h carries the half (from dq30h), so round(u) = floor(u30h / 2^30) and
+     * the limits are on u30h (afsmc_configure). */
+    u30h = fx_s64(((uint64_t)f16 << 14) +
+                  (uint64_t)(dq30h - fx_smul_p(sat, fx_s32(k_uN))));
+    if (AFSMC_RARE(u30h >= cfg->thrust_hi_f30)) {        /* round(u) > limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = cfg->thrust_limit_uN;
-    } else if (AFSMC_RARE(u30 < cfg->thrust_lo_f30)) {   /* round(u) < -limit */
+    } else if (AFSMC_RARE(u30h < cfg->thrust_lo_f30)) {  /* round(u) < -limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = -cfg->thrust_limit_uN;
     } else {
-        u = fx_shr_lo32(u30 + ((int64_t)1 << 29), 30u);
+        u = fx_shr_lo32(u30h, 30u);
     }
 
     st->steps += 1u;

@@ -124,8 +124,8 @@ typedef struct {
     uint32_t drag_bound_q36;       /* varsigma */
     int32_t thrust_limit_uN;
     int64_t k0r_f16;               /* m^ mu eta + delta + 1/2 uN (rounding), uN Q16, < 2^47 */
-    int64_t thrust_hi_f30;         /* (limit + 1/2) uN Q30: round(u) > limit from here */
-    int64_t thrust_lo_f30;         /* (-limit - 1/2) uN Q30: round(u) < -limit below this */
+    int64_t thrust_hi_f30;         /* (limit + 1) uN Q30: round(u) > limit from here, on u + 1/2 */
+    int64_t thrust_lo_f30;         /* -limit uN Q30: round(u) < -limit below this, on u + 1/2 */
     int32_t gdt_q24;               /* gamma * dt, uN/(um/s) Q24 */
     uint32_t phi_q8;               /* phi, um/s Q8 */
     afsmc_ratio_t phi;             /* x / phi */
