@@ -496,7 +496,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * Rounded once: u30h carries the half (from dq30h), so round(u) = floor(u30h / 2^30) and
      * the limits are on u30h (afsmc_configure). */
     u30h = fx_s64(((uint64_t)f16 << 14) +
-                  (uint64_t)(dq30h - fx_smul_p(sat, fx_s32(k_uN))));
+                  (uint64_t)(dq30h + fx_smul_p(-sat, fx_s32(k_uN)))); /* -sat: |.| <= 2^30 */
     if (AFSMC_RARE(u30h >= cfg->thrust_hi_f30)) {        /* round(u) > limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = cfg->thrust_limit_uN;
