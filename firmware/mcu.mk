@@ -27,7 +27,11 @@ MCU_LDS_cortex-m4 := mem_mps2.ld
 
 MCU_WARN := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wundef \
             -Wdouble-promotion -Wcast-align -Werror
-MCU_OPT ?= -O2
+# -fno-schedule-insns: gcc's first scheduling pass (before register allocation, on by default
+# for ARM at -O2) lengthens live ranges and costs spills in afsmc_step on ARMv7-M: without it
+# M4 250.7 -> 242.8, M3 257.4 -> 242.8 instructions a step (mean; max 325 -> 315, 329 -> 315),
+# flash -60 B; M0+ unchanged (ARMv6-M does not run that pass). See RANGES.md, cost.
+MCU_OPT ?= -O2 -fno-schedule-insns
 MCU_CFLAGS := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns \
               $(MCU_OPT) -g -ffunction-sections -fdata-sections -fstack-usage $(MCU_WARN) \
               -Ifirmware/include -I$(MCU_DIR)

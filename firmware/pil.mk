@@ -28,8 +28,8 @@ PIL_LDS_cortex-m4 := mem_mps2.ld
 PIL_LDS_cortex-m3 := mem_mps2.ld
 PIL_LDS_cortex-m0plus := mem_microbit.ld
 
-# The core at the optimisation `make bench-mcu` measures (-O2), the rest for size (-Os).
-PIL_CORE_OPT ?= -O2
+# The core at the optimisation `make bench-mcu` measures (mcu.mk's MCU_OPT), the rest for size (-Os).
+PIL_CORE_OPT ?= -O2 -fno-schedule-insns
 PIL_OPT ?= -Os
 PIL_COMMON := -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns -g \
               -ffunction-sections -fdata-sections -fstack-usage \
