@@ -378,8 +378,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
             count_event(&ev[AFSMC_SAT_S]);
             s = fx_s32((hi >> 31) + 0x7fffffffu);
             e = 0;
-            /* round(s / 16) on s + 2^31 (unsigned, no overflow), ties up */
-            out->s_q4 = fx_s32(((((uint32_t)s ^ 0x80000000u) >> 3) + 1u) >> 1) - 0x8000000;
+            /* round(s / 16), ties up: 2^27 for INT32_MAX (2^27 - 1/16 rounds up), -2^27 for
+             * INT32_MIN (exact) */
+            out->s_q4 = fx_s32(0x8000000u - ((hi >> 31) << 28));
         } else {
             s = fx_shr_lo32(acc, 16u);
             e = (int32_t)(fx_lo32(acc) & 0xffffu);
