@@ -176,6 +176,9 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     cfg->drag_free_av_um_s = cfg->drag_hat_pos_av_um_s < cfg->drag_bound_av_um_s
                                  ? cfg->drag_hat_pos_av_um_s
                                  : cfg->drag_bound_av_um_s;
+    cfg->drag_free_neg_av_um_s = cfg->drag_hat_neg_av_um_s < cfg->drag_bound_av_um_s
+                                     ? cfg->drag_hat_neg_av_um_s
+                                     : cfg->drag_bound_av_um_s;
     return AFSMC_OK;
 }
 
@@ -462,7 +465,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
             f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
         }
         kb = tb != 0u ? (uint64_t)F16_LIM - 1u : fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
-        if ((th | tb) != 0u) {
+        /* th | tb: for z' >= 0 always (|z'| >= drag_free_av_um_s, the smaller bound), for
+         * z' < 0 from drag_free_neg_av_um_s on */
+        if (v >= 0 || av >= cfg->drag_free_neg_av_um_s) {
             count_event(&ev[AFSMC_SAT_DRAG]);
         }
     }

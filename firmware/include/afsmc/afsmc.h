@@ -135,6 +135,7 @@ typedef struct {
     uint32_t drag_hat_pos_av_um_s; /* c^ z'|z'| clamped from this |z'| on for z' >= 0 (um/s) */
     uint32_t drag_hat_neg_av_um_s; /* likewise for z' < 0 (um/s) */
     uint32_t drag_bound_av_um_s;   /* varsigma z'^2 clamped from this |z'| on (um/s) */
+    uint32_t drag_free_neg_av_um_s; /* for z' < 0, a drag clamp acts from this |z'| on (um/s) */
 } afsmc_config_t;
 
 /* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX). */

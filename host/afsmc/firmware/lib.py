@@ -68,7 +68,7 @@ class Config(ctypes.Structure):
                 ("centres_q8", i32 * NSETS), ("cell", Cell * (NSETS - 1)),
                 ("drag_free_av_um_s", u32),
                 ("drag_hat_pos_av_um_s", u32), ("drag_hat_neg_av_um_s", u32),
-                ("drag_bound_av_um_s", u32)]
+                ("drag_bound_av_um_s", u32), ("drag_free_neg_av_um_s", u32)]
 
 
 class State(ctypes.Structure):
