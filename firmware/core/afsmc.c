@@ -448,7 +448,8 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     f16 = fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16);
     if (AFSMC_RARE(f16_out(f16))) {
         count_event(&ev[AFSMC_SAT_AR]);
-        f16 = f16 < 0 ? -F16_LIM : F16_LIM - 1;
+        /* -2^47 if f16 < 0, else 2^47 - 1: the word 2^47 - 1 less (2^48 - 1) on the sign */
+        f16 = fx_s64((uint64_t)(F16_LIM - 1) - ((uint64_t)0xffffffffffffu & (0u - ((uint64_t)f16 >> 63))));
     }
     /* + c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z', clamped to +-2^47; and varsigma
      * z'^2 (uN Q16, for K), likewise. Below drag_free_av_um_s (afsmc_configure: the smallest
