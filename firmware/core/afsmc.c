@@ -295,7 +295,8 @@ static inline int d_out(int64_t x)
 static inline int64_t clamp_d(int64_t x)
 {
     if (d_out(x)) {
-        return x < 0 ? -D_LIM : D_LIM - 1;
+        /* -2^62 if x < 0, else 2^62 - 1: the word 2^62 - 1 less (2^63 - 1) on the sign */
+        return fx_s64((uint64_t)(D_LIM - 1) - ((uint64_t)INT64_MAX & (0u - ((uint64_t)x >> 63))));
     }
     return x;
 }
