@@ -385,26 +385,28 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
             /* round(s / 16), ties up: 2^27 for INT32_MAX (2^27 - 1/16 rounds up), -2^27 for
              * INT32_MIN (exact) */
             out->s_q4 = fx_s32(0x8000000u - ((hi >> 31) << 28));
+            /* sat(s / phi) = sign(s): |s| >= 2^31 - 1 > phi (phi_q8 <= 2^31 - 16), e = 0, and
+             * the ratio of phi itself is exactly 2^30 */
+            sat = fx_s32(0x40000000u - ((hi >> 31) << 31));
         } else {
             s = fx_shr_lo32(acc, 16u);
             e = (int32_t)(fx_lo32(acc) & 0xffffu);
             /* s in um/s Q4: round((s + e / 2^16) / 16), ties up: floor((acc + 2^19) / 2^20),
              * which fits int32 (|acc| < 2^47) */
             out->s_q4 = fx_shr_lo32(acc + ((int64_t)1 << 19), 20u);
+            /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e /
+             * 2^16| is split the same way (as, ea: floor and fraction; for s < 0, as = -s -
+             * (e != 0), ea = -e mod 2^16), both in the ratio as in the partition, the
+             * magnitude capped at 2^30 */
+            {
+                uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
+                uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
+                uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
+                int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, ea << 15, &cfg->phi);
+                sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
+                sat = fx_s32(((uint32_t)sf ^ neg) - neg);
+            }
         }
-    }
-
-    /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
-     * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
-     * ea = -e mod 2^16), both in the ratio as in the partition, the magnitude capped at
-     * 2^30 */
-    {
-        uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
-        uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
-        uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
-        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, ea << 15, &cfg->phi);
-        sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
-        sat = fx_s32(((uint32_t)sf ^ neg) - neg);
     }
 
     /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
