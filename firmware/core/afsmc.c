@@ -23,6 +23,14 @@
 #define Q4_TO_Q8 16
 #define BIT(id) ((uint32_t)1 << (unsigned)(id))
 
+/* AFSMC_RARE(c): c, marked as rarely true for the compiler's block layout and register
+ * allocation (a clamp's branch); no effect on the value. */
+#if defined(__GNUC__)
+#define AFSMC_RARE(c) __builtin_expect((c) != 0, 0)
+#else
+#define AFSMC_RARE(c) ((c) != 0)
+#endif
+
 /* The step's partition search is written out for seven sets. */
 typedef char afsmc_nsets_is_7_[(AFSMC_NSETS == 7) ? 1 : -1];
 
@@ -49,7 +57,7 @@ static uint64_t mul_round(int32_t a, int32_t b, unsigned n)
     return ((uint64_t)(uint32_t)a * (uint32_t)b + ((uint64_t)1 << (n - 1u))) >> n;
 }
 
-static uint32_t drag_free_bound(uint32_t c_q36, uint32_t vs_q36);
+static uint32_t drag_bound_av(uint32_t c_q36, uint64_t lim_f16);
 
 afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
 {
@@ -137,10 +145,10 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     cfg->drag_hat_q36 = (uint32_t)p->drag_hat_q36;
     cfg->drag_bound_q36 = (uint32_t)p->drag_bound_q36;
     cfg->thrust_limit_uN = p->thrust_limit_uN;
-    /* round(u30 / 2^30) > L  <=>  u30 >= (L + 1/2) 2^30 ; round(u30 / 2^30) < -L  <=>
-     * u30 < (-L - 1/2) 2^30 (ties up) */
-    cfg->thrust_hi_f30 = (int64_t)p->thrust_limit_uN * ((int64_t)1 << 30) + ((int64_t)1 << 29);
-    cfg->thrust_lo_f30 = -cfg->thrust_hi_f30;
+    /* on u30h = u30 + 2^29 (the step's sum with the rounding half in it): round(u30 / 2^30)
+     * = floor(u30h / 2^30) > L  <=>  u30h >= (L + 1) 2^30 ; < -L  <=>  u30h < -L 2^30 */
+    cfg->thrust_hi_f30 = ((int64_t)p->thrust_limit_uN + 1) * ((int64_t)1 << 30);
+    cfg->thrust_lo_f30 = -(int64_t)p->thrust_limit_uN * ((int64_t)1 << 30);
     cfg->k0r_f16 = (int64_t)k0 + 0x8000;
     cfg->gdt_q24 = (int32_t)gdt;
     cfg->phi_q8 = (uint32_t)p->phi_q4 * Q4_TO_Q8;
@@ -150,10 +158,27 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     }
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
         /* width in (0, 2^32): the unsigned difference is exact */
-        ratio_constants((uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r],
-                        &cfg->cell[r]);
+        afsmc_ratio_t rc;
+        uint32_t width = (uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r];
+        ratio_constants(width, &rc);
+        cfg->cell[r].lo_q8 = cfg->centres_q8[r];
+        cfg->cell[r].width_q8 = width;
+        cfg->cell[r].inv = rc.inv;
+        cfg->cell[r].k = rc.k; /* rc.sh = 31 - rc.k */
     }
-    cfg->drag_free_av_um_s = drag_free_bound(cfg->drag_hat_q36, cfg->drag_bound_q36);
+    /* The drag clamps' bounds on |z'| (see afsmc_config_t): c^ z'|z'| clamps at z' >= 0 when
+     * the product reaches 2^47 (to 2^47 - 1), at z' < 0 when it exceeds 2^47 (to -2^47: at
+     * exactly 2^47 the word is the bound itself, no clamp); varsigma z'^2 when it reaches
+     * 2^47. */
+    cfg->drag_hat_pos_av_um_s = drag_bound_av(cfg->drag_hat_q36, (uint64_t)F16_LIM - 1u);
+    cfg->drag_hat_neg_av_um_s = drag_bound_av(cfg->drag_hat_q36, (uint64_t)F16_LIM);
+    cfg->drag_bound_av_um_s = drag_bound_av(cfg->drag_bound_q36, (uint64_t)F16_LIM - 1u);
+    cfg->drag_free_av_um_s = cfg->drag_hat_pos_av_um_s < cfg->drag_bound_av_um_s
+                                 ? cfg->drag_hat_pos_av_um_s
+                                 : cfg->drag_bound_av_um_s;
+    cfg->drag_free_neg_av_um_s = cfg->drag_hat_neg_av_um_s < cfg->drag_bound_av_um_s
+                                     ? cfg->drag_hat_neg_av_um_s
+                                     : cfg->drag_bound_av_um_s;
     return AFSMC_OK;
 }
 
@@ -191,9 +216,10 @@ static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, in
                              int32_t *w)
 {
     const int32_t *c = cfg->centres_q8;
+    const afsmc_cell_t *cl;
     int r;
     uint32_t x, width, m;
-    int32_t wf, lo, hi;
+    int32_t wf, lo;
     if (s >= c[3]) {
         if (s >= c[5]) {
             r = 5;
@@ -205,19 +231,20 @@ static inline void partition(const afsmc_config_t *cfg, int32_t s, int32_t e, in
     } else {
         r = 0;
     }
-    lo = c[r];
-    hi = c[r + 1];
+    cl = &cfg->cell[r];
+    lo = cl->lo_q8;
+    width = cl->width_q8;
     /* c[r] <= s < c[r+1] except on the shoulders (s < c[0] with r = 0, s >= c[6] with
      * r = 5); since e >= 0, the exact s + e / 2^16 lies in the same cell as s. x = s - c[r]
      * is exact in uint32 when s >= c[r]; x and e are 0 below c[0], and x is clamped to the
      * width above c[6]: the shoulders give w = 0 and w = 1 exactly. */
-    width = (uint32_t)hi - (uint32_t)lo;
     m = 0u - (uint32_t)(s >= lo);
     x = ((uint32_t)s - (uint32_t)lo) & m;
     x = x < width ? x : width;
-    /* the ratio of the whole position (x and the fraction e); the minimum with 2^30 takes
-     * the right shoulder (x = width, e > 0) */
-    wf = (int32_t)ratio_q30(x, ((uint32_t)e << 15) & m, &cfg->cell[r]);
+    /* the ratio of the whole position (x and the fraction e), as ratio_q30 with sh = 31 - k;
+     * the minimum with 2^30 takes the right shoulder (x = width, e > 0) */
+    wf = (int32_t)(fx_umul((x << (31u - cl->k)) + ((((uint32_t)e << 15) & m) >> cl->k), cl->inv) >>
+                   32);
     *w = wf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : wf;
     *index = r;
 }
@@ -245,7 +272,7 @@ static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *ev)
 {
     int64_t d = (int64_t)a - b;
     uint32_t r = fx_lo32(d);
-    if ((uint32_t)fx_hi32(d) + (r >> 31) != 0u) { /* d outside int32 */
+    if (AFSMC_RARE((uint32_t)fx_hi32(d) + (r >> 31) != 0u)) { /* d outside int32 */
         count_event(ev);
         r = ((uint32_t)a >> 31) + 0x7fffffffu; /* INT32_MIN if a < 0, else INT32_MAX */
     }
@@ -258,16 +285,6 @@ static inline int f16_out(int64_t x)
     return (uint32_t)fx_hi32(x) + 0x8000u > 0xffffu;
 }
 
-/* x (uN Q16) clamped to [-2^47, 2^47) (sets *fl when clamped). */
-static inline int64_t clamp_f16(int64_t x, uint32_t *fl)
-{
-    if (f16_out(x)) {
-        *fl = 1u;
-        return x < 0 ? -F16_LIM : F16_LIM - 1;
-    }
-    return x;
-}
-
 /* D^ (uN Q32) outside [-2^62, 2^62). */
 static inline int d_out(int64_t x)
 {
@@ -278,7 +295,8 @@ static inline int d_out(int64_t x)
 static inline int64_t clamp_d(int64_t x)
 {
     if (d_out(x)) {
-        return x < 0 ? -D_LIM : D_LIM - 1;
+        /* -2^62 if x < 0, else 2^62 - 1: the word 2^62 - 1 less (2^63 - 1) on the sign */
+        return fx_s64((uint64_t)(D_LIM - 1) - ((uint64_t)INT64_MAX & (0u - ((uint64_t)x >> 63))));
     }
     return x;
 }
@@ -304,28 +322,26 @@ static inline uint32_t coef_q16_free(uint32_t k, uint32_t a)
     return (uint32_t)((fx_umul(k, a) + 0x80000u) >> 20);
 }
 
-/* Whether any drag clamp of the step acts at |z'| = a for z' = a >= 0: coef_q16's (c a +
- * 2^19 >= 2^51) or the product's (coef a >= 2^47), for c^ and for varsigma. For z' = -a the
- * product clamps only beyond -2^47 (coef a > 2^47), so a clamp at -a is one at +a too. The
- * predicate is nondecreasing in a (coef_q16 is, and so is coef a). */
-static int drag_clamps_at(uint32_t c_q36, uint32_t vs_q36, uint32_t a)
+/* c |z'| |z'| as the step forms it at |z'| = a (um/s): coef_q16 (clamped to INT32_MAX) times
+ * a, uN Q16, exact (< 2^63). Nondecreasing in a (coef_q16 is, and so is a). */
+static uint64_t drag_product(uint32_t c_q36, uint32_t a)
 {
     uint32_t fl = 0u;
-    uint64_t ph = fx_umul(coef_q16(c_q36, a, &fl), a);
-    uint64_t pb = fx_umul(coef_q16(vs_q36, a, &fl), a);
-    return fl != 0u || (ph >> 47) != 0u || (pb >> 47) != 0u;
+    return fx_umul(coef_q16(c_q36, a, &fl), a);
 }
 
-/* The smallest |z'| (um/s, in [0, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN|) at which a
- * drag clamp acts, by bisection on the step's own formulas (32 steps, configure time):
- * below it the step computes the drag terms without their clamps (the same words). */
-static uint32_t drag_free_bound(uint32_t c_q36, uint32_t vs_q36)
+/* The smallest |z'| (um/s, in [1, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN|) at which
+ * drag_product(c_q36, .) exceeds lim_f16, by bisection on the step's own formula (32 steps,
+ * configure time; the product is nondecreasing in |z'| and 0 at 0, and lim_f16 >= 0). A
+ * clamp of the coefficient implies one of the product (coef_q16 >= 2^31 needs |z'| >= 2^20,
+ * and then the product is above 2^50), so the product's bound is every clamp's. */
+static uint32_t drag_bound_av(uint32_t c_q36, uint64_t lim_f16)
 {
-    uint32_t lo = 0u;           /* no clamp at 0 (both coefficients round to 0) */
+    uint32_t lo = 0u;
     uint32_t hi = 0x80000001u;  /* beyond |z'| <= 2^31: taken as clamping */
     while (hi - lo > 1u) {
         uint32_t mid = lo + ((hi - lo) >> 1);
-        if (drag_clamps_at(c_q36, vs_q36, mid)) {
+        if (drag_product(c_q36, mid) > lim_f16) {
             hi = mid;
         } else {
             lo = mid;
@@ -347,16 +363,13 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     uint32_t *ev = st->sat_events;
     int32_t v, zdd, zt, ztd, s, e, idx, w, rlo, rhi, dhat, sat, u;
     uint32_t av, kq, k_uN;
-    int64_t acc, d_lo, d_hi, dq30, f16, u30, *dp;
+    int64_t acc, d_lo, d_hi, dq30h, f16, u30h, *dp;
     uint64_t k, kb;
 
     /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
-    v = in->velocity_um_s;
-    zdd = in->z_d_ddot_um_s2;
-    av = fx_abs_u32(v);
     /* z~ (um), z~' (um/s), saturated to int32 */
     zt = sub_sat32(in->depth_um, in->z_d_um, &ev[AFSMC_SAT_ZTILDE]);
-    ztd = sub_sat32(v, in->z_d_dot_um_s, &ev[AFSMC_SAT_ZTILDE_DOT]);
+    ztd = sub_sat32(in->velocity_um_s, in->z_d_dot_um_s, &ev[AFSMC_SAT_ZTILDE_DOT]);
 
     /* s = z~' + lambda z~: exact in um/s Q24 (|.| < 2^63), split as s (um/s Q8, the floor,
      * clamped to int32) and e (the dropped fraction, um/s Q24 in [0, 2^16), 0 when clamped):
@@ -365,38 +378,100 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     acc = fx_smul_p(zt, cfg->lambda_q24) + fx_smul_pow2(ztd, cfg->one_q24, 24u); /* one_q24 = 2^24 */
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
-        if (hi + 0x8000u > 0xffffu) { /* s outside int32: INT32_MIN if acc < 0, else INT32_MAX */
+        if (AFSMC_RARE(hi + 0x8000u > 0xffffu)) { /* s outside int32: INT32_MIN if acc < 0, else INT32_MAX */
             count_event(&ev[AFSMC_SAT_S]);
             s = fx_s32((hi >> 31) + 0x7fffffffu);
             e = 0;
-            /* round(s / 16) on s + 2^31 (unsigned, no overflow), ties up */
-            out->s_q4 = fx_s32(((((uint32_t)s ^ 0x80000000u) >> 3) + 1u) >> 1) - 0x8000000;
+            /* round(s / 16), ties up: 2^27 for INT32_MAX (2^27 - 1/16 rounds up), -2^27 for
+             * INT32_MIN (exact) */
+            out->s_q4 = fx_s32(0x8000000u - ((hi >> 31) << 28));
+            /* sat(s / phi) = sign(s): |s| >= 2^31 - 1 > phi (phi_q8 <= 2^31 - 16), e = 0, and
+             * the ratio of phi itself is exactly 2^30 */
+            sat = fx_s32(0x40000000u - ((hi >> 31) << 31));
         } else {
             s = fx_shr_lo32(acc, 16u);
             e = (int32_t)(fx_lo32(acc) & 0xffffu);
             /* s in um/s Q4: round((s + e / 2^16) / 16), ties up: floor((acc + 2^19) / 2^20),
              * which fits int32 (|acc| < 2^47) */
             out->s_q4 = fx_shr_lo32(acc + ((int64_t)1 << 19), 20u);
+            /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e /
+             * 2^16| is split the same way (as, ea: floor and fraction; for s < 0, as = -s -
+             * (e != 0), ea = -e mod 2^16), both in the ratio as in the partition, the
+             * magnitude capped at 2^30 */
+            {
+                uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
+                uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
+                uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
+                int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, ea << 15, &cfg->phi);
+                sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
+                sat = fx_s32(((uint32_t)sf ^ neg) - neg);
+            }
         }
     }
 
+    /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
+    partition(cfg, s, e, &idx, &w);
+    dp = &st->d_hat_q32[idx];
+    d_lo = dp[0];
+    d_hi = dp[1];
+    rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
+    rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
+    /* d^ in uN Q30 plus the rounding half 2^29 (|.| <= 2^60 + 2^29): d^ in uN is its floor,
+     * and u below takes the half from it */
+    dq30h = fx_lerp_q30(rlo, rhi, w) + ((int64_t)1 << 29);
+    dhat = fx_shr_lo32(dq30h, 30u);                                /* uN */
+    out->d_hat_uN = dhat;
+    out->psi_index = idx;
+    out->psi_w_q30 = w;
+
+    /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
+     * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
+     * increments sum to gamma dt (s + e) exactly. (u below uses the D^ of before the update,
+     * as the float reference does.) Both elements clamped to [-2^62, 2^62): one event. */
+    if (cfg->gdt_q24 != 0) {
+        const int32_t g = cfg->gdt_q24;
+        int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
+        int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
+        int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
+        int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
+        int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
+        if (AFSMC_RARE(d_out(n_lo) | d_out(n_hi))) { /* rare */
+            count_event(&ev[AFSMC_SAT_DHAT_ADAPT]);
+            n_lo = clamp_d(n_lo);
+            n_hi = clamp_d(n_hi);
+        }
+        dp[0] = n_lo;
+        dp[1] = n_hi;
+    }
+
     /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
+    v = in->velocity_um_s;
+    zdd = in->z_d_ddot_um_s2;
+    av = fx_abs_u32(v);
     f16 = fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16);
-    if (f16_out(f16)) {
+    if (AFSMC_RARE(f16_out(f16))) {
         count_event(&ev[AFSMC_SAT_AR]);
-        f16 = f16 < 0 ? -F16_LIM : F16_LIM - 1;
+        /* -2^47 if f16 < 0, else 2^47 - 1: the word 2^47 - 1 less (2^48 - 1) on the sign */
+        f16 = fx_s64((uint64_t)(F16_LIM - 1) - ((uint64_t)0xffffffffffffu & (0u - ((uint64_t)f16 >> 63))));
     }
     /* + c^ z'|z'| (uN Q16): c^ |z'| in uN s/um Q16 times z', clamped to +-2^47; and varsigma
      * z'^2 (uN Q16, for K), likewise. Below drag_free_av_um_s (afsmc_configure: the smallest
      * |z'| at which any of the four clamps acts) none can act and the step skips them. */
-    if (av < cfg->drag_free_av_um_s) {
+    if (!AFSMC_RARE(av >= cfg->drag_free_av_um_s)) {
         f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
         kb = fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
-    } else { /* rare */
-        uint32_t dfl = 0u;
-        f16 += clamp_f16(fx_smul_p(v, fx_s32(coef_q16(cfg->drag_hat_q36, av, &dfl))), &dfl);
-        kb = (uint64_t)clamp_f16((int64_t)fx_umul(coef_q16(cfg->drag_bound_q36, av, &dfl), av), &dfl);
-        if (dfl != 0u) {
+    } else { /* rare: at or above one of the clamps' bounds (afsmc_configure) */
+        uint32_t th = av >= (v < 0 ? cfg->drag_hat_neg_av_um_s : cfg->drag_hat_pos_av_um_s);
+        uint32_t tb = av >= cfg->drag_bound_av_um_s;
+        if (th != 0u) { /* c^ z'|z'| clamped: -2^47 below, 2^47 - 1 above */
+            f16 += v < 0 ? -F16_LIM : F16_LIM - 1;
+        } else {
+            f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
+        }
+        kb = tb != 0u ? (uint64_t)F16_LIM - 1u : fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
+        /* th | tb: for z' >= 0 always (|z'| >= drag_free_av_um_s, the smaller bound), for
+         * z' < 0 from drag_free_neg_av_um_s on */
+        if (v >= 0 || av >= cfg->drag_free_neg_av_um_s) {
             count_event(&ev[AFSMC_SAT_DRAG]);
         }
     }
@@ -414,77 +489,32 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     }
     kq = (k >> 47) != 0u ? 0x80000000u : (uint32_t)(k >> 16);
 
-    /* Psi and d^ = D^ . Psi = (1 - w) D_i + w D_{i+1}, from D^ rounded to int32 uN */
-    partition(cfg, s, e, &idx, &w);
-    dp = &st->d_hat_q32[idx];
-    d_lo = dp[0];
-    d_hi = dp[1];
-    rlo = fx_hi32(d_lo) + (int32_t)(fx_lo32(d_lo) >> 31); /* round(D / 2^32), |.| <= 2^30 */
-    rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
-    dq30 = fx_lerp_q30(rlo, rhi, w); /* uN Q30, |.| <= 2^60 */
-    dhat = fx_shr_lo32(dq30 + ((int64_t)1 << 29), 30u);          /* uN */
-    out->d_hat_uN = dhat;
-    out->psi_index = idx;
-    out->psi_w_q30 = w;
-
-    /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
-     * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
-     * increments sum to gamma dt (s + e) exactly. (u below uses the D^ of before the update,
-     * as the float reference does.) Both elements clamped to [-2^62, 2^62): one event. */
-    if (cfg->gdt_q24 != 0) {
-        const int32_t g = cfg->gdt_q24;
-        int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
-        int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
-        int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
-        int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
-        int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
-        if (d_out(n_lo) | d_out(n_hi)) { /* rare */
-            count_event(&ev[AFSMC_SAT_DHAT_ADAPT]);
-            n_lo = clamp_d(n_lo);
-            n_hi = clamp_d(n_hi);
-        }
-        dp[0] = n_lo;
-        dp[1] = n_hi;
-    }
-
-    /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e / 2^16|
-     * is split the same way (as, ea: floor and fraction; for s < 0, as = -s - (e != 0),
-     * ea = -e mod 2^16), both in the ratio as in the partition, the magnitude capped at
-     * 2^30 */
-    {
-        uint32_t neg = 0u - ((uint32_t)s >> 31);                           /* s < 0 */
-        uint32_t as = ((uint32_t)s ^ neg) + (neg & (uint32_t)(e == 0));
-        uint32_t ea = (((uint32_t)e ^ neg) - neg) & 0xffffu;
-        int32_t sf = (int32_t)ratio_q30(as < cfg->phi_q8 ? as : cfg->phi_q8, ea << 15, &cfg->phi);
-        sf = sf > AFSMC_ONE_Q30 ? AFSMC_ONE_Q30 : sf;
-        sat = fx_s32(((uint32_t)sf ^ neg) - neg);
-    }
-
     /* K = kq + |d^| in uN (< 2^32: no wrap), clamped to INT32_MAX: the sum, or all ones with
      * the sign bit flipped (a mask select, so that gcc does not learn the sign bit is clear:
      * it would then widen K sat as unsigned x signed, a 64x64 multiply) */
     {
         uint32_t kr = kq + fx_abs_u32(dhat);
         uint32_t m = 0u - (kr >> 31);
-        if (m != 0u) {
+        if (AFSMC_RARE(m != 0u)) {
             count_event(&ev[AFSMC_SAT_K]);
         }
         k_uN = (kr | m) ^ (m & 0x80000000u);
     }
 
     /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
-     * (drag + m^ a_r) 2^14 < 2^62, d^ < 2^60, K sat < 2^61: the sum fits int64. Rounded once
-     * (the 1/2 is in the limits and added before the final shift). */
-    u30 = fx_s64(((uint64_t)f16 << 14) +
-                 (uint64_t)(dq30 - fx_smul_p(sat, fx_s32(k_uN))));
-    if (u30 >= cfg->thrust_hi_f30) {         /* round(u) > limit */
+     * (drag + m^ a_r) 2^14 < 2^62, d^ + 1/2 <= 2^60 + 2^29, K sat < 2^61: the sum fits int64.
+     * Rounded once: u30h carries the half (from dq30h), so round(u) = floor(u30h / 2^30) and
+     * the limits are on u30h (afsmc_configure). */
+    u30h = fx_s64(((uint64_t)f16 << 14) +
+                  (uint64_t)(dq30h + fx_smul_p(-sat, fx_s32(k_uN)))); /* -sat: |.| <= 2^30 */
+    if (AFSMC_RARE(u30h >= cfg->thrust_hi_f30)) {        /* round(u) > limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = cfg->thrust_limit_uN;
-    } else if (u30 < cfg->thrust_lo_f30) {   /* round(u) < -limit */
+    } else if (AFSMC_RARE(u30h < cfg->thrust_lo_f30)) {  /* round(u) < -limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = -cfg->thrust_limit_uN;
     } else {
-        u = fx_shr_lo32(u30 + ((int64_t)1 << 29), 30u);
+        u = fx_shr_lo32(u30h, 30u);
     }
 
     st->steps += 1u;

@@ -99,6 +99,16 @@ typedef struct {
     uint32_t k;
 } afsmc_ratio_t;
 
+/* One cell of the partition, c[r] <= s < c[r+1]: its lower centre and width (um/s Q8) and the
+ * ratio constants of x / width (afsmc_ratio_t's inv and k; its shift sh is 31 - k). 16 bytes,
+ * so that the step addresses a cell with one shift of its index. */
+typedef struct {
+    int32_t lo_q8;                 /* c[r], um/s Q8 */
+    uint32_t width_q8;             /* c[r+1] - c[r], um/s Q8, in (0, 2^32) */
+    uint32_t inv;                  /* ceil(2^(31+b) / width), width in [2^b, 2^(b+1)) */
+    uint32_t k;                    /* b */
+} afsmc_cell_t;
+
 /* Validated parameters and derived constants (afsmc_configure fills it; treat as opaque).
  * The one_* words are constants the step multiplies by, kept here so that the compiler emits
  * one multiply-accumulate instead of a 64-bit shift-and-add sequence. */
@@ -114,14 +124,18 @@ typedef struct {
     uint32_t drag_bound_q36;       /* varsigma */
     int32_t thrust_limit_uN;
     int64_t k0r_f16;               /* m^ mu eta + delta + 1/2 uN (rounding), uN Q16, < 2^47 */
-    int64_t thrust_hi_f30;         /* (limit + 1/2) uN Q30: round(u) > limit from here */
-    int64_t thrust_lo_f30;         /* (-limit - 1/2) uN Q30: round(u) < -limit below this */
+    int64_t thrust_hi_f30;         /* (limit + 1) uN Q30: round(u) > limit from here, on u + 1/2 */
+    int64_t thrust_lo_f30;         /* -limit uN Q30: round(u) < -limit below this, on u + 1/2 */
     int32_t gdt_q24;               /* gamma * dt, uN/(um/s) Q24 */
     uint32_t phi_q8;               /* phi, um/s Q8 */
     afsmc_ratio_t phi;             /* x / phi */
     int32_t centres_q8[AFSMC_NSETS]; /* um/s Q8 */
-    afsmc_ratio_t cell[AFSMC_NSETS - 1]; /* x / (c[r+1] - c[r]) */
+    afsmc_cell_t cell[AFSMC_NSETS - 1]; /* cell r: c[r], its width, x / (c[r+1] - c[r]) */
     uint32_t drag_free_av_um_s;    /* |z'| below this: no drag clamp acts (um/s, <= 2^31 + 1) */
+    uint32_t drag_hat_pos_av_um_s; /* c^ z'|z'| clamped from this |z'| on for z' >= 0 (um/s) */
+    uint32_t drag_hat_neg_av_um_s; /* likewise for z' < 0 (um/s) */
+    uint32_t drag_bound_av_um_s;   /* varsigma z'^2 clamped from this |z'| on (um/s) */
+    uint32_t drag_free_neg_av_um_s; /* for z' < 0, a drag clamp acts from this |z'| on (um/s) */
 } afsmc_config_t;
 
 /* Saturation counters: one per variable that can saturate (events, saturating at UINT32_MAX). */
