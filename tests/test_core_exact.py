@@ -345,3 +345,20 @@ def test_counters_count_each_event_and_keep_counting():
         step(fx, depth=I32_MIN, zd=I32_MAX, vel=I32_MAX)
         only(fx, ztilde=n)
     assert fx.steps == 3
+
+
+def test_a_clamped_m_a_r_cancelled_by_the_opposite_drag_clamp_keeps_its_last_lsb():
+    """m^ a_r clamps at 2^47 - 1 (uN Q16) and c^ z'|z'| at -2^47: together -2^-16 uN, which
+    shows in the thrust word only when the rest of u sits exactly on a rounding half. With
+    m^ = 2 kg, z_d'' = INT32_MAX (m^ a_r about 4295 N) and z' = -2000 m/s (c^ = 2^-17 uN s^2/um^2:
+    drag far past its clamp), z_d' = z' + 512 um/s so that s = z~' = -512 um/s and sat = -1/2
+    exactly; K = delta = 1000001 uN (odd), D^ = 0. Then
+        u = (2^47 - 1 - 2^47) / 2^16 + 1000001 / 2 = 500000.5 - 2^-16  ->  500000,
+    where a clamp one LSB off (2^47) would give exactly 500000.5 -> 500001."""
+    fx = controller(mass_hat_q16=2 << 16, drag_hat_q36=1 << 19, delta_uN=1_000_001)
+    vel = -2_000_000_000
+    o = step(fx, vel=vel, zd_dot=vel + 512, zdd=I32_MAX)
+    assert o["sat_q30"] == -(1 << 29) and o["k_uN"] == 1_000_001 and o["d_hat_uN"] == 0
+    u = Fraction((1 << 47) - 1 - (1 << 47), 1 << 16) + Fraction(1_000_001, 2)
+    assert o["thrust_uN"] == half_up(u) == 500_000
+    only(fx, a_r=1, drag=1)
