@@ -261,3 +261,13 @@ def test_a_board_that_does_not_answer_is_the_same_link_error_on_both_paths(tmp_p
             proc.stop()
     assert "no thrust reply to sample seq 0 within 0.5 s (2 tries)" in msgs[0]
     assert msgs[0] == msgs[1]
+
+
+def test_the_bindings_struct_mirrors_have_the_c_structs_sizes_and_a_wrong_one_is_refused():
+    from afsmc.transport.mavlink_udp import _MkCtx
+
+    lib = loop_kernel.load()
+    assert lib.lk_sizeof_run() == ctypes.sizeof(loop_kernel.LkRun)
+    assert lib.mk_sizeof_ctx() == ctypes.sizeof(_MkCtx)
+    with pytest.raises(RuntimeError, match="LkRun is 8 bytes.*make firmware"):
+        loop_kernel.check_mirror(8, loop_kernel.LkRun, "libafsmc_loop.so")

@@ -40,6 +40,9 @@ typedef struct {
     double bad_e, bad_v, bad_u;  /* the diverged step's values (afsmc.sim._check_bounded) */
 } lk_run;
 
+/* for the binding's check of its mirror (loop_kernel.LkRun) */
+int64_t lk_sizeof_run(void) { return (int64_t)sizeof(lk_run); }
+
 double lk_now_s(void)
 {
     struct timespec ts;

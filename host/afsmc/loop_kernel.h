@@ -17,8 +17,9 @@ typedef struct {
 typedef int (*lk_step_fn)(void *ctx, double t, double z, double v, double z_d, double z_d_dot,
                           double z_d_ddot, lk_out *out);
 
-double lk_now_s(void);
+double lk_now_s(void);                          /* CLOCK_MONOTONIC in seconds (vDSO: no system call) */
 /* convert.quantise_um: 0 and the word, or -1 for NaN */
-int lk_quantise_um(double x, int32_t *out);     /* CLOCK_MONOTONIC in seconds (vDSO: no system call) */
+int lk_quantise_um(double x, int32_t *out);
+int64_t lk_sizeof_run(void);                    /* sizeof(lk_run), for the binding's mirror */
 
 #endif

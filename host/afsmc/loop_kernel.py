@@ -47,6 +47,14 @@ _LIB: ctypes.CDLL | None = None
 _TRIED = False
 
 
+def check_mirror(c_size: int, mirror: type[ctypes.Structure], path: Path | str) -> None:
+    """A ctypes mirror of one of the kernel's structs must have the C struct's size: a
+    library built from other sources would otherwise read and write the wrong fields."""
+    if c_size != ctypes.sizeof(mirror):
+        raise RuntimeError(f"{path}: its {mirror.__name__} is {c_size} bytes, this package's "
+                           f"mirror {ctypes.sizeof(mirror)}: rebuild it with `make firmware`")
+
+
 def _path() -> Path | None:
     env = os.environ.get(ENV_VAR)
     if env == "python":
@@ -76,6 +84,9 @@ def load() -> ctypes.CDLL | None:
     lib.mk_flush_log.argtypes = [_p]
     lib.mk_crc.restype = ctypes.c_uint16
     lib.mk_crc.argtypes = [ctypes.c_char_p, ctypes.c_size_t]
+    lib.lk_sizeof_run.restype = _i64
+    lib.mk_sizeof_ctx.restype = _i64
+    check_mirror(lib.lk_sizeof_run(), LkRun, path)
     _LIB = lib
     return lib
 

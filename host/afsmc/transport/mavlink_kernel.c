@@ -61,6 +61,9 @@ static uint16_t frame_crc(const uint8_t *p, size_t n, uint8_t crc_extra)
 
 uint16_t mk_crc(const uint8_t *p, size_t n) { return crc_calculate(p, (uint16_t)n); }
 
+/* for the binding's check of its mirror (mavlink_udp._MkCtx) */
+int64_t mk_sizeof_ctx(void) { return (int64_t)sizeof(mk_ctx); }
+
 static void put_le(uint8_t *p, uint64_t v, int n)
 {
     for (int i = 0; i < n; i++)

@@ -851,6 +851,9 @@ class MavlinkCStepper:
         self.link = link
         self.controller = controller
         self.lib = lib
+        from afsmc import loop_kernel
+
+        loop_kernel.check_mirror(lib.mk_sizeof_ctx(), _MkCtx, lib._name)
         self.fn = ctypes.cast(lib.mk_step, ctypes.c_void_p).value
         c = self._c = _MkCtx()
         self.ctx = ctypes.addressof(c)
