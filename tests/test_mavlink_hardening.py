@@ -249,7 +249,11 @@ def test_realtime_board_keeps_its_500hz_loop_and_its_thrust_stream_under_a_garba
     beside an unpaced flood on two cores, and when the scheduler holds it back its replies
     wait or overflow in its own socket (measured on CI: 497/s -> 385/s while the board kept
     its loop), which is the machine, not the board. A loop that drained its socket until empty
-    would never reach its timer under this flood: both figures would fall near zero."""
+    would never reach its timer under this flood: both figures would fall near zero. A loop
+    that read 64 a wake-up but without a share per period took 80-97 % of a core here, and
+    as a SCHED_FIFO task the kernel throttled it (50 ms of every second) and it missed ~25
+    periods a second: so the board's books must also show at most its 128 datagrams a period,
+    and the excess dropped by its kernel and counted."""
     link = realtime_board
     normal = thrust_rate(link, 1.5)
     before = link.report(2.0)
@@ -260,9 +264,12 @@ def test_realtime_board_keeps_its_500hz_loop_and_its_thrust_stream_under_a_garba
     board_s = after.board_time_s - before.board_time_s
     steps = after.counters["steps"] - before.counters["steps"]
     missed = after.timing["overruns"] - before.timing["overruns"]
+    read = after.counters["link_rx_datagrams"] - before.counters["link_rx_datagrams"]
+    overflow = after.counters["drop_rx_overflow"] - before.counters["drop_rx_overflow"]
     period_s = 1.0 / 500
     print(f"under a garbage flood of {sent / 2.1:.0f} datagrams/s: the board made {steps} steps "
-          f"in {board_s:.3f} s of its time ({steps / board_s:.0f}/s), missed {missed} periods; "
+          f"in {board_s:.3f} s of its time ({steps / board_s:.0f}/s), missed {missed} periods, "
+          f"read {read / board_s:.0f} datagrams/s, its kernel dropped {overflow}; "
           f"THRUST received here {normal:.0f}/s -> {flooded:.0f}/s")
     # at least 10 datagrams a control period (unloaded, it sends 60-150k/s; on a loaded
     # machine the flooder gets less CPU, and the board's 64-a-wake-up budget is what is tested)
@@ -271,6 +278,13 @@ def test_realtime_board_keeps_its_500hz_loop_and_its_thrust_stream_under_a_garba
     assert steps / board_s >= 0.9 / period_s
     assert missed <= 0.1 * board_s / period_s
     assert flooded >= 0.5 * normal
+    # the share per period (link.h: HAL_RX_PERIOD_MAX), judged on one snapshot: the link
+    # status carries both the datagrams read and the steps made (a status request lost in the
+    # flood is resent 250 ms later, so the board status's clock is not the link status's)
+    periods = after.counters["link_steps"] - before.counters["link_steps"] + missed + 2
+    assert read <= 128 * periods, f"read {read} datagrams in {periods} periods"
+    if sent > read + 20_000:  # more than any socket buffer holds: the kernel dropped the rest
+        assert overflow > 0
 
 
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])

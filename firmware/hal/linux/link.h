@@ -22,9 +22,10 @@ struct hal_link {
     const char *name;        /* "can", "mavlink" */
     int fd;                  /* poll()ed for input by main */
     void *impl;
-    /* Read everything available on fd and feed the board; in lockstep a state sample is
-     * stepped and answered in here. Returns -1 on a fatal error (main exits non-zero). */
-    int (*service_rx)(hal_link_t *l);
+    /* Read at most max_n of the frames or datagrams queued on fd and feed the board; in
+     * lockstep a state sample is stepped and answered in here. Returns how many it read, or
+     * -1 on a fatal error (main exits non-zero). */
+    int (*service_rx)(hal_link_t *l, int max_n);
     /* Optional, lockstep only (NULL: main polls fd): as service_rx, but first waits for input
      * for at most 100 ms itself, so that a step costs one system call where poll and a read
      * were two (in User-mode Linux each is a trip through the host kernel). */
@@ -38,6 +39,19 @@ struct hal_link {
     void (*publish_status)(hal_link_t *l);
     void (*close)(hal_link_t *l);
 };
+
+/* Receive work is bounded twice, so that a flood can neither hold the loop off its timer nor
+ * take the CPU: at most HAL_RX_WAKEUP_MAX frames or datagrams are read per wake-up of the main
+ * loop (then it looks at its timer and signals again), and in realtime at most
+ * HAL_RX_PERIOD_MAX per control period. Once a period's share is read, the loop sleeps on its
+ * timer alone; what comes meanwhile waits in the socket, and what overflows it the kernel
+ * counts (SO_RXQ_OVFL: drop_rx_overflow). Measured under a garbage flood of 1-2 x 10^5
+ * datagrams/s, the board took 80-97 % of a core without the period share, and as a SCHED_FIFO
+ * task was then throttled by the kernel (sched_rt_runtime_us: 50 ms of every second) and missed
+ * 25 periods a second. A host's own traffic is a few frames a period (a lockstep step is one
+ * datagram or three frames), so neither bound is ever met without a flood. */
+#define HAL_RX_WAKEUP_MAX 64
+#define HAL_RX_PERIOD_MAX 128
 
 /* Monotonic clock in microseconds (clock.c: main and every link use it, none owns it). */
 uint64_t hal_mono_us(void);

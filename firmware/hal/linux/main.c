@@ -9,6 +9,7 @@
  * runs exactly one control step and one thrust frame. Realtime: an absolute timer
  * (timerfd, CLOCK_MONOTONIC, the period parameter: 500 Hz by default) runs the step on the latest sample; the
  * wake-up lateness and the step's execution time go into the board's TIMING telemetry.
+ * Receive work is bounded per wake-up and, in realtime, per period (link.h: HAL_RX_*_MAX).
  * SIGINT/SIGTERM: disarm (thrust zero), publish the final status, close, exit 0.
  */
 #include <errno.h>
@@ -103,6 +104,7 @@ int main(int argc, char **argv)
     int tfd = -1;
     uint32_t period_us = 0;
     uint64_t deadline_us = 0;
+    int rx_left = HAL_RX_PERIOD_MAX; /* realtime: what this period may still read (link.h) */
 
     for (i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--can") == 0 && i + 1 < argc) {
@@ -189,7 +191,7 @@ int main(int argc, char **argv)
 
     while (!g_stop) {
         struct pollfd p[2];
-        int np = 1, r;
+        int np = 0, r, ilink = -1, itimer = -1;
         if (lockstep && link->wait_rx != NULL) {
             if (link->wait_rx(link) < 0) {
                 fprintf(stderr, "thruster-board: link receive failed: %s\n", strerror(errno));
@@ -199,14 +201,17 @@ int main(int argc, char **argv)
             link->idle(link, hal_mono_us());
             continue;
         }
-        p[0].fd = link->fd;
-        p[0].events = POLLIN;
-        p[0].revents = 0;
+        if (rx_left > 0) { /* this period's receive share not yet read (link.h) */
+            ilink = np++;
+            p[ilink].fd = link->fd;
+            p[ilink].events = POLLIN;
+            p[ilink].revents = 0;
+        }
         if (tfd >= 0) {
-            p[1].fd = tfd;
-            p[1].events = POLLIN;
-            p[1].revents = 0;
-            np = 2;
+            itimer = np++;
+            p[itimer].fd = tfd;
+            p[itimer].events = POLLIN;
+            p[itimer].revents = 0;
         }
         r = poll(p, (nfds_t)np, 100);
         if (r < 0) {
@@ -220,19 +225,24 @@ int main(int argc, char **argv)
         if (!lockstep) {
             board_tick(&board, (uint32_t)hal_mono_us());
         }
-        if ((p[0].revents & (POLLIN | POLLERR)) != 0) {
-            if (link->service_rx(link) < 0) {
+        if (ilink >= 0 && (p[ilink].revents & (POLLIN | POLLERR)) != 0) {
+            int n = link->service_rx(link, rx_left < HAL_RX_WAKEUP_MAX ? rx_left : HAL_RX_WAKEUP_MAX);
+            if (n < 0) {
                 fprintf(stderr, "thruster-board: link receive failed: %s\n", strerror(errno));
                 rc = 1;
                 break;
             }
+            if (!lockstep) {
+                rx_left -= n;
+            }
         }
-        if (np == 2 && (p[1].revents & POLLIN) != 0) {
+        if (itimer >= 0 && (p[itimer].revents & POLLIN) != 0) {
             uint64_t expirations = 0;
             uint64_t woke, t1;
             uint32_t late;
             if (read(tfd, &expirations, sizeof(expirations)) == (ssize_t)sizeof(expirations) &&
                 expirations > 0u) {
+                rx_left = HAL_RX_PERIOD_MAX;
                 woke = hal_mono_us();
                 deadline_us += (expirations - 1u) * period_us; /* the deadline that just passed */
                 late = woke > deadline_us ? (uint32_t)(woke - deadline_us) : 0u;

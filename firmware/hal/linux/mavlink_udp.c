@@ -6,8 +6,8 @@
  * to a request go to its sender; everything else to the peer, which mav_board decides
  * (mav_board.h: the sender of an accepted message while disarmed, with signing a signed one;
  * fixed while armed). Garbage from another address changes nothing. One datagram per
- * message. At most HAL_RX_BUDGET datagrams are read per wake-up, so that under a flood the
- * main loop still sees its timer, its signals and its housekeeping on time.
+ * message. Receive work is bounded per wake-up and per period (link.h), so that under a flood
+ * the main loop still sees its timer, its signals and its housekeeping on time.
  * Signing: a 32-byte key, 64 hex digits, from key-file=PATH or from the environment variable
  * THRUSTER_BOARD_SIGNING_KEY (never on the command line, where `ps` would show it).
  * Heartbeat, status and telemetry run on the monotonic clock in both modes (main calls
@@ -27,11 +27,6 @@
 #include "board.h"
 #include "link.h"
 #include "mav_board.h"
-
-/* Datagrams read per service_rx call (per wake-up of the main loop). At a few microseconds
- * each, 64 keep a wake-up well under the 2 ms control period, while a lockstep exchange
- * (one datagram) never waits for the budget. */
-#define HAL_RX_BUDGET 64
 
 /* 2015-01-01T00:00:00Z in Unix seconds: the MAVLink signing epoch */
 #define SIGNING_EPOCH_S 1420070400LL
@@ -208,14 +203,14 @@ static void take_overflow(mav_udp_t *u, struct msghdr *mh)
 /* flags: MSG_DONTWAIT (main's poll said the socket is readable), or MSG_WAITFORONE
  * (lockstep's wait_rx: the first call blocks until a datagram comes, at most the socket's
  * SO_RCVTIMEO, then takes what is queued without waiting); every later call MSG_DONTWAIT. */
-static int rx_datagrams(hal_link_t *l, int flags)
+static int rx_datagrams(hal_link_t *l, int flags, int max_n)
 {
     mav_udp_t *u = l->impl;
     rx_batch_t *b = &g_rx;
     int done = 0;
-    while (done < HAL_RX_BUDGET) {
-        int i, n;
-        for (i = 0; i < HAL_RX_BATCH; i++) {
+    while (done < max_n) {
+        int i, n, want = max_n - done < HAL_RX_BATCH ? max_n - done : HAL_RX_BATCH;
+        for (i = 0; i < want; i++) {
             b->iov[i].iov_base = b->buf[i];
             b->iov[i].iov_len = sizeof b->buf[i];
             memset(&b->mh[i], 0, sizeof b->mh[i]);
@@ -226,11 +221,11 @@ static int rx_datagrams(hal_link_t *l, int flags)
             b->mh[i].msg_hdr.msg_control = b->cbuf[i];
             b->mh[i].msg_hdr.msg_controllen = sizeof b->cbuf[i];
         }
-        n = recvmmsg(u->fd, b->mh, HAL_RX_BATCH, flags, NULL);
+        n = recvmmsg(u->fd, b->mh, (unsigned)want, flags, NULL);
         flags = MSG_DONTWAIT;
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK || errno == EINTR || errno == ECONNREFUSED) {
-                return 0;
+                return done;
             }
             return -1;
         }
@@ -246,17 +241,17 @@ static int rx_datagrams(hal_link_t *l, int flags)
             u->reply_to = NULL;
         }
         done += n;
-        if (n < HAL_RX_BATCH) {
-            return 0; /* the queue is empty */
+        if (n < want) {
+            return done; /* the queue is empty */
         }
     }
-    return 0; /* budget spent: main's loop polls again (at once if more is queued) */
+    return done; /* max_n read: main's loop decides when to read on */
 }
 
-static int service_rx(hal_link_t *l) { return rx_datagrams(l, MSG_DONTWAIT); }
+static int service_rx(hal_link_t *l, int max_n) { return rx_datagrams(l, MSG_DONTWAIT, max_n); }
 
 /* Lockstep: one recvmmsg() a sample where poll() and recvmmsg() were two (issue 15). */
-static int wait_rx(hal_link_t *l) { return rx_datagrams(l, MSG_WAITFORONE); }
+static int wait_rx(hal_link_t *l) { return rx_datagrams(l, MSG_WAITFORONE, HAL_RX_WAKEUP_MAX); }
 
 static void step(hal_link_t *l)
 {

@@ -138,10 +138,6 @@ static bool can_send(void *ctx, const board_can_frame_t *f)
     return true;
 }
 
-/* Frames read per can_service_rx call (per wake-up of the main loop): see HAL_RX_BUDGET in
- * mavlink_udp.c. A lockstep step is three frames. */
-#define HAL_CAN_RX_BUDGET 64
-
 /* The kernel's drop count of the board's socket, from a received message's SO_RXQ_OVFL. */
 static void note_overflow(can_impl_t *im, struct msghdr *msg)
 {
@@ -178,20 +174,20 @@ static void take_frame(can_impl_t *im, const struct can_frame *cf, unsigned len)
     board_can_rx(&im->can, &f);
 }
 
-/* Reads up to HAL_CAN_RX_BUDGET queued frames into the board; the first recvmmsg takes
- * first_flags (MSG_DONTWAIT, or MSG_WAITFORONE to block for the first frame up to the
- * socket's SO_RCVTIMEO), the later ones never block. */
-static int rx_frames(hal_link_t *l, int first_flags)
+/* Reads up to max_n queued frames into the board and returns how many (-1: a fatal error);
+ * the first recvmmsg takes first_flags (MSG_DONTWAIT, or MSG_WAITFORONE to block for the
+ * first frame up to the socket's SO_RCVTIMEO), the later ones never block. */
+static int rx_frames(hal_link_t *l, int first_flags, int max_n)
 {
     can_impl_t *im = (can_impl_t *)l->impl;
     int total = 0;
     int flags = first_flags;
-    while (total < HAL_CAN_RX_BUDGET) {
+    while (total < max_n) {
         struct can_frame cf[HAL_CAN_RX_BATCH];
         struct iovec iov[HAL_CAN_RX_BATCH];
         struct mmsghdr mm[HAL_CAN_RX_BATCH];
         char ctrl[HAL_CAN_RX_BATCH][CMSG_SPACE(sizeof(uint32_t)) * 2];
-        int i, n, want = HAL_CAN_RX_BUDGET - total;
+        int i, n, want = max_n - total;
         if (want > HAL_CAN_RX_BATCH) {
             want = HAL_CAN_RX_BATCH;
         }
@@ -223,12 +219,12 @@ static int rx_frames(hal_link_t *l, int first_flags)
         }
     }
     tx_flush(im);
-    return 0; /* budget spent or queue empty: main's loop polls again (at once if more is queued) */
+    return total; /* max_n read or the queue empty: main's loop decides when to read on */
 }
 
-static int can_service_rx(hal_link_t *l) { return rx_frames(l, MSG_DONTWAIT); }
+static int can_service_rx(hal_link_t *l, int max_n) { return rx_frames(l, MSG_DONTWAIT, max_n); }
 
-static int can_wait_rx(hal_link_t *l) { return rx_frames(l, MSG_WAITFORONE); }
+static int can_wait_rx(hal_link_t *l) { return rx_frames(l, MSG_WAITFORONE, HAL_RX_WAKEUP_MAX); }
 
 /* Count the frames waiting on the unknown-ID socket, and those its full queue dropped, as
  * UNKNOWN_ID drops; at most `budget` frames read (the rest at the next drain). The drop
