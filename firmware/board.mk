@@ -13,13 +13,13 @@ BOARD_SO       := $(BUILD)/host/libthruster_board.so
 BOARD_CC       ?= gcc
 
 BOARD_FW_SRC   := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c
-BOARD_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
+BOARD_CORE_SRC := $(FW_CORE_SRC)
 # the sensor mode's modules (firmware/io.mk builds them alone; here they join the board)
 BOARD_IO_SRC   := $(FW_IO_SRC)
 BOARD_IO_INC   := $(FW_IO_INC)
 BOARD_HAL_SRC  := firmware/hal/linux/main.c firmware/hal/linux/clock.c firmware/hal/linux/socketcan.c
 BOARD_HDR      := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
-                  $(FW_IO_HDR) \
+                  $(FW_IO_HDR) $(FW_CORE_HDR) \
                   $(GEN_C_HDR)
 
 BOARD_WARN   := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wundef -Werror

@@ -14,9 +14,10 @@ CAMPAIGN_KERNEL_CFLAGS := -std=c99 -O3 -g -fPIC -ffp-contract=off -fno-fast-math
 	-fno-unsafe-math-optimizations -frounding-math -Wall -Wextra -Wpedantic -Wconversion \
 	-Wshadow -Wdouble-promotion -Werror -fvisibility=hidden -Ifirmware/include -Ifirmware
 
-# kernel.c includes the core's sources (firmware/core/fixed.c, afsmc.c: integer code, the
-# same words whatever the optimisation), so that afsmc_step inlines into its loop.
-$(CAMPAIGN_KERNEL_SO): host/afsmc/campaign/kernel.c firmware/core/fixed.c firmware/core/afsmc.c \
+# kernel.c includes the core's sources (firmware/core/fixed.c, afsmc.c, afsmc_config.c:
+# integer code, the same words whatever the optimisation), so that afsmc_step inlines into
+# its loop.
+$(CAMPAIGN_KERNEL_SO): host/afsmc/campaign/kernel.c $(FW_CORE_SRC) $(FW_CORE_HDR) \
 		$(wildcard firmware/include/afsmc/*.h) firmware/campaign.mk
 	@mkdir -p $(@D)
 	$(CC_HOST) $(CAMPAIGN_KERNEL_CFLAGS) -shared $< -o $@ -lm

@@ -1,9 +1,10 @@
 # core.mk - the AFSMC firmware core on the host: static and shared library, C unit tests
 # (normal and -fsanitize=undefined,address builds). Included by the top Makefile.
 
-# afsmc_batch.c (afsmc_step_n) is host-only: the MCU images and the board link the other two.
-CORE_SRC      := firmware/core/fixed.c firmware/core/afsmc.c firmware/core/afsmc_batch.c
-CORE_HDR      := $(wildcard firmware/include/afsmc/*.h)
+# afsmc_batch.c (afsmc_step_n) is host-only: the MCU images and the board link the others
+# (FW_CORE_SRC, firmware/sources.mk).
+CORE_SRC      := $(FW_CORE_SRC) firmware/core/afsmc_batch.c
+CORE_HDR      := $(wildcard firmware/include/afsmc/*.h) $(FW_CORE_HDR)
 CORE_TEST_SRC := $(wildcard firmware/tests/test_*.c)
 CORE_HOST     := $(BUILD)/host
 CC_HOST       ?= gcc

@@ -23,10 +23,11 @@ FUZZ_MAV_INC := $(BUILD)/mavlink/include
 FUZZ_MAV_HDR := $(FUZZ_MAV_INC)/afsmc_board/mavlink.h
 FUZZ_MAV_SRC := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c
 FUZZ_MAV    := -std=gnu99 $(FUZZ_BASE) -Ifirmware/mavlink -isystem $(FUZZ_MAV_INC)/afsmc_board -isystem $(FUZZ_MAV_INC)
-FUZZ_CORE   := firmware/core/fixed.c firmware/core/afsmc.c
+FUZZ_CORE   := $(FW_CORE_SRC)
 FUZZ_BOARD  := firmware/board/tb_proto.c firmware/board/board.c firmware/board/board_can.c $(FUZZ_IO_SRC)
 FUZZ_HDRS   := $(wildcard firmware/board/*.h firmware/include/afsmc/*.h firmware/mavlink/*.h tests/fuzz/*.h \
-                          firmware/sensor/*.h firmware/estimator/*.h firmware/thrust/*.h) $(GEN_C_HDR)
+                          firmware/sensor/*.h firmware/estimator/*.h firmware/thrust/*.h) $(GEN_C_HDR) \
+               $(FW_CORE_HDR)
 FUZZ_TARGETS := can mavlink core params sensor
 FUZZ_BINS   := $(addprefix $(FUZZ_DIR)/fuzz_,$(FUZZ_TARGETS))
 

@@ -10,11 +10,11 @@ MAV_INPROC_DIR := $(BUILD)/host/inproc
 MAV_INPROC_SRC := firmware/hal/inproc/mav_inproc.c firmware/mavlink/mav_link.c \
                   firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c \
                   firmware/board/board.c firmware/board/tb_proto.c \
-                  firmware/core/afsmc.c firmware/core/fixed.c \
+                  $(FW_CORE_SRC) \
                   $(FW_IO_SRC)
 MAV_INPROC_OBJ := $(addprefix $(MAV_INPROC_DIR)/,$(notdir $(MAV_INPROC_SRC:.c=.o)))
 MAV_INPROC_HDR := $(wildcard firmware/mavlink/*.h firmware/board/*.h firmware/include/afsmc/*.h) $(GEN_C_HDR) \
-                  $(FW_IO_HDR) \
+                  $(FW_IO_HDR) $(FW_CORE_HDR) \
                   $(BUILD)/mavlink/include/afsmc_board/mavlink.h firmware/inproc.mk
 
 define MAV_INPROC_RULE

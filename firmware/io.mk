@@ -21,6 +21,8 @@ IO_HDR  := $(FW_IO_HDR) \
            $(wildcard firmware/include/afsmc/*.h)
 IO_INC  := -Ifirmware/include $(FW_IO_INC)
 IO_CORE := firmware/core/fixed.c
+# the controller, beside the modules in the self-test images (firmware/sources.mk)
+IO_CTRL := $(filter-out $(IO_CORE),$(FW_CORE_SRC))
 IO_WARN := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wundef -Werror
 IO_SO   := $(BUILD)/host/libafsmc_io.so
 IO_TESTS := test_ms5837 test_depth_est test_thrust_map
@@ -54,15 +56,17 @@ IO_MCU_QEMU_cortex-m0plus := microbit
 IO_MCU_CFLAGS := -std=c99 -Wpedantic -ffreestanding -fno-builtin -O2 -g -ffunction-sections \
                  -fdata-sections -fstack-usage $(IO_WARN) -Wdouble-promotion -Wcast-align \
                  $(IO_INC) -Ifirmware/mcu
-IO_MCU_SRC := $(IO_SRC) $(IO_CORE) firmware/core/afsmc.c firmware/mcu/io_selftest.c firmware/mcu/startup.c firmware/mcu/semihost.c
+IO_MCU_SRC := $(IO_SRC) $(IO_CORE) $(IO_CTRL) firmware/mcu/io_selftest.c firmware/mcu/startup.c firmware/mcu/semihost.c
 # the per-step functions: none may reach a 64-bit division (check_image.py --step, one each)
 IO_MCU_STEPS := ms5837_compensate ms5837_depth_um sh_check sh_lost est_step thr_map
 
 define IO_MCU_RULES
 IO_MCU_OBJ_$(1) := $$(patsubst firmware/%.c,$(BUILD)/$(1)/io/%.o,$(IO_MCU_SRC))
-$(BUILD)/$(1)/io/%.o: firmware/%.c $(IO_HDR) firmware/io.mk
+$(BUILD)/$(1)/io/%.o: firmware/%.c $(IO_HDR) $(FW_CORE_HDR) firmware/io.mk
 	@mkdir -p $$(@D)
-	arm-none-eabi-gcc $(IO_MCU_ARCH_$(1)) $(IO_MCU_CFLAGS) -c $$< -o $$@
+	arm-none-eabi-gcc $(IO_MCU_ARCH_$(1)) $(IO_MCU_CFLAGS) $$(IO_MCU_OPT_FOR) -c $$< -o $$@
+# the controller's configure-time half for size, as in the other MCU images (mcu.mk)
+$(BUILD)/$(1)/io/core/afsmc_config.o: IO_MCU_OPT_FOR := -Os
 $(BUILD)/$(1)/io_selftest.elf: $$(IO_MCU_OBJ_$(1)) firmware/mcu/sections.ld firmware/mcu/$(IO_MCU_LDS_$(1))
 	arm-none-eabi-gcc $(IO_MCU_ARCH_$(1)) -nostdlib -nostartfiles -Wl,--gc-sections -Lfirmware/mcu \
 	  -T $(IO_MCU_LDS_$(1)) -Wl,-Map=$$(@:.elf=.map) $$(filter %.o,$$^) -lgcc -o $$@
@@ -92,7 +96,7 @@ FIRMWARE_TARGETS += $(IO_SO) $(IO_TEST_BINS) $(IO_MCU_JSON)
 
 # the same self-test on the host: the expected hash of the MCU runs
 IO_SELFTEST_HOST := $(BUILD)/host/io_selftest
-$(IO_SELFTEST_HOST): firmware/mcu/io_selftest.c $(IO_SRC) $(IO_CORE) firmware/core/afsmc.c $(IO_HDR) firmware/io.mk
+$(IO_SELFTEST_HOST): firmware/mcu/io_selftest.c $(IO_SRC) $(IO_CORE) $(IO_CTRL) $(IO_HDR) $(FW_CORE_HDR) firmware/io.mk
 	@mkdir -p $(@D)
-	$(CC) -std=c99 $(IO_WARN) -O2 -g -DIO_SELFTEST_HOST $(IO_INC) -o $@ $< $(IO_SRC) $(IO_CORE) firmware/core/afsmc.c
+	$(CC) -std=c99 $(IO_WARN) -O2 -g -DIO_SELFTEST_HOST $(IO_INC) -o $@ $< $(IO_SRC) $(IO_CORE) $(IO_CTRL)
 FIRMWARE_TARGETS += $(IO_SELFTEST_HOST)

@@ -43,7 +43,7 @@ $(MAV_F32_SO): firmware/mavlink/f32_fixed.c firmware/mavlink/f32_fixed.h firmwar
 MAV_HOST_DIR := $(BUILD)/host/mavlink
 MAV_SRC      := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/f32_fixed.c
 MAV_HDR      := $(wildcard firmware/mavlink/*.h firmware/board/*.h firmware/include/afsmc/*.h firmware/hal/linux/*.h) \
-                $(FW_IO_HDR) \
+                $(FW_IO_HDR) $(FW_CORE_HDR) \
                 $(GEN_C_HDR)
 MAV_HOST_OBJ := $(patsubst firmware/mavlink/%.c,$(MAV_HOST_DIR)/%.o,$(MAV_SRC)) $(MAV_HOST_DIR)/hal_mavlink_udp.o
 MAV_INCS     := -Ifirmware/mavlink -Ifirmware/board -Ifirmware/include \
@@ -110,7 +110,7 @@ MAV_MCU_C99   := -std=c99 -Wpedantic $(MAV_MCU_COMMON) -Ifirmware/include -Ifirm
 MAV_MCU_GNU99 := -std=gnu99 $(MAV_MCU_COMMON) $(MAV_INCS) -Ifirmware/mcu \
                  -isystem $(MAV_INC)/afsmc_board -isystem $(MAV_INC)
 MAV_MCU_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c
-MAV_MCU_CORE_SRC  := firmware/core/fixed.c firmware/core/afsmc.c
+MAV_MCU_CORE_SRC  := $(FW_CORE_SRC)
 MAV_MCU_IO_SRC    := $(FW_IO_SRC)
 MAV_MCU_MAV_SRC   := $(MAV_SRC) firmware/mavlink/mcu_selftest.c
 MAV_MCU_SUP_SRC   := firmware/mcu/startup.c firmware/mcu/semihost.c

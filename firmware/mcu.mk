@@ -32,9 +32,14 @@ MCU_WARN := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wu
 # M4 250.7 -> 242.8, M3 257.4 -> 242.8 instructions a step (mean; max 325 -> 315, 329 -> 315),
 # flash -60 B; M0+ unchanged (ARMv6-M does not run that pass). See RANGES.md, cost.
 MCU_OPT ?= -O2 -fno-schedule-insns
-MCU_CFLAGS := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns \
-              $(MCU_OPT) -g -ffunction-sections -fdata-sections -fstack-usage $(MCU_WARN) \
+# The configure-time half of the core (afsmc_config.c: afsmc_configure, afsmc_reset) runs once,
+# before the first step: built for size. -Os against MCU_OPT: controller flash on M4 ... B
+# (RANGES.md, cost). Not with MCU_UNITY=1 (one translation unit, MCU_OPT throughout).
+MCU_CONFIG_OPT ?= -Os
+MCU_CFLAGS_BASE := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns \
+              -g -ffunction-sections -fdata-sections -fstack-usage $(MCU_WARN) \
               -Ifirmware/include -I$(MCU_DIR)
+MCU_CFLAGS := $(MCU_CFLAGS_BASE) $(MCU_OPT)
 MCU_LDFLAGS := -nostdlib -nostartfiles -Wl,--gc-sections -L$(MCU_DIR)
 
 # afsmc_batch.c (afsmc_step_n, host campaigns) is not part of the board: not in the images.
@@ -44,7 +49,7 @@ MCU_CORE_SRCS := $(filter-out firmware/core/afsmc_batch.c,$(wildcard firmware/co
 # more flash. Default 0: one object per core source, as the host build does.
 MCU_UNITY ?= 0
 MCU_SUPPORT_SRCS := $(addprefix $(MCU_DIR)/,startup.c semihost.c io_semihost.c runner.c)
-MCU_HEADERS := $(wildcard firmware/include/afsmc/*.h) $(wildcard $(MCU_DIR)/*.h)
+MCU_HEADERS := $(wildcard firmware/include/afsmc/*.h) $(FW_CORE_HDR) $(wildcard $(MCU_DIR)/*.h)
 # Controller entry points the runner calls; afsmc_step is the one that must stay division-free.
 MCU_STEP_FN := afsmc_step
 MCU_API_FNS := afsmc_configure,afsmc_reset
@@ -62,11 +67,16 @@ endif
 define MCU_TARGET_RULES
 $(BUILD)/$(1)/mcu-flags.txt: FORCE
 	@mkdir -p $$(@D)
-	@echo '$(MCU_OPT) unity=$(MCU_UNITY)' | cmp -s - $$@ || echo '$(MCU_OPT) unity=$(MCU_UNITY)' > $$@
+	@echo '$(MCU_OPT) config=$(MCU_CONFIG_OPT) unity=$(MCU_UNITY)' | cmp -s - $$@ || \
+	  echo '$(MCU_OPT) config=$(MCU_CONFIG_OPT) unity=$(MCU_UNITY)' > $$@
 
 $(BUILD)/$(1)/core/%.o: firmware/core/%.c $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
 	@mkdir -p $$(@D)
 	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$< -o $$@
+
+$(BUILD)/$(1)/core/afsmc_config.o: firmware/core/afsmc_config.c $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
+	@mkdir -p $$(@D)
+	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS_BASE) $(MCU_CONFIG_OPT) -c $$< -o $$@
 
 $(BUILD)/$(1)/core/afsmc_unity.o: $(MCU_CORE_SRCS) $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
 	@mkdir -p $$(@D)

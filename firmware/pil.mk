@@ -28,8 +28,10 @@ PIL_LDS_cortex-m4 := mem_mps2.ld
 PIL_LDS_cortex-m3 := mem_mps2.ld
 PIL_LDS_cortex-m0plus := mem_microbit.ld
 
-# The core at the optimisation `make bench-mcu` measures (mcu.mk's MCU_OPT), the rest for size (-Os).
+# The core at the optimisation `make bench-mcu` measures (mcu.mk's MCU_OPT and, for its
+# configure-time half afsmc_config.c, MCU_CONFIG_OPT), the rest for size (-Os).
 PIL_CORE_OPT ?= -O2 -fno-schedule-insns
+PIL_CONFIG_OPT ?= -Os
 PIL_OPT ?= -Os
 PIL_COMMON := -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns -g \
               -ffunction-sections -fdata-sections -fstack-usage \
@@ -44,7 +46,7 @@ PIL_GNU99 := -std=gnu99 $(PIL_COMMON) $(PIL_INCS) -isystem $(MAV_INC)/afsmc_boar
 
 # the board with its sensor-mode modules (firmware/sources.mk)
 PIL_BOARD_SRC := firmware/board/board.c firmware/board/tb_proto.c $(FW_IO_SRC)
-PIL_CORE_SRC := firmware/core/fixed.c firmware/core/afsmc.c
+PIL_CORE_SRC := $(FW_CORE_SRC)
 PIL_MAV_SRC := firmware/mavlink/mav_link.c firmware/mavlink/mav_board.c firmware/mavlink/mav_stream.c
 PIL_F32_SRC := firmware/mavlink/f32_fixed.c
 PIL_CM_C99_SRC := $(addprefix firmware/hal/cortexm/,startup.c systick.c stack.c rx_ring.c \
@@ -54,7 +56,7 @@ PIL_CAN_CM_SRC := $(addprefix firmware/hal/cortexm/,startup.c systick.c stack.c 
                   slcan.c pil_can.c)
 PIL_HDR := $(wildcard firmware/hal/cortexm/*.h firmware/mavlink/*.h firmware/board/*.h \
              firmware/include/afsmc/*.h firmware/mcu/*.h firmware/sensor/*.h \
-             firmware/estimator/*.h firmware/thrust/*.h) $(GEN_C_HDR)
+             firmware/estimator/*.h firmware/thrust/*.h) $(FW_CORE_HDR) $(GEN_C_HDR)
 
 define PIL_RULES
 PIL_DIR_$(1) := $(BUILD)/$(1)/pil
@@ -66,6 +68,9 @@ PIL_DEFS_$(1) := -DPIL_TARGET_NAME='"$(1)"'
 $(BUILD)/$(1)/pil/core/%.o: firmware/core/%.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CORE_OPT) -c $$< -o $$@
+$(BUILD)/$(1)/pil/core/afsmc_config.o: firmware/core/afsmc_config.c $(PIL_HDR) firmware/pil.mk
+	@mkdir -p $$(@D)
+	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CONFIG_OPT) -c $$< -o $$@
 $(BUILD)/$(1)/pil/board/%.o: firmware/board/%.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_OPT) -c $$< -o $$@
@@ -111,14 +116,14 @@ $(BUILD)/$(1)/pil_board_slcan.elf: $$(PIL_CAN_OBJ_$(1)) firmware/mcu/sections.ld
 $(BUILD)/$(1)/pil_board_slcan.json: $(BUILD)/$(1)/pil_board_slcan.elf firmware/mcu/check_image.py
 	@python3 firmware/mcu/check_image.py $$< --target $(1) --step afsmc_step \
 	  --api afsmc_configure,afsmc_reset --state-symbol afsmc_pil_can_board \
-	  --su $$(patsubst %.o,%.su,$$(filter %/core/fixed.o %/core/afsmc.o,$$(PIL_CAN_OBJ_$(1)))) \
+	  --su $$(patsubst %.o,%.su,$$(filter %/core/fixed.o %/core/afsmc.o %/core/afsmc_config.o,$$(PIL_CAN_OBJ_$(1)))) \
 	  --json $$@.tmp >/dev/null
 	@mv $$@.tmp $$@
 
 $(BUILD)/$(1)/pil_board.json: $(BUILD)/$(1)/pil_board.elf firmware/mcu/check_image.py
 	@python3 firmware/mcu/check_image.py $$< --target $(1) --step afsmc_step \
 	  --api afsmc_configure,afsmc_reset --state-symbol afsmc_pil_board \
-	  --su $$(patsubst %.o,%.su,$$(filter %/core/fixed.o %/core/afsmc.o,$$(PIL_OBJ_$(1)))) \
+	  --su $$(patsubst %.o,%.su,$$(filter %/core/fixed.o %/core/afsmc.o %/core/afsmc_config.o,$$(PIL_OBJ_$(1)))) \
 	  --json $$@.tmp >/dev/null
 	@mv $$@.tmp $$@
 endef

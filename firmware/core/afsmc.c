@@ -1,4 +1,5 @@
 /* afsmc.c - the fixed-point AFSMC step. Formats: see afsmc/afsmc.h and firmware/RANGES.md.
+ * afsmc_config.c holds the configure-time half (afsmc_configure, afsmc_reset).
  *
  * The step works on 32-bit words and 32x32->64 products (one SMULL/UMULL/SMLAL each on
  * ARMv7-M) whose result is either used whole (an int64 sum) or cut at a fixed bit position;
@@ -11,17 +12,12 @@
 #include "afsmc/afsmc.h"
 
 #include "afsmc/fixed.h"
+#include "afsmc_internal.h"
 
 #include <limits.h>
 #include <stddef.h>
 
-#define ONE_Q16 ((int32_t)65536)
-#define ONE_Q30_U ((uint32_t)1 << 30)
-#define PERIOD_MAX_US 1000000u
-#define F16_LIM ((int64_t)1 << 47)         /* force terms in uN Q16: [-2^47, 2^47) */
 #define D_LIM ((int64_t)1 << 62)           /* D^ in uN Q32: [-2^62, 2^62) */
-#define Q4_TO_Q8 16
-#define BIT(id) ((uint32_t)1 << (unsigned)(id))
 
 /* AFSMC_RARE(c): c, marked as rarely true for the compiler's block layout and register
  * allocation (a clamp's branch); no effect on the value. */
@@ -33,166 +29,6 @@
 
 /* The step's partition search is written out for seven sets. */
 typedef char afsmc_nsets_is_7_[(AFSMC_NSETS == 7) ? 1 : -1];
-
-/* Ratio constants for x / d with d in [2^b, 2^(b+1)): inv = ceil(2^(31+b) / d) in
- * (2^30, 2^31], sh = 31 - b, k = b (see afsmc_ratio_t and ratio_q30). */
-static void ratio_constants(uint32_t d, afsmc_ratio_t *rc)
-{
-    unsigned b = 0u;
-    uint64_t n;
-    uint64_t q;
-    while ((d >> b) > 1u) {
-        ++b;
-    }
-    n = (uint64_t)1 << (31u + b);
-    q = fx_udiv_round_u64(n, d);            /* round; q d <= 2^31 2^32 fits uint64 */
-    rc->inv = (uint32_t)(q + (uint64_t)(q * d < n)); /* ceil */
-    rc->sh = 31u - b;
-    rc->k = b;
-}
-
-/* round(a * b / 2^n) for a, b >= 0 (ties up). */
-static uint64_t mul_round(int32_t a, int32_t b, unsigned n)
-{
-    return ((uint64_t)(uint32_t)a * (uint32_t)b + ((uint64_t)1 << (n - 1u))) >> n;
-}
-
-static uint32_t drag_bound_av(uint32_t c_q36, uint64_t lim_f16);
-
-afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
-{
-    uint64_t m_mu;
-    uint64_t m_mu1;
-    uint64_t k0;
-    uint64_t gdt;
-    uint64_t m_l;
-    uint64_t m1_l;
-    int r;
-
-    if (cfg == NULL || p == NULL) {
-        return AFSMC_ERR_NULL;
-    }
-    if (p->mass_hat_q16 <= 0) {
-        return AFSMC_ERR_MASS;
-    }
-    if (p->drag_hat_q36 < 0) {
-        return AFSMC_ERR_DRAG_HAT;
-    }
-    if (p->mu_q16 < ONE_Q16) {
-        return AFSMC_ERR_MU;
-    }
-    if (p->drag_bound_q36 < 0) {
-        return AFSMC_ERR_DRAG_BOUND;
-    }
-    if (p->delta_uN < 0) {
-        return AFSMC_ERR_DELTA;
-    }
-    if (p->lambda_q24 <= 0) {
-        return AFSMC_ERR_LAMBDA;
-    }
-    if (p->eta_q4 < 0) {
-        return AFSMC_ERR_ETA;
-    }
-    if (p->phi_q4 <= 0) {
-        return AFSMC_ERR_PHI;
-    }
-    if (p->gamma_q16 < 0) {
-        return AFSMC_ERR_GAMMA;
-    }
-    if (p->period_us == 0u || p->period_us > PERIOD_MAX_US) {
-        return AFSMC_ERR_PERIOD;
-    }
-    for (r = 0; r < AFSMC_NSETS - 1; ++r) {
-        if (p->centres_q4[r + 1] <= p->centres_q4[r]) {
-            return AFSMC_ERR_CENTRES;
-        }
-    }
-    if (p->thrust_limit_uN <= 0) {
-        return AFSMC_ERR_THRUST_LIMIT;
-    }
-    if (p->smoothing != AFSMC_SMOOTHING_SAT) {
-        return AFSMC_ERR_SMOOTHING;
-    }
-
-    /* Derived constants, integer math only (all operands >= 0); cfg is written only once
-     * every check has passed. */
-    m_mu = mul_round(p->mass_hat_q16, p->mu_q16, 16u); /* kg Q16 */
-    m_mu1 = mul_round(p->mass_hat_q16, p->mu_q16 - ONE_Q16, 16u);
-    /* m^ mu eta: kg Q16 * um/s^2 Q4 = uN Q20 -> Q16 ; plus delta */
-    k0 = m_mu > (uint64_t)INT32_MAX ? 0u
-                                   : mul_round((int32_t)m_mu, p->eta_q4, 4u) +
-                                         (uint64_t)p->delta_uN * 65536u;
-    /* gamma dt: uN/(um/s)/s Q16 * us -> uN/(um/s) Q24 = gamma_q16 * period_us * 2^8 / 10^6 */
-    gdt = fx_udiv_round_u64((uint64_t)p->gamma_q16 * (uint64_t)p->period_us * 256u, 1000000u);
-    /* m^ lambda and m^ (mu - 1) lambda: kg/s Q16 (a_r = z_d'' - lambda z~' is folded in) */
-    m_l = mul_round(p->mass_hat_q16, p->lambda_q24, 24u);
-    m1_l = m_mu1 > (uint64_t)INT32_MAX ? 0u : mul_round((int32_t)m_mu1, p->lambda_q24, 24u);
-    /* phi and the centres in um/s Q8 (the format of s) must fit int32 */
-    if (m_mu > (uint64_t)INT32_MAX || k0 >= (uint64_t)F16_LIM || gdt > (uint64_t)INT32_MAX ||
-        m_l > (uint64_t)INT32_MAX || m1_l > (uint64_t)INT32_MAX ||
-        p->phi_q4 > INT32_MAX / Q4_TO_Q8 || p->centres_q4[0] < INT32_MIN / Q4_TO_Q8 ||
-        p->centres_q4[AFSMC_NSETS - 1] > INT32_MAX / Q4_TO_Q8) {
-        return AFSMC_ERR_RANGE;
-    }
-
-    cfg->lambda_q24 = p->lambda_q24;
-    cfg->one_q24 = (int32_t)1 << 24;
-    cfg->one_q16 = (int32_t)1 << 16;
-    cfg->mass_hat_q16 = p->mass_hat_q16;
-    cfg->neg_m_lambda_q16 = -(int32_t)m_l;
-    cfg->m_mu1_q16 = (int32_t)m_mu1; /* m_mu1 <= m_mu <= INT32_MAX */
-    cfg->neg_m_mu1_lambda_q16 = -(int32_t)m1_l;
-    cfg->drag_hat_q36 = (uint32_t)p->drag_hat_q36;
-    cfg->drag_bound_q36 = (uint32_t)p->drag_bound_q36;
-    cfg->thrust_limit_uN = p->thrust_limit_uN;
-    /* on u30h = u30 + 2^29 (the step's sum with the rounding half in it): round(u30 / 2^30)
-     * = floor(u30h / 2^30) > L  <=>  u30h >= (L + 1) 2^30 ; < -L  <=>  u30h < -L 2^30 */
-    cfg->thrust_hi_f30 = ((int64_t)p->thrust_limit_uN + 1) * ((int64_t)1 << 30);
-    cfg->thrust_lo_f30 = -(int64_t)p->thrust_limit_uN * ((int64_t)1 << 30);
-    cfg->k0r_f16 = (int64_t)k0 + 0x8000;
-    cfg->gdt_q24 = (int32_t)gdt;
-    cfg->phi_q8 = (uint32_t)p->phi_q4 * Q4_TO_Q8;
-    ratio_constants(cfg->phi_q8, &cfg->phi);
-    for (r = 0; r < AFSMC_NSETS; ++r) {
-        cfg->centres_q8[r] = p->centres_q4[r] * Q4_TO_Q8;
-    }
-    for (r = 0; r < AFSMC_NSETS - 1; ++r) {
-        /* width in (0, 2^32): the unsigned difference is exact */
-        afsmc_ratio_t rc;
-        uint32_t width = (uint32_t)cfg->centres_q8[r + 1] - (uint32_t)cfg->centres_q8[r];
-        ratio_constants(width, &rc);
-        cfg->cell[r].lo_q8 = cfg->centres_q8[r];
-        cfg->cell[r].width_q8 = width;
-        cfg->cell[r].inv = rc.inv;
-        cfg->cell[r].k = rc.k; /* rc.sh = 31 - rc.k */
-    }
-    /* The drag clamps' bounds on |z'| (see afsmc_config_t): c^ z'|z'| clamps at z' >= 0 when
-     * the product reaches 2^47 (to 2^47 - 1), at z' < 0 when it exceeds 2^47 (to -2^47: at
-     * exactly 2^47 the word is the bound itself, no clamp); varsigma z'^2 when it reaches
-     * 2^47. */
-    cfg->drag_hat_pos_av_um_s = drag_bound_av(cfg->drag_hat_q36, (uint64_t)F16_LIM - 1u);
-    cfg->drag_hat_neg_av_um_s = drag_bound_av(cfg->drag_hat_q36, (uint64_t)F16_LIM);
-    cfg->drag_bound_av_um_s = drag_bound_av(cfg->drag_bound_q36, (uint64_t)F16_LIM - 1u);
-    cfg->drag_free_av_um_s = cfg->drag_hat_pos_av_um_s < cfg->drag_bound_av_um_s
-                                 ? cfg->drag_hat_pos_av_um_s
-                                 : cfg->drag_bound_av_um_s;
-    cfg->drag_free_neg_av_um_s = cfg->drag_hat_neg_av_um_s < cfg->drag_bound_av_um_s
-                                     ? cfg->drag_hat_neg_av_um_s
-                                     : cfg->drag_bound_av_um_s;
-    return AFSMC_OK;
-}
-
-void afsmc_reset(afsmc_state_t *st)
-{
-    int r;
-    for (r = 0; r < AFSMC_NSETS; ++r) {
-        st->d_hat_q32[r] = 0;
-    }
-    for (r = 0; r < (int)AFSMC_SAT_COUNT; ++r) {
-        st->sat_events[r] = 0u;
-    }
-    st->steps = 0u;
-}
 
 /* Clamps are written so that gcc keeps every clamped value a plain 32-bit word (an if that
  * assigns a computed value, an int32 min/max, or a mask select): a clamp constant merged into
@@ -301,53 +137,11 @@ static inline int64_t clamp_d(int64_t x)
     return x;
 }
 
-/* round(k a / 2^20) for a = |z'|: uN s/um^2 Q36 * um/s -> uN s/um Q16, clamped to INT32_MAX
- * (sets *fl when clamped). */
-static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
-{
-    uint64_t p = fx_umul(k, a) + 0x80000u; /* k < 2^31, a <= 2^31: p < 2^62 */
-    uint32_t hi = (uint32_t)(p >> 32);       /* < 2^30 */
-    uint32_t m = 0u - ((0x7ffffu - hi) >> 31); /* all ones when p >= 2^51 (result >= 2^31) */
-    *fl |= m & 1u;
-    /* the result (< 2^31 then), or all ones with the sign bit flipped: INT32_MAX. (Written
-     * so that gcc does not learn the sign bit is clear: it would then widen the product with
-     * z' as unsigned x signed, a 64x64 multiply.) */
-    return ((uint32_t)(p >> 20) | m) ^ (m & 0x80000000u);
-}
-
 /* round(k a / 2^20) for a below afsmc_config_t.drag_free_av_um_s (the caller's contract:
  * then k a + 2^19 < 2^51 and the result is below 2^31, no clamp). */
 static inline uint32_t coef_q16_free(uint32_t k, uint32_t a)
 {
     return (uint32_t)((fx_umul(k, a) + 0x80000u) >> 20);
-}
-
-/* c |z'| |z'| as the step forms it at |z'| = a (um/s): coef_q16 (clamped to INT32_MAX) times
- * a, uN Q16, exact (< 2^63). Nondecreasing in a (coef_q16 is, and so is a). */
-static uint64_t drag_product(uint32_t c_q36, uint32_t a)
-{
-    uint32_t fl = 0u;
-    return fx_umul(coef_q16(c_q36, a, &fl), a);
-}
-
-/* The smallest |z'| (um/s, in [1, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN|) at which
- * drag_product(c_q36, .) exceeds lim_f16, by bisection on the step's own formula (32 steps,
- * configure time; the product is nondecreasing in |z'| and 0 at 0, and lim_f16 >= 0). A
- * clamp of the coefficient implies one of the product (coef_q16 >= 2^31 needs |z'| >= 2^20,
- * and then the product is above 2^50), so the product's bound is every clamp's. */
-static uint32_t drag_bound_av(uint32_t c_q36, uint64_t lim_f16)
-{
-    uint32_t lo = 0u;
-    uint32_t hi = 0x80000001u;  /* beyond |z'| <= 2^31: taken as clamping */
-    while (hi - lo > 1u) {
-        uint32_t mid = lo + ((hi - lo) >> 1);
-        if (drag_product(c_q36, mid) > lim_f16) {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    return hi;
 }
 
 typedef char afsmc_sat_count_is_8_[(AFSMC_SAT_COUNT == 8) ? 1 : -1];

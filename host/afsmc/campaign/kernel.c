@@ -32,6 +32,7 @@
  * the core's copy here is private to the kernel. */
 #include "core/fixed.c"
 #include "core/afsmc.c"
+#include "core/afsmc_config.c"
 
 #if defined(__GNUC__)
 #define KERNEL_API __attribute__((visibility("default")))
