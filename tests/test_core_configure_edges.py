@@ -187,3 +187,49 @@ def test_reset_clears_the_estimate_the_counters_and_the_step_count():
     fx.reset()
     assert fx.steps == 0 and sum(fx.sat_events().values()) == 0
     assert list(fx._state.d_hat_q32) == [0] * 7
+
+
+def drag_av(c: int, lim: int) -> int:
+    """The smallest |z'| in [1, 2^31] (um/s) at which the step's drag term round(c |z'| /
+    2^20) |z'| (uN Q16) reaches lim, else 2^31 + 1: the definition of afsmc_config_t's drag
+    bounds (RANGES.md), by a bisection of exact integers."""
+    lo, hi = 0, (1 << 31) + 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if half_up_q20(c * mid) * mid >= lim:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+def half_up_q20(x: int) -> int:
+    return (x + (1 << 19)) >> 20
+
+
+@pytest.mark.parametrize("c_hat,c_bound", [
+    (PAPER.drag_hat_q36, PAPER.drag_bound_q36),
+    (17179869, 1717987),
+    (0, 1),                    # none up to 2^31: 2^31 + 1
+    (1 << 29, I32_MAX),        # c^: exactly 2^47 at |z'| = 2^19, so z' < 0 clamps one later
+    # at |z'| = 393219, c^ |z'| is 2^19 - 1 above a multiple of 2^20: the coefficient's
+    # rounding is one short of its tie, and with it the product is just below 2^47 (one more
+    # in the coefficient and it would not be)
+    (954422613, 954422613 + 1),
+    (I32_MAX, 0),
+])
+def test_the_drag_bounds_are_the_smallest_speeds_at_which_the_step_clamps(c_hat, c_bound):
+    c = config(dataclasses.replace(PAPER, drag_hat_q36=c_hat, drag_bound_q36=c_bound))
+    pos, neg, bound = drag_av(c_hat, 1 << 47), drag_av(c_hat, (1 << 47) + 1), drag_av(c_bound, 1 << 47)
+    assert (c.drag_hat_pos_av_um_s, c.drag_hat_neg_av_um_s, c.drag_bound_av_um_s) == (pos, neg, bound)
+    assert (c.drag_free_av_um_s, c.drag_free_neg_av_um_s) == (min(pos, bound), min(neg, bound))
+
+
+def test_the_drag_bound_cases_are_what_their_comments_say():
+    assert half_up_q20((1 << 29) << 19) << 19 == 1 << 47
+    assert drag_av(1 << 29, 1 << 47) == 1 << 19 and drag_av(1 << 29, (1 << 47) + 1) == (1 << 19) + 1
+    a = 393219
+    assert (954422613 * a) % (1 << 20) == (1 << 19) - 1
+    assert half_up_q20(954422613 * a) * a < 1 << 47 <= (half_up_q20(954422613 * a) + 1) * a
+    assert drag_av(954422613, 1 << 47) == a + 1
+    assert drag_av(0, 1) == drag_av(1, 1 << 47) == (1 << 31) + 1

@@ -48,8 +48,12 @@ PYTEST = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", 
 # not use are marked old (-o) so they are not rebuilt for every mutant.
 MODULES = {
     "core": {
-        # fixed.h: the helpers' bodies, inline since issue 15
-        "sources": ["firmware/core/afsmc.c", "firmware/core/fixed.c", "firmware/include/afsmc/fixed.h"],
+        # fixed.h: the helpers' bodies, inline since issue 15; afsmc_config.c: afsmc_configure
+        # and afsmc_reset, apart from the step since issue 15's flash pass, with the bounds
+        # both share (afsmc_internal.h)
+        "sources": ["firmware/core/afsmc.c", "firmware/core/afsmc_config.c",
+                    "firmware/core/afsmc_internal.h", "firmware/core/fixed.c",
+                    "firmware/include/afsmc/fixed.h"],
         "build": ["build/host/libafsmc.so", "build/host/golden_runner",
                   "build/host/tests/test_afsmc", "build/host/tests/test_fixed",
                   "build/host/tests/test_fixed_edges", "build/host/tests/test_fx_mul"],

@@ -14,7 +14,6 @@
 #include <limits.h>
 #include <stddef.h>
 
-#define ONE_Q16 ((int32_t)65536)
 #define PERIOD_MAX_US 1000000u
 #define US_PER_S 1000000u
 
@@ -34,26 +33,20 @@ static const uint8_t min_log2p1[N_SIGN_CHECKS] = {
     1,  /* phi_q4 > 0 */
     0   /* gamma_q16 >= 0 */
 };
-/* The table's layout, checked at compile time: each parameter at byte 4 i, each code
- * AFSMC_ERR_MASS + i. */
+/* The table's layout, checked at compile time: parameter i at byte 4 i, its code
+ * AFSMC_ERR_MASS + i. (One line each: the mutation runner, tools/mutate_c.py, leaves
+ * compile-time checks alone.) */
 #define AFSMC_AT_(field, i) (offsetof(afsmc_params_t, field) == 4u * (i))
-typedef char afsmc_sign_fields_at_4i_[(AFSMC_AT_(mass_hat_q16, 0) && AFSMC_AT_(drag_hat_q36, 1) &&
-                                       AFSMC_AT_(mu_q16, 2) && AFSMC_AT_(drag_bound_q36, 3) &&
-                                       AFSMC_AT_(delta_uN, 4) && AFSMC_AT_(lambda_q24, 5) &&
-                                       AFSMC_AT_(eta_q4, 6) && AFSMC_AT_(phi_q4, 7) &&
-                                       AFSMC_AT_(gamma_q16, 8))
-                                          ? 1
-                                          : -1];
-typedef char afsmc_sign_codes_in_order_[(AFSMC_ERR_DRAG_HAT == AFSMC_ERR_MASS + 1 &&
-                                         AFSMC_ERR_MU == AFSMC_ERR_MASS + 2 &&
-                                         AFSMC_ERR_DRAG_BOUND == AFSMC_ERR_MASS + 3 &&
-                                         AFSMC_ERR_DELTA == AFSMC_ERR_MASS + 4 &&
-                                         AFSMC_ERR_LAMBDA == AFSMC_ERR_MASS + 5 &&
-                                         AFSMC_ERR_ETA == AFSMC_ERR_MASS + 6 &&
-                                         AFSMC_ERR_PHI == AFSMC_ERR_MASS + 7 &&
-                                         AFSMC_ERR_GAMMA == AFSMC_ERR_MASS + 8)
-                                            ? 1
-                                            : -1];
+#define AFSMC_CODE_(code, i) ((code) == AFSMC_ERR_MASS + (i))
+typedef char afsmc_sign_0_[(AFSMC_AT_(mass_hat_q16, 0) && AFSMC_CODE_(AFSMC_ERR_MASS, 0)) ? 1 : -1];
+typedef char afsmc_sign_1_[(AFSMC_AT_(drag_hat_q36, 1) && AFSMC_CODE_(AFSMC_ERR_DRAG_HAT, 1)) ? 1 : -1];
+typedef char afsmc_sign_2_[(AFSMC_AT_(mu_q16, 2) && AFSMC_CODE_(AFSMC_ERR_MU, 2)) ? 1 : -1];
+typedef char afsmc_sign_3_[(AFSMC_AT_(drag_bound_q36, 3) && AFSMC_CODE_(AFSMC_ERR_DRAG_BOUND, 3)) ? 1 : -1];
+typedef char afsmc_sign_4_[(AFSMC_AT_(delta_uN, 4) && AFSMC_CODE_(AFSMC_ERR_DELTA, 4)) ? 1 : -1];
+typedef char afsmc_sign_5_[(AFSMC_AT_(lambda_q24, 5) && AFSMC_CODE_(AFSMC_ERR_LAMBDA, 5)) ? 1 : -1];
+typedef char afsmc_sign_6_[(AFSMC_AT_(eta_q4, 6) && AFSMC_CODE_(AFSMC_ERR_ETA, 6)) ? 1 : -1];
+typedef char afsmc_sign_7_[(AFSMC_AT_(phi_q4, 7) && AFSMC_CODE_(AFSMC_ERR_PHI, 7)) ? 1 : -1];
+typedef char afsmc_sign_8_[(AFSMC_AT_(gamma_q16, 8) && AFSMC_CODE_(AFSMC_ERR_GAMMA, 8)) ? 1 : -1];
 
 /* floor(n / d) for (n >> 32) < d (the caller's contract: the quotient fits 32 bits), by a
  * 32-step restoring division on 32-bit words; for any other n a value of no use, never
@@ -99,10 +92,10 @@ static uint32_t ratio_constants(uint32_t d, uint32_t *inv)
 #define AFSMC_NOINLINE
 #endif
 
-/* round(a b / 2^n) for n in 1..31, ties up, as its low word; *wide gets the bits from 2^31
+/* round(a b / 2^n) for n in 1..31, ties up, as its low word; *wide gets its bits from 2^31
  * up, so that a word that does not fit int32 (its format) is refused. x = a b + 2^(n-1) <
- * 2^64 (no overflow); its words give the low word of x / 2^n and x / 2^(n+31) without a
- * 64-bit shift by a variable count. */
+ * 2^64 (no overflow); its words give the low word of floor(x / 2^n) and floor(x / 2^(n+31))
+ * = hi / 2^(n-1) without a 64-bit shift by a variable count. */
 AFSMC_NOINLINE static uint32_t mul_round31(uint32_t a, uint32_t b, unsigned n, uint32_t *wide)
 {
     uint64_t x = fx_umul(a, b) + ((uint32_t)1 << (n - 1u));
@@ -111,26 +104,26 @@ AFSMC_NOINLINE static uint32_t mul_round31(uint32_t a, uint32_t b, unsigned n, u
     return (lo >> n) | (hi << (32u - n));
 }
 
-/* The smallest |z'| (um/s, in [1, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN|) at which the
- * step's c |z'| |z'| reaches 2^47 + excl (excl = 0: reaches 2^47; excl = 1: exceeds it), by
- * bisection (32 evaluations). The step forms
- * it as coef a with coef = round(c a / 2^20) (uN s/um Q16, afsmc.c's coef_q16_free: c a +
- * 2^19 < 2^62 for c < 2^31, a <= 2^31), clamped to INT32_MAX; a clamped coefficient (coef
- * >= 2^31, so a >= 2^20) makes the product at least 2^51 > lim_f16: counted as exceeding,
- * and otherwise coef a is exact (< 2^63). Nondecreasing in a, and 0 at a = 0, so the
- * bisection finds the bound; a clamp of the coefficient implies one of the product, so the
- * product's bound is every clamp's. */
+/* The smallest |z'| = a (um/s, in [1, 2^31 + 1]; 2^31 + 1: none up to |INT32_MIN| = 2^31)
+ * at which the step's drag term coef a reaches 2^47 + excl (uN Q16), coef = round(c a / 2^20)
+ * (uN s/um Q16, the rounding of afsmc.c's coef_q16_free). excl = 0 for c^ at z' >= 0 and for
+ * varsigma, whose terms the step clamps from 2^47 on; excl = 1 for c^ at z' < 0, clamped
+ * beyond 2^47 only. By bisection (32 evaluations): coef a is nondecreasing in a and 0 at
+ * a = 0. Each evaluation in 64 bits: x = c a + 2^19 < 2^62 (c < 2^31, a <= 2^31); where
+ * x >= 2^51, coef >= 2^31 and a >= 2^20, so coef a >= 2^51 is beyond the bound; elsewhere
+ * coef < 2^31 and coef a < 2^62 is exact. Below the bound coef fits int32 as well, so the
+ * bound covers every drag clamp of the step (the coefficient's and the product's). */
 static uint32_t drag_bound_av(uint32_t c_q36, uint32_t excl)
 {
     uint64_t lim_f16 = (uint64_t)F16_LIM | excl; /* 2^47 + excl */
     uint32_t lo = 0u;
-    uint32_t hi = 0x80000001u; /* beyond |z'| <= 2^31: taken as clamping */
+    uint32_t hi = 0x80000001u; /* beyond |z'| <= 2^31: taken as reaching it */
     while (hi - lo > 1u) {
         uint32_t mid = lo + ((hi - lo) >> 1);
-        uint64_t x = fx_umul(c_q36, mid) + 0x80000u; /* c a + 2^19 < 2^62 */
+        uint64_t x = fx_umul(c_q36, mid) + 0x80000u;
         uint32_t xh = (uint32_t)(x >> 32);
         uint32_t coef = ((uint32_t)x >> 20) | (xh << 12); /* low word of x / 2^20 */
-        if ((xh >> 19) != 0u || fx_umul(coef, mid) >= lim_f16) { /* x >= 2^51: coef >= 2^31 */
+        if ((xh >> 19) != 0u || fx_umul(coef, mid) >= lim_f16) { /* xh >> 19: x >= 2^51 */
             hi = mid;
         } else {
             lo = mid;
@@ -168,7 +161,9 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
     if (p->period_us - 1u >= PERIOD_MAX_US) { /* 0 (wraps to UINT32_MAX) or > 10^6 */
         return AFSMC_ERR_PERIOD;
     }
-    /* centres strictly increasing; each must fit Q8 (so do those between: checked all) */
+    /* The centres strictly increasing. phi and every centre must fit Q8 (AFSMC_ERR_RANGE,
+     * below): wide collects any that does not (all seven checked, which for increasing
+     * centres is c[0] and c[6]). */
     c4 = p->centres_q4;
     wide = q8_out(p->phi_q4) | q8_out(c4[AFSMC_NSETS - 1]);
     for (r = 0; r < AFSMC_NSETS - 1; ++r) {
@@ -189,12 +184,12 @@ afsmc_status_t afsmc_configure(afsmc_config_t *cfg, const afsmc_params_t *p)
      * AFSMC_ERR_RANGE: wide collects the bits beyond. m_mu1 <= m_mu; where m_mu does not fit,
      * the words below built from it are of no use, and the refusal follows. */
     m_mu = mul_round31((uint32_t)p->mass_hat_q16, (uint32_t)p->mu_q16, 16u, &wide); /* kg Q16 */
-    /* m^ (mu - 1) = round(m^ mu / 2^16 - m^) = m_mu - m^ (m^ a whole number of kg Q16
-     * LSBs): <= m_mu, and >= 0 as mu >= 1 */
+    /* m^ (mu - 1) = round(m^ (mu_q16 - 2^16) / 2^16) = round(m^ mu_q16 / 2^16) - m^: the
+     * whole number m^ (kg Q16) comes out of the rounding. <= m_mu, and >= 0 as mu >= 1. */
     m_mu1 = m_mu - (uint32_t)p->mass_hat_q16;
-    /* m^ mu eta + delta in uN Q20 (kg Q16 * um/s^2 Q4; delta 2^20 < 2^51) plus 8, half a
-     * Q16 LSB: < 2^63 + 2^52, no overflow. k0 = floor(k0h_q20 / 16) (uN Q16, round(m^ mu eta)
-     * + delta) must stay below 2^47 (2147 N): k0h_q20 below 2^51. */
+    /* m^ mu eta + delta in uN Q20 (kg Q16 * um/s^2 Q4 < 2^63; delta 2^20 < 2^51) plus 8,
+     * half a Q16 LSB: below 2^64. k0 = floor(k0h_q20 / 16) = round(m^ mu eta / 16) + delta
+     * 2^16 (uN Q16) must stay below 2^47 (2147 N): k0h_q20 below 2^51. */
     k0h_q20 = fx_umul(m_mu, (uint32_t)p->eta_q4) + (((uint64_t)(uint32_t)p->delta_uN << 20) | 8u);
     wide |= (uint32_t)(k0h_q20 >> 32) >> 19;
     /* m^ lambda and m^ (mu - 1) lambda: kg/s Q16 (a_r = z_d'' - lambda z~' is folded in) */
