@@ -33,8 +33,9 @@ MCU_WARN := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wu
 # flash -60 B; M0+ unchanged (ARMv6-M does not run that pass). See RANGES.md, cost.
 MCU_OPT ?= -O2 -fno-schedule-insns
 # The configure-time half of the core (afsmc_config.c: afsmc_configure, afsmc_reset) runs once,
-# before the first step: built for size. -Os against MCU_OPT: controller flash on M4 ... B
-# (RANGES.md, cost). Not with MCU_UNITY=1 (one translation unit, MCU_OPT throughout).
+# before the first step: built for size, -Os (793 B of configure-time code on M4 against 977 B
+# at MCU_OPT; controller flash 2040 B, RANGES.md, cost). With MCU_UNITY=1 the core is one
+# translation unit at MCU_OPT throughout.
 MCU_CONFIG_OPT ?= -Os
 MCU_CFLAGS_BASE := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns \
               -g -ffunction-sections -fdata-sections -fstack-usage $(MCU_WARN) \
