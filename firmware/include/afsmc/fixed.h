@@ -137,7 +137,8 @@ static inline uint64_t fx_umul(uint32_t a, uint32_t b)
 static inline int64_t fx_smul_p(int32_t a, int32_t b)
 {
     uint32_t m = 0u - ((uint32_t)a >> 31);
-    return fx_s64(fx_umul((uint32_t)a, (uint32_t)b) - ((uint64_t)((uint32_t)b & m) << 32));
+    uint64_t r = fx_umul((uint32_t)a, (uint32_t)b);
+    return fx_s64(((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)b & m)) << 32) | (uint32_t)r);
 }
 /* a * b, exact (|.| <= 2^62): the unsigned product, less b 2^32 when a < 0 and a 2^32 when
  * b < 0 (mod 2^64). */
@@ -145,7 +146,8 @@ static inline int64_t fx_smul(int32_t a, int32_t b)
 {
     uint32_t ma = 0u - ((uint32_t)a >> 31), mb = 0u - ((uint32_t)b >> 31);
     uint32_t c = ((uint32_t)b & ma) + ((uint32_t)a & mb);
-    return fx_s64(fx_umul((uint32_t)a, (uint32_t)b) - ((uint64_t)c << 32));
+    uint64_t r = fx_umul((uint32_t)a, (uint32_t)b);
+    return fx_s64(((uint64_t)((uint32_t)(r >> 32) - c) << 32) | (uint32_t)r);
 }
 /* x 2^n for n in 0..32 when the result fits int64 (the caller's contract): a shift of the
  * two's-complement bits (no multiply on ARMv6-M). */
@@ -166,8 +168,9 @@ static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
 static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
 {
     uint32_t m = 0u - (uint32_t)(hi < lo);
-    return fx_s64(((uint64_t)(int64_t)lo << 30) + fx_umul((uint32_t)hi - (uint32_t)lo, (uint32_t)w) -
-                  ((uint64_t)((uint32_t)w & m) << 32));
+    uint64_t r = fx_umul((uint32_t)hi - (uint32_t)lo, (uint32_t)w);
+    r = ((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)w & m)) << 32) | (uint32_t)r;
+    return fx_s64(((uint64_t)(int64_t)lo << 30) + r);
 }
 #else
 static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
