@@ -282,13 +282,15 @@ static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *ev)
 /* x (uN Q16) outside [-2^47, 2^47): one compare on the high word. */
 static inline int f16_out(int64_t x)
 {
-    return (uint32_t)fx_hi32(x) + 0x8000u > 0xffffu;
+    uint32_t hi = (uint32_t)fx_hi32(x);
+    return ((hi ^ (hi << 1)) >> 16) != 0u; /* bits 15..31 of the high word not all equal */
 }
 
 /* D^ (uN Q32) outside [-2^62, 2^62). */
 static inline int d_out(int64_t x)
 {
-    return (uint32_t)fx_hi32(x) + 0x40000000u > 0x7fffffffu;
+    uint32_t hi = (uint32_t)fx_hi32(x);
+    return ((hi ^ (hi << 1)) >> 31) != 0u; /* bits 30 and 31 of the high word differ */
 }
 
 /* D^ (uN Q32) clamped to [-2^62, 2^62). */
@@ -378,7 +380,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     acc = fx_smul_p(zt, cfg->lambda_q24) + fx_smul_pow2(ztd, cfg->one_q24, 24u); /* one_q24 = 2^24 */
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
-        if (AFSMC_RARE(hi + 0x8000u > 0xffffu)) { /* s outside int32: INT32_MIN if acc < 0, else INT32_MAX */
+        if (AFSMC_RARE(((hi ^ (hi << 1)) >> 16) != 0u)) { /* s outside int32 (bits 15..31 of hi not all equal): INT32_MIN if acc < 0, else INT32_MAX */
             count_event(&ev[AFSMC_SAT_S]);
             s = fx_s32((hi >> 31) + 0x7fffffffu);
             e = 0;
