@@ -267,12 +267,13 @@ static inline void count_event(uint32_t *ev)
     *ev = n + (uint32_t)(n != UINT32_MAX);
 }
 
-/* a - b saturated to int32 (counted on *ev). */
+/* a - b saturated to int32 (counted on *ev). The difference of the words (mod 2^32) is a - b
+ * unless a and b differ in sign and the difference's sign is not a's (32-bit words only: no
+ * 64-bit difference to form and test). */
 static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *ev)
 {
-    int64_t d = (int64_t)a - b;
-    uint32_t r = fx_lo32(d);
-    if (AFSMC_RARE((uint32_t)fx_hi32(d) + (r >> 31) != 0u)) { /* d outside int32 */
+    uint32_t ua = (uint32_t)a, ub = (uint32_t)b, r = ua - ub;
+    if (AFSMC_RARE((((ua ^ ub) & (ua ^ r)) >> 31) != 0u)) { /* a - b outside int32 */
         count_event(ev);
         r = ((uint32_t)a >> 31) + 0x7fffffffu; /* INT32_MIN if a < 0, else INT32_MAX */
     }
