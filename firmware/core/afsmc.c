@@ -395,8 +395,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
             s = fx_shr_lo32(acc, 16u);
             e = (int32_t)(fx_lo32(acc) & 0xffffu);
             /* s in um/s Q4: round((s + e / 2^16) / 16), ties up: floor((acc + 2^19) / 2^20),
-             * which fits int32 (|acc| < 2^47) */
-            out->s_q4 = fx_shr_lo32(acc + ((int64_t)1 << 19), 20u);
+             * which fits int32 (|acc| < 2^47), as floor(acc / 2^20) plus bit 19 of acc (no
+             * 64-bit add) */
+            out->s_q4 = fx_shr_lo32(acc, 20u) + (int32_t)((fx_lo32(acc) >> 19) & 1u);
             /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e /
              * 2^16| is split the same way (as, ea: floor and fraction; for s < 0, as = -s -
              * (e != 0), ea = -e mod 2^16), both in the ratio as in the partition, the
