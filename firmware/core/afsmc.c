@@ -21,6 +21,8 @@
 #define F16_LIM ((int64_t)1 << 47)         /* force terms in uN Q16: [-2^47, 2^47) */
 #define D_LIM ((int64_t)1 << 62)           /* D^ in uN Q32: [-2^62, 2^62) */
 #define Q4_TO_Q8 16
+/* 2^13, the rounding half 2^29 of a Q30 cut as the c of fx_*_add16 (c 2^16 = 2^29) */
+#define HALF_Q30_ADD16 ((uint32_t)1 << 13)
 #define BIT(id) ((uint32_t)1 << (unsigned)(id))
 
 /* AFSMC_RARE(c): c, marked as rarely true for the compiler's block layout and register
@@ -422,7 +424,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
     /* d^ in uN Q30 plus the rounding half 2^29 (|.| <= 2^60 + 2^29): d^ in uN is its floor,
      * and u below takes the half from it */
-    dq30h = fx_lerp_q30(rlo, rhi, w) + ((int64_t)1 << 29);
+    dq30h = fx_lerp_q30_add16(rlo, rhi, w, HALF_Q30_ADD16);
     dhat = fx_shr_lo32(dq30h, 30u);                                /* uN */
     out->d_hat_uN = dhat;
     out->psi_index = idx;
@@ -434,9 +436,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * as the float reference does.) Both elements clamped to [-2^62, 2^62): one event. */
     if (cfg->gdt_q24 != 0) {
         const int32_t g = cfg->gdt_q24;
-        int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
+        int32_t sw = fx_shr_lo32(fx_smul_p_add16(s, w, HALF_Q30_ADD16), 30u);
         int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
-        int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
+        int32_t cw = fx_shr_lo32(fx_smul_p_add16(ce, w, HALF_Q30_ADD16), 30u);
         int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
         int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
         if (AFSMC_RARE(d_out(n_lo) | d_out(n_hi))) { /* rare */

@@ -2,7 +2,8 @@
  * (FX_MUL16 = 1: four 16x16->32 products and 64-bit adds) against the exact product in 128
  * bits: every pair of an edge set (each 16-bit half at 0, 1, 0x7fff, 0x8000, 0xfffe, 0xffff
  * and a few others, so every carry out of the middle terms and every sign correction is
- * taken) and 2^22 random pairs, uniform and with biased halves. The host's own product is the
+ * taken) and 2^22 random pairs, uniform and with biased halves; the add16 forms (a rounding
+ * constant c 2^16 inside the product) likewise. The host's own product is the
  * other build (FX_MUL16 = 0) the golden vectors compare against, bit for bit, on every
  * target. */
 #define FX_MUL16 1
@@ -27,6 +28,20 @@ static int check_pair(uint32_t a, uint32_t b)
     }
     if (sb >= 0 && (i128)fx_smul_p(sa, sb) != es) {
         return 3;
+    }
+    /* the add16 forms at the ends of their constant's range [0, 2^16] and at the rounding
+     * halves the step uses (2^13: 2^29; 8: 2^19) */
+    {
+        static const uint32_t cs[] = {0u, 1u, 8u, 1u << 13, 0xffffu, 1u << 16};
+        unsigned i;
+        for (i = 0; i < sizeof cs / sizeof cs[0]; i++) {
+            if (fx_umul_add16(a, b, cs[i]) != (uint64_t)(eu + ((u128)cs[i] << 16))) {
+                return 4;
+            }
+            if (sb >= 0 && (i128)fx_smul_p_add16(sa, sb, cs[i]) != es + ((i128)cs[i] << 16)) {
+                return 5;
+            }
+        }
     }
     return 0;
 }
@@ -86,6 +101,10 @@ CASE(lerp_q30_is_exact_at_the_ends_and_on_random_inputs)
                 i128 e = (i128)ends[i] * ((1 << 30) - ws[k]) + (i128)ends[j] * ws[k];
                 CHECK((i128)fx_lerp_q30(ends[i], ends[j], ws[k]) == e, "lo %d hi %d w %d",
                       (int)ends[i], (int)ends[j], (int)ws[k]);
+                CHECK((i128)fx_lerp_q30_add16(ends[i], ends[j], ws[k], 1u << 16) == e + ((i128)1 << 32),
+                      "lo %d hi %d w %d + 2^32", (int)ends[i], (int)ends[j], (int)ws[k]);
+                CHECK((i128)fx_lerp_q30_add16(ends[i], ends[j], ws[k], 1u << 13) == e + ((i128)1 << 29),
+                      "lo %d hi %d w %d + 2^29", (int)ends[i], (int)ends[j], (int)ws[k]);
             }
         }
     }
@@ -98,6 +117,12 @@ CASE(lerp_q30_is_exact_at_the_ends_and_on_random_inputs)
         }
         CHECK((i128)fx_lerp_q30(lo, hi, w) == (i128)lo * ((1 << 30) - w) + (i128)hi * w,
               "lo %d hi %d w %d", (int)lo, (int)hi, (int)w);
+        {
+            uint32_t c = (n & 1u) ? (uint32_t)(rnd64() & 0xffffu) : 1u << 16; /* in [0, 2^16] */
+            CHECK((i128)fx_lerp_q30_add16(lo, hi, w, c) ==
+                      (i128)lo * ((1 << 30) - w) + (i128)hi * w + ((i128)c << 16),
+                  "lo %d hi %d w %d + %u 2^16", (int)lo, (int)hi, (int)w, (unsigned)c);
+        }
     }
 }
 

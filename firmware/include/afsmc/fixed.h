@@ -122,15 +122,22 @@ static inline int32_t fx_shr_lo32(int64_t x, unsigned n)
 #endif
 
 #if FX_MUL16
-/* a * b, exact (< 2^64): (ah bh) 2^32 + (ah bl + al bh) 2^16 + al bl; each 16x16 product is
- * below 2^32, and the two middle terms are added as 64-bit values (no carry lost). */
-static inline uint64_t fx_umul(uint32_t a, uint32_t b)
+/* a * b + c 2^16 for c in [0, 2^16] (the caller's contract), exact (< 2^64): (ah bh) 2^32 +
+ * (ah bl + c + al bh) 2^16 + al bl; each 16x16 product is below 2^32, ah bl + c <= (2^16 - 1)^2
+ * + 2^16 < 2^32 too (so a rounding constant costs one 32-bit add, not a 64-bit one), and the
+ * two middle terms are added as 64-bit values (no carry lost). */
+static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
 {
     uint32_t al = a & 0xffffu, ah = a >> 16, bl = b & 0xffffu, bh = b >> 16;
     uint64_t r = ((uint64_t)(ah * bh) << 32) | (uint64_t)(al * bl);
-    r += (uint64_t)(ah * bl) << 16;
+    r += (uint64_t)(ah * bl + c) << 16;
     r += (uint64_t)(al * bh) << 16;
     return r;
+}
+/* a * b, exact (< 2^64). */
+static inline uint64_t fx_umul(uint32_t a, uint32_t b)
+{
+    return fx_umul_add16(a, b, 0u);
 }
 /* a * b for b >= 0 (the caller's contract), exact: the unsigned product of a's two's-
  * complement bits, less b 2^32 when a < 0 (mod 2^64). */
@@ -138,6 +145,14 @@ static inline int64_t fx_smul_p(int32_t a, int32_t b)
 {
     uint32_t m = 0u - ((uint32_t)a >> 31);
     uint64_t r = fx_umul((uint32_t)a, (uint32_t)b);
+    return fx_s64(((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)b & m)) << 32) | (uint32_t)r);
+}
+/* a * b + c 2^16 for b >= 0 and c in [0, 2^16] (the caller's contract), exact: as fx_smul_p,
+ * the constant inside the unsigned product (fx_umul_add16). */
+static inline int64_t fx_smul_p_add16(int32_t a, int32_t b, uint32_t c)
+{
+    uint32_t m = 0u - ((uint32_t)a >> 31);
+    uint64_t r = fx_umul_add16((uint32_t)a, (uint32_t)b, c);
     return fx_s64(((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)b & m)) << 32) | (uint32_t)r);
 }
 /* a * b, exact (|.| <= 2^62): the unsigned product, less b 2^32 when a < 0 and a 2^32 when
@@ -162,19 +177,24 @@ static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
     (void)pow2;
     return (uint64_t)x << n;
 }
-/* lo (2^30 - w) + hi w, exact, for |lo|, |hi| <= 2^30 and w in [0, 2^30] (the caller's
- * contract; |result| <= 2^60), as lo 2^30 + (hi - lo) w with one product: hi - lo lies in
- * [-2^31, 2^31], so its word mod 2^32 times w, less w 2^32 when hi < lo, is (hi - lo) w. */
-static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
+/* lo (2^30 - w) + hi w + c 2^16, exact, for |lo|, |hi| <= 2^30, w in [0, 2^30] and c in
+ * [0, 2^16] (the caller's contract; |result| <= 2^60 + 2^32), as lo 2^30 + (hi - lo) w + c 2^16
+ * with one product: hi - lo lies in [-2^31, 2^31], so its word mod 2^32 times w (plus c 2^16,
+ * fx_umul_add16), less w 2^32 when hi < lo, is (hi - lo) w + c 2^16. */
+static inline int64_t fx_lerp_q30_add16(int32_t lo, int32_t hi, int32_t w, uint32_t c)
 {
     uint32_t m = 0u - (uint32_t)(hi < lo);
-    uint64_t r = fx_umul((uint32_t)hi - (uint32_t)lo, (uint32_t)w);
+    uint64_t r = fx_umul_add16((uint32_t)hi - (uint32_t)lo, (uint32_t)w, c);
     r = ((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)w & m)) << 32) | (uint32_t)r;
     return fx_s64(((uint64_t)(int64_t)lo << 30) + r);
 }
 #else
 static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
 static inline int64_t fx_smul_p(int32_t a, int32_t b) { return (int64_t)a * b; }
+static inline int64_t fx_smul_p_add16(int32_t a, int32_t b, uint32_t c)
+{
+    return (int64_t)a * b + (int64_t)((uint64_t)c << 16);
+}
 static inline int64_t fx_smul(int32_t a, int32_t b) { return (int64_t)a * b; }
 /* x 2^n, with pow2 = 2^n held in a variable (a config word): one multiply(-accumulate)
  * on ARMv7-M, where gcc would otherwise emit a 64-bit shift-and-add sequence. */
@@ -188,12 +208,17 @@ static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
     (void)n;
     return (uint64_t)x * pow2;
 }
-/* lo (2^30 - w) + hi w, exact (two multiply-accumulates on ARMv7-M). */
-static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
+/* lo (2^30 - w) + hi w + c 2^16, exact (two multiply-accumulates on ARMv7-M). */
+static inline int64_t fx_lerp_q30_add16(int32_t lo, int32_t hi, int32_t w, uint32_t c)
 {
-    return (int64_t)lo * (((int32_t)1 << 30) - w) + (int64_t)hi * w;
+    return (int64_t)lo * (((int32_t)1 << 30) - w) + (int64_t)hi * w + (int64_t)((uint64_t)c << 16);
 }
 #endif
+/* lo (2^30 - w) + hi w, exact, under fx_lerp_q30_add16's contract. */
+static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
+{
+    return fx_lerp_q30_add16(lo, hi, w, 0u);
+}
 
 /* ---------------------------------------------------------------------------------------
  * The inline forms of the out-of-line functions above (fx_*_i: the same contract and the same
