@@ -324,7 +324,7 @@ static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
  * then k a + 2^19 < 2^51 and the result is below 2^31, no clamp). */
 static inline uint32_t coef_q16_free(uint32_t k, uint32_t a)
 {
-    return (uint32_t)((fx_umul(k, a) + 0x80000u) >> 20);
+    return (uint32_t)(fx_umul_add16(k, a, 8u) >> 20); /* + 8 2^16 = 2^19, the half */
 }
 
 /* c |z'| |z'| as the step forms it at |z'| = a (um/s): coef_q16 (clamped to INT32_MAX) times

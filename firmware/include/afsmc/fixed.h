@@ -190,6 +190,10 @@ static inline int64_t fx_lerp_q30_add16(int32_t lo, int32_t hi, int32_t w, uint3
 }
 #else
 static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
+static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
+{
+    return (uint64_t)a * b + ((uint64_t)c << 16);
+}
 static inline int64_t fx_smul_p(int32_t a, int32_t b) { return (int64_t)a * b; }
 static inline int64_t fx_smul_p_add16(int32_t a, int32_t b, uint32_t c)
 {
