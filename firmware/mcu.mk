@@ -32,6 +32,14 @@ MCU_WARN := -Wall -Wextra -Wpedantic -Wconversion -Wsign-conversion -Wshadow -Wu
 # M4 250.7 -> 242.8, M3 257.4 -> 242.8 instructions a step (mean; max 325 -> 315, 329 -> 315),
 # flash -60 B; M0+ unchanged (ARMv6-M does not run that pass). See RANGES.md, cost.
 MCU_OPT ?= -O2 -fno-schedule-insns
+# Added for the core on one target only (after MCU_OPT). ARMv6-M (Cortex-M0+: 8 low registers
+# for most instructions, 2-address MULS, 64-bit values in register pairs): gcc's register
+# renaming after allocation (-frename-registers) removes copies, no temporary expression
+# replacement (-fno-tree-ter) and no reassociation (-fno-tree-reassoc) keep fewer values live
+# across the products, and the priority colouring (-fira-algorithm=priority) spills less:
+# afsmc_step 902.4 -> 843.0 instructions a step (mean, paper run), 2692 -> 2536 B. Each
+# measured alone and together in RANGES.md, cost; M3/M4 keep MCU_OPT alone.
+MCU_CORE_OPT_cortex-m0plus ?= -frename-registers -fno-tree-ter -fno-tree-reassoc -fira-algorithm=priority
 MCU_CFLAGS := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns \
               $(MCU_OPT) -g -ffunction-sections -fdata-sections -fstack-usage $(MCU_WARN) \
               -Ifirmware/include -I$(MCU_DIR)
@@ -62,16 +70,16 @@ endif
 define MCU_TARGET_RULES
 $(BUILD)/$(1)/mcu-flags.txt: FORCE
 	@mkdir -p $$(@D)
-	@echo '$(MCU_OPT) unity=$(MCU_UNITY)' | cmp -s - $$@ || echo '$(MCU_OPT) unity=$(MCU_UNITY)' > $$@
+	@echo '$(MCU_OPT) $(MCU_CORE_OPT_$(1)) unity=$(MCU_UNITY)' | cmp -s - $$@ || echo '$(MCU_OPT) $(MCU_CORE_OPT_$(1)) unity=$(MCU_UNITY)' > $$@
 
 $(BUILD)/$(1)/core/%.o: firmware/core/%.c $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
 	@mkdir -p $$(@D)
-	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$< -o $$@
+	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) $(MCU_CORE_OPT_$(1)) -c $$< -o $$@
 
 $(BUILD)/$(1)/core/afsmc_unity.o: $(MCU_CORE_SRCS) $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
 	@mkdir -p $$(@D)
 	printf '#include "%s"\n' $(abspath $(MCU_CORE_SRCS)) > $$(@:.o=.c)
-	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) -c $$(@:.o=.c) -o $$@
+	$(MCU_CC) $(MCU_ARCH_$(1)) $(MCU_CFLAGS) $(MCU_CORE_OPT_$(1)) -c $$(@:.o=.c) -o $$@
 
 $(BUILD)/$(1)/mcu/%.o: $(MCU_DIR)/%.c $(MCU_HEADERS) firmware/mcu.mk $(BUILD)/$(1)/mcu-flags.txt
 	@mkdir -p $$(@D)

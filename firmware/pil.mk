@@ -30,6 +30,8 @@ PIL_LDS_cortex-m0plus := mem_microbit.ld
 
 # The core at the optimisation `make bench-mcu` measures (mcu.mk's MCU_OPT), the rest for size (-Os).
 PIL_CORE_OPT ?= -O2 -fno-schedule-insns
+# and mcu.mk's per-target additions for the core (MCU_CORE_OPT_<target>: Cortex-M0+)
+PIL_CORE_OPT_cortex-m0plus ?= $(MCU_CORE_OPT_cortex-m0plus)
 PIL_OPT ?= -Os
 PIL_COMMON := -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns -g \
               -ffunction-sections -fdata-sections -fstack-usage \
@@ -65,7 +67,7 @@ PIL_DEFS_$(1) := -DPIL_TARGET_NAME='"$(1)"'
 
 $(BUILD)/$(1)/pil/core/%.o: firmware/core/%.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
-	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CORE_OPT) -c $$< -o $$@
+	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CORE_OPT) $(PIL_CORE_OPT_$(1)) -c $$< -o $$@
 $(BUILD)/$(1)/pil/board/%.o: firmware/board/%.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_OPT) -c $$< -o $$@
