@@ -438,7 +438,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         const int32_t g = cfg->gdt_q24;
         int32_t sw = fx_shr_lo32(fx_smul_p_add16(s, w, HALF_Q30_ADD16), 30u);
         int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
-        int32_t cw = fx_shr_lo32(fx_smul_p_add16(ce, w, HALF_Q30_ADD16), 30u);
+        int32_t cw = fx_shr_lo32(fx_smul_nn_add16(ce, w, HALF_Q30_ADD16), 30u); /* ce, w >= 0 */
         int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
         int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
         if (AFSMC_RARE(d_out(n_lo) | d_out(n_hi))) { /* rare */

@@ -41,6 +41,9 @@ static int check_pair(uint32_t a, uint32_t b)
             if (sb >= 0 && (i128)fx_smul_p_add16(sa, sb, cs[i]) != es + ((i128)cs[i] << 16)) {
                 return 5;
             }
+            if (sa >= 0 && sb >= 0 && (i128)fx_smul_nn_add16(sa, sb, cs[i]) != es + ((i128)cs[i] << 16)) {
+                return 6;
+            }
         }
     }
     return 0;

@@ -155,6 +155,12 @@ static inline int64_t fx_smul_p_add16(int32_t a, int32_t b, uint32_t c)
     uint64_t r = fx_umul_add16((uint32_t)a, (uint32_t)b, c);
     return fx_s64(((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)b & m)) << 32) | (uint32_t)r);
 }
+/* a * b + c 2^16 for a, b >= 0 and c in [0, 2^16] (the caller's contract), exact: the unsigned
+ * product, no sign correction. */
+static inline int64_t fx_smul_nn_add16(int32_t a, int32_t b, uint32_t c)
+{
+    return fx_s64(fx_umul_add16((uint32_t)a, (uint32_t)b, c));
+}
 /* a * b, exact (|.| <= 2^62): the unsigned product, less b 2^32 when a < 0 and a 2^32 when
  * b < 0 (mod 2^64). */
 static inline int64_t fx_smul(int32_t a, int32_t b)
@@ -196,6 +202,10 @@ static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
 }
 static inline int64_t fx_smul_p(int32_t a, int32_t b) { return (int64_t)a * b; }
 static inline int64_t fx_smul_p_add16(int32_t a, int32_t b, uint32_t c)
+{
+    return (int64_t)a * b + (int64_t)((uint64_t)c << 16);
+}
+static inline int64_t fx_smul_nn_add16(int32_t a, int32_t b, uint32_t c)
 {
     return (int64_t)a * b + (int64_t)((uint64_t)c << 16);
 }
