@@ -122,53 +122,53 @@ static inline int32_t fx_shr_lo32(int64_t x, unsigned n)
 #endif
 
 #if FX_MUL16
-/* a * b + c 2^16 for c in [0, 2^16] (the caller's contract), exact (< 2^64): (ah bh) 2^32 +
- * (ah bl + c + al bh) 2^16 + al bl; each 16x16 product is below 2^32, ah bl + c <= (2^16 - 1)^2
- * + 2^16 < 2^32 too (so a rounding constant costs one 32-bit add, not a 64-bit one), and the
- * two middle terms are added as 64-bit values (no carry lost). */
-static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
+/* a * b + c 2^16 - d 2^32 (mod 2^64) for c in [0, 2^16] (the caller's contract): (ah bh - d)
+ * 2^32 + (ah bl + c + al bh) 2^16 + al bl; each 16x16 product is below 2^32, ah bl + c <=
+ * (2^16 - 1)^2 + 2^16 < 2^32 too (so a rounding constant costs one 32-bit add, not a 64-bit
+ * one), the two middle terms are added as 64-bit values (no carry lost), and d (a sign
+ * correction) is taken off the high partial product before the words are paired. */
+static inline uint64_t fx_mul16_(uint32_t a, uint32_t b, uint32_t c, uint32_t d)
 {
     uint32_t al = a & 0xffffu, ah = a >> 16, bl = b & 0xffffu, bh = b >> 16;
-    uint64_t r = ((uint64_t)(ah * bh) << 32) | (uint64_t)(al * bl);
+    uint64_t r = ((uint64_t)(ah * bh - d) << 32) | (uint64_t)(al * bl);
     r += (uint64_t)(ah * bl + c) << 16;
     r += (uint64_t)(al * bh) << 16;
     return r;
 }
+/* a * b + c 2^16 for c in [0, 2^16] (the caller's contract), exact (< 2^64). */
+static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
+{
+    return fx_mul16_(a, b, c, 0u);
+}
 /* a * b, exact (< 2^64). */
 static inline uint64_t fx_umul(uint32_t a, uint32_t b)
 {
-    return fx_umul_add16(a, b, 0u);
+    return fx_mul16_(a, b, 0u, 0u);
 }
-/* a * b for b >= 0 (the caller's contract), exact: the unsigned product of a's two's-
- * complement bits, less b 2^32 when a < 0 (mod 2^64). */
-static inline int64_t fx_smul_p(int32_t a, int32_t b)
-{
-    uint32_t m = 0u - ((uint32_t)a >> 31);
-    uint64_t r = fx_umul((uint32_t)a, (uint32_t)b);
-    return fx_s64(((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)b & m)) << 32) | (uint32_t)r);
-}
-/* a * b + c 2^16 for b >= 0 and c in [0, 2^16] (the caller's contract), exact: as fx_smul_p,
- * the constant inside the unsigned product (fx_umul_add16). */
+/* a * b + c 2^16 for b >= 0 and c in [0, 2^16] (the caller's contract), exact: the unsigned
+ * product of a's two's-complement bits, less b 2^32 when a < 0 (mod 2^64). */
 static inline int64_t fx_smul_p_add16(int32_t a, int32_t b, uint32_t c)
 {
     uint32_t m = 0u - ((uint32_t)a >> 31);
-    uint64_t r = fx_umul_add16((uint32_t)a, (uint32_t)b, c);
-    return fx_s64(((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)b & m)) << 32) | (uint32_t)r);
+    return fx_s64(fx_mul16_((uint32_t)a, (uint32_t)b, c, (uint32_t)b & m));
+}
+/* a * b for b >= 0 (the caller's contract), exact. */
+static inline int64_t fx_smul_p(int32_t a, int32_t b)
+{
+    return fx_smul_p_add16(a, b, 0u);
 }
 /* a * b + c 2^16 for a, b >= 0 and c in [0, 2^16] (the caller's contract), exact: the unsigned
  * product, no sign correction. */
 static inline int64_t fx_smul_nn_add16(int32_t a, int32_t b, uint32_t c)
 {
-    return fx_s64(fx_umul_add16((uint32_t)a, (uint32_t)b, c));
+    return fx_s64(fx_mul16_((uint32_t)a, (uint32_t)b, c, 0u));
 }
 /* a * b, exact (|.| <= 2^62): the unsigned product, less b 2^32 when a < 0 and a 2^32 when
  * b < 0 (mod 2^64). */
 static inline int64_t fx_smul(int32_t a, int32_t b)
 {
     uint32_t ma = 0u - ((uint32_t)a >> 31), mb = 0u - ((uint32_t)b >> 31);
-    uint32_t c = ((uint32_t)b & ma) + ((uint32_t)a & mb);
-    uint64_t r = fx_umul((uint32_t)a, (uint32_t)b);
-    return fx_s64(((uint64_t)((uint32_t)(r >> 32) - c) << 32) | (uint32_t)r);
+    return fx_s64(fx_mul16_((uint32_t)a, (uint32_t)b, 0u, ((uint32_t)b & ma) + ((uint32_t)a & mb)));
 }
 /* x 2^n for n in 0..32 when the result fits int64 (the caller's contract): a shift of the
  * two's-complement bits (no multiply on ARMv6-M). */
@@ -186,12 +186,11 @@ static inline uint64_t fx_umul_pow2(uint32_t x, uint32_t pow2, unsigned n)
 /* lo (2^30 - w) + hi w + c 2^16, exact, for |lo|, |hi| <= 2^30, w in [0, 2^30] and c in
  * [0, 2^16] (the caller's contract; |result| <= 2^60 + 2^32), as lo 2^30 + (hi - lo) w + c 2^16
  * with one product: hi - lo lies in [-2^31, 2^31], so its word mod 2^32 times w (plus c 2^16,
- * fx_umul_add16), less w 2^32 when hi < lo, is (hi - lo) w + c 2^16. */
+ * fx_mul16_), less w 2^32 when hi < lo, is (hi - lo) w + c 2^16. */
 static inline int64_t fx_lerp_q30_add16(int32_t lo, int32_t hi, int32_t w, uint32_t c)
 {
     uint32_t m = 0u - (uint32_t)(hi < lo);
-    uint64_t r = fx_umul_add16((uint32_t)hi - (uint32_t)lo, (uint32_t)w, c);
-    r = ((uint64_t)((uint32_t)(r >> 32) - ((uint32_t)w & m)) << 32) | (uint32_t)r;
+    uint64_t r = fx_mul16_((uint32_t)hi - (uint32_t)lo, (uint32_t)w, c, (uint32_t)w & m);
     return fx_s64(((uint64_t)(int64_t)lo << 30) + r);
 }
 #else
