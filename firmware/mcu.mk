@@ -35,11 +35,13 @@ MCU_OPT ?= -O2 -fno-schedule-insns
 # Added for the core on one target only (after MCU_OPT). ARMv6-M (Cortex-M0+: 8 low registers
 # for most instructions, 2-address MULS, 64-bit values in register pairs): gcc's register
 # renaming after allocation (-frename-registers) removes copies, no temporary expression
-# replacement (-fno-tree-ter) and no reassociation (-fno-tree-reassoc) keep fewer values live
-# across the products, and the priority colouring (-fira-algorithm=priority) spills less:
-# afsmc_step 902.4 -> 843.0 instructions a step (mean, paper run), 2692 -> 2536 B. Each
-# measured alone and together in RANGES.md, cost; M3/M4 keep MCU_OPT alone.
-MCU_CORE_OPT_cortex-m0plus ?= -frename-registers -fno-tree-ter -fno-tree-reassoc -fira-algorithm=priority
+# replacement (-fno-tree-ter), no reassociation (-fno-tree-reassoc) and no partial redundancy
+# elimination (-fno-tree-pre) keep fewer values live across the products, and the priority
+# colouring (-fira-algorithm=priority) spills less: afsmc_step 902.4 -> 843.0 instructions a
+# step (mean, paper run; the code of then), 821.2 -> 815.8 with -fno-tree-pre (the final
+# code). Each measured alone and together in RANGES.md, cost; M3/M4 keep MCU_OPT alone.
+MCU_CORE_OPT_cortex-m0plus ?= -frename-registers -fno-tree-ter -fno-tree-reassoc -fno-tree-pre \
+                              -fira-algorithm=priority
 MCU_CFLAGS := -std=c99 -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns \
               $(MCU_OPT) -g -ffunction-sections -fdata-sections -fstack-usage $(MCU_WARN) \
               -Ifirmware/include -I$(MCU_DIR)
