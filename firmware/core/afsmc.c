@@ -320,11 +320,12 @@ static inline uint32_t coef_q16(uint32_t k, uint32_t a, uint32_t *fl)
     return ((uint32_t)(p >> 20) | m) ^ (m & 0x80000000u);
 }
 
-/* round(k a / 2^20) for a below afsmc_config_t.drag_free_av_um_s (the caller's contract:
- * then k a + 2^19 < 2^51 and the result is below 2^31, no clamp). */
+/* round(k a / 2^20) for k < 2^31 (a drag word, >= 0 as int32) and a below
+ * afsmc_config_t.drag_free_av_um_s (the caller's contract: then k a + 2^19 < 2^51 and the
+ * result is below 2^31, no clamp; a = |z'| <= 2^31 in any case, fx_umul31_add16's bound). */
 static inline uint32_t coef_q16_free(uint32_t k, uint32_t a)
 {
-    return (uint32_t)(fx_umul_add16(k, a, 8u) >> 20); /* + 8 2^16 = 2^19, the half */
+    return (uint32_t)(fx_umul31_add16(a, k, 8u) >> 20); /* + 8 2^16 = 2^19, the half */
 }
 
 /* c |z'| |z'| as the step forms it at |z'| = a (um/s): coef_q16 (clamped to INT32_MAX) times
@@ -465,7 +466,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * |z'| at which any of the four clamps acts) none can act and the step skips them. */
     if (!AFSMC_RARE(av >= cfg->drag_free_av_um_s)) {
         f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
-        kb = fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
+        kb = fx_umul31_add16(av, coef_q16_free(cfg->drag_bound_q36, av), 0u); /* |z'| <= 2^31, coef < 2^31 */
     } else { /* rare: at or above one of the clamps' bounds (afsmc_configure) */
         uint32_t th = av >= (v < 0 ? cfg->drag_hat_neg_av_um_s : cfg->drag_hat_pos_av_um_s);
         uint32_t tb = av >= cfg->drag_bound_av_um_s;
@@ -474,7 +475,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         } else {
             f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
         }
-        kb = tb != 0u ? (uint64_t)F16_LIM - 1u : fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
+        kb = tb != 0u ? (uint64_t)F16_LIM - 1u : fx_umul31_add16(av, coef_q16_free(cfg->drag_bound_q36, av), 0u);
         /* th | tb: for z' >= 0 always (|z'| >= drag_free_av_um_s, the smaller bound), for
          * z' < 0 from drag_free_neg_av_um_s on */
         if (v >= 0 || av >= cfg->drag_free_neg_av_um_s) {

@@ -44,6 +44,11 @@ static int check_pair(uint32_t a, uint32_t b)
             if (sa >= 0 && sb >= 0 && (i128)fx_smul_nn_add16(sa, sb, cs[i]) != es + ((i128)cs[i] << 16)) {
                 return 6;
             }
+            /* fx_umul31_add16: a <= 2^31, b < 2^31 */
+            if (a <= 0x80000000u && b < 0x80000000u &&
+                fx_umul31_add16(a, b, cs[i]) != (uint64_t)(eu + ((u128)cs[i] << 16))) {
+                return 7;
+            }
         }
     }
     return 0;

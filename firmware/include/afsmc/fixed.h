@@ -140,6 +140,15 @@ static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
 {
     return fx_mul16_(a, b, c, 0u);
 }
+/* a * b + c 2^16 for a <= 2^31, b < 2^31 and c in [0, 2^16] (the caller's contract), exact:
+ * then ah <= 2^15 and bh < 2^15, so ah bl <= 2^31 - 2^15, al bh <= 2^31 - 2^16 - 2^15 + 1 and
+ * the middle sum with c is at most 2^32 - 2^16 + 1: formed in 32 bits and added once. */
+static inline uint64_t fx_umul31_add16(uint32_t a, uint32_t b, uint32_t c)
+{
+    uint32_t al = a & 0xffffu, ah = a >> 16, bl = b & 0xffffu, bh = b >> 16;
+    uint64_t r = ((uint64_t)(ah * bh) << 32) | (uint64_t)(al * bl);
+    return r + ((uint64_t)(ah * bl + al * bh + c) << 16);
+}
 /* a * b, exact (< 2^64). */
 static inline uint64_t fx_umul(uint32_t a, uint32_t b)
 {
@@ -161,7 +170,7 @@ static inline int64_t fx_smul_p(int32_t a, int32_t b)
  * product, no sign correction. */
 static inline int64_t fx_smul_nn_add16(int32_t a, int32_t b, uint32_t c)
 {
-    return fx_s64(fx_mul16_((uint32_t)a, (uint32_t)b, c, 0u));
+    return fx_s64(fx_umul31_add16((uint32_t)a, (uint32_t)b, c)); /* a, b < 2^31 */
 }
 /* a * b, exact (|.| <= 2^62): the unsigned product, less b 2^32 when a < 0 and a 2^32 when
  * b < 0 (mod 2^64). */
@@ -196,6 +205,10 @@ static inline int64_t fx_lerp_q30_add16(int32_t lo, int32_t hi, int32_t w, uint3
 #else
 static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
 static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
+{
+    return (uint64_t)a * b + ((uint64_t)c << 16);
+}
+static inline uint64_t fx_umul31_add16(uint32_t a, uint32_t b, uint32_t c)
 {
     return (uint64_t)a * b + ((uint64_t)c << 16);
 }
