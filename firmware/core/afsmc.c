@@ -369,7 +369,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     uint32_t *ev = st->sat_events;
     int32_t v, zdd, zt, ztd, s, e, idx, w, rlo, rhi, dhat, sat, u;
     uint32_t av, kq, k_uN;
-    int64_t acc, d_lo, d_hi, dq30h, f16, u30h, *dp;
+    int64_t acc, d_lo, d_hi, dq30h, f16, u30p, u30h, *dp;
     uint64_t k, kb;
 
     /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
@@ -482,6 +482,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
             count_event(&ev[AFSMC_SAT_DRAG]);
         }
     }
+    /* u's force terms and d^ (with its half) summed here, uN Q30 (|.| < 2^62 + 2^60 + 2^29):
+     * one 64-bit value lives across K instead of two (f16 and dq30h) */
+    u30p = fx_s64(((uint64_t)f16 << 14) + (uint64_t)dq30h);
 
     /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
      * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r|, varsigma z'^2; |d^| (a whole
@@ -509,11 +512,10 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     }
 
     /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
-     * (drag + m^ a_r) 2^14 < 2^62, d^ + 1/2 <= 2^60 + 2^29, K sat < 2^61: the sum fits int64.
-     * Rounded once: u30h carries the half (from dq30h), so round(u) = floor(u30h / 2^30) and
-     * the limits are on u30h (afsmc_configure). */
-    u30h = fx_s64(((uint64_t)f16 << 14) +
-                  (uint64_t)(dq30h + fx_smul_p(-sat, fx_s32(k_uN)))); /* -sat: |.| <= 2^30 */
+     * (drag + m^ a_r) 2^14 < 2^62, d^ + 1/2 <= 2^60 + 2^29 (their sum u30p), K sat < 2^61:
+     * the sum fits int64. Rounded once: u30h carries the half (from dq30h), so round(u) =
+     * floor(u30h / 2^30) and the limits are on u30h (afsmc_configure). */
+    u30h = u30p + fx_smul_p(-sat, fx_s32(k_uN)); /* -sat: |.| <= 2^30 */
     if (AFSMC_RARE(u30h >= cfg->thrust_hi_f30)) {        /* round(u) > limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = cfg->thrust_limit_uN;
