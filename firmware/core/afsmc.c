@@ -372,6 +372,8 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     int64_t acc, d_lo, d_hi, dq30h, f16, u30p, u30h, *dp;
     uint64_t k, kb;
 
+    st->steps += 1u;
+
     /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
     /* z~ (um), z~' (um/s), saturated to int32 */
     zt = sub_sat32(in->depth_um, in->z_d_um, &ev[AFSMC_SAT_ZTILDE]);
@@ -455,6 +457,21 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     v = in->velocity_um_s;
     zdd = in->z_d_ddot_um_s2;
     av = fx_abs_u32(v);
+    /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
+     * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r| (here, while z_d'' and z~' are at
+     * hand), varsigma z'^2 (kb, after the drag terms); |d^| (a whole number of uN) comes
+     * later, so the rounding to uN is taken there: kq = floor(k / 2^16), capped at 2^31 (K
+     * clamps from there whatever |d^|). (Computed whatever the parameters: mu = 1 or
+     * varsigma = 0 give 0, and every step takes the same path.) */
+    {
+        int64_t m1a = fx_smul_p(zdd, cfg->m_mu1_q16) + fx_smul(ztd, cfg->neg_m_mu1_lambda_q16);
+        k = (uint64_t)cfg->k0r_f16;
+        if (m1a < 0) { /* k + |m1a| */
+            k -= (uint64_t)m1a;
+        } else {
+            k += (uint64_t)m1a;
+        }
+    }
     f16 = fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16);
     if (AFSMC_RARE(f16_out(f16))) {
         count_event(&ev[AFSMC_SAT_AR]);
@@ -486,17 +503,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * one 64-bit value lives across K instead of two (f16 and dq30h) */
     u30p = fx_s64(((uint64_t)f16 << 14) + (uint64_t)dq30h);
 
-    /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
-     * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r|, varsigma z'^2; |d^| (a whole
-     * number of uN) comes later, so the rounding to uN is taken here: kq = floor(k / 2^16),
-     * capped at 2^31 (K clamps from there whatever |d^|). */
-    k = (uint64_t)cfg->k0r_f16 + kb;
-    /* (computed whatever the parameters: mu = 1 or varsigma = 0 give 0, and every step
-     * takes the same path) */
-    {
-        int64_t m1a = fx_smul_p(zdd, cfg->m_mu1_q16) + fx_smul(ztd, cfg->neg_m_mu1_lambda_q16);
-        k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
-    }
+    k += kb;
     kq = (k >> 47) != 0u ? 0x80000000u : (uint32_t)(k >> 16);
 
     /* K = kq + |d^| in uN (< 2^32: no wrap), clamped to INT32_MAX: the sum, or all ones with
@@ -525,8 +532,6 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     } else {
         u = fx_shr_lo32(u30h, 30u);
     }
-
-    st->steps += 1u;
 
     out->thrust_uN = u;
     out->k_uN = (int32_t)k_uN;
