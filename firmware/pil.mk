@@ -32,6 +32,8 @@ PIL_LDS_cortex-m0plus := mem_microbit.ld
 # configure-time half afsmc_config.c, MCU_CONFIG_OPT), the rest for size (-Os).
 PIL_CORE_OPT ?= -O2 -fno-schedule-insns
 PIL_CONFIG_OPT ?= -Os
+# and mcu.mk's per-target additions for the core (MCU_CORE_OPT_<target>: Cortex-M0+)
+PIL_CORE_OPT_cortex-m0plus ?= $(MCU_CORE_OPT_cortex-m0plus)
 PIL_OPT ?= -Os
 PIL_COMMON := -ffreestanding -fno-builtin -fno-tree-loop-distribute-patterns -g \
               -ffunction-sections -fdata-sections -fstack-usage \
@@ -67,7 +69,7 @@ PIL_DEFS_$(1) := -DPIL_TARGET_NAME='"$(1)"'
 
 $(BUILD)/$(1)/pil/core/%.o: firmware/core/%.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
-	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CORE_OPT) -c $$< -o $$@
+	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CORE_OPT) $(PIL_CORE_OPT_$(1)) -c $$< -o $$@
 $(BUILD)/$(1)/pil/core/afsmc_config.o: firmware/core/afsmc_config.c $(PIL_HDR) firmware/pil.mk
 	@mkdir -p $$(@D)
 	arm-none-eabi-gcc $(PIL_ARCH_$(1)) $(PIL_C99) $(PIL_CONFIG_OPT) -c $$< -o $$@

@@ -18,6 +18,8 @@
 #include <stddef.h>
 
 #define D_LIM ((int64_t)1 << 62)           /* D^ in uN Q32: [-2^62, 2^62) */
+/* 2^13, the rounding half 2^29 of a Q30 cut as the c of fx_*_add16 (c 2^16 = 2^29) */
+#define HALF_Q30_ADD16 ((uint32_t)1 << 13)
 
 /* AFSMC_RARE(c): c, marked as rarely true for the compiler's block layout and register
  * allocation (a clamp's branch); no effect on the value. */
@@ -103,12 +105,13 @@ static inline void count_event(uint32_t *ev)
     *ev = n + (uint32_t)(n != UINT32_MAX);
 }
 
-/* a - b saturated to int32 (counted on *ev). */
+/* a - b saturated to int32 (counted on *ev). The difference of the words (mod 2^32) is a - b
+ * unless a and b differ in sign and the difference's sign is not a's (32-bit words only: no
+ * 64-bit difference to form and test). */
 static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *ev)
 {
-    int64_t d = (int64_t)a - b;
-    uint32_t r = fx_lo32(d);
-    if (AFSMC_RARE((uint32_t)fx_hi32(d) + (r >> 31) != 0u)) { /* d outside int32 */
+    uint32_t ua = (uint32_t)a, ub = (uint32_t)b, r = ua - ub;
+    if (AFSMC_RARE((((ua ^ ub) & (ua ^ r)) >> 31) != 0u)) { /* a - b outside int32 */
         count_event(ev);
         r = ((uint32_t)a >> 31) + 0x7fffffffu; /* INT32_MIN if a < 0, else INT32_MAX */
     }
@@ -118,13 +121,15 @@ static inline int32_t sub_sat32(int32_t a, int32_t b, uint32_t *ev)
 /* x (uN Q16) outside [-2^47, 2^47): one compare on the high word. */
 static inline int f16_out(int64_t x)
 {
-    return (uint32_t)fx_hi32(x) + 0x8000u > 0xffffu;
+    uint32_t hi = (uint32_t)fx_hi32(x);
+    return ((hi ^ (hi << 1)) >> 16) != 0u; /* bits 15..31 of the high word not all equal */
 }
 
 /* D^ (uN Q32) outside [-2^62, 2^62). */
 static inline int d_out(int64_t x)
 {
-    return (uint32_t)fx_hi32(x) + 0x40000000u > 0x7fffffffu;
+    uint32_t hi = (uint32_t)fx_hi32(x);
+    return ((hi ^ (hi << 1)) >> 31) != 0u; /* bits 30 and 31 of the high word differ */
 }
 
 /* D^ (uN Q32) clamped to [-2^62, 2^62). */
@@ -137,11 +142,12 @@ static inline int64_t clamp_d(int64_t x)
     return x;
 }
 
-/* round(k a / 2^20) for a below afsmc_config_t.drag_free_av_um_s (the caller's contract:
- * then k a + 2^19 < 2^51 and the result is below 2^31, no clamp). */
+/* round(k a / 2^20) for k < 2^31 (a drag word, >= 0 as int32) and a below
+ * afsmc_config_t.drag_free_av_um_s (the caller's contract: then k a + 2^19 < 2^51 and the
+ * result is below 2^31, no clamp; a = |z'| <= 2^31 in any case, fx_umul31_add16's bound). */
 static inline uint32_t coef_q16_free(uint32_t k, uint32_t a)
 {
-    return (uint32_t)((fx_umul(k, a) + 0x80000u) >> 20);
+    return (uint32_t)(fx_umul31_add16(a, k, 8u) >> 20); /* + 8 2^16 = 2^19, the half */
 }
 
 typedef char afsmc_sat_count_is_8_[(AFSMC_SAT_COUNT == 8) ? 1 : -1];
@@ -157,8 +163,10 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     uint32_t *ev = st->sat_events;
     int32_t v, zdd, zt, ztd, s, e, idx, w, rlo, rhi, dhat, sat, u;
     uint32_t av, kq, k_uN;
-    int64_t acc, d_lo, d_hi, dq30h, f16, u30h, *dp;
+    int64_t acc, d_lo, d_hi, dq30h, f16, u30p, u30h, *dp;
     uint64_t k, kb;
+
+    st->steps += 1u;
 
     /* The order below keeps few values live at once (fewer register spills on Cortex-M). */
     /* z~ (um), z~' (um/s), saturated to int32 */
@@ -172,7 +180,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     acc = fx_smul_p(zt, cfg->lambda_q24) + fx_smul_pow2(ztd, cfg->one_q24, 24u); /* one_q24 = 2^24 */
     {
         uint32_t hi = (uint32_t)fx_hi32(acc);
-        if (AFSMC_RARE(hi + 0x8000u > 0xffffu)) { /* s outside int32: INT32_MIN if acc < 0, else INT32_MAX */
+        if (AFSMC_RARE(((hi ^ (hi << 1)) >> 16) != 0u)) { /* s outside int32 (bits 15..31 of hi not all equal): INT32_MIN if acc < 0, else INT32_MAX */
             count_event(&ev[AFSMC_SAT_S]);
             s = fx_s32((hi >> 31) + 0x7fffffffu);
             e = 0;
@@ -186,8 +194,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
             s = fx_shr_lo32(acc, 16u);
             e = (int32_t)(fx_lo32(acc) & 0xffffu);
             /* s in um/s Q4: round((s + e / 2^16) / 16), ties up: floor((acc + 2^19) / 2^20),
-             * which fits int32 (|acc| < 2^47) */
-            out->s_q4 = fx_shr_lo32(acc + ((int64_t)1 << 19), 20u);
+             * which fits int32 (|acc| < 2^47), as floor(acc / 2^20) plus bit 19 of acc (no
+             * 64-bit add) */
+            out->s_q4 = fx_shr_lo32(acc, 20u) + (int32_t)((fx_lo32(acc) >> 19) & 1u);
             /* sat(s / phi) in Q30 without a division: sign(s) min(|s|, phi) / phi. |s + e /
              * 2^16| is split the same way (as, ea: floor and fraction; for s < 0, as = -s -
              * (e != 0), ea = -e mod 2^16), both in the ratio as in the partition, the
@@ -212,7 +221,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     rhi = fx_hi32(d_hi) + (int32_t)(fx_lo32(d_hi) >> 31);
     /* d^ in uN Q30 plus the rounding half 2^29 (|.| <= 2^60 + 2^29): d^ in uN is its floor,
      * and u below takes the half from it */
-    dq30h = fx_lerp_q30(rlo, rhi, w) + ((int64_t)1 << 29);
+    dq30h = fx_lerp_q30_add16(rlo, rhi, w, HALF_Q30_ADD16);
     dhat = fx_shr_lo32(dq30h, 30u);                                /* uN */
     out->d_hat_uN = dhat;
     out->psi_index = idx;
@@ -224,9 +233,9 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * as the float reference does.) Both elements clamped to [-2^62, 2^62): one event. */
     if (cfg->gdt_q24 != 0) {
         const int32_t g = cfg->gdt_q24;
-        int32_t sw = fx_shr_lo32(fx_smul_p(s, w) + ((int64_t)1 << 29), 30u);
+        int32_t sw = fx_shr_lo32(fx_smul_p_add16(s, w, HALF_Q30_ADD16), 30u);
         int32_t ce = (int32_t)(fx_umul((uint32_t)g, (uint32_t)e) >> 16); /* [0, 2^31) */
-        int32_t cw = fx_shr_lo32(fx_smul_p(ce, w) + ((int64_t)1 << 29), 30u);
+        int32_t cw = fx_shr_lo32(fx_smul_nn_add16(ce, w, HALF_Q30_ADD16), 30u); /* ce, w >= 0 */
         int64_t n_lo = d_lo - (fx_smul_p(s - sw, g) + (ce - cw));
         int64_t n_hi = d_hi - (fx_smul_p(sw, g) + cw);
         if (AFSMC_RARE(d_out(n_lo) | d_out(n_hi))) { /* rare */
@@ -238,10 +247,25 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         dp[1] = n_hi;
     }
 
-    /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
     v = in->velocity_um_s;
     zdd = in->z_d_ddot_um_s2;
     av = fx_abs_u32(v);
+    /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
+     * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r| (here, while z_d'' and z~' are at
+     * hand), varsigma z'^2 (kb, after the drag terms); |d^| (a whole number of uN) comes
+     * later, so the rounding to uN is taken there: kq = floor(k / 2^16), capped at 2^31 (K
+     * clamps from there whatever |d^|). (Computed whatever the parameters: mu = 1 or
+     * varsigma = 0 give 0, and every step takes the same path.) */
+    {
+        int64_t m1a = fx_smul_p(zdd, cfg->m_mu1_q16) + fx_smul(ztd, cfg->neg_m_mu1_lambda_q16);
+        k = (uint64_t)cfg->k0r_f16;
+        if (m1a < 0) { /* k + |m1a| */
+            k -= (uint64_t)m1a;
+        } else {
+            k += (uint64_t)m1a;
+        }
+    }
+    /* m^ a_r = m^ z_d'' - m^ lambda z~' (uN Q16, |.| < 2^63), clamped to +-2^47 */
     f16 = fx_smul_p(zdd, cfg->mass_hat_q16) + fx_smul(ztd, cfg->neg_m_lambda_q16);
     if (AFSMC_RARE(f16_out(f16))) {
         count_event(&ev[AFSMC_SAT_AR]);
@@ -253,7 +277,7 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
      * |z'| at which any of the four clamps acts) none can act and the step skips them. */
     if (!AFSMC_RARE(av >= cfg->drag_free_av_um_s)) {
         f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
-        kb = fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
+        kb = fx_umul31_add16(av, coef_q16_free(cfg->drag_bound_q36, av), 0u); /* |z'| <= 2^31, coef < 2^31 */
     } else { /* rare: at or above one of the clamps' bounds (afsmc_configure) */
         uint32_t th = av >= (v < 0 ? cfg->drag_hat_neg_av_um_s : cfg->drag_hat_pos_av_um_s);
         uint32_t tb = av >= cfg->drag_bound_av_um_s;
@@ -262,25 +286,18 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         } else {
             f16 += fx_smul_p(v, fx_s32(coef_q16_free(cfg->drag_hat_q36, av)));
         }
-        kb = tb != 0u ? (uint64_t)F16_LIM - 1u : fx_umul(coef_q16_free(cfg->drag_bound_q36, av), av);
+        kb = tb != 0u ? (uint64_t)F16_LIM - 1u : fx_umul31_add16(av, coef_q16_free(cfg->drag_bound_q36, av), 0u);
         /* th | tb: for z' >= 0 always (|z'| >= drag_free_av_um_s, the smaller bound), for
          * z' < 0 from drag_free_neg_av_um_s on */
         if (v >= 0 || av >= cfg->drag_free_neg_av_um_s) {
             count_event(&ev[AFSMC_SAT_DRAG]);
         }
     }
+    /* u's force terms and d^ (with its half) summed here, uN Q30 (|.| < 2^62 + 2^60 + 2^29):
+     * one 64-bit value lives across K instead of two (f16 and dq30h) */
+    u30p = fx_s64(((uint64_t)f16 << 14) + (uint64_t)dq30h);
 
-    /* K (Eq. 18) in uN Q16, every term >= 0 (the sum stays below 2^64): m^ mu eta + delta
-     * (+ 1/2 uN for the rounding below), m^ (mu - 1) |a_r|, varsigma z'^2; |d^| (a whole
-     * number of uN) comes later, so the rounding to uN is taken here: kq = floor(k / 2^16),
-     * capped at 2^31 (K clamps from there whatever |d^|). */
-    k = (uint64_t)cfg->k0r_f16 + kb;
-    /* (computed whatever the parameters: mu = 1 or varsigma = 0 give 0, and every step
-     * takes the same path) */
-    {
-        int64_t m1a = fx_smul_p(zdd, cfg->m_mu1_q16) + fx_smul(ztd, cfg->neg_m_mu1_lambda_q16);
-        k += m1a < 0 ? (uint64_t)0 - (uint64_t)m1a : (uint64_t)m1a;
-    }
+    k += kb;
     kq = (k >> 47) != 0u ? 0x80000000u : (uint32_t)(k >> 16);
 
     /* K = kq + |d^| in uN (< 2^32: no wrap), clamped to INT32_MAX: the sum, or all ones with
@@ -296,11 +313,10 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     }
 
     /* u (Eq. 17) = c^ z'|z'| + m^ a_r + d^ - K sat in uN Q30, clamped to the thrust limit:
-     * (drag + m^ a_r) 2^14 < 2^62, d^ + 1/2 <= 2^60 + 2^29, K sat < 2^61: the sum fits int64.
-     * Rounded once: u30h carries the half (from dq30h), so round(u) = floor(u30h / 2^30) and
-     * the limits are on u30h (afsmc_configure). */
-    u30h = fx_s64(((uint64_t)f16 << 14) +
-                  (uint64_t)(dq30h + fx_smul_p(-sat, fx_s32(k_uN)))); /* -sat: |.| <= 2^30 */
+     * (drag + m^ a_r) 2^14 < 2^62, d^ + 1/2 <= 2^60 + 2^29 (their sum u30p), K sat < 2^61:
+     * the sum fits int64. Rounded once: u30h carries the half (from dq30h), so round(u) =
+     * floor(u30h / 2^30) and the limits are on u30h (afsmc_configure). */
+    u30h = u30p + fx_smul_p(-sat, fx_s32(k_uN)); /* -sat: |.| <= 2^30 */
     if (AFSMC_RARE(u30h >= cfg->thrust_hi_f30)) {        /* round(u) > limit */
         count_event(&ev[AFSMC_SAT_THRUST]);
         u = cfg->thrust_limit_uN;
@@ -310,8 +326,6 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     } else {
         u = fx_shr_lo32(u30h, 30u);
     }
-
-    st->steps += 1u;
 
     out->thrust_uN = u;
     out->k_uN = (int32_t)k_uN;
