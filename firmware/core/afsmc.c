@@ -225,7 +225,6 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
     dhat = fx_shr_lo32(dq30h, 30u);                                /* uN */
     out->d_hat_uN = dhat;
     out->psi_index = idx;
-    out->psi_w_q30 = w;
 
     /* D^ <- D^ - gamma dt (s + e) Psi (Eq. 10, force form) in uN Q32: gdt Q24 * s Q8, plus
      * gdt e / 2^16 for the residual. s is split as s w + (s - s w), and e alike, so the two
@@ -246,6 +245,8 @@ void afsmc_step(const afsmc_config_t *cfg, afsmc_state_t *st, const afsmc_input_
         dp[0] = n_lo;
         dp[1] = n_hi;
     }
+    out->psi_w_q30 = w; /* stored here, not with d^: w then lives in a register across the
+                         * adaptation, where ARMv6-M needs it (M0+ -6.4 a step, M4/M3 +6) */
 
     v = in->velocity_um_s;
     zdd = in->z_d_ddot_um_s2;
