@@ -35,9 +35,6 @@ static int check_pair(uint32_t a, uint32_t b)
         static const uint32_t cs[] = {0u, 1u, 8u, 1u << 13, 0xffffu, 1u << 16};
         unsigned i;
         for (i = 0; i < sizeof cs / sizeof cs[0]; i++) {
-            if (fx_umul_add16(a, b, cs[i]) != (uint64_t)(eu + ((u128)cs[i] << 16))) {
-                return 4;
-            }
             if (sb >= 0 && (i128)fx_smul_p_add16(sa, sb, cs[i]) != es + ((i128)cs[i] << 16)) {
                 return 5;
             }
@@ -107,7 +104,7 @@ CASE(lerp_q30_is_exact_at_the_ends_and_on_random_inputs)
         for (j = 0; j < 7; j++) {
             for (k = 0; k < 6; k++) {
                 i128 e = (i128)ends[i] * ((1 << 30) - ws[k]) + (i128)ends[j] * ws[k];
-                CHECK((i128)fx_lerp_q30(ends[i], ends[j], ws[k]) == e, "lo %d hi %d w %d",
+                CHECK((i128)fx_lerp_q30_add16(ends[i], ends[j], ws[k], 0u) == e, "lo %d hi %d w %d",
                       (int)ends[i], (int)ends[j], (int)ws[k]);
                 CHECK((i128)fx_lerp_q30_add16(ends[i], ends[j], ws[k], 1u << 16) == e + ((i128)1 << 32),
                       "lo %d hi %d w %d + 2^32", (int)ends[i], (int)ends[j], (int)ws[k]);
@@ -123,7 +120,7 @@ CASE(lerp_q30_is_exact_at_the_ends_and_on_random_inputs)
         if (w > (1 << 30)) {
             w = 1 << 30;
         }
-        CHECK((i128)fx_lerp_q30(lo, hi, w) == (i128)lo * ((1 << 30) - w) + (i128)hi * w,
+        CHECK((i128)fx_lerp_q30_add16(lo, hi, w, 0u) == (i128)lo * ((1 << 30) - w) + (i128)hi * w,
               "lo %d hi %d w %d", (int)lo, (int)hi, (int)w);
         {
             uint32_t c = (n & 1u) ? (uint32_t)(rnd64() & 0xffffu) : 1u << 16; /* in [0, 2^16] */

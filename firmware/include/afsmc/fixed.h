@@ -135,11 +135,6 @@ static inline uint64_t fx_mul16_(uint32_t a, uint32_t b, uint32_t c, uint32_t d)
     r += (uint64_t)(al * bh) << 16;
     return r;
 }
-/* a * b + c 2^16 for c in [0, 2^16] (the caller's contract), exact (< 2^64). */
-static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
-{
-    return fx_mul16_(a, b, c, 0u);
-}
 /* a * b + c 2^16 for a <= 2^31, b < 2^31 and c in [0, 2^16] (the caller's contract), exact:
  * then ah <= 2^15 and bh < 2^15, so ah bl <= 2^31 - 2^15, al bh <= 2^31 - 2^16 - 2^15 + 1 and
  * the middle sum with c is at most 2^32 - 2^16 + 1: formed in 32 bits and added once. */
@@ -204,10 +199,6 @@ static inline int64_t fx_lerp_q30_add16(int32_t lo, int32_t hi, int32_t w, uint3
 }
 #else
 static inline uint64_t fx_umul(uint32_t a, uint32_t b) { return (uint64_t)a * b; }
-static inline uint64_t fx_umul_add16(uint32_t a, uint32_t b, uint32_t c)
-{
-    return (uint64_t)a * b + ((uint64_t)c << 16);
-}
 static inline uint64_t fx_umul31_add16(uint32_t a, uint32_t b, uint32_t c)
 {
     return (uint64_t)a * b + ((uint64_t)c << 16);
@@ -240,11 +231,6 @@ static inline int64_t fx_lerp_q30_add16(int32_t lo, int32_t hi, int32_t w, uint3
     return (int64_t)lo * (((int32_t)1 << 30) - w) + (int64_t)hi * w + (int64_t)((uint64_t)c << 16);
 }
 #endif
-/* lo (2^30 - w) + hi w, exact, under fx_lerp_q30_add16's contract. */
-static inline int64_t fx_lerp_q30(int32_t lo, int32_t hi, int32_t w)
-{
-    return fx_lerp_q30_add16(lo, hi, w, 0u);
-}
 
 /* ---------------------------------------------------------------------------------------
  * The inline forms of the out-of-line functions above (fx_*_i: the same contract and the same
