@@ -6,6 +6,8 @@
 CORE_SRC      := $(FW_CORE_SRC) firmware/core/afsmc_batch.c
 CORE_HDR      := $(wildcard firmware/include/afsmc/*.h) $(FW_CORE_HDR)
 CORE_TEST_SRC := $(wildcard firmware/tests/test_*.c)
+# test_lockstep_spin.c tests the Linux HAL's header-only busy-poll (firmware/hal/linux)
+CORE_TEST_HDR := firmware/tests/ctest.h firmware/hal/linux/lockstep_spin.h
 CORE_HOST     := $(BUILD)/host
 CC_HOST       ?= gcc
 
@@ -45,10 +47,10 @@ $(CORE_LIB_SO): $(CORE_PIC_OBJ)
 	@mkdir -p $(@D)
 	$(CC_HOST) -shared -o $@ $^
 
-$(CORE_HOST)/tests/%: firmware/tests/%.c $(CORE_SRC) $(CORE_HDR) firmware/tests/ctest.h
+$(CORE_HOST)/tests/%: firmware/tests/%.c $(CORE_SRC) $(CORE_HDR) $(CORE_TEST_HDR)
 	@mkdir -p $(@D)
 	$(CC_HOST) $(CORE_TEST_CFLAGS) $< $(CORE_SRC) -o $@
 
-$(CORE_HOST)/tests/%-san: firmware/tests/%.c $(CORE_SRC) $(CORE_HDR) firmware/tests/ctest.h
+$(CORE_HOST)/tests/%-san: firmware/tests/%.c $(CORE_SRC) $(CORE_HDR) $(CORE_TEST_HDR)
 	@mkdir -p $(@D)
 	$(CC_HOST) $(CORE_TEST_CFLAGS) $(CORE_SAN) $< $(CORE_SRC) -o $@

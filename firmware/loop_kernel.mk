@@ -9,11 +9,13 @@ LOOP_KERNEL_SO := $(BUILD)/host/libafsmc_loop.so
 LOOP_KERNEL_SRC := host/afsmc/loop_kernel.c host/afsmc/transport/mavlink_kernel.c
 LOOP_KERNEL_CFLAGS := -std=c99 -O2 -g -fPIC -ffp-contract=off -fno-fast-math \
 	-fno-unsafe-math-optimizations -frounding-math -Wall -Wextra -Wpedantic -Wconversion \
-	-Wshadow -Wdouble-promotion -Werror -isystem $(BUILD)/mavlink/include
+	-Wshadow -Wdouble-promotion -Werror -isystem $(BUILD)/mavlink/include \
+	-Ifirmware/hal/linux
+# (firmware/hal/linux: the lockstep busy-poll shared with the board, lockstep_spin.h)
 # (mavgen's checksum.h: firmware/mavlink.mk is read after this file, so its path is spelled here)
 LOOP_KERNEL_MAV := $(BUILD)/mavlink/include/afsmc_board/mavlink.h
 
-$(LOOP_KERNEL_SO): $(LOOP_KERNEL_SRC) host/afsmc/loop_kernel.h $(LOOP_KERNEL_MAV) firmware/loop_kernel.mk
+$(LOOP_KERNEL_SO): $(LOOP_KERNEL_SRC) host/afsmc/loop_kernel.h firmware/hal/linux/lockstep_spin.h $(LOOP_KERNEL_MAV) firmware/loop_kernel.mk
 	@mkdir -p $(@D)
 	$(CC_HOST) $(LOOP_KERNEL_CFLAGS) -shared $(LOOP_KERNEL_SRC) -o $@ -lm
 FIRMWARE_TARGETS += $(LOOP_KERNEL_SO)

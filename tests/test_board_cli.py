@@ -26,6 +26,17 @@ def test_board_with_an_unknown_option_is_a_usage_error(board_bin):
     assert r.returncode == 2 and "unknown argument --fast" in r.stderr
 
 
+@pytest.mark.parametrize("value", ["-1", "10001", "5x", "", "1e3", "99999999999999999999"])
+def test_board_refuses_a_spin_that_is_not_whole_microseconds_up_to_10_ms(board_bin, value):
+    r = run(board_bin, "--can", "vcan0", "--lockstep", "--spin-us", value)
+    assert r.returncode == 2 and f"--spin-us {value}: want whole microseconds, 0 to 10000" in r.stderr
+
+
+def test_board_refuses_a_spin_in_realtime(board_bin):
+    r = run(board_bin, "--can", "vcan0", "--realtime", "--spin-us", "50")
+    assert r.returncode == 2 and "--spin-us is for --lockstep" in r.stderr
+
+
 def test_board_lists_its_parameter_table_as_json(board_bin):
     table = json.loads(run(board_bin, "--list-params").stdout)
     assert [p["index"] for p in table] == list(range(len(table)))

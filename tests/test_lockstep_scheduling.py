@@ -9,7 +9,8 @@ import sys
 
 import pytest
 
-from afsmc.transport.base import lockstep_scheduling
+from afsmc.transport import base
+from afsmc.transport.base import board_args, lockstep_scheduling, spin_us_for
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "SCHED_BATCH"), reason="no SCHED_BATCH here")
 
@@ -38,3 +39,32 @@ def test_pinning_alone_keeps_the_policy_and_gives_one_cpu_to_both():
         assert cpu == min(mask)
         assert _child() == (policy, [cpu])
     assert os.sched_getaffinity(0) == mask
+
+
+# ---- the busy-poll of an unpinned run (firmware/hal/linux/lockstep_spin.h) ----------------
+
+def test_a_run_pinned_to_one_cpu_never_busy_polls():
+    # the peer waits for the very CPU a spin would hold
+    assert spin_us_for(0) == 0 and spin_us_for(1) == 0
+
+
+def test_an_unpinned_run_allowed_one_cpu_does_not_busy_poll(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {3})
+    assert spin_us_for(None) == 0
+
+
+def test_an_unpinned_run_with_two_cpus_busy_polls_50_us(monkeypatch):
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    assert spin_us_for(None) == base.LOCKSTEP_SPIN_US == 50
+
+
+class _Link:
+    def firmware_args(self):
+        return ["--mavlink", "udp:127.0.0.1:9"]
+
+
+def test_the_board_is_told_its_spin_in_lockstep_only():
+    assert board_args(_Link(), "lockstep", 50) == ["--mavlink", "udp:127.0.0.1:9", "--lockstep",
+                                                   "--spin-us", "50"]
+    assert board_args(_Link(), "lockstep", 0) == ["--mavlink", "udp:127.0.0.1:9", "--lockstep"]
+    assert board_args(_Link(), "realtime", 50) == ["--mavlink", "udp:127.0.0.1:9", "--realtime"]

@@ -50,6 +50,28 @@ def test_lockstep_sil_over_mavlink_has_the_in_process_u_sha256(fixed_run, tmp_pa
     assert m["board"]["counters"]["link_rx_bad_crc"] == 0
 
 
+def test_unpinned_lockstep_sil_busy_polls_both_sides_and_stays_transparent(fixed_run, tmp_path):
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("one CPU here: an unpinned run does not busy-poll (spin_us_for)")
+    m = _afsmc("sil", "paper-uncertain", "--transport", "mavlink-udp", "--duration", "20",
+               "--no-pin", "--no-figures", "--out", str(tmp_path))
+    assert m["scheduling"] == {"pinned_cpu": None, "spin_us": 50}
+    assert m["u_sha256"] == fixed_run["u_sha256"]
+    assert m["board"]["counters"]["steps"] == 20 * 500
+    # the board's own count: its spins were caught (the host answered while it polled)
+    line = next(x for x in (tmp_path / "board.stderr").read_text().splitlines()
+                if "lockstep spin 50 us:" in x)
+    caught = int(line.split("caught ", 1)[1].split(",")[0])
+    assert caught > 0, line
+
+
+def test_pinned_lockstep_sil_does_not_busy_poll(fixed_run, tmp_path):
+    m = _afsmc("sil", "paper-uncertain", "--transport", "mavlink-udp", "--duration", "2",
+               "--no-figures", "--no-reference", "--out", str(tmp_path))
+    assert m["scheduling"]["spin_us"] == 0 and m["scheduling"]["pinned_cpu"] is not None
+    assert "lockstep spin" not in (tmp_path / "board.stderr").read_text()
+
+
 def test_signed_lockstep_sil_is_transparent_too(fixed_run, tmp_path):
     m = _afsmc("sil", "paper-uncertain", "--transport", "mavlink-udp", "--duration", "20",
                "--signing-key", "a5" * 32, "--no-figures", "--out", str(tmp_path))

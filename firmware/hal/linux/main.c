@@ -1,7 +1,7 @@
 /*
  * main.c - the thruster board as a Linux process (software in the loop).
  *
- *   thruster-board --can IFACE [--lockstep | --realtime] [--rt-prio N]
+ *   thruster-board --can IFACE [--lockstep [--spin-us N] | --realtime] [--rt-prio N]
  *   thruster-board --mavlink udp:127.0.0.1:PORT [...]     (when the MAVLink link is linked in)
  *   thruster-board --list-params                           (the parameter table as JSON)
  *
@@ -10,6 +10,8 @@
  * (timerfd, CLOCK_MONOTONIC, the period parameter: 500 Hz by default) runs the step on the latest sample; the
  * wake-up lateness and the step's execution time go into the board's TIMING telemetry.
  * Receive work is bounded per wake-up and, in realtime, per period (link.h: HAL_RX_*_MAX).
+ * --spin-us N (lockstep only): poll the link for up to N us before blocking for the next
+ * input, for a host on another CPU (lockstep_spin.h; 0, the default: block at once).
  * SIGINT/SIGTERM: disarm (thrust zero), publish the final status, close, exit 0.
  */
 #include <errno.h>
@@ -26,6 +28,7 @@
 
 #include "board.h"
 #include "link.h"
+#include "lockstep_spin.h"
 
 static volatile sig_atomic_t g_stop = 0;
 static volatile uint64_t g_signal_us = 0; /* when the first stop signal came (Linux x86-64 and
@@ -43,8 +46,8 @@ static void on_signal(int sig)
 static void usage(FILE *f)
 {
     fprintf(f,
-            "usage: thruster-board (--can IFACE | --mavlink udp:HOST:PORT) [--lockstep | --realtime]\n"
-            "                      [--rt-prio N]\n"
+            "usage: thruster-board (--can IFACE | --mavlink udp:HOST:PORT)\n"
+            "                      [--lockstep [--spin-us N] | --realtime] [--rt-prio N]\n"
             "       thruster-board --list-params\n");
 }
 
@@ -79,6 +82,43 @@ static int list_params(void)
     return 0;
 }
 
+/* A whole decimal number in [0, max], or -1. */
+static long parse_count(const char *s, long max)
+{
+    char *end = NULL;
+    long v;
+    if (s[0] < '0' || s[0] > '9') {
+        return -1;
+    }
+    errno = 0;
+    v = strtol(s, &end, 10);
+    if (errno != 0 || *end != '\0' || v > max) {
+        return -1;
+    }
+    return v;
+}
+
+/* Lockstep: the next input, polled for up to spin->spin_us first (lockstep_spin.h), then
+ * waited for (at most 100 ms, link.h). Returns what service_rx / wait_rx return. */
+static int lockstep_wait(hal_link_t *link, lockstep_spin_t *spin)
+{
+    uint64_t end = lockstep_spin_begin(spin, hal_mono_us());
+    while (end != 0u) {
+        int n = link->service_rx(link, HAL_RX_WAKEUP_MAX);
+        if (n != 0) {
+            if (n > 0) {
+                lockstep_spin_caught(spin);
+            }
+            return n;
+        }
+        if (hal_mono_us() >= end) {
+            lockstep_spin_ran_out(spin);
+            break;
+        }
+    }
+    return link->wait_rx(link);
+}
+
 static int set_timer(int tfd, uint64_t first_deadline_us, uint32_t period_us)
 {
     struct itimerspec its;
@@ -94,6 +134,8 @@ int main(int argc, char **argv)
     const char *can_iface = NULL;
     const char *mav_spec = NULL;
     bool lockstep = true;
+    const char *spin_arg = NULL;
+    lockstep_spin_t spin = {0u, 0u, 1u, 0u, 0u, 0u};
     int rt_prio = 0;
     int i;
     char err[256];
@@ -115,6 +157,8 @@ int main(int argc, char **argv)
             lockstep = true;
         } else if (strcmp(argv[i], "--realtime") == 0) {
             lockstep = false;
+        } else if (strcmp(argv[i], "--spin-us") == 0 && i + 1 < argc) {
+            spin_arg = argv[++i];
         } else if (strcmp(argv[i], "--rt-prio") == 0 && i + 1 < argc) {
             rt_prio = atoi(argv[++i]);
         } else if (strcmp(argv[i], "--list-params") == 0) {
@@ -132,6 +176,20 @@ int main(int argc, char **argv)
         fprintf(stderr, "thruster-board: give exactly one link: --can IFACE or --mavlink SPEC\n");
         usage(stderr);
         return 2;
+    }
+    if (spin_arg != NULL) {
+        long v = parse_count(spin_arg, (long)LOCKSTEP_SPIN_MAX_US);
+        if (v < 0) {
+            fprintf(stderr, "thruster-board: --spin-us %s: want whole microseconds, 0 to %u\n",
+                    spin_arg, (unsigned)LOCKSTEP_SPIN_MAX_US);
+            return 2;
+        }
+        if (!lockstep && v > 0) {
+            fprintf(stderr, "thruster-board: --spin-us is for --lockstep (realtime waits on its "
+                            "timer)\n");
+            return 2;
+        }
+        spin.spin_us = (uint32_t)v;
     }
 
     board_init(&board, lockstep ? BOARD_CLOCK_SIM : BOARD_CLOCK_LOCAL, 8u);
@@ -193,7 +251,7 @@ int main(int argc, char **argv)
         struct pollfd p[2];
         int np = 0, r, ilink = -1, itimer = -1;
         if (lockstep && link->wait_rx != NULL) {
-            if (link->wait_rx(link) < 0) {
+            if (lockstep_wait(link, &spin) < 0) {
                 fprintf(stderr, "thruster-board: link receive failed: %s\n", strerror(errno));
                 rc = 1;
                 break;
@@ -279,6 +337,11 @@ int main(int argc, char **argv)
                 (unsigned)k->drop[BOARD_DROP_OUT_OF_RANGE], (unsigned)k->drop[BOARD_DROP_STALE_SEQ],
                 (unsigned)k->drop[BOARD_DROP_REPEATED_SEQ], (unsigned)k->drop[BOARD_DROP_UNPAIRED],
                 (unsigned)k->drop[BOARD_DROP_RX_OVERFLOW], (unsigned)k->tx_failed);
+    }
+    if (spin.spin_us > 0u) {
+        fprintf(stderr, "thruster-board: lockstep spin %u us: caught %llu, ran out %llu\n",
+                (unsigned)spin.spin_us, (unsigned long long)spin.caught,
+                (unsigned long long)spin.ran_out);
     }
     if (tfd >= 0) {
         close(tfd);

@@ -13,6 +13,11 @@ where the time goes, per control step (of the median run):
     board CPU    the board process's user+system CPU time per step (/proc), part of the round
                  trip: its poll/recvmsg/sendto and the firmware itself
 
+Unpinned, both sides busy-poll for their peer's turn before they block, as `afsmc sil` does
+where it does not pin (transport/base.py spin_us_for, firmware/hal/linux/lockstep_spin.h):
+the spins caught and run out are printed. A third group of unpinned runs without the
+busy-poll is printed for comparison and is not part of the goal.
+
 With the closed loop's C kernel (afsmc.loop_kernel; unsigned runs, the kernel built) the
 loop and the exchange are C: plant+loop is then the kernel's loop outside the stepper,
 controller the stepper's own work (quantisation, bookkeeping), encode the in-place frame and
@@ -38,7 +43,8 @@ from afsmc.firmware.controller import FixedController
 from afsmc.scenario import load_scenario
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (LinkController, Sample, StepReply, configure_and_arm,
-                                  find_board_binary, lockstep_scheduling, start_board)
+                                  find_board_binary, lockstep_scheduling, spin_us_for,
+                                  start_board)
 from afsmc.transport.mavlink_udp import MavlinkUdpLink, parse_key
 from afsmc.params import board_params_from_raw
 
@@ -132,11 +138,11 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
+def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path, spin_us: int = 0) -> dict:
     for k in ("t_exchange", "t_encode", "t_decode"):
         setattr(TimedLink, k, 0.0)
     link = TimedLink(signing_key=key, log_path=out / "link.tlog", board_bin=binary)
-    proc = start_board(link, binary, "lockstep", out / "board.stderr", 10.0)
+    proc = start_board(link, binary, "lockstep", out / "board.stderr", 10.0, spin_us=spin_us)
     try:
         raw = convert.to_raw_params(scenario.controller, scenario.sim.control_rate_hz)
         configure_and_arm(link, board_params_from_raw(raw))
@@ -173,6 +179,9 @@ def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
                 "board CPU (in round trip)": cpu * us,
             },
             "resends": tm["resends"],
+            "spin_us": spin_us,
+            "host_spin": {"caught": tm["spin_caught"], "ran_out": tm["spin_ran_out"]},
+            "board_spin": _board_spin(out / "board.stderr"),
         }
     n = ctrl.n
     us = 1e6 / n
@@ -192,6 +201,18 @@ def run_mavlink(scenario, key: bytes | None, binary: Path, out: Path) -> dict:
             "board CPU (in round trip)": cpu * us,
         },
     }
+
+
+def _board_spin(stderr_path: Path) -> str:
+    """The board's own count of its spins, from its stop line (main.c), or ''."""
+    try:
+        lines = stderr_path.read_text(errors="replace").splitlines()
+    except OSError:
+        return ""
+    for line in reversed(lines):
+        if "lockstep spin" in line:
+            return line.split("lockstep spin", 1)[1].strip()
+    return ""
 
 
 def run_inprocess(scenario) -> dict:
@@ -238,8 +259,13 @@ def main(argv: list[str] | None = None) -> int:
                "mavlink_pinned": [run_mavlink(scenario, None, binary, out) for _ in range(runs)],
                "mavlink_signed": run_mavlink(scenario, parse_key("5a" * 32), binary, out),
                "pinned_cpu": cpu}
-    with lockstep_scheduling(pin_cpu=False):
-        res["mavlink_unpinned"] = [run_mavlink(scenario, None, binary, out) for _ in range(runs)]
+    with lockstep_scheduling(pin_cpu=False) as none:
+        spin_us = spin_us_for(none)
+        res["spin_us"] = spin_us
+        res["mavlink_unpinned"] = [run_mavlink(scenario, None, binary, out, spin_us)
+                                   for _ in range(runs)]
+        res["mavlink_unpinned_nospin"] = [run_mavlink(scenario, None, binary, out)
+                                          for _ in range(runs)]
     res["load_after"] = os.getloadavg()[0]
     print(f"  host and board pinned to CPU {cpu} (the unpinned runs: not pinned)"
           if cpu is not None else "  not pinned")
@@ -249,6 +275,10 @@ def main(argv: list[str] | None = None) -> int:
               f"loop: {r['loop']})")
         for k, v in r["per_step_us"].items():
             print(f"      {k:28s} {v:7.2f} us/step")
+        if r.get("spin_us"):
+            hs = r["host_spin"]
+            print(f"      busy-poll {r['spin_us']} us: host caught {hs['caught']}, ran out "
+                  f"{hs['ran_out']}; board {r['board_spin'] or '(no stop line)'}")
 
     def median_run(rs: list[dict]) -> dict:
         return sorted(rs, key=lambda r: r["realtime_factor"])[len(rs) // 2]
@@ -256,7 +286,8 @@ def main(argv: list[str] | None = None) -> int:
     show("in-process fixed", res["in_process"])
     summary = {}
     for key, label in (("mavlink_pinned", "MAVLink/UDP pinned"),
-                       ("mavlink_unpinned", "MAVLink/UDP unpinned")):
+                       ("mavlink_unpinned", "MAVLink/UDP unpinned"),
+                       ("mavlink_unpinned_nospin", "unpinned, no busy-poll")):
         rs = res[key]
         rtfs = sorted(r["realtime_factor"] for r in rs)
         med = median_run(rs)
@@ -267,7 +298,8 @@ def main(argv: list[str] | None = None) -> int:
     show("MAVLink/UDP signed", res["mavlink_signed"])
     res["summary"] = summary
     print(f"  load (1 min) {res['load_before']:.2f} before, {res['load_after']:.2f} after")
-    worst = min(v["min"] for v in summary.values())
+    print("  (unpinned, no busy-poll: for comparison, not part of the goal)")
+    worst = min(summary[k]["min"] for k in ("mavlink_pinned", "mavlink_unpinned"))
     print(f"  goal: minimum of {runs} runs >= 50x over MAVLink/UDP, pinned and unpinned: "
           f"{'met' if worst >= 50 else 'not met'} (worst minimum {worst:.1f}x)")
     if args.json:

@@ -34,8 +34,9 @@ from afsmc.metrics import compute_metrics
 from afsmc.output import write_run
 from afsmc.sim import run_closed_loop
 from afsmc.transport.base import (REALTIME_TELEMETRY_EVERY, BoardProcess, LinkController,
-                                  configure_and_arm, find_board_binary, lockstep_scheduling,
-                                  start_board, telemetry_divider)
+                                  board_args, configure_and_arm, find_board_binary,
+                                  lockstep_scheduling, spin_us_for, start_board,
+                                  telemetry_divider)
 from afsmc.params import board_params_from_raw
 
 log = logging.getLogger(__name__)
@@ -64,6 +65,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-figures", action="store_true", help="write metrics and trace only")
     p.add_argument("--no-vm", action="store_true",
                    help="never re-run inside the vcan VM (fail if the link is not available here)")
+    p.add_argument("--no-pin", action="store_true",
+                   help="lockstep, natively: do not pin host and board to one CPU; each then "
+                        "busy-polls 50 us for the other's turn (faster with two idle CPUs, and "
+                        "keeps both busy)")
     p.add_argument("--no-reference", action="store_true",
                    help="do not run the in-process fixed-point reference for the u_sha256 check")
     p.add_argument("--no-summary", action="store_true",
@@ -340,14 +345,21 @@ def run_sil(scenario, link_cls, args: argparse.Namespace, out: Path) -> dict:
     link.prepare()
     if args.mode != "lockstep":
         return _run_board(scenario, link, binary, values, args, out)
-    # the VM has one CPU and nothing else to run: batch turns there; natively one CPU
-    with lockstep_scheduling(pin_cpu=not vm.in_vm(), batch=vm.in_vm()):
-        return _run_board(scenario, link, binary, values, args, out)
+    # the VM has one CPU and nothing else to run: batch turns there; natively one CPU (and
+    # so no busy-poll, spin_us_for) unless --no-pin; in the VM's emulated CPUs the busy-poll
+    # was never measured: none
+    pin = not vm.in_vm() and not args.no_pin
+    with lockstep_scheduling(pin_cpu=pin, batch=vm.in_vm()) as cpu:
+        spin_us = 0 if vm.in_vm() else spin_us_for(cpu)
+        return _run_board(scenario, link, binary, values, args, out,
+                          {"pinned_cpu": cpu, "spin_us": spin_us})
 
 
 def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argparse.Namespace,
-               out: Path) -> dict:
-    proc = start_board(link, binary, args.mode, out / "board.stderr", 15.0)
+               out: Path, scheduling: dict | None = None) -> dict:
+    """scheduling (lockstep): the CPU pinned to (or None) and the busy-poll, each side."""
+    spin_us = scheduling["spin_us"] if scheduling else 0
+    proc = start_board(link, binary, args.mode, out / "board.stderr", 15.0, spin_us=spin_us)
     report_end = None
     faults = scenario.faults if scenario.faults.link_active and args.mode == "lockstep" else None
     rt_faults = None
@@ -365,7 +377,7 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         old.proc.wait()
         old.stop()
         holder["n"] += 1
-        holder["proc"] = BoardProcess(binary, [*link.firmware_args(), f"--{args.mode}"],
+        holder["proc"] = BoardProcess(binary, board_args(link, args.mode, link.lockstep_spin_us),
                                       stderr_path=out / f"board-restart{holder['n']}.stderr")
         link.wait_ready(15.0)
 
@@ -421,6 +433,8 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
         "setpoint_stale_steps": ctrl.stale_setpoints,
     }
     metrics["log"] = link.log_name
+    if scheduling is not None:
+        metrics["scheduling"] = dict(scheduling)
     if faults is not None:
         from afsmc.faultmetrics import faults_object
 

@@ -165,6 +165,10 @@ class BoardLink(ABC):
     name: str = "?"
     seq_modulus: int = 256
     log_name: str = "bus.log"     # the link's log of every frame / message, in the out folder
+    # microseconds the host's lockstep reply wait polls before it blocks (start_board sets it
+    # with the board's --spin-us; firmware/hal/linux/lockstep_spin.h). 0: block at once. Only
+    # the MAVLink link's C exchange spins; every other wait blocks.
+    lockstep_spin_us: int = 0
 
     # ---- command line and process ----
     @classmethod
@@ -381,6 +385,35 @@ def lockstep_scheduling(pin_cpu: bool = True, batch: bool = False) -> Iterator[i
             os.sched_setscheduler(0, old_policy[0], old_policy[1])
 
 
+# the busy-poll of an unpinned lockstep run, each side (firmware/hal/linux/lockstep_spin.h):
+# measured 30, 50 and 100 us on this 2-CPU VM (paper case, 5 runs each, before the back-off
+# was adaptive): 98-131x, 88-138x, 101-116x; 50 covers the board's turn (~6 us) and the
+# host's (~3 us) many times over
+LOCKSTEP_SPIN_US = 50
+
+
+def spin_us_for(pinned_cpu: int | None) -> int:
+    """The lockstep busy-poll for a run scheduled by lockstep_scheduling: 0 when both
+    processes are pinned to one CPU (a spin there only keeps the peer off the CPU it waits
+    for) or this process may run on one CPU only; else LOCKSTEP_SPIN_US."""
+    if pinned_cpu is not None:
+        return 0
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return LOCKSTEP_SPIN_US if cpus >= 2 else 0
+
+
+def board_args(link: BoardLink, mode: str, spin_us: int = 0) -> list[str]:
+    """The board process's arguments for this link in `mode`; spin_us > 0 (lockstep only):
+    its --spin-us."""
+    args = [*link.firmware_args(), f"--{mode}"]
+    if spin_us > 0 and mode == "lockstep":
+        args += ["--spin-us", str(int(spin_us))]
+    return args
+
+
 class BoardProcess:
     """The firmware as its own process: started with a link's arguments, stopped with SIGTERM."""
 
@@ -422,11 +455,15 @@ class BoardProcess:
 # ---- the one start-up sequence (afsmc sil, the benchmarks, the test fixtures) -----------
 
 def start_board(link: BoardLink, binary: Path, mode: str = "lockstep",
-                stderr_path: Path | None = None, ready_timeout_s: float = 15.0) -> BoardProcess:
+                stderr_path: Path | None = None, ready_timeout_s: float = 15.0,
+                spin_us: int = 0) -> BoardProcess:
     """1. The board process for this link in `mode` (lockstep | realtime), the link opened,
     the board answering. On a failure both are stopped; a board that died says so with the
-    end of its stderr."""
-    proc = BoardProcess(binary, [*link.firmware_args(), f"--{mode}"], stderr_path=stderr_path)
+    end of its stderr. spin_us (lockstep): both sides' busy-poll before blocking for the
+    other's turn (spin_us_for; 0: none)."""
+    spin_us = spin_us if mode == "lockstep" else 0
+    link.lockstep_spin_us = spin_us
+    proc = BoardProcess(binary, board_args(link, mode, spin_us), stderr_path=stderr_path)
     try:
         link.open()
         link.wait_ready(ready_timeout_s)

@@ -838,6 +838,9 @@ class _MkCtx(ctypes.Structure):
                 ("err", _i32), ("pad1", _i32),
                 ("t_pack", _d), ("t_send", _d), ("t_wait", _d), ("t_unpack", _d),
                 ("log_len", _u32), ("pad2", _u32),
+                ("spin_us", _u32), ("spin_skip", _u32),              # lockstep_spin_t
+                ("spin_backoff", _u32), ("spin_pad", _u32),
+                ("spin_caught", ctypes.c_uint64), ("spin_ran_out", ctypes.c_uint64),
                 ("frame", _u8 * (10 + 34 + 2)), ("rx_buf", _u8 * 4096), ("log_buf", _u8 * 65536)]
 
 
@@ -867,6 +870,7 @@ class MavlinkCStepper:
         c.msgid_sample, c.msgid_thrust = link._id_sample, link._id_thrust
         c.crc_sample, c.crc_thrust = link._crc_sample, link._crc_thrust
         c.flag_stale = link._flag_stale
+        c.spin_us = link.lockstep_spin_us   # the reply wait's busy-poll (start_board sets it)
         self.timings: dict[str, float] = {}
 
     def begin(self) -> None:
@@ -895,7 +899,8 @@ class MavlinkCStepper:
             ctl.last_mode = link._modes.get(c.last_mode) or f"?{c.last_mode}"
             ctl._tel = (c.tel_s, c.tel_d, c.tel_k)
         self.timings = {"pack": c.t_pack, "send": c.t_send, "wait": c.t_wait,
-                        "unpack": c.t_unpack, "resends": c.resends}
+                        "unpack": c.t_unpack, "resends": c.resends,
+                        "spin_caught": c.spin_caught, "spin_ran_out": c.spin_ran_out}
 
     def raise_error(self, code: int, t_s: float, *values: float) -> None:
         """The error the Python path raises for the step that failed."""
