@@ -227,17 +227,15 @@ int mk_step(void *vctx, double t, double z, double v, double z_d, double z_d_dot
     for (;;) {
         ssize_t n = recv(c->fd, c->rx_buf, MK_RX_CAP, spin_end != 0u ? MSG_DONTWAIT : 0);
         int timed_out = 0;
-        if (spin_end != 0u) {   /* spinning: nothing yet is no time-out */
-            if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+        if (spin_end != 0u && n < 0) {   /* spinning: nothing yet is no time-out */
+            if (errno == EAGAIN || errno == EWOULDBLOCK) {
                 if (now_us() < spin_end)
                     continue;
                 lockstep_spin_ran_out(&c->spin);
-                spin_end = 0;
-                continue;
             }
-            if (n >= 0)
-                lockstep_spin_caught(&c->spin);
-            spin_end = 0;
+            spin_end = 0;   /* ran out, or an error for the code below: block from here */
+            if (errno == EAGAIN || errno == EWOULDBLOCK)
+                continue;
         }
         if (n < 0) {
             if (errno == EAGAIN || errno == EWOULDBLOCK)
@@ -257,6 +255,8 @@ int mk_step(void *vctx, double t, double z, double v, double z_d, double z_d_dot
             if (log_datagram(c, c->rx_buf, (size_t)n) != 0)
                 return MK_OS;
             if (accept_thrust(c, c->rx_buf, (size_t)n, want, &thrust, &mode, &flags, &s, &dh, &k)) {
+                if (spin_end != 0u)   /* (another datagram first: the spin goes on) */
+                    lockstep_spin_caught(&c->spin);
                 c->t_wait += t3 - t2;
                 c->t_unpack += lk_now_s() - t3;
                 break;
