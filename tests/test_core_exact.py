@@ -362,3 +362,69 @@ def test_a_clamped_m_a_r_cancelled_by_the_opposite_drag_clamp_keeps_its_last_lsb
     u = Fraction((1 << 47) - 1 - (1 << 47), 1 << 16) + Fraction(1_000_001, 2)
     assert o["thrust_uN"] == half_up(u) == 500_000
     only(fx, a_r=1, drag=1)
+
+
+@pytest.mark.parametrize("vel, zd_dot, depth, zdd, clamp_q16, sat, frac, want", [
+    # z~' = -1: m^ a_r = 2^31 uN = 2^47 Q16, clamped to 2^47 - 1; s = 1999 um/s: sat = +1
+    (32769, 32770, 2000, I32_MAX, (1 << 47) - 1, 1, Fraction(1, 2), 2146483649),
+    (32768, 32769, 2000, I32_MAX, (1 << 47) - 1, 1, Fraction(1, 2) - Fraction(1, 1 << 16),
+     2146483648),
+    # z~' = +1: m^ a_r = -2^31 - 1 uN, clamped to -2^47; s = -1999 um/s: sat = -1
+    (32768, 32767, -2000, I32_MIN, -(1 << 47), -1, Fraction(1, 2), -2146483647),
+    (32767, 32766, -2000, I32_MIN, -(1 << 47), -1, Fraction(1, 2) - Fraction(1, 1 << 16),
+     -2146483648),
+], ids=["above-on-the-half", "above-one-lsb-under", "below-on-the-half", "below-one-lsb-under"])
+def test_m_a_r_clamps_to_exactly_2_47_minus_1_and_minus_2_47_seen_at_a_rounding_half(
+        vel, zd_dot, depth, zdd, clamp_q16, sat, frac, want):
+    """The clamped m^ a_r's last Q16 bit, on each side: c^ = 32 Q36 (2^-31 uN s^2/um^2)
+    gives the drag coefficient round(32 |z'| / 2^20) = 1 (uN s/um Q16) for |z'| in 32767..32769
+    (no clamp there), so c^ z'|z'| = z' 2^-16 uN. With the clamp at 2^47 - 1 (resp. -2^47),
+    u = +-2^31 -+ K plus a fraction exactly 1/2 (which rounds up: a clamp one Q16 LSB lower
+    would round down) or 1/2 - 2^-16 (which rounds down: one LSB higher would round up).
+    K = delta = 1 N, D^ = 0."""
+    fx = controller(drag_hat_q36=32)
+    o = step(fx, depth=depth, vel=vel, zd_dot=zd_dot, zdd=zdd)
+    coef_q16 = half_up(Fraction(32 * abs(vel), 1 << 20))
+    assert coef_q16 == 1
+    u = Fraction(clamp_q16, 1 << 16) + Fraction(coef_q16 * vel, 1 << 16) - K_UN * sat
+    assert u - math.floor(u) == frac
+    assert o["sat_q30"] == sat << 30 and o["k_uN"] == K_UN and o["d_hat_uN"] == 0
+    assert o["thrust_uN"] == half_up(u) == want
+    only(fx, a_r=1)
+
+
+@pytest.mark.parametrize("s_um_s, start, end, clamped", [
+    # s on the left shoulder (cell 0, w = 0): D^_0 += 2^29 (g = 256, s = -2^21 Q8)
+    (-8192, (1 << 62) - (1 << 32) - (1 << 29), (1 << 62) - (1 << 32), False),
+    (-8192, (1 << 62) - 1 - (1 << 29), (1 << 62) - 1, False),
+    (-8192, (1 << 62) - (1 << 29), (1 << 62) - 1, True),
+    # s on the right shoulder (cell 5, w = 1): D^_6 -= 2^29
+    (8192, -(1 << 62) + (1 << 29), -(1 << 62), False),
+    (8192, -(1 << 62) + (1 << 29) - 1, -(1 << 62), True),
+], ids=["2^62-2^32", "2^62-1", "2^62", "-2^62", "-2^62-1"])
+def test_dhat_keeps_every_value_of_its_range_and_clamps_from_one_beyond(
+        s_um_s, start, end, clamped):
+    """D^ (uN Q32) stays in [-2^62, 2^62): an adapted element just inside it, at either end
+    (2^62 - 2^32, whose high word 2^30 - 1 is the last below 2^30, and 2^62 - 1; -2^62) is kept
+    and not counted, and one LSB beyond it is clamped to the end and counted. D^ is placed
+    beside the end, then one step adapts it by exactly 2^29: gamma_q16 = 1 and dt = 1 s give
+    gamma dt = 256 (Q24), times s = -+8192 um/s (Q8 -+2^21), on a shoulder (w = 0 or 1) so that
+    the whole increment goes to one element. z_d'' = -+INT32_MAX keeps u inside its range:
+    u = z_d'' + d^ - K sat with K = 1 N + |d^|, d^ = round(start / 2^32)."""
+    fx = controller(gamma_q16=1, period_us=1_000_000)
+    r = 0 if s_um_s < 0 else 6
+    fx._state.d_hat_q32[r] = start
+    zdd = I32_MIN if s_um_s < 0 else I32_MAX
+    o = step(fx, depth=s_um_s, zdd=zdd)
+    adapted = start - 256 * (s_um_s * 256)           # D^ - gamma dt s Psi, exact
+    assert end == min(max(adapted, -(1 << 62)), (1 << 62) - 1)
+    assert clamped == (adapted != end)
+    d_hat = half_up(Fraction(start, 1 << 32))
+    assert o["d_hat_uN"] == d_hat and o["k_uN"] == K_UN + abs(d_hat)
+    sat = 1 if s_um_s > 0 else -1
+    assert o["thrust_uN"] == half_up(zdd + d_hat - (K_UN + abs(d_hat)) * sat)
+    assert list(fx._state.d_hat_q32) == [end if k == r else 0 for k in range(7)]
+    if clamped:
+        only(fx, dhat_adapt=1)
+    else:
+        only(fx)
