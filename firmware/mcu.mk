@@ -118,12 +118,26 @@ $(MCU_HOST_RUNNER): $(MCU_CORE_SRCS) $(MCU_DIR)/runner.c $(MCU_DIR)/io_host.c $(
 	@mkdir -p $(@D)
 	$(MCU_HOST_CC) $(MCU_HOST_CFLAGS) $(filter %.c,$^) -o $@
 
+# The same runner with the code paths the host build does not take, for the stored outputs
+# (tests/test_golden_outputs.py) without an emulator: -mul16, ARMv6-M's 16x16 products
+# (fixed.h FX_MUL16); -nognu, the core's non-GNU fallbacks (AFSMC_RARE, AFSMC_NOINLINE),
+# which no compiler of this project takes otherwise.
+# (The core alone is compiled without __GNUC__: the C library's headers need it.)
+MCU_HOST_VARIANTS := $(BUILD)/host/golden_runner-mul16 $(BUILD)/host/golden_runner-nognu
+$(BUILD)/host/golden_runner-mul16: MCU_VARIANT_FLAGS := -DFX_MUL16=1
+$(BUILD)/host/golden_runner-nognu: MCU_VARIANT_FLAGS := -U__GNUC__
+$(MCU_HOST_VARIANTS): $(MCU_CORE_SRCS) $(MCU_DIR)/runner.c $(MCU_DIR)/io_host.c $(MCU_HEADERS) firmware/mcu.mk
+	@rm -rf $@.objs && mkdir -p $@.objs
+	$(foreach c,$(MCU_CORE_SRCS),$(MCU_HOST_CC) $(MCU_HOST_CFLAGS) $(MCU_VARIANT_FLAGS) -c $(c) \
+		-o $@.objs/$(notdir $(c:.c=.o)) &&) true
+	$(MCU_HOST_CC) $(MCU_HOST_CFLAGS) $@.objs/*.o $(MCU_DIR)/runner.c $(MCU_DIR)/io_host.c -o $@
+
 # The size report of all targets in one file (table, then JSON).
 $(BUILD)/mcu-size.txt: $(MCU_SIZES) $(MCU_DIR)/size_report.py
 	python3 $(MCU_DIR)/size_report.py $(MCU_SIZES) > $@
 	$(PIL_SIZE_CMD)
 
-FIRMWARE_TARGETS += $(MCU_ELVES) $(MCU_SIZES) $(BUILD)/mcu-size.txt $(MCU_HOST_RUNNER)
+FIRMWARE_TARGETS += $(MCU_ELVES) $(MCU_SIZES) $(BUILD)/mcu-size.txt $(MCU_HOST_RUNNER) $(MCU_HOST_VARIANTS)
 BENCH_TARGETS += bench-mcu
 
 .PHONY: mcu mcu-size mcu-golden bench-mcu FORCE

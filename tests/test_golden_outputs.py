@@ -6,10 +6,14 @@ arithmetic shared by every build fails here until the file is updated on purpose
 - hand-checked steps: single steps whose words are worked out by hand (each entry says how);
 - the two paper cases closed loop with the fixed-point core (100 s, 50 000 thrust words):
   their u_sha256 is the lockstep SIL's;
-- every golden-vector case (host build of the runner): the digest of all its output words."""
+- every golden-vector case (host build of the runner): the digest of all its output words,
+  also from the host runner built with the paths the host build does not take (ARMv6-M's
+  16x16 products, FX_MUL16 = 1; the core's non-GNU fallbacks), so that those are checked
+  against the same reviewed words without an emulator."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import subprocess
 from pathlib import Path
@@ -77,3 +81,36 @@ def test_golden_vector_outputs(manifest, name):
         want["status"], want["steps_run"], want["sat_events"]), UPDATE
     assert got["u_sha256"] == want["u_sha256"], UPDATE
     assert got["out_sha256"] == want["out_sha256"], UPDATE
+
+
+# the host runner built with the code paths only other targets or compilers take
+# (firmware/mcu.mk MCU_HOST_VARIANTS)
+VARIANTS = ("mul16", "nognu")
+
+
+@pytest.fixture(scope="module")
+def variant_outputs(manifest):
+    runners = [ROOT / "build" / "host" / f"golden_runner-{v}" for v in VARIANTS]
+    proc = subprocess.run(["make", "-s", "-C", str(ROOT), *(str(r.relative_to(ROOT)) for r in runners)],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    out_dir = ROOT / "build" / "golden"
+    outs = {}
+    for v, runner in zip(VARIANTS, runners):
+        for name, case in manifest.items():
+            out = out_dir / f"{name}.{v}.out"
+            golden.run_host(runner, out_dir / case["vec"], out)
+            outs[(v, name)] = out.read_bytes()
+    return outs
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("name", sorted(DATA["vectors"]))
+def test_golden_vector_outputs_of_the_paths_the_host_build_does_not_take(variant_outputs,
+                                                                        variant, name):
+    data = variant_outputs[(variant, name)]
+    want = DATA["vectors"][name]
+    out = golden.decode_output(data)
+    assert (out.status, out.steps) == (want["status"], want["steps_run"]), variant
+    assert u_sha256(out.thrust_words) == want["u_sha256"], variant
+    assert hashlib.sha256(data).hexdigest() == want["out_sha256"], variant
