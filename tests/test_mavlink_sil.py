@@ -55,9 +55,12 @@ def test_unpinned_lockstep_sil_busy_polls_both_sides_and_stays_transparent(fixed
         pytest.skip("one CPU here: an unpinned run does not busy-poll (spin_us_for)")
     m = _afsmc("sil", "paper-uncertain", "--transport", "mavlink-udp", "--duration", "20",
                "--no-pin", "--no-figures", "--out", str(tmp_path))
-    assert m["scheduling"] == {"pinned_cpu": None, "spin_us": 50}
+    sched = m["scheduling"]
+    assert (sched["pinned_cpu"], sched["spin_us"]) == (None, 50)
     assert m["u_sha256"] == fixed_run["u_sha256"]
     assert m["board"]["counters"]["steps"] == 20 * 500
+    # the host's count: its C exchange polled, and the board answered while it did
+    assert sched["host_spin"]["caught"] > 0, sched
     # the board's own count: its spins were caught (the host answered while it polled)
     line = next(x for x in (tmp_path / "board.stderr").read_text().splitlines()
                 if "lockstep spin 50 us:" in x)
@@ -65,10 +68,11 @@ def test_unpinned_lockstep_sil_busy_polls_both_sides_and_stays_transparent(fixed
     assert caught > 0, line
 
 
-def test_pinned_lockstep_sil_does_not_busy_poll(fixed_run, tmp_path):
+def test_pinned_lockstep_sil_does_not_busy_poll(built, tmp_path):
     m = _afsmc("sil", "paper-uncertain", "--transport", "mavlink-udp", "--duration", "2",
                "--no-figures", "--no-reference", "--out", str(tmp_path))
     assert m["scheduling"]["spin_us"] == 0 and m["scheduling"]["pinned_cpu"] is not None
+    assert "host_spin" not in m["scheduling"]
     assert "lockstep spin" not in (tmp_path / "board.stderr").read_text()
 
 

@@ -435,6 +435,8 @@ def _run_board(scenario, link, binary: Path, values: dict[str, int], args: argpa
     metrics["log"] = link.log_name
     if scheduling is not None:
         metrics["scheduling"] = dict(scheduling)
+        if link.lockstep_spin_counts is not None:
+            metrics["scheduling"]["host_spin"] = dict(link.lockstep_spin_counts)
     if faults is not None:
         from afsmc.faultmetrics import faults_object
 

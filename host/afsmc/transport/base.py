@@ -169,6 +169,9 @@ class BoardLink(ABC):
     # with the board's --spin-us; firmware/hal/linux/lockstep_spin.h). 0: block at once. Only
     # the MAVLink link's C exchange spins; every other wait blocks.
     lockstep_spin_us: int = 0
+    # the host side's own count of those polls after a run, {"caught": n, "ran_out": m}, where
+    # its exchange spun (the MAVLink C exchange); None elsewhere
+    lockstep_spin_counts: dict[str, int] | None = None
 
     # ---- command line and process ----
     @classmethod

@@ -901,6 +901,8 @@ class MavlinkCStepper:
         self.timings = {"pack": c.t_pack, "send": c.t_send, "wait": c.t_wait,
                         "unpack": c.t_unpack, "resends": c.resends,
                         "spin_caught": c.spin_caught, "spin_ran_out": c.spin_ran_out}
+        if c.spin_us > 0:
+            link.lockstep_spin_counts = {"caught": c.spin_caught, "ran_out": c.spin_ran_out}
 
     def raise_error(self, code: int, t_s: float, *values: float) -> None:
         """The error the Python path raises for the step that failed."""
